@@ -1,0 +1,41 @@
+# hover_afsmc: two commands on a fresh machine (Debian, CPython 3.11, no ROS):
+#   make demo   set up, then run the main job
+#   make test   set up, then run every test
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.hover-setup
+OUT ?= runs/demo
+# The ROS wheels do not set AMENT_PREFIX_PATH; message definitions live under the venv.
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export PYTHONDONTWRITEBYTECODE := 1
+export MPLBACKEND := Agg
+
+.PHONY: setup demo test lint bench clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/lock.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+	@echo "setup: $(VENV) ready"
+
+demo: setup
+	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)
+
+test: setup
+	$(PY) -m pytest -q -p no:cacheprovider test
+
+lint: setup
+	$(PY) -m pytest -q -p no:cacheprovider test/test_lint.py
+
+bench: setup
+	$(PY) bench/bench_offline.py
+
+clean:
+	rm -rf build install log runs .pytest_cache

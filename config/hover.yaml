@@ -1,0 +1,50 @@
+# ROS 2 parameters of every hover_afsmc node, and the defaults of the offline simulator.
+# Pass it to a node with: --ros-args --params-file config/hover.yaml
+# Units and equation numbers: hover_afsmc/core/params.py.  Interpretations: README.md.
+/**/plant_sim:
+  ros__parameters:
+    plant: paper              # parameter set: paper ((43) as printed) or quanser
+    input_limit: 0.0          # N, per-rotor force limit, our reading of (13); 0 = none
+    signed_drag: false        # friction -K w|w| instead of the printed -K w^2
+    dt: 0.001                 # s, RK4 step (Section 4)
+    timing_mode: lockstep     # lockstep (deterministic, /clock) or realtime (wall clock)
+    scenario: ''              # scenario name or file; its faults are scheduled
+    watchdog_timeout: 0.05    # s without a command before the safe input (realtime)
+    status_period: 1.0        # s between steady fault_status messages
+    duration: 0.0             # s of plant time, then exit 0; 0 = run until stopped
+    start_delay: 0.0          # s to wait for subscribers before stepping (realtime)
+
+/**/afsmc_controller:
+  ros__parameters:
+    plant: paper              # the allocation L of (12) needs C_D/K_p of this set
+    dt: 0.001                 # s, control period
+    k: [10.0, 10.0, 10.0]     # sliding-surface gain of (23), (46)
+    gamma: 1.0                # (27)-(32), (46)
+    tau: 0.001                # leakage of (32), (46)
+    eta: 20.0                 # adaptation rate of (32), (46)
+    c: [1.0, 1.0, 1.0]        # actuation gain of (20); not given by the paper
+    surface: de_plus_k_e      # s = de + k e (standard); e_plus_k_de is (23) literally
+    e_scale: 0.1              # rad, fuzzy input scaling of e (sets of (45) span +-1)
+    de_scale: 1.0             # rad/s, fuzzy input scaling of de
+    sdot_filter: 0.0          # s, low-pass on the backward-difference ds/dt of (32)
+    sigma: 0.14               # width of the Gaussian sets (45)
+    centers: [-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0]   # centres of the sets (45)
+
+/**/lqr_controller:
+  ros__parameters:
+    plant: paper
+    dt: 0.001
+    gain: paper               # paper = (44) as printed; design = CARE on Q, R below
+    Q: [150.0, 250.0, 250.0, 0.0, 10.0, 10.0]   # on [psi, theta, phi, dpsi, dtheta, dphi]
+    R: [0.01, 0.01, 0.01]     # on [U_phi, U_theta, U_psi]
+    b_roll: 0.424             # rad/s^2/V, l K_f / J of the design model
+    b_pitch: 0.424
+    b_yaw: 0.0327             # rad/s^2/V, K_t / J_psi
+
+/**/reference_generator:
+  ros__parameters:
+    dt: 0.001                 # s, publishing period
+    amplitude: [2.0, 2.0, 0.0]   # deg, roll, pitch, yaw (Section 4)
+    period: [8.0, 8.0, 8.0]      # s; not given by the paper (see README)
+    phase: [0.0, 0.0, 0.0]       # s
+    offset: [0.0, 0.0, 0.0]      # deg

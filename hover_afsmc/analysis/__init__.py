@@ -1,0 +1,1 @@
+"""Offline analysis: metrics tables, the paper's claims, plots and sweeps (no ROS runtime)."""

@@ -1,0 +1,67 @@
+"""``simulate``: one offline run of a scenario, written as CSV."""
+
+import argparse
+import sys
+import time
+
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.core.scenario import list_scenarios, load_scenario
+from hover_afsmc.core.simulator import ExitReason, simulate
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        """Print one line and exit 2, as argparse does, without the usage block."""
+        sys.stderr.write(f'simulate: error: {message}\n')
+        sys.exit(2)
+
+
+def build_parser():
+    """Command-line parser of ``simulate``."""
+    p = _Parser(prog='simulate', description='Run a scenario on the offline simulator '
+                                             'and write the trajectory as CSV.')
+    p.add_argument('--scenario', help='scenario name (see --list-scenarios) or YAML file')
+    p.add_argument('--controller', choices=sorted(CONTROLLERS), help='controller')
+    p.add_argument('--out', help='CSV file to write')
+    p.add_argument('--params-file', help='ROS parameter file with the defaults '
+                                         '(default: config/hover.yaml)')
+    p.add_argument('--list-scenarios', action='store_true', help='list scenarios and exit')
+    return p
+
+
+def main(argv=None):
+    """Entry point; exit 0 on success, 2 on bad arguments, 3 if the run diverged."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.list_scenarios:
+            for name in list_scenarios():
+                sc = load_scenario(name, args.params_file)
+                print(f'{name:10s} {sc.description}')
+            return 0
+        missing = [f'--{k}' for k in ('scenario', 'controller', 'out')
+                   if getattr(args, k) is None]
+        if missing:
+            sys.stderr.write(f'simulate: error: missing {", ".join(missing)}\n')
+            return 2
+        scenario = load_scenario(args.scenario, args.params_file)
+        try:
+            open(args.out, 'a').close()
+        except OSError as exc:
+            sys.stderr.write(f'simulate: error: cannot write {args.out}: {exc.strerror}\n')
+            return 2
+        t0 = time.perf_counter()
+        traj = simulate(scenario, args.controller)
+        wall = time.perf_counter() - t0
+        traj.to_csv(args.out)
+    except ConfigError as exc:
+        sys.stderr.write(f'simulate: error: {exc}\n')
+        return 2
+    print(f'{scenario.name} / {args.controller}: {len(traj.t)} steps, '
+          f'{traj.exit_reason.value}, {scenario.sim.duration / wall:.1f}x real time '
+          f'-> {args.out}')
+    return 3 if traj.exit_reason is ExitReason.DIVERGED else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

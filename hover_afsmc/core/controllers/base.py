@@ -1,0 +1,91 @@
+"""The interface every attitude controller implements."""
+
+import abc
+import math
+
+import numpy as np
+
+from hover_afsmc.core.allocation import Allocator
+from hover_afsmc.core.params import require_positive
+
+
+class Controller(abc.ABC):
+    """An attitude controller of the Hover: state and reference in, rotor forces out.
+
+    Parameters
+    ----------
+    plant_params : PlantParams
+        The constants the controller may know (the allocation L of (12) needs C_D/K_p).
+    dt : float
+        Control period (s); ``compute`` is called once per period.
+    params : dataclass, optional
+        The controller's own design values; defaults are the paper's.
+
+    Notes
+    -----
+    Every method accepts an optional leading batch dimension: ``x`` of shape (6,) or
+    (B, 6), after ``reset(batch_shape=(B,))``.
+
+    """
+
+    #: Name used on the command line, in topics and in YAML.
+    name = 'controller'
+
+    def __init__(self, plant_params, dt, params=None):
+        self.plant_params = plant_params
+        self.dt = require_positive('dt', dt)
+        self.params = params if params is not None else self.default_params()
+        self.allocator = Allocator(plant_params)
+        self.batch_shape = ()
+        self.reset()
+
+    @classmethod
+    @abc.abstractmethod
+    def default_params(cls):
+        """Return the paper's design values."""
+
+    def reset(self, batch_shape=()):
+        """Forget all internal state (adaptation, filters); set the batch shape."""
+        self.batch_shape = tuple(batch_shape)
+
+    def compute(self, x, y_d, dy_d):
+        """Compute the rotor forces for one control period.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 6)
+            Measured state [phi, dphi, theta, dtheta, psi, dpsi] (rad, rad/s).
+        y_d : ndarray, shape (..., 3) or (3,)
+            Desired [phi, theta, psi] (rad).
+        dy_d : ndarray, shape (..., 3) or (3,)
+            Desired rates (rad/s).
+
+        Returns
+        -------
+        ndarray, shape (..., 4)
+            Commanded forces [u1, u2, u3, u4] (N), before any fault.
+
+        Raises
+        ------
+        ValueError
+            If an input is NaN or infinite.
+
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape[-1] != 6:
+            raise ValueError(f'state must have 6 entries, got shape {x.shape}')
+        y_d = np.asarray(y_d, dtype=float)
+        dy_d = np.asarray(dy_d, dtype=float)
+        # One reduction instead of three: any NaN or inf makes the sum non-finite.
+        if not math.isfinite(x.sum() + y_d.sum() + dy_d.sum()):
+            raise ValueError(f'{self.name}: state or reference is not finite')
+        return self.allocator.forces(self.virtual_input(x, y_d, dy_d))
+
+    @abc.abstractmethod
+    def virtual_input(self, x, y_d, dy_d):
+        """Compute the virtual input nu = [U_phi, U_theta, U_psi] of (12), shape (..., 3)."""
+
+    @staticmethod
+    def errors(x, y_d, dy_d):
+        """Compute the tracking errors of (24): (y_d - y, dy_d - dy), each (..., 3)."""
+        return y_d - x[..., 0::2], dy_d - x[..., 1::2]

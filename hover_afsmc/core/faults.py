@@ -1,0 +1,286 @@
+"""Actuator faults, (18) and Table 1: normal, loss of effectiveness and lock-in-place.
+
+(18) reads ``u = lambda u_c + sigma (u_bar - lambda u_c)`` per actuator, with u_c the
+commanded force.  Table 1: normal (lambda = 1, sigma = 0), loss of effectiveness
+(0 < lambda < 1, sigma = 0), lock-in-place (lambda = 0, sigma = 1, stuck at u_bar).
+
+One validation function, :func:`parse_fault`, serves the scenario YAML, the ROS service
+and the sweep, so that every entry point refuses the same things with the same words.
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+from typing import Optional
+
+import numpy as np
+
+
+class FaultMode(enum.Enum):
+    """Table 1's modes of one actuator."""
+
+    NONE = 'none'
+    LOSS_OF_EFFECTIVENESS = 'loss_of_effectiveness'
+    LOCK_IN_PLACE = 'lock_in_place'
+
+    @property
+    def code(self):
+        """Small integer code used in the vectorized model."""
+        return _CODES[self]
+
+
+_CODES = {FaultMode.NONE: 0, FaultMode.LOSS_OF_EFFECTIVENESS: 1, FaultMode.LOCK_IN_PLACE: 2}
+_ALIASES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE,
+            'normal': FaultMode.NONE}
+
+
+class FaultSpecError(ValueError):
+    """A fault request is invalid.  ``field`` names the offending field."""
+
+    def __init__(self, field, message):
+        super().__init__(f'{field}: {message}')
+        self.field = field
+
+
+@dataclass(frozen=True)
+class ActuatorFault:
+    """One scheduled fault of one actuator.
+
+    Attributes
+    ----------
+    actuator : int
+        1..4, the paper's u1..u4 = [F_r, F_f, F_l, F_b].
+    mode : FaultMode
+    effectiveness : float
+        lambda of (18); 1 unless loss of effectiveness.
+    stuck_at : float or None
+        u_bar of (18) (N) for lock-in-place; None holds the force applied at the moment
+        the fault starts.
+    at : float
+        Onset, plant time (s).
+
+    """
+
+    actuator: int
+    mode: FaultMode
+    effectiveness: float = 1.0
+    stuck_at: Optional[float] = None
+    at: float = 0.0
+
+    def describe(self):
+        """One human line, e.g. ``u2 loss_of_effectiveness lambda=0.5 at 10 s``."""
+        extra = ''
+        if self.mode is FaultMode.LOSS_OF_EFFECTIVENESS:
+            extra = f' lambda={self.effectiveness:g}'
+        elif self.mode is FaultMode.LOCK_IN_PLACE:
+            extra = (' stuck at the held force' if self.stuck_at is None
+                     else f' stuck_at={self.stuck_at:g} N')
+        return f'u{self.actuator} {self.mode.value}{extra} at {self.at:g} s'
+
+
+FAULT_FIELDS = ('actuator', 'mode', 'effectiveness', 'stuck_at', 'at')
+
+
+def _number(field, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise FaultSpecError(field, f'must be a number (double), got {value!r}')
+    v = float(value)
+    if not math.isfinite(v):
+        raise FaultSpecError(field, f'must be finite, got {value!r}')
+    return v
+
+
+def parse_mode(value):
+    """Return the :class:`FaultMode` named by ``value`` (also 'loe', 'lip', 'normal')."""
+    if isinstance(value, FaultMode):
+        return value
+    if not isinstance(value, str):
+        raise FaultSpecError('mode', f'must be a string, got {value!r}')
+    key = value.strip().lower()
+    if key in _ALIASES:
+        return _ALIASES[key]
+    try:
+        return FaultMode(key)
+    except ValueError:
+        allowed = ', '.join(m.value for m in FaultMode)
+        raise FaultSpecError('mode', f'unknown mode {value!r}; allowed: {allowed}') from None
+
+
+def parse_fault(spec, input_limit=0.0, now=None, duration=None):
+    """Validate a fault request and return an :class:`ActuatorFault`.
+
+    Parameters
+    ----------
+    spec : mapping
+        Keys from :data:`FAULT_FIELDS`; ``actuator`` and ``mode`` required,
+        ``effectiveness`` required for loss of effectiveness.
+    input_limit : float
+        Per-rotor force limit (N) of the plant; 0 = none.  ``stuck_at`` must lie inside.
+    now : float, optional
+        Current plant time (s): ``at`` defaults to it and may not lie before it.
+    duration : float, optional
+        Length of the run (s): ``at`` may not lie beyond it.
+
+    Raises
+    ------
+    FaultSpecError
+        Naming the field and the allowed range.  Nothing is partially applied.
+
+    """
+    unknown = sorted(set(spec) - set(FAULT_FIELDS))
+    if unknown:
+        raise FaultSpecError(unknown[0], f'unknown field; allowed: {", ".join(FAULT_FIELDS)}')
+    if 'actuator' not in spec:
+        raise FaultSpecError('actuator', 'missing; an integer 1-4 (u1..u4)')
+    act = spec['actuator']
+    if isinstance(act, bool) or not isinstance(act, (int, np.integer)):
+        raise FaultSpecError('actuator', f'must be an integer 1-4, got {act!r}')
+    if not 1 <= int(act) <= 4:
+        raise FaultSpecError('actuator', f'must be 1-4 (u1..u4), got {act!r}')
+    if 'mode' not in spec:
+        raise FaultSpecError('mode', 'missing; one of ' + ', '.join(m.value for m in FaultMode))
+    mode = parse_mode(spec['mode'])
+
+    lam = 1.0
+    if mode is FaultMode.LOSS_OF_EFFECTIVENESS:
+        if spec.get('effectiveness') is None:
+            raise FaultSpecError('effectiveness',
+                                 'required for loss_of_effectiveness; 0 < lambda < 1')
+        lam = _number('effectiveness', spec['effectiveness'])
+        if not 0.0 < lam < 1.0:
+            raise FaultSpecError('effectiveness', f'must satisfy 0 < lambda < 1, got {lam!r}')
+    elif spec.get('effectiveness') is not None:
+        raise FaultSpecError('effectiveness', f'only applies to loss_of_effectiveness, '
+                                              f'not {mode.value}')
+
+    stuck = None
+    if spec.get('stuck_at') is not None:
+        if mode is not FaultMode.LOCK_IN_PLACE:
+            raise FaultSpecError('stuck_at', f'only applies to lock_in_place, not {mode.value}')
+        stuck = _number('stuck_at', spec['stuck_at'])
+        if input_limit > 0.0 and abs(stuck) > input_limit:
+            raise FaultSpecError('stuck_at', f'must lie in the input range '
+                                             f'[-{input_limit:g}, {input_limit:g}] N, '
+                                             f'got {stuck!r}')
+
+    if spec.get('at') is not None:
+        at = _number('at', spec['at'])
+        if at < 0.0:
+            raise FaultSpecError('at', f'must be >= 0 s, got {at!r}')
+        if now is not None and at < now:
+            raise FaultSpecError('at', f'lies in the past: plant time is {now:.6f} s, '
+                                       f'got {at!r}')
+    else:
+        at = 0.0 if now is None else float(now)
+    if duration is not None and at > duration:
+        raise FaultSpecError('at', f'lies beyond the end of the run ({duration:g} s), '
+                                   f'got {at!r}')
+    return ActuatorFault(int(act), mode, lam, stuck, at)
+
+
+class FaultModel:
+    """Per-actuator fault state over a run or a batch of runs; applies (18).
+
+    Parameters
+    ----------
+    batch_shape : tuple
+        ``()`` for one run, ``(B,)`` for a batch.
+
+    Notes
+    -----
+    Each actuator holds at most one pending and one active fault.  A pending fault turns
+    active at the first step whose time is >= its onset.  Lock-in-place without a value
+    captures the force applied on the step before (the force held by the ZOH).
+
+    """
+
+    def __init__(self, batch_shape=()):
+        shape = tuple(batch_shape) + (4,)
+        self.shape = shape
+        self.pending_mode = np.zeros(shape, dtype=np.int8)
+        self.pending_lam = np.ones(shape)
+        self.pending_stuck = np.full(shape, np.nan)
+        self.pending_at = np.full(shape, np.inf)
+        self.mode = np.zeros(shape, dtype=np.int8)
+        self.lam = np.ones(shape)
+        self.held = np.zeros(shape)
+        self.since = np.full(shape, np.nan)
+        self._any_pending = False
+        self._any_active = False
+
+    def schedule(self, fault, index=()):
+        """Schedule an :class:`ActuatorFault` (replacing a pending one on that actuator)."""
+        j = tuple(index) + (fault.actuator - 1,)
+        self.pending_mode[j] = fault.mode.code
+        self.pending_lam[j] = fault.effectiveness
+        self.pending_stuck[j] = np.nan if fault.stuck_at is None else fault.stuck_at
+        self.pending_at[j] = fault.at
+        self._any_pending = True
+
+    def schedule_arrays(self, actuator, mode, lam, stuck, at):
+        """Schedule one fault per batch member: arrays of shape (B,); actuator 1..4."""
+        rows = np.arange(self.shape[0])
+        cols = np.asarray(actuator) - 1
+        self.pending_mode[rows, cols] = mode
+        self.pending_lam[rows, cols] = lam
+        self.pending_stuck[rows, cols] = stuck
+        self.pending_at[rows, cols] = at
+        self._any_pending = True
+
+    def clear(self):
+        """Return every actuator to normal now and drop pending faults."""
+        self.__init__(self.shape[:-1])
+
+    def apply(self, u, t, previous, dt=1e-3):
+        """Compute the forces the actuators actually produce, (18).
+
+        Parameters
+        ----------
+        u : ndarray, shape (..., 4)
+            Commanded forces (N), after the input limit.
+        t : float
+            Start time of the step (s).
+        previous : ndarray, shape (..., 4)
+            Forces applied over the previous step (N), for hold-last lock-in-place.
+        dt : float
+            Step (s); onsets within dt*1e-6 below t count as due (float tolerance).
+
+        Returns
+        -------
+        ndarray, shape (..., 4)
+
+        """
+        if self._any_pending:
+            due = self.pending_at <= t + dt * 1e-6
+            if due.any():
+                hold = np.where(np.isnan(self.pending_stuck), previous, self.pending_stuck)
+                self.mode = np.where(due, self.pending_mode, self.mode)
+                self.lam = np.where(due, self.pending_lam, self.lam)
+                self.held = np.where(due, hold, self.held)
+                self.since = np.where(due, self.pending_at, self.since)
+                self.pending_at = np.where(due, np.inf, self.pending_at)
+                self._any_pending = bool(np.isfinite(self.pending_at).any())
+                self._any_active = bool((self.mode != 0).any())
+        if not self._any_active:
+            return u
+        f = np.where(self.mode == 1, self.lam * u, u)
+        return np.where(self.mode == 2, self.held, f)
+
+    def status(self, index=()):
+        """Per actuator (1..4): dict of mode, effectiveness, stuck force and onset."""
+        out = []
+        modes = list(FaultMode)
+        for a in range(4):
+            j = tuple(index) + (a,)
+            mode = modes[int(self.mode[j])]
+            out.append({
+                'actuator': a + 1,
+                'mode': mode,
+                'effectiveness': float(self.lam[j]) if mode is not FaultMode.LOCK_IN_PLACE
+                else 0.0,
+                'stuck_at': float(self.held[j]) if mode is FaultMode.LOCK_IN_PLACE else None,
+                'since': float(self.since[j]) if mode is not FaultMode.NONE else None,
+                'pending_at': float(self.pending_at[j])
+                if np.isfinite(self.pending_at[j]) else None,
+            })
+        return out

@@ -1,0 +1,195 @@
+"""The nonlinear attitude model of the 3-DOF Hover, (11) and (15)-(17), and its RK4 step.
+
+State ``x = [phi, dphi, theta, dtheta, psi, dpsi]`` (rad, rad/s); input
+``u = [F_r, F_f, F_l, F_b] = [u1, u2, u3, u4]`` (N).
+
+The arithmetic is written once on scalar components so that the same lines serve a
+single run (Python floats, fast) and a batch of runs (NumPy arrays of shape ``(B,)``).
+Both paths perform the same IEEE operations in the same order.
+"""
+
+import math
+
+import numpy as np
+
+from hover_afsmc.core.params import PlantParams
+
+
+class DivergenceError(FloatingPointError):
+    """The state became NaN or infinite."""
+
+
+def rotor_speeds(u, params):
+    """Compute rotor speeds from forces, inverting F = K_p w^2 of (5).
+
+    Parameters
+    ----------
+    u : ndarray, shape (..., 4)
+        Rotor forces [F_r, F_f, F_l, F_b] (N).
+    params : PlantParams
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Signed speeds w = sign(F) sqrt(|F| / K_p) (rad/s).  A negative force is read as a
+        reversed rotor: the Hover's motors take signed voltages about the operating point.
+
+    """
+    u = np.asarray(u, dtype=float)
+    return np.sign(u) * np.sqrt(np.abs(u) / params.K_p)
+
+
+def omega_bar(u, params):
+    """Compute the gyroscopic speed sum of (10), w_l + w_r - w_b - w_f (rad/s), shape (...)."""
+    w = rotor_speeds(u, params)
+    return w[..., 2] + w[..., 0] - w[..., 3] - w[..., 1]
+
+
+def _accel(p, q, r, ob, u1, u2, u3, u4, c, signed):
+    """Angular accelerations of (11)/(16) from rates p, q, r (rad/s) and inputs (N)."""
+    if signed:
+        dp_sq, dq_sq, dr_sq = p * abs(p), q * abs(q), r * abs(r)
+    else:
+        dp_sq, dq_sq, dr_sq = p * p, q * q, r * r
+    ddphi = (c['a1'] * q * r + c['a2'] * dp_sq + c['a3'] * ob * q
+             + c['b1'] * (u1 - u3))
+    ddtheta = (c['a4'] * p * r + c['a5'] * dq_sq + c['a6'] * ob * p
+               + c['b2'] * (u2 - u4))
+    ddpsi = (c['a7'] * p * q + c['a8'] * dr_sq
+             + c['b3'] * (u1 - u2 + u3 - u4))
+    return ddphi, ddtheta, ddpsi
+
+
+def _rk4_components(phi, p, th, q, psi, r, ob, u1, u2, u3, u4, c, signed, dt):
+    """One classical RK4 step of the 6-state model with the input held (ZOH)."""
+    h2 = 0.5 * dt
+    a1p, a1q, a1r = _accel(p, q, r, ob, u1, u2, u3, u4, c, signed)
+    p2, q2, r2 = p + h2 * a1p, q + h2 * a1q, r + h2 * a1r
+    a2p, a2q, a2r = _accel(p2, q2, r2, ob, u1, u2, u3, u4, c, signed)
+    p3, q3, r3 = p + h2 * a2p, q + h2 * a2q, r + h2 * a2r
+    a3p, a3q, a3r = _accel(p3, q3, r3, ob, u1, u2, u3, u4, c, signed)
+    p4, q4, r4 = p + dt * a3p, q + dt * a3q, r + dt * a3r
+    a4p, a4q, a4r = _accel(p4, q4, r4, ob, u1, u2, u3, u4, c, signed)
+    s = dt / 6.0
+    return (
+        phi + s * (p + 2.0 * p2 + 2.0 * p3 + p4),
+        p + s * (a1p + 2.0 * a2p + 2.0 * a3p + a4p),
+        th + s * (q + 2.0 * q2 + 2.0 * q3 + q4),
+        q + s * (a1q + 2.0 * a2q + 2.0 * a3q + a4q),
+        psi + s * (r + 2.0 * r2 + 2.0 * r3 + r4),
+        r + s * (a1r + 2.0 * a2r + 2.0 * a3r + a4r),
+    )
+
+
+class HoverPlant:
+    """The attitude dynamics (15) of the Hover with parameters (43).
+
+    Parameters
+    ----------
+    params : PlantParams
+        Physical constants; see :data:`hover_afsmc.core.params.PLANT_PRESETS`.
+
+    """
+
+    def __init__(self, params=None):
+        self.params = params if params is not None else PlantParams()
+        self._c = self.params.coefficients()
+        lim = self.params.input_limit
+        self.input_limit = lim if lim > 0.0 else math.inf
+
+    def saturate(self, u):
+        """Clip rotor forces to the input limit (13), shape (..., 4), N."""
+        if math.isinf(self.input_limit):
+            return np.asarray(u, dtype=float)
+        return np.clip(u, -self.input_limit, self.input_limit)
+
+    def derivative(self, x, u):
+        """Evaluate the right-hand side f(x) + g(x) u of (15).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 6)
+            State (rad, rad/s).
+        u : ndarray, shape (..., 4)
+            Rotor forces (N).
+
+        Returns
+        -------
+        ndarray, shape (..., 6)
+            dx/dt (rad/s, rad/s^2).
+
+        """
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        ob = omega_bar(u, self.params)
+        acc = _accel(x[..., 1], x[..., 3], x[..., 5], ob, u[..., 0], u[..., 1], u[..., 2],
+                     u[..., 3], self._c, self.params.signed_drag)
+        return np.stack([x[..., 1], acc[0], x[..., 3], acc[1], x[..., 5], acc[2]], axis=-1)
+
+    def input_matrix(self):
+        """Return the constant g(x) of (16), shape (6, 4)."""
+        c = self._c
+        g = np.zeros((6, 4))
+        g[1] = [c['b1'], 0.0, -c['b1'], 0.0]
+        g[3] = [0.0, c['b2'], 0.0, -c['b2']]
+        g[5] = [c['b3'], -c['b3'], c['b3'], -c['b3']]
+        return g
+
+    def linearize_at_rest(self):
+        """Return the analytic Jacobians of (15) at x = 0, u = 0.
+
+        Returns
+        -------
+        A : ndarray, shape (6, 6)
+        B : ndarray, shape (6, 4)
+
+        At rest every product of rates vanishes, so A is the kinematic chain and B = g.
+
+        """
+        a = np.zeros((6, 6))
+        a[0, 1] = a[2, 3] = a[4, 5] = 1.0
+        return a, self.input_matrix()
+
+    def step_list(self, x, u, dt):
+        """:meth:`step` for one run on plain lists: x (6 floats), u (4 floats) -> tuple.
+
+        The same operations as the array path, on Python floats (about 10x faster for a
+        single run).  No finiteness check.
+        """
+        kp = self.params.K_p
+        w = [math.copysign(math.sqrt(abs(f) / kp), f) for f in u]
+        ob = w[2] + w[0] - w[3] - w[1]
+        return _rk4_components(*x, ob, *u, self._c, self.params.signed_drag, dt)
+
+    def step(self, x, u, dt, check=True):
+        """One RK4 step of length ``dt`` (s) with ``u`` held constant (ZOH).
+
+        Parameters
+        ----------
+        x : ndarray, shape (6,) or (B, 6)
+        u : ndarray, shape (4,) or (B, 4)
+            Forces actually applied over the step (N), after faults and limits.
+        dt : float
+        check : bool
+            Raise on a non-finite result (a batch passes False and masks instead).
+
+        Returns
+        -------
+        ndarray of the shape of ``x``.
+
+        Raises
+        ------
+        DivergenceError
+            If the new state is not finite.
+
+        """
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            out = np.array(self.step_list(x.tolist(), np.asarray(u, dtype=float).tolist(), dt))
+        else:
+            u = np.asarray(u, dtype=float)
+            out = np.stack(_rk4_components(*x.T, omega_bar(u, self.params), *u.T, self._c,
+                                           self.params.signed_drag, dt), axis=-1)
+        if check and not np.all(np.isfinite(out)):
+            raise DivergenceError('plant state is not finite')
+        return out

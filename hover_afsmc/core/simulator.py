@@ -1,0 +1,191 @@
+"""The offline closed-loop simulator: one run, or a batch of runs at once.
+
+Step k (t_k = k dt): read the reference, let the controller compute u_k from x_k, clip to
+the input limit, pass through the fault model to get the applied f_k, then
+x_{k+1} = RK4(x_k, f_k, dt).  The node graph performs exactly the same sequence.
+"""
+
+from dataclasses import dataclass
+import enum
+
+import numpy as np
+
+from hover_afsmc.core.controllers import make_controller
+from hover_afsmc.core.faults import FaultModel
+from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.reference import SquareWave
+
+#: A state is declared diverged when an angle leaves +-ANGLE_BOUND (rad) or a rate leaves
+#: +-RATE_BOUND (rad/s): far outside the model's small-angle validity (assumption 3).
+ANGLE_BOUND = 1.0
+RATE_BOUND = 20.0
+
+CSV_COLUMNS = ('t', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta',
+               'ref_psi', 'u1', 'u2', 'u3', 'u4', 'f1', 'f2', 'f3', 'f4')
+
+
+class ExitReason(enum.Enum):
+    """Why a run stopped."""
+
+    COMPLETED = 'completed'
+    DIVERGED = 'diverged'
+
+
+def out_of_bounds(x):
+    """Flag where a state (..., 6) is non-finite or beyond the divergence bounds."""
+    x = np.asarray(x)
+    bad = ~np.isfinite(x).all(axis=-1)
+    with np.errstate(invalid='ignore'):
+        bad |= (np.abs(x[..., 0::2]) > ANGLE_BOUND).any(axis=-1)
+        bad |= (np.abs(x[..., 1::2]) > RATE_BOUND).any(axis=-1)
+    return bad
+
+
+@dataclass
+class Trajectory:
+    """A recorded run; row k is step k.
+
+    Attributes
+    ----------
+    t : ndarray (N,), s
+    x : ndarray (N, 6), state at t_k (rad, rad/s)
+    ref : ndarray (N, 3), y_d at t_k (rad)
+    u : ndarray (N, 4), commanded forces at step k (N)
+    f : ndarray (N, 4), applied forces over step k (N)
+    exit_reason : ExitReason
+    controller, scenario : str
+
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    ref: np.ndarray
+    u: np.ndarray
+    f: np.ndarray
+    exit_reason: ExitReason
+    controller: str
+    scenario: str
+
+    def to_csv(self, path):
+        """Write the CSV of :data:`CSV_COLUMNS` at full precision (repr round-trips)."""
+        data = np.column_stack([self.t, self.x, self.ref, self.u, self.f])
+        with open(path, 'w') as fh:
+            fh.write(','.join(CSV_COLUMNS) + '\n')
+            for row in data.tolist():
+                fh.write(','.join(map(repr, row)) + '\n')
+
+    @classmethod
+    def from_csv(cls, path, controller='', scenario=''):
+        """Read a CSV written by :meth:`to_csv`."""
+        with open(path) as fh:
+            header = fh.readline().strip().split(',')
+        if tuple(header) != CSV_COLUMNS:
+            raise ValueError(f'{path}: not a simulate CSV (header {header[:4]}...)')
+        data = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+        return cls(data[:, 0], data[:, 1:7], data[:, 7:10], data[:, 10:14], data[:, 14:18],
+                   ExitReason.COMPLETED, controller, scenario)
+
+
+def run_loop(plant, controller, faults, ref_table, x0, dt, observer=None, single=True):
+    """Run the closed loop for ``len(ref_table)`` steps.
+
+    Parameters
+    ----------
+    plant : HoverPlant
+    controller : Controller
+        Already reset for the batch shape of ``x0``.
+    faults : FaultModel
+    ref_table : ndarray, shape (N, 3)
+        y_d per step (rad); the rates are zero (square waves).
+    x0 : ndarray, shape (6,) or (B, 6)
+    dt : float
+    observer : callable, optional
+        ``observer(k, x, u, f)`` after each step's forces are known.
+    single : bool
+        One run: stop at divergence.  Batch: diverged members are frozen at rest and
+        reported; the others go on.
+
+    Returns
+    -------
+    x : ndarray
+        Final state.
+    steps : int
+        Steps completed (single) or N (batch).
+    diverged_at : ndarray of int, shape (B,) or ()
+        First step whose new state was out of bounds, -1 if none.
+
+    """
+    x = np.array(x0, dtype=float)
+    zero3 = np.zeros(3)
+    f_prev = np.zeros(x.shape[:-1] + (4,))
+    diverged_at = np.full(x.shape[:-1], -1, dtype=np.int64)
+    n = len(ref_table)
+    for k in range(n):
+        u = controller.compute(x, ref_table[k], zero3)
+        f = faults.apply(plant.saturate(u), k * dt, f_prev, dt)
+        if observer is not None:
+            observer(k, x, u, f)
+        if single:
+            nxt = plant.step_list(x.tolist(), f.tolist(), dt)
+            if _list_out_of_bounds(nxt):
+                diverged_at[()] = k
+                return np.array(nxt), k + 1, diverged_at
+            x = np.array(nxt)
+        else:
+            with np.errstate(all='ignore'):
+                x = plant.step(x, f, dt, check=False)
+            bad = out_of_bounds(x)
+            if bad.any():
+                fresh = bad & (diverged_at < 0)
+                diverged_at[fresh] = k
+                x[bad] = 0.0
+        f_prev = f
+    return x, n, diverged_at
+
+
+def _list_out_of_bounds(x):
+    """:func:`out_of_bounds` for one state given as 6 floats."""
+    for i, v in enumerate(x):
+        if not abs(v) <= (RATE_BOUND if i % 2 else ANGLE_BOUND):   # False for NaN
+            return True
+    return False
+
+
+def build(scenario, controller_name, batch_shape=()):
+    """Plant, controller, fault model and reference table for ``scenario``."""
+    dt = scenario.sim.dt
+    plant = HoverPlant(scenario.plant)
+    controller = make_controller(controller_name, scenario.plant, dt,
+                                 scenario.controller_params(controller_name))
+    controller.reset(batch_shape)
+    faults = FaultModel(batch_shape)
+    if not batch_shape:
+        for fault in scenario.faults:
+            faults.schedule(fault)
+    ref_table = SquareWave(scenario.reference).table(scenario.sim.steps, dt)
+    return plant, controller, faults, ref_table
+
+
+def simulate(scenario, controller_name, x0=None):
+    """Simulate one run of ``scenario`` with controller ``controller_name``.
+
+    Returns
+    -------
+    Trajectory
+        ``scenario.sim.steps`` rows, fewer if the state diverged.
+
+    """
+    plant, controller, faults, ref_table = build(scenario, controller_name)
+    n = len(ref_table)
+    xs, us, fs = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4))
+
+    def record(k, x, u, f):
+        xs[k], us[k], fs[k] = x, u, f
+
+    x0 = np.zeros(6) if x0 is None else x0
+    _, steps, div = run_loop(plant, controller, faults, ref_table, x0, scenario.sim.dt,
+                             record)
+    reason = ExitReason.DIVERGED if div >= 0 else ExitReason.COMPLETED
+    t = np.arange(steps) * scenario.sim.dt
+    return Trajectory(t, xs[:steps], ref_table[:steps], us[:steps], fs[:steps], reason,
+                      controller_name, scenario.name)

@@ -1,0 +1,36 @@
+"""Build script of the ament_python package hover_afsmc."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'hover_afsmc'
+
+#: One console script per executable: ``ros2 run hover_afsmc NAME``.
+EXECUTABLES = {
+    'simulate': 'hover_afsmc.cli.simulate:main',
+    'paper_offline': 'hover_afsmc.cli.paper_offline:main',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/config/scenarios', glob('config/scenarios/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='hover_afsmc developers',
+    maintainer_email='hover_afsmc@example.com',
+    description='The Quanser 3-DOF Hover loop with AFSMC and LQR as ROS 2 nodes.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+    },
+)

@@ -1,0 +1,80 @@
+"""One contract, run over every controller behind the shared interface."""
+
+import numpy as np
+import pytest
+
+from hover_afsmc.core.controllers import CONTROLLERS, Controller, make_controller
+from hover_afsmc.core.params import PLANT_PRESETS
+
+DT = 1e-3
+
+
+@pytest.fixture(params=sorted(CONTROLLERS))
+def controller(request):
+    return make_controller(request.param, PLANT_PRESETS['paper'], DT)
+
+
+def _drive(ctrl, n=20, batch=None):
+    rng = np.random.default_rng(11)
+    xs = rng.normal(scale=0.02, size=(n, 6))
+    ref = np.array([0.03, -0.02, 0.01])
+    if batch is not None:
+        xs = np.repeat(xs[:, None, :], batch, axis=1)
+    return np.array([ctrl.compute(x, ref, np.zeros(3)) for x in xs])
+
+
+def test_is_a_controller(controller):
+    assert isinstance(controller, Controller)
+    assert controller.name in CONTROLLERS
+
+
+def test_output_is_four_finite_forces(controller):
+    out = _drive(controller)
+    assert out.shape == (20, 4) and np.all(np.isfinite(out))
+
+
+def test_reset_makes_it_deterministic(controller):
+    a = _drive(controller)
+    controller.reset()
+    b = _drive(controller)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_batch_rows_equal_single_runs(controller):
+    single = _drive(controller)
+    controller.reset((3,))
+    batch = _drive(controller, batch=3)
+    for i in range(3):
+        np.testing.assert_allclose(batch[:, i], single, rtol=0, atol=1e-14)
+
+
+def test_rest_on_target_gives_no_force(controller):
+    out = controller.compute(np.zeros(6), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(out, 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize('axis', [0, 1, 2])
+def test_a_positive_error_gives_a_restoring_torque(controller, axis):
+    ref = np.zeros(3)
+    ref[axis] = 0.02
+    for _ in range(5):
+        u = controller.compute(np.zeros(6), ref, np.zeros(3))
+    nu = controller.allocator.L @ u
+    assert nu[axis] > 0
+    others = [i for i in range(3) if i != axis]
+    np.testing.assert_allclose(nu[others], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('bad', [np.nan, np.inf, -np.inf])
+def test_non_finite_input_raises(controller, bad):
+    x = np.zeros(6)
+    x[3] = bad
+    with pytest.raises(ValueError, match='not finite'):
+        controller.compute(x, np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError):
+        controller.compute(np.zeros(6), np.array([0.0, bad, 0.0]), np.zeros(3))
+
+
+def test_wrong_state_shape_raises(controller):
+    with pytest.raises(ValueError, match='6 entries'):
+        controller.compute(np.zeros(5), np.zeros(3), np.zeros(3))

@@ -1,0 +1,34 @@
+"""Ament-style lint: flake8 (99 columns, single quotes) and pep257 docstrings."""
+
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+TARGETS = [str(ROOT / p) for p in ('hover_afsmc', 'test', 'bench', 'launch', 'setup.py')
+           if (ROOT / p).exists()]
+
+
+def _tool(module):
+    try:
+        __import__(module)
+    except ImportError:
+        pytest.skip(f'{module} is not installed')
+
+
+def test_flake8():
+    _tool('flake8')
+    _tool('flake8_quotes')
+    r = subprocess.run([sys.executable, '-m', 'flake8', '--config', str(ROOT / 'setup.cfg'),
+                        *TARGETS], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_pep257():
+    _tool('pydocstyle')
+    r = subprocess.run([sys.executable, '-m', 'pydocstyle', '--config',
+                        str(ROOT / 'setup.cfg'), *TARGETS], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
