@@ -8,8 +8,13 @@ PACKAGE = 'hover_afsmc'
 
 #: One console script per executable: ``ros2 run hover_afsmc NAME``.
 EXECUTABLES = {
+    'plant_sim': 'hover_afsmc.nodes.plant_sim:main',
+    'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
+    'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
+    'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
     'simulate': 'hover_afsmc.cli.simulate:main',
     'paper_offline': 'hover_afsmc.cli.paper_offline:main',
+    'hover_fault': 'hover_afsmc.cli.fault_client:main',
 }
 
 setup(

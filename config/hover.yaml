@@ -12,7 +12,8 @@
     watchdog_timeout: 0.05    # s without a command before the safe input (realtime)
     status_period: 1.0        # s between steady fault_status messages
     duration: 0.0             # s of plant time, then exit 0; 0 = run until stopped
-    start_delay: 0.0          # s to wait for subscribers before stepping (realtime)
+    start_delay: 0.5          # s after the subscribers match, before the first step
+    wait_for_subscribers: 1   # matched state subscribers to wait for (controller, recorder)
 
 /**/afsmc_controller:
   ros__parameters:

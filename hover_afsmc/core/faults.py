@@ -207,6 +207,13 @@ class FaultModel:
         self.since = np.full(shape, np.nan)
         self._any_pending = False
         self._any_active = False
+        #: Incremented on every change of the fault state (for change notifications).
+        self.version = getattr(self, 'version', -1) + 1
+
+    @property
+    def any_active(self):
+        """True if any actuator is faulty now."""
+        return self._any_active
 
     def schedule(self, fault, index=()):
         """Schedule an :class:`ActuatorFault` (replacing a pending one on that actuator)."""
@@ -216,6 +223,7 @@ class FaultModel:
         self.pending_stuck[j] = np.nan if fault.stuck_at is None else fault.stuck_at
         self.pending_at[j] = fault.at
         self._any_pending = True
+        self.version += 1
 
     def schedule_arrays(self, actuator, mode, lam, stuck, at):
         """Schedule one fault per batch member: arrays of shape (B,); actuator 1..4."""
@@ -226,6 +234,7 @@ class FaultModel:
         self.pending_stuck[rows, cols] = stuck
         self.pending_at[rows, cols] = at
         self._any_pending = True
+        self.version += 1
 
     def clear(self):
         """Return every actuator to normal now and drop pending faults."""
@@ -261,6 +270,7 @@ class FaultModel:
                 self.pending_at = np.where(due, np.inf, self.pending_at)
                 self._any_pending = bool(np.isfinite(self.pending_at).any())
                 self._any_active = bool((self.mode != 0).any())
+                self.version += 1
         if not self._any_active:
             return u
         f = np.where(self.mode == 1, self.lam * u, u)

@@ -1,0 +1,1 @@
+"""The rclpy nodes: thin wrappers that turn messages into arrays and call the core."""

@@ -1,0 +1,217 @@
+"""What every hover_afsmc node shares: parameters from dataclasses, messages, main()."""
+
+from dataclasses import fields
+import enum
+import os
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.params import ParameterError, from_mapping
+
+AXIS_NAMES = ['roll', 'pitch', 'yaw']
+ROTOR_NAMES = ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b']
+
+#: Publishers of the loop's topics: RELIABLE, and a writer history of 1 s at 1 kHz.  A
+#: reliable writer drops a sample that falls out of its history even when a reader has
+#: not acknowledged it, so the depth is what lets a slower reader (the recorder) lag by up
+#: to a second without losing anything.
+PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+#: Subscriptions inside the loop: RELIABLE (lockstep waits on every sample), short queue.
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: Status topics: the last value is what a late joiner wants.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NodeExit(enum.IntEnum):
+    """Exit codes of the node executables."""
+
+    OK = 0
+    BAD_PARAMETER = 2
+    DIVERGED = 3
+    ERROR = 1
+
+
+class StartupError(Exception):
+    """A node cannot start; the message says why (a parameter, a file)."""
+
+
+def ns_to_sec(ns):
+    """Convert integer nanoseconds to seconds."""
+    return ns * 1e-9
+
+
+def step_index(stamp, dt_ns):
+    """Step k of a message stamp (builtin_interfaces/Time) for a period of dt_ns ns."""
+    ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+    return (ns + dt_ns // 2) // dt_ns
+
+
+def stamp_of_step(k, dt_ns, stamp):
+    """Fill ``stamp`` (builtin_interfaces/Time) with the time of step k."""
+    ns = k * dt_ns
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+    return stamp
+
+
+def _ros_value(value):
+    """Return the value to declare for a dataclass default (tuples become lists)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+def declare_dataclass(node, cls, read_only=(), skip=()):
+    """Declare one ROS parameter per field of ``cls``, with the dataclass default.
+
+    Returns the names declared.  A type mismatch in the parameter file raises
+    :class:`StartupError` naming the parameter.
+    """
+    names = []
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        default = _ros_value(getattr(cls, f.name, None))
+        desc = ParameterDescriptor(read_only=f.name in read_only,
+                                   description=f'{cls.__name__}.{f.name}')
+        declare(node, f.name, default, desc)
+        names.append(f.name)
+    return names
+
+
+def declare(node, name, default, descriptor=None):
+    """Declare one parameter; a bad override from the file becomes :class:`StartupError`."""
+    try:
+        node.declare_parameter(name, default, descriptor or ParameterDescriptor())
+    except Exception as exc:   # noqa: B902 - rclpy raises several types here
+        raise StartupError(f'parameter {name!r}: {exc}') from None
+
+
+def values(node, names):
+    """Return the current values of the named parameters as a dict of Python values."""
+    out = {}
+    for name in names:
+        v = node.get_parameter(name).value
+        out[name] = list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v
+    return out
+
+
+def build_dataclass(cls, mapping, what):
+    """``from_mapping`` with the error turned into :class:`StartupError`."""
+    try:
+        return from_mapping(cls, mapping, what)
+    except ParameterError as exc:
+        raise StartupError(str(exc)) from None
+
+
+def validating_callback(node, check):
+    """Make an on-set callback: ``check(changes)`` raises ParameterError to refuse them all."""
+    def callback(params):
+        changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple))
+                            or hasattr(p.value, 'tolist') else p.value) for p in params}
+        try:
+            check(changes)
+        except (ParameterError, ConfigError, StartupError, ValueError, TypeError) as exc:
+            node.get_logger().warning(f'refused parameter change {sorted(changes)}: {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+    return callback
+
+
+def set_joint_state(msg, position=None, velocity=None, effort=None):
+    """Fill the arrays of a preallocated sensor_msgs/JointState (lists or arrays)."""
+    if position is not None:
+        msg.position = position
+    if velocity is not None:
+        msg.velocity = velocity
+    if effort is not None:
+        msg.effort = effort
+    return msg
+
+
+#: Executors a node can spin in, chosen by the environment variable HOVER_EXECUTOR.
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(kind=None):
+    """Return (executor, spin function) for ``kind`` (default ``$HOVER_EXECUTOR``, events).
+
+    ``events``: rclpy's EventsExecutor, driven by ``spin_once`` with a timeout (its
+    ``spin()`` busy-waits in this build).  Measured here it costs about 40 % less CPU than
+    the SingleThreadedExecutor at 1 kHz (``bench/bench_realtime.py``).
+    ``single``: the SingleThreadedExecutor and ``spin()``.
+    """
+    kind = kind or os.environ.get('HOVER_EXECUTOR', 'events')
+    if kind not in EXECUTORS:
+        raise StartupError(f'HOVER_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
+    if kind == 'single':
+        return SingleThreadedExecutor(), lambda ex: ex.spin()
+    from rclpy.experimental import EventsExecutor
+
+    def spin(ex):
+        while rclpy.ok():
+            ex.spin_once(timeout_sec=0.1)
+    return EventsExecutor(), spin
+
+
+def run_node(factory, args=None):
+    """Jazzy ``main()`` idiom: init, build, spin; shut down on Ctrl-C or external shutdown.
+
+    ``factory()`` builds the node; a :class:`StartupError` is printed as one line and
+    exits with :attr:`NodeExit.BAD_PARAMETER`.  A node may set ``exit_code`` and call
+    ``rclpy.try_shutdown()`` (or raise SystemExit) to stop with that code.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = NodeExit.OK
+    try:
+        try:
+            node = factory()
+            executor, spin = make_executor()
+        except StartupError as exc:
+            sys.stderr.write(f'[{_name(factory)}] cannot start: {exc}\n')
+            return int(NodeExit.BAD_PARAMETER)
+        executor.add_node(node)
+        try:
+            spin(executor)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        code = getattr(node, 'exit_code', NodeExit.OK)
+    finally:
+        if node is not None:
+            shutdown = getattr(node, 'on_shutdown', None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return int(code)
+
+
+def _name(factory):
+    return getattr(factory, '__name__', None) or getattr(factory.func, '__name__', 'node')
+
+
+def parameter_to_python(value):
+    """Convert rcl_interfaces/ParameterValue to a Python value (None if NOT_SET)."""
+    kind = value.type
+    if kind == 1:
+        return value.bool_value
+    if kind == 2:
+        return int(value.integer_value)
+    if kind == 3:
+        return float(value.double_value)
+    if kind == 4:
+        return value.string_value
+    arrays = {5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+              8: 'double_array_value', 9: 'string_array_value'}
+    if kind in arrays:
+        return list(getattr(value, arrays[kind]))
+    return None

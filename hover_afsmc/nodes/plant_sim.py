@@ -1,0 +1,461 @@
+"""``plant_sim``: the Hover attitude model stepped at 1 kHz, with the actuator fault injector.
+
+Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` and ``/clock``;
+subscribes to ``rotor_command``; serves ``~/inject_fault`` and ``~/clear_faults``.
+
+Timing modes (parameter ``timing_mode``):
+
+* ``lockstep``: deterministic.  Step k is published (``/clock`` then ``state``); the plant
+  steps only when the ``rotor_command`` stamped with step k has arrived.  If it has not
+  come within ``resend_timeout`` (wall s), step k is published again (late joiners and
+  lost samples); controllers answer a repeated step with their cached command.
+* ``realtime``: the Quanser loop.  A wall-clock timer steps every ``dt`` with the latest
+  command held (ZOH).  Commands are counted as fresh (answering the previous state), late
+  (older) or missing.  With no command for ``watchdog_timeout`` s, the plant applies the
+  safe input (0 N on every rotor: no differential thrust) and says so in ``fault_status``.
+"""
+
+import collections
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult as Result
+from rcl_interfaces.srv import SetParameters
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.faults import FAULT_FIELDS, FaultMode, FaultModel, FaultSpecError
+from hover_afsmc.core.faults import parse_fault
+from hover_afsmc.core.params import ParameterError, PLANT_PRESETS, PlantParams
+from hover_afsmc.core.params import require_finite, require_nonnegative, require_positive
+from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.simulator import out_of_bounds
+from hover_afsmc.nodes.common import AXIS_NAMES, declare, LOOP_QOS, NodeExit, PUB_QOS
+from hover_afsmc.nodes.common import parameter_to_python, ROTOR_NAMES, run_node
+from hover_afsmc.nodes.common import stamp_of_step, StartupError, step_index
+from hover_afsmc.nodes.common import validating_callback
+
+TIMING_MODES = ('lockstep', 'realtime')
+#: The documented safe input of the command watchdog (N per rotor).
+SAFE_INPUT = np.zeros(4)
+
+_PARAMS = {
+    # name: (default, read_only, description)
+    'plant': ('paper', True, 'plant parameter set: ' + ', '.join(sorted(PLANT_PRESETS))),
+    'input_limit': (0.0, True, 'N, per-rotor force limit (13); 0 = none'),
+    'signed_drag': (False, True, 'friction -K w|w| instead of the printed -K w^2'),
+    'dt': (0.001, True, 's, RK4 step'),
+    'timing_mode': ('lockstep', True, 'lockstep or realtime'),
+    'scenario': ('', True, 'scenario name or YAML file; sets plant, dt, duration, faults'),
+    'watchdog_timeout': (0.05, False, 's without a command before the safe input'),
+    'status_period': (1.0, False, 's between steady fault_status messages'),
+    'duration': (0.0, True, 's of plant time to run, then exit 0; 0: the scenario '
+                            'duration (none: until stopped); < 0: until stopped'),
+    'start_delay': (0.5, True, 's to wait after the subscribers are matched (both '
+                               'sides of DDS discovery), then step'),
+    'wait_for_subscribers': (1, True, 'matched state subscribers (controller, '
+                             'recorder, ...) to wait for before the first step'),
+    'resend_timeout': (0.2, False, 'lockstep: wall s before step k is published again'),
+    'stats_period': (1.0, False, 'realtime: s between loop_stats messages'),
+}
+
+
+class PlantSim(Node):
+    """The plant node: thin wrapper of :class:`HoverPlant` and :class:`FaultModel`."""
+
+    def __init__(self):
+        super().__init__('plant_sim')
+        for name, (default, ro, text) in _PARAMS.items():
+            declare(self, name, default, ParameterDescriptor(read_only=ro, description=text))
+        p = {name: self.get_parameter(name).value for name in _PARAMS}
+        self._check_runtime(p)
+        self.scenario = None
+        faults = ()
+        if p['scenario']:
+            try:
+                self.scenario = load_scenario(p['scenario'])
+            except ConfigError as exc:
+                raise StartupError(str(exc)) from None
+            plant_params = self.scenario.plant
+            p['dt'] = self.scenario.sim.dt
+            if p['duration'] == 0.0:
+                p['duration'] = self.scenario.sim.duration
+            faults = self.scenario.faults
+        else:
+            if p['plant'] not in PLANT_PRESETS:
+                raise StartupError(f"parameter 'plant': must be one of "
+                                   f'{sorted(PLANT_PRESETS)}, got {p["plant"]!r}')
+            base = PLANT_PRESETS[p['plant']].__dict__.copy()
+            base.update(input_limit=p['input_limit'], signed_drag=p['signed_drag'])
+            try:
+                plant_params = PlantParams(**base)
+            except ParameterError as exc:
+                raise StartupError(f'parameter {exc}') from None
+        try:
+            self.dt = require_positive('dt', p['dt'])
+            require_finite('duration', p['duration'])
+            require_nonnegative('start_delay', p['start_delay'])
+        except ParameterError as exc:
+            raise StartupError(f'parameter {exc}') from None
+        if p['timing_mode'] not in TIMING_MODES:
+            raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
+                               f'got {p["timing_mode"]!r}')
+        self.mode = p['timing_mode']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else 0
+        self.duration = p['duration'] if p['duration'] > 0 else None
+        self.watchdog_timeout = p['watchdog_timeout']
+        self.resend_timeout = p['resend_timeout']
+        self.start_delay = p['start_delay']
+        self.wait_for_subscribers = p['wait_for_subscribers']
+        self.plant = HoverPlant(plant_params)
+        self.faults = FaultModel()
+        for fault in faults:
+            self.faults.schedule(fault)
+        self.exit_code = NodeExit.OK
+
+        self.k = 0
+        self.x = np.zeros(6)
+        self.f_prev = np.zeros(4)
+        self.started = False
+        self.finished = False
+        self.last_cmd = np.zeros(4)
+        self.last_cmd_k = -1
+        self.last_cmd_wall = None
+        self.watchdog_active = False
+        self.counts = collections.Counter()
+
+        self.pub_state = self.create_publisher(JointState, 'state', PUB_QOS)
+        self.pub_applied = self.create_publisher(JointState, 'applied_thrust', PUB_QOS)
+        self.pub_status = self.create_publisher(DiagnosticArray, 'fault_status', 10)
+        self.pub_stats = self.create_publisher(DiagnosticArray, 'loop_stats', 10)
+        self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
+        self.sub_cmd = self.create_subscription(JointState, 'rotor_command', self._on_command,
+                                                LOOP_QOS)
+        self.create_service(SetParameters, '~/inject_fault', self._on_inject)
+        self.create_service(Trigger, '~/clear_faults', self._on_clear)
+        self.add_on_set_parameters_callback(validating_callback(self, self._check_runtime))
+        self.add_post_set_parameters_callback(self._apply_runtime)
+
+        self._state_msg = JointState(name=list(AXIS_NAMES))
+        self._applied_msg = JointState(name=list(ROTOR_NAMES))
+        self._clock_msg = Clock()
+        self._status_version = None
+        self.create_timer(p['status_period'], self._publish_status)
+        self._periods = collections.deque(maxlen=100000)
+        self._ages = collections.deque(maxlen=100000)
+        self._last_tick = None
+        self._stats_window_start = 0
+        if self.mode == 'realtime':
+            self.create_timer(p['stats_period'], self._publish_stats)
+        self._wait_timer = self.create_timer(0.01, self._try_start)
+        self._first_seen = None
+        self._resend_timer = None
+        what = self.scenario.name if self.scenario else f'plant set {p["plant"]}'
+        self.get_logger().info(
+            f'{what}, {self.mode} mode, dt {self.dt * 1e3:g} ms, '
+            f'{"duration %g s" % self.duration if self.duration else "no end"}, '
+            f'{len(faults)} scheduled fault(s); waiting for a controller')
+
+    # -- parameters -------------------------------------------------------------------
+    def _check_runtime(self, changes):
+        """Validate the parameters that may change while running."""
+        for name in ('watchdog_timeout', 'status_period', 'resend_timeout', 'stats_period'):
+            if name in changes:
+                require_positive(name, changes[name])
+
+    def _apply_runtime(self, params):
+        """Take validated runtime parameters into use."""
+        for prm in params:
+            if prm.name == 'watchdog_timeout':
+                self.watchdog_timeout = prm.value
+            elif prm.name == 'resend_timeout':
+                self.resend_timeout = prm.value
+
+    # -- start ------------------------------------------------------------------------
+    def _try_start(self):
+        """Start stepping once a controller subscribes to state and publishes commands."""
+        if self.started:
+            return
+        # Matched DDS endpoints, not graph entries: a matched reader gets step 0.
+        ready = (self.pub_state.get_subscription_count() >= self.wait_for_subscribers
+                 and self.pub_clock.get_subscription_count() >= 1
+                 and self.sub_cmd.get_publisher_count() >= 1)
+        if not ready:
+            return
+        now = time.monotonic()
+        if self._first_seen is None:
+            self._first_seen = now
+        if now - self._first_seen < self.start_delay:
+            return
+        self.started = True
+        self._wait_timer.cancel()
+        self.get_logger().info('controller found; stepping')
+        self._publish_status()
+        if self.mode == 'lockstep':
+            self._publish_step()
+            self._resend_timer = self.create_timer(self.resend_timeout / 4, self._resend)
+            self._last_publish_wall = time.monotonic()
+        else:
+            self._publish_step()
+            self._last_tick = time.perf_counter()
+            self.create_timer(self.dt, self._tick)
+
+    # -- publishing -------------------------------------------------------------------
+    def _publish_step(self):
+        """Publish /clock and the state of the current step k."""
+        stamp_of_step(self.k, self.dt_ns, self._clock_msg.clock)
+        self.pub_clock.publish(self._clock_msg)
+        msg = self._state_msg
+        stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
+        msg.position = self.x[0::2].tolist()
+        msg.velocity = self.x[1::2].tolist()
+        self.pub_state.publish(msg)
+        self._last_publish_wall = time.monotonic()
+
+    def _apply_and_step(self, command):
+        """Fault model, RK4 step, applied_thrust; returns False if the plant diverged."""
+        f = self.faults.apply(self.plant.saturate(command), self.k * self.dt, self.f_prev,
+                              self.dt)
+        msg = self._applied_msg
+        stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
+        msg.effort = f.tolist()
+        self.pub_applied.publish(msg)
+        x = self.plant.step(self.x, f, self.dt, check=False)
+        self.f_prev = f
+        if self.faults.version != self._status_version:
+            self._publish_status()
+        if out_of_bounds(x):
+            self._diverged(x)
+            return False
+        self.x = x
+        self.k += 1
+        return True
+
+    def _diverged(self, x):
+        """Stop stepping, publish why, and exit with the distinct code."""
+        self.finished = True
+        why = (f'state diverged at t = {self.k * self.dt:.3f} s: '
+               f'{np.array2string(np.asarray(x), precision=3)} beyond the bounds '
+               '(|angle| <= 1 rad, |rate| <= 20 rad/s) or not finite')
+        self.get_logger().error(why)
+        self._publish_status(error=why)
+        self.exit_code = NodeExit.DIVERGED
+        self._stop_soon()
+
+    def _stop_soon(self):
+        """Let the last messages leave, then shut down the context."""
+        self.create_timer(0.3, lambda: rclpy.try_shutdown(context=self.context))
+
+    def _finish_if_done(self):
+        """At the end of the configured duration: log and stop."""
+        if self.steps and self.k >= self.steps and not self.finished:
+            self.finished = True
+            self.get_logger().info(f'run complete: {self.k} steps, t = {self.k * self.dt:g} s; '
+                                   f'{dict(self.counts) or "no late or missing commands"}')
+            self._publish_status()
+            self._stop_soon()
+            return True
+        return False
+
+    # -- lockstep ---------------------------------------------------------------------
+    def _on_command(self, msg):
+        """Take a rotor command: lockstep steps on it; realtime holds it."""
+        if len(msg.effort) != 4:
+            self.counts['malformed_commands'] += 1
+            return
+        j = step_index(msg.header.stamp, self.dt_ns)
+        cmd = np.array(msg.effort, dtype=float)
+        if not np.all(np.isfinite(cmd)):
+            self.counts['non_finite_commands'] += 1
+            return
+        self.last_cmd_wall = time.monotonic()
+        if self.mode == 'realtime':
+            if j >= self.last_cmd_k:
+                self.last_cmd, self.last_cmd_k = cmd, j
+            return
+        if not self.started or self.finished:
+            return
+        if j != self.k:
+            self.counts['stale_commands'] += 1
+            return
+        if self._apply_and_step(cmd) and not self._finish_if_done():
+            self._publish_step()
+
+    def _resend(self):
+        """Lockstep: publish step k again if its command is overdue."""
+        if self.finished:
+            return
+        if time.monotonic() - self._last_publish_wall > self.resend_timeout:
+            self.counts['resent_steps'] += 1
+            self._publish_step()
+
+    # -- realtime ---------------------------------------------------------------------
+    def _tick(self):
+        """Realtime: one step on the wall clock with the latest command held."""
+        if self.finished:
+            return
+        now = time.perf_counter()
+        self._periods.append(now - self._last_tick)
+        self._last_tick = now
+        stale = (self.last_cmd_wall is None
+                 or time.monotonic() - self.last_cmd_wall > self.watchdog_timeout)
+        if stale != self.watchdog_active:
+            self.watchdog_active = stale
+            if stale:
+                self.get_logger().warning(
+                    f'no command for {self.watchdog_timeout * 1e3:g} ms: applying the safe '
+                    'input (0 N on every rotor)')
+            else:
+                self.get_logger().info('commands are back; watchdog released')
+            self._publish_status()
+        if stale:
+            command = SAFE_INPUT
+            self.counts['watchdog_steps'] += 1
+        else:
+            command = self.last_cmd
+            if self.last_cmd_k == self.k:
+                self.counts['fresh'] += 1
+            elif self.last_cmd_k < self.k:
+                self.counts['late'] += 1
+            self._ages.append(self.k - self.last_cmd_k)
+        if self._apply_and_step(command) and not self._finish_if_done():
+            self._publish_step()
+
+    def loop_statistics(self):
+        """Loop statistics since start: rate, period percentiles, fresh share, ages."""
+        periods = np.array(self._periods) if self._periods else np.zeros(1)
+        ages = np.array(self._ages) if self._ages else np.zeros(1)
+        stepped = max(self.k, 1)
+        return {
+            'steps': self.k,
+            'achieved_rate_hz': 1.0 / periods.mean() if periods.mean() > 0 else 0.0,
+            'period_p50_ms': float(np.percentile(periods, 50) * 1e3),
+            'period_p99_ms': float(np.percentile(periods, 99) * 1e3),
+            'period_max_ms': float(periods.max() * 1e3),
+            'period_jitter_ms': float(periods.std() * 1e3),
+            'fresh_share': self.counts['fresh'] / stepped,
+            'late_commands': self.counts['late'],
+            'missing_commands': stepped - self.counts['fresh'] - self.counts['late'],
+            'watchdog_steps': self.counts['watchdog_steps'],
+            'command_age_p50_ms': float(np.percentile(ages, 50) * self.dt * 1e3),
+            'command_age_p99_ms': float(np.percentile(ages, 99) * self.dt * 1e3),
+        }
+
+    def _publish_stats(self):
+        """Publish loop_stats (diagnostic_msgs/DiagnosticArray)."""
+        if not self.started:
+            return
+        stats = self.loop_statistics()
+        status = DiagnosticStatus(name='plant_sim: realtime loop', hardware_id='hover')
+        status.level = DiagnosticStatus.OK if stats['fresh_share'] > 0.99 else \
+            DiagnosticStatus.WARN
+        status.message = (f'{stats["achieved_rate_hz"]:.1f} Hz, p99 period '
+                          f'{stats["period_p99_ms"]:.3f} ms, fresh '
+                          f'{stats["fresh_share"] * 100:.2f} %')
+        status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                         for k, v in stats.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_stats.publish(arr)
+
+    # -- faults -----------------------------------------------------------------------
+    def _on_inject(self, request, response):
+        """Service ~/inject_fault: validate all fields, then schedule, or change nothing."""
+        names = [prm.name for prm in request.parameters]
+        spec = {}
+        try:
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise FaultSpecError(dup[0], 'given more than once')
+            for prm in request.parameters:
+                spec[prm.name] = parameter_to_python(prm.value)
+                if spec[prm.name] is None and prm.name in FAULT_FIELDS:
+                    del spec[prm.name]
+            fault = parse_fault(spec, self.plant.params.input_limit, now=self.k * self.dt,
+                                duration=self.duration)
+        except FaultSpecError as exc:
+            reason = f'refused, nothing changed: {exc}'
+            self.get_logger().warning(f'inject_fault {spec}: {reason}')
+            response.results = [Result(successful=False,
+                                       reason=reason if n == exc.field or exc.field not in names
+                                       else f'not applied: {exc.field} is invalid')
+                                for n in names] or [Result(successful=False, reason=reason)]
+            return response
+        self.faults.schedule(fault)
+        text = f'scheduled {fault.describe()} (plant time now {self.k * self.dt:.3f} s)'
+        self.get_logger().info(text)
+        response.results = [Result(successful=True, reason=text) for _ in names]
+        self._publish_status()
+        return response
+
+    def _on_clear(self, request, response):
+        """Service ~/clear_faults: every actuator back to normal, pending faults dropped."""
+        self.faults.clear()
+        response.success = True
+        response.message = f'all actuators normal from t = {self.k * self.dt:.3f} s'
+        self.get_logger().info(response.message)
+        self._publish_status()
+        return response
+
+    def _publish_status(self, error=None):
+        """Publish fault_status: one status per actuator, the watchdog, any error."""
+        st = self.faults.status()
+        self._status_version = self.faults.version
+        arr = DiagnosticArray()
+        stamp_of_step(self.k, self.dt_ns, arr.header.stamp)
+        levels = {FaultMode.NONE: DiagnosticStatus.OK,
+                  FaultMode.LOSS_OF_EFFECTIVENESS: DiagnosticStatus.WARN,
+                  FaultMode.LOCK_IN_PLACE: DiagnosticStatus.ERROR}
+        for s, rotor in zip(st, ROTOR_NAMES):
+            d = DiagnosticStatus(name=f'plant_sim: actuator u{s["actuator"]} ({rotor})',
+                                 hardware_id='hover', level=levels[s['mode']])
+            d.message = s['mode'].value
+            if s['mode'] is FaultMode.LOSS_OF_EFFECTIVENESS:
+                d.message += f' lambda={s["effectiveness"]:g}'
+            if s['mode'] is FaultMode.LOCK_IN_PLACE:
+                d.message += f' stuck at {s["stuck_at"]:.6g} N'
+            if s['since'] is not None:
+                d.message += f' since {s["since"]:.3f} s'
+            if s['pending_at'] is not None:
+                d.message += f'; a fault is scheduled at {s["pending_at"]:.3f} s'
+            d.values = [KeyValue(key='mode', value=s['mode'].value),
+                        KeyValue(key='effectiveness', value=f'{s["effectiveness"]:.17g}'),
+                        KeyValue(key='stuck_at',
+                                 value='' if s['stuck_at'] is None else f'{s["stuck_at"]:.17g}'),
+                        KeyValue(key='since', value='' if s['since'] is None
+                                 else f'{s["since"]:.9g}'),
+                        KeyValue(key='pending_at', value='' if s['pending_at'] is None
+                                 else f'{s["pending_at"]:.9g}')]
+            arr.status.append(d)
+        wd = DiagnosticStatus(name='plant_sim: command watchdog', hardware_id='hover')
+        if self.watchdog_active and self.started:
+            wd.level = DiagnosticStatus.ERROR
+            wd.message = (f'no command for more than {self.watchdog_timeout * 1e3:g} ms: '
+                          'safe input 0 N on every rotor')
+        else:
+            wd.level = DiagnosticStatus.OK
+            wd.message = 'commands arriving' if self.started else 'waiting for a controller'
+        wd.values = [KeyValue(key='active', value=str(bool(self.watchdog_active
+                                                           and self.started)).lower())]
+        arr.status.append(wd)
+        if error:
+            arr.status.append(DiagnosticStatus(name='plant_sim: state', hardware_id='hover',
+                                               level=DiagnosticStatus.ERROR, message=error))
+        self.pub_status.publish(arr)
+
+
+def main(args=None):
+    """Run the plant_sim node."""
+    return run_node(PlantSim, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""``reference_generator``: the square-wave attitude reference, one sample per plant step.
+
+Driven by ``/clock`` (the plant's time, in both timing modes): on every clock tick it
+publishes ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad,
+velocity dy_d in rad/s) stamped with that time.  The sample of step k is computed from
+t = k dt exactly as the offline simulator does.
+"""
+
+import sys
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.params import ReferenceParams, require_positive
+from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
+from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node, StartupError, step_index
+from hover_afsmc.nodes.common import validating_callback, values
+
+
+class ReferenceGenerator(Node):
+    """Publishes the reference of every plant step."""
+
+    def __init__(self):
+        super().__init__('reference_generator')
+        ro = ParameterDescriptor(read_only=True)
+        declare(self, 'dt', 0.001, ro)
+        declare(self, 'scenario', '', ro)
+        declare(self, 'timing_mode', 'lockstep', ro)
+        self.field_names = declare_dataclass(self, ReferenceParams)
+        scenario = self.get_parameter('scenario').value
+        dt = self.get_parameter('dt').value
+        if scenario:
+            try:
+                sc = load_scenario(scenario)
+            except ConfigError as exc:
+                raise StartupError(str(exc)) from None
+            params, dt = sc.reference, sc.sim.dt
+        else:
+            params = build_dataclass(ReferenceParams, values(self, self.field_names),
+                                     'parameters')
+        try:
+            self.dt = require_positive('dt', dt)
+        except ValueError as exc:
+            raise StartupError(f'parameter {exc}') from None
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.wave = SquareWave(params)
+        self.add_on_set_parameters_callback(validating_callback(self, self._check))
+        self.add_post_set_parameters_callback(self._rebuild)
+        self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
+        self.create_subscription(Clock, '/clock', self._on_clock, LOOP_QOS)
+        self._msg = JointState(name=list(AXIS_NAMES), velocity=[0.0, 0.0, 0.0])
+        self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
+                               f'{params.period} s, dt {self.dt * 1e3:g} ms')
+
+    def _check(self, changes):
+        """Validate a change by building ReferenceParams with it."""
+        merged = values(self, self.field_names)
+        merged.update({k: v for k, v in changes.items() if k in self.field_names})
+        build_dataclass(ReferenceParams, merged, 'parameters')
+
+    def _rebuild(self, params):
+        """Use the new wave parameters from the next sample on."""
+        if any(p.name in self.field_names for p in params):
+            self.wave = SquareWave(build_dataclass(
+                ReferenceParams, values(self, self.field_names), 'parameters'))
+
+    def _on_clock(self, msg):
+        """Publish the reference of the step at this clock time."""
+        k = step_index(msg.clock, self.dt_ns)
+        self._msg.header.stamp = msg.clock
+        self._msg.position = self.wave.position(k * self.dt).tolist()
+        self.pub.publish(self._msg)
+
+
+def main(args=None):
+    """Run the reference_generator node."""
+    return run_node(ReferenceGenerator, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

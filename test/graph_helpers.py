@@ -1,0 +1,27 @@
+"""Start a planned graph and a probe together; always clean up."""
+
+import contextlib
+
+from hover_afsmc.graph.plan import plan_graph
+from hover_afsmc.graph.processes import Graph, ros_env
+from ros_probe import fresh_domain, Probe
+
+
+@contextlib.contextmanager
+def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode='lockstep',
+                  extra=None, start=True):
+    """Yield (graph, probe): the probe listens before the graph starts."""
+    domain = fresh_domain()
+    probe = Probe(domain, topics)
+    extra = dict(extra or {})
+    # The plant waits for the controller and the probe before its first step.
+    extra['plant_sim'] = {'wait_for_subscribers': 2, **extra.get('plant_sim', {})}
+    graph = Graph(plan_graph(controller, scenario, mode, extra=extra), tmp_path / 'logs',
+                  ros_env(domain_id=domain))
+    try:
+        if start:
+            graph.start()
+        yield graph, probe
+    finally:
+        graph.stop()
+        probe.close()

@@ -1,0 +1,94 @@
+"""A test-side rclpy node in its own context and domain: records topics, calls services."""
+
+import collections
+import itertools
+import os
+import threading
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+_DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
+
+
+def fresh_domain():
+    """Return a ROS_DOMAIN_ID not used by another test of this run (10..99)."""
+    return 10 + (next(_DOMAINS) - 10) % 90
+
+
+class Probe:
+    """Subscribe to topics of a namespace and keep every message, on a spinning thread."""
+
+    def __init__(self, domain_id, topics, name='probe'):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context)
+        self.messages = collections.defaultdict(list)
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, msg_type in topics.items():
+            self.node.create_subscription(msg_type, topic,
+                                          lambda m, t=topic: self._keep(t, m), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._stop = False
+        self._thread.start()
+
+    def _keep(self, topic, msg):
+        with self._lock:
+            self.messages[topic].append((time.monotonic(), msg))
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def count(self, topic):
+        """Count the messages received on ``topic`` so far."""
+        with self._lock:
+            return len(self.messages[topic])
+
+    def take(self, topic):
+        """Return a copy of the (wall time, message) pairs received on ``topic``."""
+        with self._lock:
+            return list(self.messages[topic])
+
+    def wait_for(self, predicate, timeout):
+        """Poll ``predicate()`` until true or timeout; returns its last value."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            v = predicate()
+            if v:
+                return v
+            time.sleep(0.02)
+        return predicate()
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        """Call a service and wait for the response (None on timeout)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(request)
+            end = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < end:
+                time.sleep(0.01)
+            return future.result() if future.done() else None
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self):
+        """Stop spinning, destroy the node and shut the context down."""
+        self._stop = True
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def parameters(**fields):
+    """rcl_interfaces/Parameter messages from keyword values (types as Python gives)."""
+    return [Parameter(k, value=v).to_parameter_msg() for k, v in fields.items()]

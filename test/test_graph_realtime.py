@@ -1,0 +1,48 @@
+"""The node graph in realtime mode: 1 kHz on the wall clock, answered, with loop stats."""
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+
+from graph_helpers import running_graph
+
+NS = '/afsmc'
+TOPICS = {f'{NS}/state': JointState, f'{NS}/rotor_command': JointState,
+          f'{NS}/reference': JointState, f'{NS}/loop_stats': DiagnosticArray,
+          f'{NS}/fault_status': DiagnosticArray}
+
+
+def _k(msg):
+    s = msg.header.stamp
+    return (s.sec * 1_000_000_000 + s.nanosec + 500_000) // 1_000_000
+
+
+def test_realtime_loop_runs_at_1khz_answered_with_stats(tmp_path):
+    with running_graph(tmp_path, TOPICS, 'afsmc', 'normal', 'realtime',
+                       extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
+        assert probe.wait_for(lambda: probe.count(f'{NS}/state') > 100, 60), \
+            graph.log_text('afsmc/plant_sim')
+        n0, t0 = probe.count(f'{NS}/state'), time.monotonic()
+        time.sleep(3.0)
+        n1, t1 = probe.count(f'{NS}/state'), time.monotonic()
+        assert probe.wait_for(lambda: probe.count(f'{NS}/loop_stats') >= 2, 5)
+        states = probe.take(f'{NS}/state')
+        cmds = probe.take(f'{NS}/rotor_command')
+        stats = probe.take(f'{NS}/loop_stats')[-1][1]
+        assert all(code is None for code in graph.poll().values()), graph.poll()
+    rate = (n1 - n0) / (t1 - t0)
+    assert 800.0 < rate < 1200.0, rate
+    ks = np.array([_k(m) for _, m in states])
+    assert np.all(np.diff(ks) == 1)                     # one state per 1 ms plant step
+    answered = {_k(m) for _, m in cmds}
+    share = np.mean([k in answered for k in ks[:-5]])
+    assert share > 0.95, share                          # the controller answers each state
+    values = {kv.key: kv.value for kv in stats.status[0].values}
+    for key in ('achieved_rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
+                'period_jitter_ms', 'fresh_share', 'late_commands', 'missing_commands',
+                'command_age_p50_ms', 'command_age_p99_ms'):
+        assert key in values, key
+    assert 800.0 < float(values['achieved_rate_hz']) < 1200.0
+    assert 0.0 <= float(values['fresh_share']) <= 1.0

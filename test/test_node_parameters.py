@@ -1,0 +1,58 @@
+"""Node parameters: validated at start (clear message, exit 2) and on every set."""
+
+import subprocess
+
+import pytest
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+
+from graph_helpers import running_graph
+from hover_afsmc.graph.plan import NodeSpec
+from hover_afsmc.graph.processes import ros_env
+from ros_probe import fresh_domain, parameters
+
+
+@pytest.mark.parametrize('executable, params, needle', [
+    ('plant_sim', {'dt': -0.001}, 'dt must be > 0'),
+    ('plant_sim', {'dt': float('nan')}, 'dt must be a finite number'),
+    ('plant_sim', {'timing_mode': 'fast'}, "'timing_mode': must be one of"),
+    ('plant_sim', {'plant': 'moon'}, "'plant': must be one of"),
+    ('plant_sim', {'scenario': 'nope'}, "unknown scenario 'nope'"),
+    ('plant_sim', {'dt': 'fast'}, "parameter 'dt'"),
+    ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
+    ('afsmc_controller', {'surface': 'round'}, 'surface must be one of'),
+    ('lqr_controller', {'R': [0.01, 0.0, 0.01]}, 'R[1] must be > 0'),
+    ('lqr_controller', {'gain': 'magic'}, "gain must be 'paper' or 'design'"),
+    ('reference_generator', {'period': [0.0, 8.0, 8.0]}, 'period[0] must be > 0'),
+    ('reference_generator', {'amplitude': [float('nan'), 2.0, 0.0]}, 'amplitude[0]'),
+])
+def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):
+    spec = NodeSpec(executable, executable, '/bad', params)
+    r = subprocess.run(spec.command(), capture_output=True, text=True, timeout=60,
+                       env=ros_env(domain_id=fresh_domain()))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert needle in r.stderr, r.stderr
+    assert 'Traceback' not in r.stderr
+
+
+def test_bad_parameter_on_set_is_refused_with_a_reason(tmp_path):
+    topics = {'/afsmc/state': JointState}
+    with running_graph(tmp_path, topics, 'afsmc', 'normal', 'lockstep',
+                       extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
+        assert probe.wait_for(lambda: probe.count('/afsmc/state') > 10, 60)
+        for node, fields, needle in (
+                ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
+                ('afsmc_controller', {'k': [10.0, 0.0, 10.0]}, 'k[1] must be > 0'),
+                ('reference_generator', {'period': [8.0, -1.0, 8.0]}, 'period[1]'),
+                ('plant_sim', {'watchdog_timeout': 0.0}, 'watchdog_timeout must be > 0'),
+                ('plant_sim', {'dt': 0.002}, 'read-only')):
+            resp = probe.call(SetParameters, f'/afsmc/{node}/set_parameters',
+                              SetParameters.Request(parameters=parameters(**fields)))
+            assert resp is not None and not resp.results[0].successful, (node, fields)
+            assert needle in resp.results[0].reason, resp.results[0].reason
+        ok = probe.call(SetParameters, '/afsmc/afsmc_controller/set_parameters',
+                        SetParameters.Request(parameters=parameters(eta=15.0)))
+        assert ok.results[0].successful
+        n = probe.count('/afsmc/state')
+        assert probe.wait_for(lambda: probe.count('/afsmc/state') > n + 50, 30)
+        assert all(c is None for c in graph.poll().values())
