@@ -12,6 +12,8 @@ EXECUTABLES = {
     'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
+    'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
+    'run_experiment': 'hover_afsmc.cli.run_experiment:main',
     'simulate': 'hover_afsmc.cli.simulate:main',
     'paper_offline': 'hover_afsmc.cli.paper_offline:main',
     'hover_fault': 'hover_afsmc.cli.fault_client:main',

@@ -9,15 +9,16 @@ from ros_probe import fresh_domain, Probe
 
 @contextlib.contextmanager
 def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode='lockstep',
-                  extra=None, start=True):
+                  extra=None, start=True, bag_dir=None):
     """Yield (graph, probe): the probe listens before the graph starts."""
     domain = fresh_domain()
     probe = Probe(domain, topics)
     extra = dict(extra or {})
-    # The plant waits for the controller and the probe before its first step.
-    extra['plant_sim'] = {'wait_for_subscribers': 2, **extra.get('plant_sim', {})}
-    graph = Graph(plan_graph(controller, scenario, mode, extra=extra), tmp_path / 'logs',
-                  ros_env(domain_id=domain))
+    # The plant waits for the controller, the recorder (if any) and the probe.
+    wait = 3 if bag_dir is not None else 2
+    extra['plant_sim'] = {'wait_for_subscribers': wait, **extra.get('plant_sim', {})}
+    graph = Graph(plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir),
+                  tmp_path / 'logs', ros_env(domain_id=domain))
     try:
         if start:
             graph.start()

@@ -97,6 +97,17 @@ class HoverPlant:
         lim = self.params.input_limit
         self.input_limit = lim if lim > 0.0 else math.inf
 
+    def torques(self, u):
+        """Body torques of the rotor forces, Gamma_f of (8): shape (..., 4) -> (..., 3), N m.
+
+        ``[l (F_r - F_l), l (F_f - F_b), C_D/K_p (F_r - F_f + F_l - F_b)]``.
+        """
+        u = np.asarray(u, dtype=float)
+        p = self.params
+        return np.stack([p.l * (u[..., 0] - u[..., 2]), p.l * (u[..., 1] - u[..., 3]),
+                         p.yaw_ratio * (u[..., 0] - u[..., 1] + u[..., 2] - u[..., 3])],
+                        axis=-1)
+
     def saturate(self, u):
         """Clip rotor forces to the input limit (13), shape (..., 4), N."""
         if math.isinf(self.input_limit):

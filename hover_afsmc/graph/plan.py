@@ -13,6 +13,9 @@ from typing import Dict, List, Tuple
 from hover_afsmc.core.config import config_dir
 
 CONTROLLER_CHOICES = ('afsmc', 'lqr', 'both')
+#: What each loop's recorder records (relative names; see nodes/mcap_recorder.py).
+RECORDED_TOPICS = ('state', 'reference', 'rotor_command', 'applied_thrust', 'fault_status',
+                   'loop_stats', 'clock')
 TIMING_MODES = ('lockstep', 'realtime')
 
 #: Executable name -> Python module with a ``main()``; the console scripts of setup.py.
@@ -21,6 +24,7 @@ EXECUTABLE_MODULES = {
     'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator',
+    'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder',
 }
 
 
@@ -29,7 +33,7 @@ def _ros_literal(value):
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
-        return value if value else "''"
+        return "'" + value.replace("'", "''") + "'"   # a YAML string, whatever it holds
     if isinstance(value, (list, tuple)):
         return '[' + ','.join(_ros_literal(v) for v in value) + ']'
     return repr(value)
@@ -70,8 +74,14 @@ class NodeSpec:
         return [python or sys.executable, '-c', code] + self.ros_args()
 
 
+def bag_name(scenario, controller):
+    """Return the bag directory name of one closed loop of a run."""
+    stem = pathlib.Path(scenario).stem if scenario.endswith(('.yaml', '.yml')) else scenario
+    return f'{stem}_{controller}'
+
+
 def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_file=None,
-               extra=None):
+               extra=None, bag_dir=None, context_file=None):
     """Plan the processes of one experiment.
 
     Parameters
@@ -85,12 +95,17 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
         The ROS parameter file (default ``config/hover.yaml``).
     extra : dict, optional
         ``executable -> {parameter: value}`` overrides.
+    bag_dir : path, optional
+        Record each loop with an ``mcap_recorder`` into ``bag_dir/<scenario>_<loop>``.
+    context_file : path, optional
+        JSON file of run context for the bags' metadata (scenario, controller and mode
+        are added per loop).
 
     Returns
     -------
     list of NodeSpec
-        Per loop: reference_generator, the controller, plant_sim (started last, so that
-        the others are listening when it begins to step).  Each loop's clock is remapped
+        Per loop: the recorder (if any), reference_generator, the controller, plant_sim
+        (started last; it waits for the controller and the recorder to listen).  Each loop's clock is remapped
         to ``<namespace>/clock`` so that two loops never share one.
 
     """
@@ -107,9 +122,18 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
         remaps = [('/clock', f'{ns}/clock')]
         common = {'scenario': scenario, 'timing_mode': mode}
         sim_time = {'use_sim_time': mode == 'lockstep'}
+        if bag_dir is not None:
+            rec = {'output': str(pathlib.Path(bag_dir) / bag_name(scenario, c)),
+                   'topics': list(RECORDED_TOPICS),
+                   'context_file': str(context_file or ''), 'run_scenario': scenario,
+                   'run_controller': c, 'run_mode': mode, **sim_time}
+            rec.update(extra.get('mcap_recorder', {}))
+            specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, rec, [],
+                                  list(remaps)))
+        plant = {**common, 'wait_for_subscribers': 2 if bag_dir is not None else 1}
         for exe, params in (('reference_generator', {**common, **sim_time}),
                             (f'{c}_controller', {**common, **sim_time}),
-                            ('plant_sim', dict(common))):
+                            ('plant_sim', plant)):
             params.update(extra.get(exe, {}))
             specs.append(NodeSpec(exe, exe, ns, params, [params_file], list(remaps)))
     return specs

@@ -162,11 +162,12 @@ def make_executor(kind=None):
     return EventsExecutor(), spin
 
 
-def run_node(factory, args=None):
+def run_node(factory, args=None, executor=None):
     """Jazzy ``main()`` idiom: init, build, spin; shut down on Ctrl-C or external shutdown.
 
     ``factory()`` builds the node; a :class:`StartupError` is printed as one line and
-    exits with :attr:`NodeExit.BAD_PARAMETER`.  A node may set ``exit_code`` and call
+    exits with :attr:`NodeExit.BAD_PARAMETER`.  ``executor(node)`` may choose the executor
+    kind for the built node (default: :func:`make_executor`'s).  A node may set ``exit_code`` and call
     ``rclpy.try_shutdown()`` (or raise SystemExit) to stop with that code.
     """
     rclpy.init(args=args)
@@ -175,7 +176,7 @@ def run_node(factory, args=None):
     try:
         try:
             node = factory()
-            executor, spin = make_executor()
+            executor, spin = make_executor(executor(node) if executor else None)
         except StartupError as exc:
             sys.stderr.write(f'[{_name(factory)}] cannot start: {exc}\n')
             return int(NodeExit.BAD_PARAMETER)

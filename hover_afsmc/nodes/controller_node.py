@@ -1,7 +1,8 @@
 """``afsmc_controller`` and ``lqr_controller``: one node class around any core controller.
 
 Subscribes to ``state`` and ``reference``; publishes ``rotor_command`` stamped with the
-stamp of the state it answers.  In ``lockstep`` it answers state k only with the reference
+stamp of the state it answers: effort = commanded forces u1..u4 (N) before any fault,
+velocity = the matching signed rotor speeds sign(F) sqrt(|F| / K_p) (rad/s).  In ``lockstep`` it answers state k only with the reference
 of step k (so the loop is deterministic); in ``realtime`` it answers every state at once
 with the latest reference.  A repeated state k (the plant's resend) gets the cached answer,
 so the adaptation of AFSMC runs exactly once per step.
@@ -20,6 +21,7 @@ from sensor_msgs.msg import JointState
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS, make_controller
 from hover_afsmc.core.params import PLANT_PRESETS, require_positive
+from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.common import build_dataclass, declare, declare_dataclass, LOOP_QOS
 from hover_afsmc.nodes.common import PUB_QOS
@@ -145,6 +147,7 @@ class ControllerNode(Node):
                                     throttle_duration_sec=1.0)
             return
         self._msg.header.stamp = stamp
+        self._msg.velocity = rotor_speeds(u, self.plant_params).tolist()
         self._msg.effort = u.tolist()
         self.pub.publish(self._msg)
         self._last_k = k

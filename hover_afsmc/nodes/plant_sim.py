@@ -3,6 +3,13 @@
 Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` and ``/clock``;
 subscribes to ``rotor_command``; serves ``~/inject_fault`` and ``~/clear_faults``.
 
+``state`` (sensor_msgs/JointState, [roll, pitch, yaw]): position (rad), velocity (rad/s),
+effort = the body torques (N m) of the forces applied over the step that led to it.
+``applied_thrust`` ([rotor_r, rotor_f, rotor_l, rotor_b]): effort = forces applied over
+the step (N) after the fault model, velocity = the matching signed rotor speeds (rad/s).
+Every array is filled: an empty float64 sequence is serialized by Fast CDR with padding
+that some bag readers (rosbags) refuse.
+
 Timing modes (parameter ``timing_mode``):
 
 * ``lockstep``: deterministic.  Step k is published (``/clock`` then ``state``); the plant
@@ -34,7 +41,7 @@ from hover_afsmc.core.faults import FAULT_FIELDS, FaultMode, FaultModel, FaultSp
 from hover_afsmc.core.faults import parse_fault
 from hover_afsmc.core.params import ParameterError, PLANT_PRESETS, PlantParams
 from hover_afsmc.core.params import require_finite, require_nonnegative, require_positive
-from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import out_of_bounds
 from hover_afsmc.nodes.common import AXIS_NAMES, declare, LOOP_QOS, NodeExit, PUB_QOS
@@ -217,6 +224,7 @@ class PlantSim(Node):
         stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
         msg.position = self.x[0::2].tolist()
         msg.velocity = self.x[1::2].tolist()
+        msg.effort = self.plant.torques(self.f_prev).tolist()
         self.pub_state.publish(msg)
         self._last_publish_wall = time.monotonic()
 
@@ -226,6 +234,7 @@ class PlantSim(Node):
                               self.dt)
         msg = self._applied_msg
         stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
+        msg.velocity = rotor_speeds(f, self.plant.params).tolist()
         msg.effort = f.tolist()
         self.pub_applied.publish(msg)
         x = self.plant.step(self.x, f, self.dt, check=False)

@@ -2,7 +2,7 @@
 
 Driven by ``/clock`` (the plant's time, in both timing modes): on every clock tick it
 publishes ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad,
-velocity dy_d in rad/s) stamped with that time.  The sample of step k is computed from
+velocity dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped with that time.  The sample of step k is computed from
 t = k dt exactly as the offline simulator does.
 """
 
@@ -53,7 +53,8 @@ class ReferenceGenerator(Node):
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
         self.create_subscription(Clock, '/clock', self._on_clock, LOOP_QOS)
-        self._msg = JointState(name=list(AXIS_NAMES), velocity=[0.0, 0.0, 0.0])
+        self._msg = JointState(name=list(AXIS_NAMES), velocity=[0.0, 0.0, 0.0],
+                               effort=[0.0, 0.0, 0.0])
         self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
                                f'{params.period} s, dt {self.dt * 1e3:g} ms')
 

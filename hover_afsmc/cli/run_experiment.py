@@ -1,0 +1,199 @@
+"""``run_experiment``: one scenario through the ROS graph, recorded, one bag per loop.
+
+Starts mcap_recorder, reference_generator, the controller(s) and plant_sim as separate
+processes (the plan of :func:`hover_afsmc.graph.plan.plan_graph`), shows progress from
+the plants' ``fault_status`` (stamped with plant time), stops everything cleanly when the
+plants finish, and leaves ``DIR/<scenario>_<controller>/`` bags.
+
+Exit codes: 0 every loop completed and every bag was finished; 1 a process failed or the
+run timed out; 2 bad arguments; 3 a plant diverged; 130 interrupted (bags finished).
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import signal
+import sys
+import time
+
+from hover_afsmc import __version__
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
+from hover_afsmc.graph.processes import Graph, ros_env
+from hover_afsmc.nodes.mcap_recorder import source_revision
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        """Print one line and exit 2."""
+        sys.stderr.write(f'{self.prog}: error: {message}\n')
+        sys.exit(2)
+
+
+def build_parser():
+    """Command-line parser of ``run_experiment``."""
+    p = _Parser(prog='run_experiment', description=__doc__.split('\n')[0])
+    p.add_argument('--scenario', required=True, help='scenario name or YAML file')
+    p.add_argument('--controller', choices=CONTROLLER_CHOICES, default='both')
+    p.add_argument('--mode', choices=TIMING_MODES, default='lockstep')
+    p.add_argument('--out', required=True, help='directory for the bags and logs')
+    p.add_argument('--duration', type=float, help='s of plant time (default: the scenario)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0); discovery is '
+                        'localhost-only unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise')
+    p.add_argument('--params-file', help='ROS parameter file (default config/hover.yaml)')
+    p.add_argument('--timeout', type=float, help='wall s before giving up (default: '
+                                                 '20 x duration + 60)')
+    p.add_argument('--quiet', action='store_true', help='no progress line')
+    return p
+
+
+class _Progress:
+    """A one-line progress display fed by the plants' fault_status stamps."""
+
+    def __init__(self, loops, domain_id, duration, quiet):
+        self.duration = duration
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self.times = {c: 0.0 for c in loops}
+        self._last = 0.0
+        self._node = None
+        try:
+            import rclpy
+            from diagnostic_msgs.msg import DiagnosticArray
+            self._rclpy = rclpy
+            self._ctx = rclpy.Context()
+            rclpy.init(context=self._ctx, domain_id=domain_id)
+            self._node = rclpy.create_node('run_experiment_progress', context=self._ctx)
+            for c in loops:
+                self._node.create_subscription(
+                    DiagnosticArray, f'/{c}/fault_status',
+                    lambda m, c=c: self._on_status(c, m), 10)
+            from rclpy.executors import SingleThreadedExecutor
+            self._ex = SingleThreadedExecutor(context=self._ctx)
+            self._ex.add_node(self._node)
+        except Exception:   # noqa: B902 - progress is optional, never fatal
+            self._node = None
+
+    def _on_status(self, loop, msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.times[loop] = max(self.times[loop], t)
+
+    def __call__(self):
+        """Spin briefly and redraw at most twice a second."""
+        if self._node is not None:
+            self._ex.spin_once(timeout_sec=0.0)
+        now = time.monotonic()
+        if self.quiet or now - self._last < (0.5 if self.tty else 5.0):
+            return
+        self._last = now
+        parts = [f'{c} {t:6.2f}/{self.duration:g} s' for c, t in self.times.items()]
+        line = '  plant time: ' + ', '.join(parts)
+        sys.stderr.write(f'\r{line}   ' if self.tty else f'{line}\n')
+        sys.stderr.flush()
+
+    def close(self):
+        """End the progress line and the progress node."""
+        if not self.quiet and self.tty:
+            sys.stderr.write('\n')
+        if self._node is not None:
+            self._node.destroy_node()
+            self._rclpy.try_shutdown(context=self._ctx)
+
+
+def run(args):
+    """Run one experiment; return the exit code."""
+    try:
+        scenario = load_scenario(args.scenario, args.params_file)
+    except ConfigError as exc:
+        sys.stderr.write(f'run_experiment: error: {exc}\n')
+        return 2
+    duration = args.duration if args.duration is not None else scenario.sim.duration
+    if not duration > 0:
+        sys.stderr.write('run_experiment: error: --duration must be > 0\n')
+        return 2
+    out = pathlib.Path(args.out)
+    loops = ('afsmc', 'lqr') if args.controller == 'both' else (args.controller,)
+    for c in loops:
+        bag = out / bag_name(args.scenario, c)
+        if bag.exists():
+            sys.stderr.write(f'run_experiment: error: {bag} exists; choose another --out '
+                             'or remove it\n')
+            return 2
+    domain = args.domain_id if args.domain_id is not None else int(
+        os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    context = {'scenario_parameters': scenario.as_dict(), 'package_version': __version__,
+               'source_revision': source_revision(), 'duration': duration,
+               'started_at': time.strftime('%Y-%m-%dT%H:%M:%S%z')}
+    (out / 'logs').mkdir(parents=True, exist_ok=True)
+    context_file = out / 'logs' / 'context.json'
+    context_file.write_text(json.dumps(context, indent=1, sort_keys=True))
+    specs = plan_graph(args.controller, args.scenario, args.mode, args.params_file,
+                       extra={'plant_sim': {'duration': duration}}, bag_dir=out,
+                       context_file=context_file)
+    graph = Graph(specs, out / 'logs', ros_env(domain_id=domain))
+    progress = _Progress(loops, domain, duration, args.quiet)
+    timeout = args.timeout or 20 * duration + 60
+    plants = [f'{c}/plant_sim' for c in loops]
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda *a: interrupted.append(True))
+    signal.signal(signal.SIGTERM, lambda *a: interrupted.append(True))
+    code = 0
+    t0 = time.monotonic()
+    print(f'run_experiment: {scenario.name}, {args.controller}, {args.mode}, {duration:g} s '
+          f'of plant time, domain {domain} -> {out}', flush=True)
+    try:
+        graph.start()
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not interrupted:
+            codes = graph.poll()
+            if all(codes[p] is not None for p in plants):
+                break
+            dead = [k for k, v in codes.items() if v is not None and k not in plants]
+            if dead:
+                sys.stderr.write(f'\nrun_experiment: {dead[0]} exited early with code '
+                                 f'{codes[dead[0]]}; see {graph.log_dir}\n')
+                code = 1
+                break
+            progress()
+            time.sleep(0.05)
+        else:
+            if not interrupted:
+                sys.stderr.write(f'\nrun_experiment: timed out after {timeout:g} s\n')
+                code = 1
+    finally:
+        progress.close()
+        codes = graph.stop()
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        sys.stderr.write('run_experiment: interrupted; every process stopped, bags '
+                         'finished\n')
+        return 130
+    plant_codes = {p: codes.get(p) for p in plants}
+    if any(v == 3 for v in plant_codes.values()):
+        code = 3
+    elif code == 0 and any(v != 0 for v in plant_codes.values()):
+        code = 1
+    bad_rec = {k: v for k, v in codes.items() if k.endswith('mcap_recorder') and v != 0}
+    if bad_rec and code == 0:
+        code = 1
+    wall = time.monotonic() - t0
+    for c in loops:
+        bag = out / bag_name(args.scenario, c)
+        ok = (bag / 'metadata.yaml').exists()
+        print(f'  {c}: plant exit {plant_codes[f"{c}/plant_sim"]}, bag '
+              f'{"complete" if ok else "MISSING"}: {bag}')
+    print(f'run_experiment: {"done" if code == 0 else "FAILED (code %d)" % code} in '
+          f'{wall:.1f} s wall ({duration / wall:.2f}x real time incl. start-up)')
+    return code
+
+
+def main(argv=None):
+    """Entry point."""
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,317 @@
+"""rosbag2 bags in MCAP: a writer of serialized messages, a reader, and a recovery tool.
+
+A bag is a directory ``<dir>/`` with ``metadata.yaml`` and ``<name>_0.mcap``, the layout
+of a Jazzy ``ros2 bag record -s mcap``.  The MCAP has profile ``ros2``, one ``ros2msg``
+schema per type (the full definition text), ``cdr`` channels carrying the QoS metadata
+rosbag2 writes, zstd-compressed chunks and a summary with statistics.  Messages are
+written exactly as they came off the wire: no decode, no re-encode.
+
+If the writer is killed, every chunk already written stays readable:
+:func:`recover` rebuilds a complete bag from them.
+"""
+
+import io
+import json
+import os
+import pathlib
+import struct
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+import yaml
+
+from hover_afsmc.recording.msgdefs import message_definition, type_hash
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+ROSBAG2_VERSION = 9
+
+
+class BagError(ValueError):
+    """A file is not a readable bag; the message names the file and the problem."""
+
+
+def qos_yaml(reliability='reliable', durability='volatile', depth=1000,
+             history='keep_last'):
+    """Return the offered_qos_profiles YAML text rosbag2 stores per channel (a list)."""
+    def infinite():   # a fresh mapping each time: shared ones would become YAML anchors
+        return {'sec': 9223372036, 'nsec': 854775807}
+    profile = {'history': history, 'depth': depth, 'reliability': reliability,
+               'durability': durability, 'deadline': infinite(), 'lifespan': infinite(),
+               'liveliness': 'automatic', 'liveliness_lease_duration': infinite(),
+               'avoid_ros_namespace_conventions': False}
+    return dump_yaml([profile]).strip()
+
+
+class BagWriter:
+    """Write serialized ROS 2 messages into a rosbag2 MCAP bag directory.
+
+    Parameters
+    ----------
+    directory : path
+        Created; must not hold a bag already.
+    chunk_size : int
+        Bytes per chunk before compression.  On SIGKILL, at most the messages of the
+        chunk being filled are lost (plus what the OS had not written).
+    compression : str
+        ``zstd`` (default), ``lz4`` or ``none``.
+
+    """
+
+    def __init__(self, directory, chunk_size=262144, compression='zstd', library=''):
+        self.directory = pathlib.Path(directory)
+        if (self.directory / 'metadata.yaml').exists():
+            raise BagError(f'{self.directory}: already holds a bag')
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.name = self.directory.name
+        self.path = self.directory / f'{self.name}_0.mcap'
+        self._file = open(self.path, 'wb')
+        comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                'none': CompressionType.NONE}[compression]
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
+        self._writer.start(profile='ros2', library=library or 'hover_afsmc')
+        self._schemas = {}
+        self.topics = {}          # topic -> dict(type, channel, count, qos)
+        self.first_ns = None
+        self.last_ns = None
+        self.count = 0
+        self.custom_data = {}
+        self._finished = False
+
+    def add_topic(self, topic, type_name, qos=None):
+        """Register a topic of ROS type ``pkg/msg/Type``; returns its channel id."""
+        if topic in self.topics:
+            return self.topics[topic]['channel']
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding='ros2msg',
+                data=message_definition(type_name).encode())
+        qos = qos or qos_yaml()
+        channel = self._writer.register_channel(
+            topic=topic, message_encoding='cdr', schema_id=self._schemas[type_name],
+            metadata={'offered_qos_profiles': qos, 'topic_type_hash': type_hash(type_name)})
+        self.topics[topic] = {'type': type_name, 'channel': channel, 'count': 0, 'qos': qos}
+        return channel
+
+    def write(self, topic, data, log_time_ns, publish_time_ns=None):
+        """Append one serialized message (bytes) to ``topic`` at ``log_time_ns``."""
+        entry = self.topics[topic]
+        entry['count'] += 1
+        self._writer.add_message(channel_id=entry['channel'], log_time=log_time_ns,
+                                 data=data, sequence=entry['count'],
+                                 publish_time=log_time_ns if publish_time_ns is None
+                                 else publish_time_ns)
+        self.count += 1
+        if self.first_ns is None or log_time_ns < self.first_ns:
+            self.first_ns = log_time_ns
+        if self.last_ns is None or log_time_ns > self.last_ns:
+            self.last_ns = log_time_ns
+
+    def flush(self):
+        """Push what the writer has emitted to the OS (a finished chunk survives SIGKILL)."""
+        if not self._finished:
+            self._file.flush()
+
+    def add_metadata(self, name, data):
+        """Store a MCAP metadata record (string -> string)."""
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
+    def finish(self):
+        """Write the last chunk, the summary, the footer and metadata.yaml."""
+        if self._finished:
+            return
+        self._finished = True
+        info = self.bag_info()
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(
+            info['rosbag2_bagfile_information'])})
+        self._writer.finish()
+        self._file.close()
+        write_metadata(self.directory, info)
+
+    def bag_info(self):
+        """Return the metadata.yaml content for what was written."""
+        return make_info([(t, e['type'], e['qos'], e['count']) for t, e in self.topics.items()],
+                         self.path.name, self.first_ns or 0, self.last_ns or 0, self.count,
+                         self.custom_data)
+
+
+def make_info(topics, file_name, first_ns, last_ns, count, custom_data=None):
+    """Build the rosbag2 (version 9) metadata for one MCAP file."""
+    duration = max(0, last_ns - first_ns)
+    return {'rosbag2_bagfile_information': {
+        'version': ROSBAG2_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': first_ns},
+        'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': t, 'type': ty, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': yaml.safe_load(q),
+                                'type_description_hash': type_hash(ty)},
+             'message_count': n}
+            for t, ty, q, n in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [file_name],
+        'files': [{'path': file_name, 'starting_time': {'nanoseconds_since_epoch': first_ns},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'custom_data': dict(custom_data or {}),
+        'ros_distro': 'jazzy',
+    }}
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """A YAML dumper that writes repeated mappings out instead of as anchors."""
+
+    def ignore_aliases(self, data):
+        """Never alias."""
+        return True
+
+
+def dump_yaml(data):
+    """Dump YAML without anchors and aliases, in insertion order."""
+    return yaml.dump(data, Dumper=_NoAliasDumper, sort_keys=False, default_flow_style=False)
+
+
+def write_metadata(directory, info):
+    """Write metadata.yaml atomically (a reader never sees half a file)."""
+    path = pathlib.Path(directory) / 'metadata.yaml'
+    tmp = path.with_suffix('.yaml.tmp')
+    tmp.write_text(dump_yaml(info))
+    os.replace(tmp, path)
+
+
+# -- reading ---------------------------------------------------------------------------
+
+def mcap_path(path):
+    """Return the MCAP file of a bag directory or the path itself; raise BagError if none."""
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise BagError(f'{p}: no such file or directory')
+    if p.is_dir():
+        files = sorted(p.glob('*.mcap'))
+        if not files:
+            raise BagError(f'{p}: a directory without a .mcap file, not a bag')
+        return files[0]
+    return p
+
+
+def check_mcap(path):
+    """Raise :class:`BagError` unless ``path`` is a complete MCAP file of profile ros2."""
+    path = mcap_path(path)
+    size = path.stat().st_size
+    if size == 0:
+        raise BagError(f'{path}: empty file')
+    with open(path, 'rb') as fh:
+        head = fh.read(len(MCAP_MAGIC))
+        if head != MCAP_MAGIC:
+            raise BagError(f'{path}: not an MCAP file (no MCAP magic at the start)')
+        fh.seek(max(0, size - len(MCAP_MAGIC)))
+        tail = fh.read()
+    if tail != MCAP_MAGIC:
+        raise BagError(f'{path}: truncated (no MCAP footer); the recorder was probably '
+                       f'killed. Run bag_recover {path.parent if path.parent.name else path} '
+                       'to rebuild it from its complete chunks')
+    try:
+        with open(path, 'rb') as fh:
+            reader = make_reader(fh)
+            header = reader.get_header()
+            summary = reader.get_summary()
+    except (McapError, struct.error, ValueError, EOFError) as exc:
+        raise BagError(f'{path}: corrupt MCAP: {exc}') from None
+    if header.profile != 'ros2':
+        raise BagError(f'{path}: MCAP profile is {header.profile!r}, not ros2: not a ROS 2 bag')
+    if summary is None:
+        raise BagError(f'{path}: MCAP without a summary')
+    return path
+
+
+def bag_topics(path):
+    """Return {topic: (type, message count)} of a complete bag."""
+    path = check_mcap(path)
+    with open(path, 'rb') as fh:
+        summary = make_reader(fh).get_summary()
+    counts = summary.statistics.channel_message_counts if summary.statistics else {}
+    return {ch.topic: (summary.schemas[ch.schema_id].name, counts.get(cid, 0))
+            for cid, ch in summary.channels.items()}
+
+
+def read_raw(path, topics=None):
+    """Yield (topic, type name, log_time_ns, data bytes) in log-time order."""
+    path = check_mcap(path)
+    with open(path, 'rb') as fh:
+        reader = make_reader(fh)
+        for schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics else None, log_time_order=True):
+            yield channel.topic, schema.name, message.log_time, message.data
+
+
+def read_metadata(path):
+    """Return the MCAP metadata records of a bag as {name: {key: value}}."""
+    path = check_mcap(path)
+    with open(path, 'rb') as fh:
+        return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
+
+
+def recover(path, out_dir=None):
+    """Rebuild a complete bag from the complete chunks of a truncated MCAP.
+
+    Parameters
+    ----------
+    path : path
+        A bag directory or its ``.mcap``.
+    out_dir : path, optional
+        Directory of the recovered bag (default ``<bag>_recovered`` beside it).
+
+    Returns
+    -------
+    (pathlib.Path, int)
+        The recovered bag directory and the number of messages saved.
+
+    """
+    src = mcap_path(path)
+    raw = src.read_bytes()
+    if not raw.startswith(MCAP_MAGIC):
+        raise BagError(f'{src}: not an MCAP file (no MCAP magic at the start)')
+    out = pathlib.Path(out_dir) if out_dir else src.parent.with_name(
+        f'{src.parent.name}_recovered')
+    schemas, channels, messages, metadata = {}, {}, [], []
+    stream = StreamReader(io.BytesIO(raw), skip_magic=False, emit_chunks=False)
+    try:
+        for record in stream.records:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                messages.append(record)
+            elif type(record).__name__ == 'Metadata':
+                metadata.append(record)
+    except Exception:   # noqa: B902 - the cut tail fails to parse in many ways (struct,
+        pass            # EOF, zstd): everything read before it is complete and kept.
+    writer = BagWriter(out)
+    by_topic = {}
+    for cid, ch in channels.items():
+        schema = schemas.get(ch.schema_id)
+        if schema is None:
+            continue
+        qos = ch.metadata.get('offered_qos_profiles')
+        writer.add_topic(ch.topic, schema.name, qos)
+        by_topic[cid] = ch.topic
+    for m in metadata:
+        if m.name != 'rosbag2':
+            writer.add_metadata(m.name, m.metadata)
+    messages.sort(key=lambda m: m.log_time)
+    for m in messages:
+        if m.channel_id in by_topic:
+            writer.write(by_topic[m.channel_id], m.data, m.log_time, m.publish_time)
+    writer.custom_data['recovered_from'] = str(src)
+    writer.finish()
+    return out, len(messages)
+
+
+def context_json(data):
+    """Serialize a run-context value for a metadata record."""
+    return data if isinstance(data, str) else json.dumps(data, sort_keys=True)
