@@ -127,13 +127,14 @@ def run(args):
     context = {'scenario_parameters': scenario.as_dict(), 'package_version': __version__,
                'source_revision': source_revision(), 'duration': duration,
                'started_at': time.strftime('%Y-%m-%dT%H:%M:%S%z')}
-    (out / 'logs').mkdir(parents=True, exist_ok=True)
-    context_file = out / 'logs' / 'context.json'
+    log_dir = out / 'logs' / pathlib.Path(args.scenario).stem
+    log_dir.mkdir(parents=True, exist_ok=True)
+    context_file = log_dir / 'context.json'
     context_file.write_text(json.dumps(context, indent=1, sort_keys=True))
     specs = plan_graph(args.controller, args.scenario, args.mode, args.params_file,
                        extra={'plant_sim': {'duration': duration}}, bag_dir=out,
                        context_file=context_file)
-    graph = Graph(specs, out / 'logs', ros_env(domain_id=domain))
+    graph = Graph(specs, log_dir, ros_env(domain_id=domain))
     progress = _Progress(loops, domain, duration, args.quiet)
     timeout = args.timeout or 20 * duration + 60
     plants = [f'{c}/plant_sim' for c in loops]

@@ -127,13 +127,17 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
         u_rms = np.sqrt(np.mean(traj.u[mask] ** 2)) if mask.any() else math.nan
         out[f'effort_rms_{wname}'] = float(u_rms)
         out[f'effort_int_{wname}'] = float(np.sum(traj.u[mask] ** 2) * dt)
-    if healthy is not None and t_fault is not None:
-        n = min(len(t), len(healthy.t))
-        dev = traj.x[:n, 0::2] - healthy.x[:n, 0::2]
-        post = window_mask(t[:n], t_fault, None)
-        stats = error_stats(t[:n], dev, post, dt)
+    if healthy is not None and t_fault is not None and len(t):
+        # Pair the samples by step (a recorded run may miss some), not by row.
+        k_run = np.rint(t / dt).astype(np.int64)
+        k_h = np.rint(healthy.t / dt).astype(np.int64)
+        common, i_run, i_h = np.intersect1d(k_run, k_h, return_indices=True)
+        dev = traj.x[i_run, 0::2] - healthy.x[i_h, 0::2]
+        tc = common * dt
+        post = window_mask(tc, t_fault, None)
+        stats = error_stats(tc, dev, post, dt)
         for stat, values in stats.items():
             for axis, v in zip(AXES, values):
                 out[f'dev_{stat}_{axis}'] = float(v)
-        out['recovery_time'] = recovery_time(t[:n], dev, t_fault)
+        out['recovery_time'] = recovery_time(tc, dev, t_fault)
     return out

@@ -82,17 +82,23 @@ class Graph:
         if p.poll() is None:
             p.send_signal(sig)
 
-    def stop_one(self, key, timeout=5.0):
-        """Stop one child: SIGINT, then SIGTERM, then SIGKILL; returns its exit code."""
+    def stop_one(self, key, timeout=5.0, interrupted=False):
+        """Stop one child: SIGINT, then SIGTERM, then SIGKILL; returns its exit code.
+
+        ``interrupted``: SIGINT was sent already; a second one would interrupt the
+        child's own clean shutdown (a recorder finishing its bag), so it is not repeated.
+        """
         p = self.procs[key]
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0),
-                          (signal.SIGKILL, 2.0)):
+        steps = ((None if interrupted else signal.SIGINT, timeout), (signal.SIGTERM, 3.0),
+                 (signal.SIGKILL, 2.0))
+        for sig, wait in steps:
             if p.poll() is not None:
                 break
-            try:
-                p.send_signal(sig)
-            except ProcessLookupError:
-                break
+            if sig is not None:
+                try:
+                    p.send_signal(sig)
+                except ProcessLookupError:
+                    break
             try:
                 p.wait(wait)
             except subprocess.TimeoutExpired:
@@ -112,7 +118,7 @@ class Graph:
                     self.procs[k].send_signal(signal.SIGINT)
                 except ProcessLookupError:
                     pass
-        return {k: self.stop_one(k, timeout) for k in order}
+        return {k: self.stop_one(k, timeout, interrupted=True) for k in order}
 
     def log_text(self, key):
         """Return the log of one child so far."""

@@ -82,7 +82,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS)
         self.create_subscription(JointState, 'reference', self._on_reference, LOOP_QOS)
         self._msg = JointState(name=list(ROTOR_NAMES))
-        self._ref_k = -1
+        self._refs = {}               # step -> (position, velocity), a few steps at most
         self._ref_pos = np.zeros(3)
         self._ref_vel = np.zeros(3)
         self._pending = None
@@ -109,14 +109,19 @@ class ControllerNode(Node):
         self.get_logger().warning('design parameters changed: controller rebuilt and reset')
 
     def _on_reference(self, msg):
-        """Hold the latest reference; answer a state that waited for it."""
+        """Keep the reference by step; answer a state that waited for it."""
         if len(msg.position) != 3:
             return
-        self._ref_k = step_index(msg.header.stamp, self.dt_ns)
-        self._ref_pos = np.array(msg.position, dtype=float)
-        self._ref_vel = (np.array(msg.velocity, dtype=float) if len(msg.velocity) == 3
-                         else np.zeros(3))
-        if self._pending is not None and self._pending[0] == self._ref_k:
+        k = step_index(msg.header.stamp, self.dt_ns)
+        vel = (np.array(msg.velocity, dtype=float) if len(msg.velocity) == 3
+               else np.zeros(3))
+        self._refs[k] = (np.array(msg.position, dtype=float), vel)
+        if len(self._refs) > 64:
+            for old in sorted(self._refs)[:-32]:
+                del self._refs[old]
+        if self.mode == 'realtime':
+            self._ref_pos, self._ref_vel = self._refs[max(self._refs)]
+        if self._pending is not None and self._pending[0] in self._refs:
             k, x, stamp = self._pending
             self._pending = None
             self._answer(k, x, stamp)
@@ -132,13 +137,15 @@ class ControllerNode(Node):
         x = np.empty(6)
         x[0::2] = msg.position
         x[1::2] = msg.velocity
-        if self.mode == 'lockstep' and self._ref_k != k:
+        if self.mode == 'lockstep' and k not in self._refs:
             self._pending = (k, x, msg.header.stamp)
             return
         self._answer(k, x, msg.header.stamp)
 
     def _answer(self, k, x, stamp):
         """Compute and publish the command for step k."""
+        if self.mode == 'lockstep':
+            self._ref_pos, self._ref_vel = self._refs[k]
         try:
             u = self.controller.compute(x, self._ref_pos, self._ref_vel)
         except ValueError as exc:

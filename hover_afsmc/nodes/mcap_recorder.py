@@ -12,12 +12,15 @@ chunk written so far can be read back with ``bag_recover``.
 
 import importlib
 import json
+import signal
+import struct
 import subprocess
 import sys
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from hover_afsmc import __version__
 from hover_afsmc.nodes.common import declare, run_node, StartupError
@@ -34,8 +37,10 @@ LOOP_TOPIC_TYPES = {
 #: The topics run_experiment records per loop (relative to the loop's namespace).
 LOOP_TOPICS = tuple(LOOP_TOPIC_TYPES)
 
-#: Reader QoS: every sample (RELIABLE) with a deep queue, so a burst never drops one.
-RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+#: Reader QoS: every sample (RELIABLE), and KEEP_ALL so that a full reader queue holds
+#: samples back (unacknowledged) instead of overwriting the oldest: nothing is lost
+#: while the writer's own history (1000 samples) lasts.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
@@ -119,6 +124,10 @@ class McapRecorder(Node):
         self.subs = {}
         self.counts = {}
         self._clock = self.get_clock()
+        # Lockstep flow control: tell the plant how far the bag has got (every 100 states).
+        self.pub_progress = self.create_publisher(Clock, 'record_progress', 10)
+        self._progress = Clock()
+        self._state_topic = self.resolve_topic_name('state')
         self.create_timer(self.get_parameter('flush_period').value, self.writer.flush)
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
@@ -160,10 +169,18 @@ class McapRecorder(Node):
     def _on_message(self, topic, data):
         """Write one serialized message with its receive time."""
         self.writer.write(topic, data, self._clock.now().nanoseconds)
-        self.counts[topic] += 1
+        n = self.counts[topic] = self.counts[topic] + 1
+        if topic == self._state_topic and n % 100 == 0:
+            # The header stamp sits right after the 4-byte CDR encapsulation header.
+            self._progress.clock.sec, self._progress.clock.nanosec = struct.unpack_from(
+                '<iI', data, 4)
+            self.pub_progress.publish(self._progress)
 
     def on_shutdown(self):
         """Finish the bag: last chunk, summary, footer, metadata.yaml."""
+        # A second Ctrl-C or SIGTERM must not cut the finishing bag short.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         self.writer.finish()
         total = sum(self.counts.values())
         sys.stderr.write(f'[mcap_recorder] bag complete: {total} messages on '

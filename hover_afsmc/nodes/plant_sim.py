@@ -70,6 +70,8 @@ _PARAMS = {
     'wait_for_subscribers': (1, True, 'matched state subscribers (controller, '
                              'recorder, ...) to wait for before the first step'),
     'resend_timeout': (0.2, False, 'lockstep: wall s before step k is published again'),
+    'max_record_lag': (500, False, 'lockstep: steps the recorder may lag (its '
+                                   'record_progress) before the plant waits; 0 = never wait'),
     'stats_period': (1.0, False, 'realtime: s between loop_stats messages'),
 }
 
@@ -122,6 +124,9 @@ class PlantSim(Node):
         self.resend_timeout = p['resend_timeout']
         self.start_delay = p['start_delay']
         self.wait_for_subscribers = p['wait_for_subscribers']
+        self.max_record_lag = max(0, int(p['max_record_lag']))
+        self.recorded_k = -1
+        self._holding = False
         self.plant = HoverPlant(plant_params)
         self.faults = FaultModel()
         for fault in faults:
@@ -146,6 +151,8 @@ class PlantSim(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
         self.sub_cmd = self.create_subscription(JointState, 'rotor_command', self._on_command,
                                                 LOOP_QOS)
+        self.sub_progress = self.create_subscription(Clock, 'record_progress',
+                                                     self._on_progress, LOOP_QOS)
         self.create_service(SetParameters, '~/inject_fault', self._on_inject)
         self.create_service(Trigger, '~/clear_faults', self._on_clear)
         self.add_on_set_parameters_callback(validating_callback(self, self._check_runtime))
@@ -296,11 +303,34 @@ class PlantSim(Node):
             self.counts['stale_commands'] += 1
             return
         if self._apply_and_step(cmd) and not self._finish_if_done():
+            if self._recorder_behind():
+                self._holding = True
+                self.counts['record_waits'] += 1
+                return
+            self._publish_step()
+
+    def _recorder_behind(self):
+        """Lockstep flow control: is a recorder more than max_record_lag steps behind?
+
+        A reliable writer drops a sample that leaves its history (1000 deep) before a slow
+        reader has it, so a recorder falling behind a fast lockstep loop would lose data.
+        The recorder reports the last state it wrote on ``record_progress``.
+        """
+        return (self.max_record_lag > 0 and self.sub_progress.get_publisher_count() > 0
+                and self.k - self.recorded_k > self.max_record_lag)
+
+    def _on_progress(self, msg):
+        """The recorder wrote up to this step; resume a held lockstep loop."""
+        self.recorded_k = max(self.recorded_k, step_index(msg.clock, self.dt_ns))
+        if self._holding and not self._recorder_behind():
+            self._holding = False
             self._publish_step()
 
     def _resend(self):
         """Lockstep: publish step k again if its command is overdue."""
         if self.finished:
+            return
+        if self._holding:
             return
         if time.monotonic() - self._last_publish_wall > self.resend_timeout:
             self.counts['resent_steps'] += 1

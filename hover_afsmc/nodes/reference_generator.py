@@ -18,7 +18,8 @@ from hover_afsmc.core.params import ReferenceParams, require_positive
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
-from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node, StartupError, step_index
+from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node, stamp_of_step
+from hover_afsmc.nodes.common import StartupError, step_index
 from hover_afsmc.nodes.common import validating_callback, values
 
 
@@ -31,6 +32,9 @@ class ReferenceGenerator(Node):
         declare(self, 'dt', 0.001, ro)
         declare(self, 'scenario', '', ro)
         declare(self, 'timing_mode', 'lockstep', ro)
+        declare(self, 'lead_steps', -1, ParameterDescriptor(
+            read_only=True, description='samples published ahead; -1: 1 in lockstep, 0 in '
+                                        'realtime'))
         self.field_names = declare_dataclass(self, ReferenceParams)
         scenario = self.get_parameter('scenario').value
         dt = self.get_parameter('dt').value
@@ -49,6 +53,10 @@ class ReferenceGenerator(Node):
             raise StartupError(f'parameter {exc}') from None
         self.dt_ns = int(round(self.dt * 1e9))
         self.wave = SquareWave(params)
+        lead = self.get_parameter('lead_steps').value
+        mode = self.get_parameter('timing_mode').value
+        self.lead = lead if lead >= 0 else (1 if mode == 'lockstep' else 0)
+        self._next_k = 0
         self.add_on_set_parameters_callback(validating_callback(self, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
@@ -71,11 +79,17 @@ class ReferenceGenerator(Node):
                 ReferenceParams, values(self, self.field_names), 'parameters'))
 
     def _on_clock(self, msg):
-        """Publish the reference of the step at this clock time."""
+        """Publish the reference of this clock's step (and lead_steps ahead)."""
         k = step_index(msg.clock, self.dt_ns)
-        self._msg.header.stamp = msg.clock
-        self._msg.position = self.wave.position(k * self.dt).tolist()
-        self.pub.publish(self._msg)
+        if k + self.lead < self._next_k:     # a repeated tick: send its step again
+            first = k
+        else:
+            first = max(k, self._next_k)
+        for j in range(first, k + self.lead + 1):
+            stamp_of_step(j, self.dt_ns, self._msg.header.stamp)
+            self._msg.position = self.wave.position(j * self.dt).tolist()
+            self.pub.publish(self._msg)
+        self._next_k = max(self._next_k, k + self.lead + 1)
 
 
 def main(args=None):

@@ -1,0 +1,105 @@
+"""Turn a recorded bag back into a :class:`~hover_afsmc.core.simulator.Trajectory`.
+
+Needs no ROS runtime: the MCAP is read with ``mcap`` and the CDR messages decoded with
+the ``rosbags`` type store for Jazzy.  Samples are aligned by step, from their header
+stamps (step k = stamp / dt), exactly as the offline CSV lays them out.
+"""
+
+from dataclasses import dataclass
+import json
+import pathlib
+
+import numpy as np
+
+from hover_afsmc.core.simulator import ExitReason, Trajectory
+from hover_afsmc.recording.bag import BagError, bag_topics, read_metadata, read_raw
+
+REQUIRED = ('state', 'reference', 'rotor_command', 'applied_thrust')
+
+
+@dataclass
+class RecordedRun:
+    """One closed loop read from a bag."""
+
+    path: pathlib.Path
+    scenario: str
+    controller: str
+    mode: str
+    context: dict
+    trajectory: Trajectory
+    fault_time: float
+    missing_steps: int
+
+    @property
+    def label(self):
+        """Return ``scenario/controller``."""
+        return f'{self.scenario}/{self.controller}'
+
+
+def _typestore():
+    from rosbags.typesys import get_typestore, Stores
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def load_run(path, dt=1e-3):
+    """Read a bag of one closed loop.
+
+    Raises
+    ------
+    BagError
+        If the file is not a complete ros2 MCAP bag, or lacks the loop's topics.
+
+    """
+    path = pathlib.Path(path)
+    topics = bag_topics(path)
+    by_name = {}
+    for topic in topics:
+        by_name.setdefault(topic.rsplit('/', 1)[-1], topic)
+    missing = [t for t in REQUIRED if t not in by_name or topics[by_name[t]][1] == 0]
+    if missing:
+        raise BagError(f'{path}: not a hover_afsmc loop bag: no messages on '
+                       f'{", ".join(missing)} (topics: {", ".join(sorted(topics)) or "none"})')
+    meta = read_metadata(path).get('hover_afsmc', {})
+    context = {}
+    for k, v in meta.items():
+        try:
+            context[k] = json.loads(v)
+        except ValueError:
+            context[k] = v
+    store = _typestore()
+    dt_ns = int(round(dt * 1e9))
+    wanted = {by_name[t]: t for t in REQUIRED}
+    data = {t: {} for t in REQUIRED}
+    for topic, type_name, _, raw in read_raw(path, wanted):
+        msg = store.deserialize_cdr(raw, type_name)
+        st = msg.header.stamp
+        k = (st.sec * 1_000_000_000 + st.nanosec + dt_ns // 2) // dt_ns
+        kind = wanted[topic]
+        if kind in ('state', 'reference'):
+            data[kind].setdefault(k, (np.asarray(msg.position, float),
+                                      np.asarray(msg.velocity, float)))
+        else:
+            data[kind].setdefault(k, np.asarray(msg.effort, float))
+    steps = sorted(set(data['state']) & set(data['rotor_command'])
+                   & set(data['applied_thrust']) & set(data['reference']))
+    if not steps:
+        raise BagError(f'{path}: no step has state, reference, command and applied thrust')
+    n = steps[-1] + 1
+    complete = [k for k in range(n) if k in data['state'] and k in data['rotor_command']
+                and k in data['applied_thrust'] and k in data['reference']]
+    ks = np.array(complete)
+    x = np.empty((len(ks), 6))
+    for i, k in enumerate(complete):
+        x[i, 0::2], x[i, 1::2] = data['state'][k]
+    ref = np.array([data['reference'][k][0] for k in complete])
+    u = np.array([data['rotor_command'][k] for k in complete])
+    f = np.array([data['applied_thrust'][k] for k in complete])
+    scenario = context.get('scenario') or path.name.rsplit('_', 1)[0]
+    controller = context.get('controller') or path.name.rsplit('_', 1)[-1]
+    params = context.get('scenario_parameters') or {}
+    faults = params.get('faults') or []
+    fault_time = min((fl['at'] for fl in faults), default=None)
+    traj = Trajectory(ks * dt, x, ref, u, f, ExitReason.COMPLETED, controller,
+                      params.get('name', scenario))
+    return RecordedRun(path, scenario, controller, context.get('mode', ''), context, traj,
+                       fault_time, n - len(ks))

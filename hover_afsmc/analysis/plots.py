@@ -1,0 +1,67 @@
+"""Figures in the layout of the paper's Figures 5-8, and rotor-force plots (PNG)."""
+
+import math
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
+
+COLOURS = {'afsmc': '#d62728', 'lqr': '#1f77b4'}
+LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR'}
+AXES = ('roll', 'pitch', 'yaw')
+
+
+def attitude_figure(runs, path, title, fault_time=None):
+    """Roll, pitch, yaw against time: reference, then each controller; fault marked.
+
+    Parameters
+    ----------
+    runs : dict
+        controller name -> Trajectory (same scenario).
+    path : path
+        PNG to write.
+
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    ref_drawn = False
+    for name, tr in sorted(runs.items()):
+        for i, ax in enumerate(axes):
+            if not ref_drawn:
+                ax.plot(tr.t, [math.degrees(v) for v in tr.ref[:, i]], 'k--', lw=1.0,
+                        label='reference')
+            ax.plot(tr.t, [math.degrees(v) for v in tr.x[:, 2 * i]], lw=1.1,
+                    color=COLOURS.get(name), label=LABELS.get(name, name))
+        ref_drawn = True
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f'{AXES[i]} (deg)')
+        ax.grid(alpha=0.3)
+        if fault_time is not None:
+            ax.axvline(fault_time, color='grey', lw=1.0, ls=':')
+    if fault_time is not None:
+        axes[0].annotate('fault', (fault_time, axes[0].get_ylim()[1]), fontsize=8,
+                         color='grey', ha='left', va='top')
+    axes[0].legend(loc='upper right', fontsize=8, ncol=3)
+    axes[-1].set_xlabel('time (s)')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def forces_figure(tr, path, title, fault_time=None):
+    """Rotor forces u1..u4: commanded (before faults) and applied (after), in N."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    names = ('u1 (right)', 'u2 (front)', 'u3 (left)', 'u4 (back)')
+    for i, ax in enumerate(axes):
+        ax.plot(tr.t, tr.u[:, i], lw=1.0, label='commanded')
+        ax.plot(tr.t, tr.f[:, i], lw=1.0, ls='--', label='applied')
+        ax.set_ylabel(f'{names[i]} (N)')
+        ax.grid(alpha=0.3)
+        if fault_time is not None:
+            ax.axvline(fault_time, color='grey', lw=1.0, ls=':')
+    axes[0].legend(loc='upper right', fontsize=8)
+    axes[-1].set_xlabel('time (s)')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

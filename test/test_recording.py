@@ -1,0 +1,179 @@
+"""Recorded runs: bags other tools open, equal to the simulator, replayable, compared."""
+
+import pathlib
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from hover_afsmc.analysis.bags import load_run
+from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.simulator import simulate
+from ros_probe import fresh_domain
+
+DURATION = 10.5
+
+
+def _cli(module, *args, timeout=300, domain=None):
+    env = None
+    if domain is not None:
+        from hover_afsmc.graph.processes import ros_env
+        env = ros_env(domain_id=domain)
+    return subprocess.run([sys.executable, '-m', f'hover_afsmc.cli.{module}', *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    out = tmp_path_factory.mktemp('exp')
+    r = _cli('run_experiment', '--scenario', 'loe_u2', '--controller', 'both', '--mode',
+             'lockstep', '--duration', DURATION, '--out', out, '--domain-id', fresh_domain(),
+             '--quiet')
+    assert r.returncode == 0, r.stdout + r.stderr
+    return {c: out / f'loe_u2_{c}' for c in ('afsmc', 'lqr')}
+
+
+def test_bag_layout_and_metadata(bags):
+    for c, bag in bags.items():
+        assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', f'loe_u2_{c}_0.mcap']
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+        assert info['relative_file_paths'] == [f'loe_u2_{c}_0.mcap']
+        names = {t['topic_metadata']['name'] for t in info['topics_with_message_count']}
+        assert {f'/{c}/state', f'/{c}/rotor_command', f'/{c}/applied_thrust',
+                f'/{c}/reference', f'/{c}/clock', f'/{c}/fault_status'} <= names
+        with open(bag / f'loe_u2_{c}_0.mcap', 'rb') as fh:
+            reader = make_reader(fh)
+            assert reader.get_header().profile == 'ros2'
+            summary = reader.get_summary()
+            assert summary.statistics.message_count == info['message_count']
+            assert summary.chunk_indexes and all(ci.compression == 'zstd'
+                                                 for ci in summary.chunk_indexes)
+            for schema in summary.schemas.values():
+                assert schema.encoding == 'ros2msg' and schema.name.count('/') == 2
+                assert b'MSG: ' in schema.data or schema.name == 'rosgraph_msgs/msg/Clock' \
+                    or b'\n' in schema.data
+            for ch in summary.channels.values():
+                assert ch.message_encoding == 'cdr'
+                assert 'reliability: reliable' in ch.metadata['offered_qos_profiles']
+            meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        ctx = meta['hover_afsmc']
+        assert ctx['scenario'] == 'loe_u2' and ctx['controller'] == c
+        assert ctx['mode'] == 'lockstep' and ctx['package_version']
+        assert 'source_revision' in ctx and '"effectiveness": 0.5' in ctx['scenario_parameters']
+
+
+def test_rosbags_and_mcap_ros2_read_every_message(bags):
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.highlevel import AnyReader
+    for c, bag in bags.items():
+        with AnyReader([bag]) as reader:
+            counts = {conn.topic: conn.msgcount for conn in reader.connections}
+            n = 0
+            stamps = set()
+            for conn, _, raw in reader.messages():
+                msg = reader.deserialize(raw, conn.msgtype)
+                n += 1
+                if conn.topic == f'/{c}/state':
+                    stamps.add((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                                + 500_000) // 1_000_000)
+        assert n == sum(counts.values())
+        # Every state the plant published is in the bag.
+        assert stamps == set(range(int(DURATION * 1000)))
+        m = sum(1 for _ in read_ros2_messages(str(next(bag.glob('*.mcap')))))
+        assert m == n
+
+
+@pytest.mark.parametrize('controller', ['afsmc', 'lqr'])
+def test_recorded_lockstep_run_equals_the_offline_simulator(bags, controller):
+    run = load_run(bags[controller])
+    sc = load_scenario('loe_u2')
+    off = simulate(replace(sc, sim=replace(sc.sim, duration=DURATION)), controller)
+    assert run.missing_steps == 0 and len(run.trajectory.t) == len(off.t)
+    assert np.abs(run.trajectory.x - off.x).max() <= 1e-9
+    np.testing.assert_array_equal(run.trajectory.u, off.u)
+    np.testing.assert_array_equal(run.trajectory.f, off.f)
+
+
+def test_replay_republishes_in_order_with_the_original_spacing(bags):
+    from sensor_msgs.msg import JointState
+    from ros_probe import Probe
+    domain = fresh_domain()
+    probe = Probe(domain, {'/replay/state': JointState})
+    try:
+        r = _cli('bag_replay', bags['afsmc'], '--topics', '/afsmc/state', '--remap-ns',
+                 '/replay', '--start-offset', DURATION - 1.0, timeout=60, domain=domain)
+        assert r.returncode == 0, r.stderr
+        probe.wait_for(lambda: probe.count('/replay/state') >= 1000, 5)
+        got = probe.take('/replay/state')
+    finally:
+        probe.close()
+    ks = [(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000 for _, m in got]
+    assert len(ks) == 1000 and ks == sorted(ks) and ks[0] == int((DURATION - 1.0) * 1000)
+    gaps = np.diff([t for t, _ in got])
+    # Recorded 1 ms apart (sim time); replayed within a documented tolerance: the median
+    # gap within 0.2 ms of 1 ms and the whole second within 10 %.
+    assert abs(np.median(gaps) - 1e-3) < 2e-4
+    assert 0.9 < got[-1][0] - got[0][0] < 1.1
+
+
+def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path):
+    r = _cli('compare_runs', *bags.values(), '--out', tmp_path)
+    assert r.returncode == 0, r.stderr
+    for name in ('metrics.md', 'metrics.csv', 'report.md', 'attitude_loe_u2.png',
+                 'forces_loe_u2_afsmc.png', 'forces_loe_u2_lqr.png'):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert (tmp_path / 'attitude_loe_u2.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    report = (tmp_path / 'report.md').read_text()
+    assert 'Fig. 6' in report and '![' in report and 'loe_u2' in r.stdout
+
+
+def _write_foreign(path, profile='', topic='/x'):
+    from mcap.writer import Writer
+    with open(path, 'wb') as fh:
+        w = Writer(fh)
+        w.start(profile=profile, library='test')
+        sid = w.register_schema('x', 'jsonschema', b'{}')
+        cid = w.register_channel(topic, 'json', sid)
+        w.add_message(cid, 0, b'{}', 0)
+        w.finish()
+
+
+@pytest.fixture
+def bad_files(tmp_path, bags):
+    files = {'missing': tmp_path / 'nope.mcap'}
+    files['empty'] = tmp_path / 'empty.mcap'
+    files['empty'].write_bytes(b'')
+    files['not MCAP'] = tmp_path / 'text.mcap'
+    files['not MCAP'].write_text('hello, not a bag\n' * 10)
+    data = next(bags['lqr'].glob('*.mcap')).read_bytes()
+    files['truncated'] = tmp_path / 'cut.mcap'
+    files['truncated'].write_bytes(data[:len(data) // 2])
+    files['no ros2 profile'] = tmp_path / 'foreign.mcap'
+    _write_foreign(files['no ros2 profile'])
+    files['no loop topics'] = tmp_path / 'other.mcap'
+    _write_foreign(files['no loop topics'], profile='ros2', topic='/chatter')
+    return files
+
+
+EXPECT = {'missing': 'no such file', 'empty': 'empty file', 'not MCAP': 'not an MCAP file',
+          'truncated': 'truncated', 'no ros2 profile': 'not ros2',
+          'no loop topics': 'not a hover_afsmc loop bag'}
+
+
+@pytest.mark.parametrize('tool', ['compare_runs', 'bag_replay'])
+def test_bad_files_are_refused_with_one_clear_line(bad_files, tmp_path, tool):
+    for kind, path in bad_files.items():
+        if tool == 'bag_replay' and kind == 'no loop topics':
+            continue        # any ros2 bag is replayable
+        args = [path, '--out', tmp_path / 'o'] if tool == 'compare_runs' else [path]
+        r = _cli(tool, *args, timeout=60)
+        assert r.returncode == 2, (kind, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1, (kind, r.stderr)
+        assert str(path) in lines[0] and EXPECT[kind] in lines[0], (kind, lines[0])
+        assert 'Traceback' not in r.stderr
