@@ -35,3 +35,10 @@ def test_membership_matches_45(z, j, expect):
 def test_basis_peaks_at_the_rule_of_the_input():
     xi = fuzzy_basis(np.array([0.67, -0.33]), CENTERS, 0.14)
     assert np.unravel_index(np.argmax(xi), xi.shape) == (5, 2)
+
+
+def test_basis_is_finite_far_outside_the_sets():
+    xi = fuzzy_basis(np.array([[40.0, -25.0], [1e6, 0.0]]), CENTERS, 0.14)
+    assert np.all(np.isfinite(xi))
+    np.testing.assert_allclose(xi.sum(axis=(-1, -2)), 1.0)
+    assert xi[0, 6, 0] == pytest.approx(1.0)      # the outermost rule takes it all

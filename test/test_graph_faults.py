@@ -1,6 +1,7 @@
 """Fault injection through the plant's services, on a running lockstep loop."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -37,9 +38,18 @@ def _inject(probe, **fields):
     return resp
 
 
-def _advance(probe, steps):
-    n = probe.count(f'{NS}/applied_thrust')
-    assert probe.wait_for(lambda: probe.count(f'{NS}/applied_thrust') >= n + steps, 30)
+def _advance(probe, steps, from_step=None):
+    """Wait until the probe has the applied thrust of ``steps`` steps past ``from_step``."""
+    if from_step is None:
+        from_step = max(_k(m) for _, m in probe.take(f'{NS}/applied_thrust'))
+    assert probe.wait_for(lambda: max(_k(m) for _, m in probe.take(f'{NS}/applied_thrust'))
+                          >= from_step + steps, 30)
+
+
+def _onset(resp):
+    """The onset step the plant reports in its answer ('... at 1.234 s ...')."""
+    return int(round(float(re.search(r' at ([0-9.]+) s', resp.results[0].reason).group(1))
+                     * 1000))
 
 
 BAD_REQUESTS = [
@@ -63,13 +73,18 @@ BAD_REQUESTS = [
     (dict(actuator=2, mode='lock_in_place', stuck_at=math.nan), 'stuck_at'),
     (dict(actuator=2, mode='lock_in_place', at=math.nan), 'at'),
     (dict(actuator=2, mode='lock_in_place', at=0.0), 'at'),          # in the past
+    (dict(actuator=2, mode='lock_in_place', stuck_at=25.0), 'stuck_at'),  # beyond +-20 N
+    (dict(actuator=2, mode='lock_in_place', stuck_at=-20.5), 'stuck_at'),
 ]
 
 
 @pytest.fixture(scope='module')
 def loop(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('faults')
-    with running_graph(tmp, TOPICS, 'afsmc', 'normal', 'lockstep',
+    scenario = tmp / 'limited.yaml'        # the healthy run, a 20 N input limit (never reached)
+    scenario.write_text('name: limited\nduration: 30.0\nplant: paper\n'
+                        'plant_overrides: {input_limit: 20.0}\nfaults: []\n')
+    with running_graph(tmp, TOPICS, 'afsmc', str(scenario), 'lockstep',
                        extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
         assert probe.wait_for(lambda: probe.count(f'{NS}/applied_thrust') > 200, 60), \
             graph.log_text('afsmc/plant_sim')
@@ -98,7 +113,7 @@ def test_loss_of_effectiveness_then_clear(loop):
     resp = _inject(probe, actuator=2, mode='loss_of_effectiveness', effectiveness=0.5)
     assert all(r.successful for r in resp.results), resp
     assert 'u2 loss_of_effectiveness lambda=0.5' in resp.results[0].reason
-    _advance(probe, 100)
+    _advance(probe, 100, _onset(resp))
     ks, cmd, app = _pairs(probe)
     changed = np.nonzero(cmd[:, 1] != app[:, 1])[0]
     k0 = changed[0]
@@ -120,8 +135,9 @@ def test_lock_in_place_at_a_value_and_at_the_held_force(loop):
     graph, probe = loop
     assert all(r.successful for r in _inject(probe, actuator=3, mode='lock_in_place',
                                              stuck_at=0.3).results)
-    assert all(r.successful for r in _inject(probe, actuator=1, mode='lock_in_place').results)
-    _advance(probe, 100)
+    resp = _inject(probe, actuator=1, mode='lock_in_place')
+    assert all(r.successful for r in resp.results)
+    _advance(probe, 100, _onset(resp))
     ks, cmd, app = _pairs(probe)
     k3 = np.nonzero(app[:, 2] == 0.3)[0][0]
     assert np.all(app[k3:, 2] == 0.3)
@@ -138,7 +154,7 @@ def test_fault_scheduled_in_the_future(loop):
     at = (ks[-1] + 300) * 1e-3
     resp = _inject(probe, actuator=4, mode='loss_of_effectiveness', effectiveness=0.25, at=at)
     assert all(r.successful for r in resp.results)
-    _advance(probe, 400)
+    _advance(probe, 100, int(round(at * 1000)))
     ks, cmd, app = _pairs(probe)
     k_at = int(round(at * 1000))
     before, after = ks < k_at, ks >= k_at

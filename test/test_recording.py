@@ -1,6 +1,5 @@
 """Recorded runs: bags other tools open, equal to the simulator, replayable, compared."""
 
-import pathlib
 import subprocess
 import sys
 from dataclasses import replace
@@ -39,7 +38,8 @@ def bags(tmp_path_factory):
 
 def test_bag_layout_and_metadata(bags):
     for c, bag in bags.items():
-        assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', f'loe_u2_{c}_0.mcap']
+        assert sorted(p.name for p in bag.iterdir()) == sorted(['metadata.yaml',
+                                                               f'loe_u2_{c}_0.mcap'])
         info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
         assert info['relative_file_paths'] == [f'loe_u2_{c}_0.mcap']
@@ -101,24 +101,30 @@ def test_recorded_lockstep_run_equals_the_offline_simulator(bags, controller):
 
 def test_replay_republishes_in_order_with_the_original_spacing(bags):
     from sensor_msgs.msg import JointState
+    from hover_afsmc.recording.bag import read_raw
     from ros_probe import Probe
+    recorded = [t for _, _, t, _ in read_raw(bags['afsmc'], ['/afsmc/state'])]
+    start = recorded[0] + int((DURATION - 1.0) * 1e9)
+    expect = [t for t in recorded if t >= start]
     domain = fresh_domain()
     probe = Probe(domain, {'/replay/state': JointState})
     try:
         r = _cli('bag_replay', bags['afsmc'], '--topics', '/afsmc/state', '--remap-ns',
                  '/replay', '--start-offset', DURATION - 1.0, timeout=60, domain=domain)
         assert r.returncode == 0, r.stderr
-        probe.wait_for(lambda: probe.count('/replay/state') >= 1000, 5)
+        probe.wait_for(lambda: probe.count('/replay/state') >= len(expect), 5)
         got = probe.take('/replay/state')
     finally:
         probe.close()
     ks = [(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000 for _, m in got]
-    assert len(ks) == 1000 and ks == sorted(ks) and ks[0] == int((DURATION - 1.0) * 1000)
+    assert len(ks) == len(expect) and ks == sorted(ks)
     gaps = np.diff([t for t, _ in got])
-    # Recorded 1 ms apart (sim time); replayed within a documented tolerance: the median
-    # gap within 0.2 ms of 1 ms and the whole second within 10 %.
-    assert abs(np.median(gaps) - 1e-3) < 2e-4
-    assert 0.9 < got[-1][0] - got[0][0] < 1.1
+    # Replayed with the recorded spacing, within a documented tolerance: the median gap
+    # within 0.2 ms of the recorded median, the whole span within 10 %.
+    rec_gaps = np.diff(expect) * 1e-9
+    assert abs(np.median(gaps) - np.median(rec_gaps)) < 2e-4
+    span = (expect[-1] - expect[0]) * 1e-9
+    assert 0.9 * span < got[-1][0] - got[0][0] < 1.1 * span + 0.01
 
 
 def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path):

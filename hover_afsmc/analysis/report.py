@@ -65,7 +65,7 @@ def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source=''):
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']
-    lines += ['## The paper\'s claims', '',
+    lines += ["## The paper's claims", '',
               f'Thresholds: tracking means a settled RMS error below {TRACK_BAND * 57.29578:.1f}'
               ' deg (1 s after each reference step left out); obvious errors mean at '
               'least that and twice the AFSMC error.', '',

@@ -110,7 +110,7 @@ def _scenario(base, amplitude, duration):
 
 
 def scenario_for(base, point, duration):
-    """The single-run scenario of one grid point (for checks against ``simulate``)."""
+    """Return the single-run scenario of one grid point (for checks against ``simulate``)."""
     sc = _scenario(base, point.amplitude, duration)
     return replace(sc, name=f'sweep_{point.mode}_u{point.actuator}', faults=(point.fault(),))
 

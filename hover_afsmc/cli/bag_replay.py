@@ -73,13 +73,15 @@ def main(argv=None):
         time.sleep(0.5)       # let subscribers match before the first message
         while True:
             first = None
-            wall0 = time.monotonic()
+            wall0 = None
             next_clock = 0.0
             for topic, _, log_ns, data in read_raw(args.bag, list(pubs)):
                 if first is None:
                     first = log_ns + int(args.start_offset * 1e9)
                 if log_ns < first:
                     continue
+                if wall0 is None:          # the schedule starts at the first message sent
+                    wall0 = time.monotonic()
                 due = wall0 + (log_ns - first) * 1e-9 / args.rate
                 while True:
                     now = time.monotonic()

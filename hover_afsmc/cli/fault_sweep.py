@@ -35,7 +35,7 @@ def build_parser():
     p.add_argument('--stuck', default='-2:2:9', help='stuck force START:STOP:N (N)')
     p.add_argument('--stuck-hold', action='store_true', help='also lock at the held force')
     p.add_argument('--onset', default='10', help='onset times S[,S...] (s)')
-    p.add_argument('--duration', type=float, default=30.0, help='s per run')
+    p.add_argument('--duration', type=float, help='s per run (default 30; 12 with --quick)')
     p.add_argument('--amplitude', default='2', help='roll/pitch amplitude(s) A[,A...] (deg)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 1)
     p.add_argument('--quick', action='store_true',
@@ -57,7 +57,10 @@ def main(argv=None):
     try:
         if args.quick:
             args.actuators, args.effectiveness, args.stuck = '1,2', '0.3:0.7:2', '0.5'
-            args.stuck_hold, args.duration, args.onset = True, 12.0, '10'
+            args.stuck_hold, args.onset = True, '10'
+            args.duration = 12.0 if args.duration is None else args.duration
+        if args.duration is None:
+            args.duration = 30.0
         base = load_scenario(args.scenario)
         if not args.duration > 0:
             raise GridError('--duration must be > 0')

@@ -39,7 +39,7 @@ def main(argv=None):
             print(f'paper_demo: {scen} failed (exit {code}); logs in {bags / "logs"}')
             return code
     code = compare_runs.main([str(bags), '--out', str(out / 'report'),
-                              '--title', 'The paper\'s experiment through the ROS graph'])
+                              '--title', "The paper's experiment through the ROS graph"])
     print(f'paper_demo: {time.monotonic() - t0:.0f} s; bags in {bags}, report in '
           f'{out / "report" / "report.md"}')
     return code

@@ -105,8 +105,8 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
     -------
     list of NodeSpec
         Per loop: the recorder (if any), reference_generator, the controller, plant_sim
-        (started last; it waits for the controller and the recorder to listen).  Each loop's clock is remapped
-        to ``<namespace>/clock`` so that two loops never share one.
+        (started last; it waits for the controller and the recorder to listen).  Each
+        loop's clock is remapped to ``<namespace>/clock`` so that two loops never share one.
 
     """
     if controller not in CONTROLLER_CHOICES:

@@ -167,8 +167,8 @@ def run_node(factory, args=None, executor=None):
 
     ``factory()`` builds the node; a :class:`StartupError` is printed as one line and
     exits with :attr:`NodeExit.BAD_PARAMETER`.  ``executor(node)`` may choose the executor
-    kind for the built node (default: :func:`make_executor`'s).  A node may set ``exit_code`` and call
-    ``rclpy.try_shutdown()`` (or raise SystemExit) to stop with that code.
+    kind for the built node (default: :func:`make_executor`'s).  A node may set
+    ``exit_code`` and call ``rclpy.try_shutdown()`` to stop with that code.
     """
     rclpy.init(args=args)
     node = None

@@ -2,10 +2,11 @@
 
 Subscribes to ``state`` and ``reference``; publishes ``rotor_command`` stamped with the
 stamp of the state it answers: effort = commanded forces u1..u4 (N) before any fault,
-velocity = the matching signed rotor speeds sign(F) sqrt(|F| / K_p) (rad/s).  In ``lockstep`` it answers state k only with the reference
-of step k (so the loop is deterministic); in ``realtime`` it answers every state at once
-with the latest reference.  A repeated state k (the plant's resend) gets the cached answer,
-so the adaptation of AFSMC runs exactly once per step.
+velocity = the matching signed rotor speeds sign(F) sqrt(|F| / K_p) (rad/s).
+In ``lockstep`` it answers state k only with the reference of step k (so the loop is
+deterministic); in ``realtime`` it answers every state at once with the latest reference.
+A repeated state k (the plant's resend) gets the cached answer, so the adaptation of
+AFSMC runs exactly once per step.
 """
 
 from dataclasses import asdict

@@ -135,9 +135,8 @@ class McapRecorder(Node):
         else:
             self.create_timer(self.get_parameter('discovery_period').value, self._discover)
             self._discover()
-        self.get_logger().info(
-            f'recording {"topics " + str(sorted(self.wanted)) if self.wanted else self.prefix + "*"}'
-            f' into {self.writer.path}')
+        what = f'topics {sorted(self.wanted)}' if self.wanted else f'{self.prefix}*'
+        self.get_logger().info(f'recording {what} into {self.writer.path}')
 
     def _sim_time(self):
         return bool(self.get_parameter('use_sim_time').value)
@@ -194,7 +193,6 @@ def main(args=None):
 
 def _executor_for(node):
     return 'events' if node.wanted else 'single'
-
 
 
 if __name__ == '__main__':

@@ -310,7 +310,7 @@ class PlantSim(Node):
             self._publish_step()
 
     def _recorder_behind(self):
-        """Lockstep flow control: is a recorder more than max_record_lag steps behind?
+        """Tell whether a recorder lags more than max_record_lag steps (lockstep flow control).
 
         A reliable writer drops a sample that leaves its history (1000 deep) before a slow
         reader has it, so a recorder falling behind a fast lockstep loop would lose data.
@@ -320,7 +320,7 @@ class PlantSim(Node):
                 and self.k - self.recorded_k > self.max_record_lag)
 
     def _on_progress(self, msg):
-        """The recorder wrote up to this step; resume a held lockstep loop."""
+        """Note how far the recorder has written; resume a held lockstep loop."""
         self.recorded_k = max(self.recorded_k, step_index(msg.clock, self.dt_ns))
         if self._holding and not self._recorder_behind():
             self._holding = False

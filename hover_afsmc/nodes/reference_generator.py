@@ -2,8 +2,9 @@
 
 Driven by ``/clock`` (the plant's time, in both timing modes): on every clock tick it
 publishes ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad,
-velocity dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped with that time.  The sample of step k is computed from
-t = k dt exactly as the offline simulator does.
+velocity dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped with its step's
+time.  The sample of step k is computed from t = k dt exactly as the offline simulator
+does.
 """
 
 import sys

@@ -30,7 +30,8 @@ def fuzzy_basis(z, centers, sigma):
     """
     z = np.asarray(z, dtype=float)
     d = (z[..., None] - centers) / sigma
-    mu = np.exp(-0.5 * d * d)
+    d2 = d * d
+    mu = np.exp(-0.5 * (d2 - d2.min(axis=-1, keepdims=True)))   # no 0/0 far out
     mu /= mu.sum(axis=-1, keepdims=True)
     return mu[..., 0, :, None] * mu[..., 1, None, :]
 
@@ -103,7 +104,10 @@ class AfsmcController(Controller):
         self._s_prev = s
         # Memberships (45) of the scaled e and de of all axes in one exp: (..., 6, M).
         d = (err * self._inv_scale)[..., None] - self._centers
-        mu = np.exp(d * d * self._gauss)
+        d2 = d * d
+        # Shift by the nearest set before exp: the normalized memberships are unchanged,
+        # and far outside +-1 they no longer all underflow to 0 (0/0).
+        mu = np.exp((d2 - d2.min(axis=-1, keepdims=True)) * self._gauss)
         mu /= mu.sum(axis=-1, keepdims=True)
         xi = mu[..., :3, :, None] * mu[..., 3:, None, :]
         th = self.theta_hat

@@ -1,0 +1,183 @@
+"""Faults of the software itself: killed controllers, stopped recorders, diverging plants."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from sensor_msgs.msg import JointState
+
+from graph_helpers import running_graph
+from hover_afsmc.recording.bag import BagError, check_mcap, read_raw, recover
+from ros_probe import fresh_domain
+
+NS = '/afsmc'
+
+
+def _k(stamp):
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec + 500_000) // 1_000_000
+
+
+def _watchdog(msg):
+    return next(s for s in msg.status if s.name.endswith('command watchdog'))
+
+
+def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_path):
+    topics = {f'{NS}/applied_thrust': JointState, f'{NS}/fault_status': DiagnosticArray,
+              f'{NS}/state': JointState}
+    with running_graph(tmp_path, topics, 'afsmc', 'normal', 'realtime',
+                       extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
+        assert probe.wait_for(lambda: probe.count(f'{NS}/state') > 500, 60)
+        key = 'afsmc/afsmc_controller'
+        graph.procs[key].kill()
+        graph.procs[key].wait()
+        t_kill = time.monotonic()
+        n_state = probe.count(f'{NS}/state')
+        time.sleep(1.0)
+        applied = [(t, m) for t, m in probe.take(f'{NS}/applied_thrust') if t > t_kill]
+        safe = [t for t, m in applied if list(m.effort) == [0.0, 0.0, 0.0, 0.0]]
+        assert safe, 'the safe input was never applied'
+        # Documented: the safe input within watchdog_timeout (50 ms) of the last command;
+        # 100 ms allows for this probe's own delivery delay.
+        assert safe[0] - t_kill < 0.05 + 0.1
+        assert all(list(m.effort) == [0.0] * 4 for t, m in applied if t > safe[0])
+        status = [m for t, m in probe.take(f'{NS}/fault_status') if t > t_kill]
+        assert any(_watchdog(m).level == DiagnosticStatus.ERROR
+                   and 'safe input' in _watchdog(m).message for m in status)
+        assert probe.count(f'{NS}/state') > n_state + 500          # the plant kept stepping
+        spec = next(s for s in graph.specs if s.key == key)
+        graph.start(spec)                                          # a new controller
+        t_restart = time.monotonic()
+        assert probe.wait_for(lambda: any(
+            t > t_restart and _watchdog(m).level == DiagnosticStatus.OK
+            for t, m in probe.take(f'{NS}/fault_status')), 30)
+        time.sleep(0.5)
+        late = [m for t, m in probe.take(f'{NS}/applied_thrust') if t > time.monotonic() - 0.3]
+        assert late and any(list(m.effort) != [0.0] * 4 for m in late)
+        assert graph.poll()['afsmc/plant_sim'] is None
+
+
+def _state_steps(bag):
+    from rosbags.typesys import get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    return sorted({_k(store.deserialize_cdr(d, ty).header.stamp)
+                   for _, ty, _, d in read_raw(bag, [f'{NS}/state'])})
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
+    bag_dir = tmp_path / 'bags'
+    with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'lockstep',
+                       extra={'plant_sim': {'duration': -1.0}}, bag_dir=bag_dir) as (g, p):
+        assert p.wait_for(lambda: p.count(f'{NS}/state') > 1500, 60)
+        g.signal('afsmc/mcap_recorder', sig)
+        assert g.wait(['afsmc/mcap_recorder'], 20)
+        assert g.poll()['afsmc/mcap_recorder'] == 0
+    bag = bag_dir / 'normal_afsmc'
+    check_mcap(bag)
+    assert (bag / 'metadata.yaml').exists()
+    steps = _state_steps(bag)
+    assert len(steps) > 1500 and steps == list(range(len(steps)))     # none lost
+
+
+def test_recorder_killed_loses_at_most_one_chunk(tmp_path):
+    bag_dir = tmp_path / 'bags'
+    rng = np.random.default_rng(20261213)
+    chunk = 262144
+    with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'lockstep',
+                       extra={'plant_sim': {'duration': -1.0, 'max_record_lag': 0}},
+                       bag_dir=bag_dir) as (g, p):
+        assert p.wait_for(lambda: p.count(f'{NS}/state') > 500, 60)
+        time.sleep(float(rng.uniform(1.0, 3.0)))                   # a random moment
+        g.procs['afsmc/mcap_recorder'].kill()
+        g.procs['afsmc/mcap_recorder'].wait()
+        t_kill = time.monotonic()
+        seen = [m for t, m in p.take(f'{NS}/state') if t <= t_kill]
+    bag = bag_dir / 'normal_afsmc'
+    with pytest.raises(BagError, match='truncated'):
+        check_mcap(bag)
+    out, n = recover(bag)
+    check_mcap(out)
+    steps = _state_steps(out)
+    assert steps == list(range(len(steps)))
+    published = max(_k(m.header.stamp) for m in seen) + 1
+    lost = published - len(steps)
+    total_bytes = sum(len(d) for _, _, _, d in read_raw(out))
+    bytes_per_step = total_bytes / max(len(steps), 1)
+    window = chunk / bytes_per_step                  # one chunk of this loop's messages
+    (tmp_path / 'loss.txt').write_text(f'{lost} {window:.0f}\n')
+    print(f'SIGKILL: {lost} of {published} states lost; chunk window {window:.0f} steps')
+    assert 0 <= lost <= window + 200                 # + the 0.2 s flush period at ~1 kHz
+
+
+def _diverging_scenario(tmp_path):
+    path = tmp_path / 'diverge.yaml'
+    path.write_text('name: diverge\nduration: 5.0\ndt: 0.001\nplant: paper\n'
+                    'lqr: {gain: design, b_roll: 0.001, b_pitch: 0.001}\nfaults: []\n')
+    return path
+
+
+def test_diverging_plant_stops_says_why_and_keeps_the_bag(tmp_path):
+    scen = _diverging_scenario(tmp_path)
+    out = tmp_path / 'runs'
+    r = subprocess.run([sys.executable, '-m', 'hover_afsmc.cli.run_experiment', '--scenario',
+                        scen, '--controller', 'lqr', '--out', out, '--domain-id',
+                        str(fresh_domain()), '--quiet'], capture_output=True, text=True,
+                       timeout=180)
+    assert r.returncode == 3, r.stdout + r.stderr
+    log = (out / 'logs' / 'diverge' / 'lqr_plant_sim.log').read_text()
+    assert 'state diverged at t = ' in log
+    bag = out / 'diverge_lqr'
+    check_mcap(bag)
+    from rosbags.typesys import get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    states = [_k(store.deserialize_cdr(d, ty).header.stamp)
+              for _, ty, _, d in read_raw(bag, ['/lqr/state'])]
+    status = [store.deserialize_cdr(d, ty)
+              for _, ty, _, d in read_raw(bag, ['/lqr/fault_status'])]
+    assert sorted(set(states)) == list(range(max(states) + 1)) and 100 < max(states) < 5000
+    assert any(s.name == 'plant_sim: state' and 'diverged' in s.message
+               for m in status for s in m.status)
+
+
+def test_run_experiment_interrupted_stops_every_child_and_finishes_bags(tmp_path):
+    scen = tmp_path / 'interrupt_me.yaml'
+    scen.write_text(pathlib.Path('config/scenarios/normal.yaml').read_text()
+                    .replace('name: normal', 'name: interrupt_me'))
+    out = tmp_path / 'runs'
+    proc = subprocess.Popen([sys.executable, '-m', 'hover_afsmc.cli.run_experiment',
+                             '--scenario', scen, '--controller', 'both', '--out', out,
+                             '--domain-id', str(fresh_domain()), '--quiet'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=pathlib.Path(__file__).resolve().parents[1])
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not all(
+                (out / f'interrupt_me_{c}' / f'interrupt_me_{c}_0.mcap').exists()
+                for c in ('afsmc', 'lqr')):
+            time.sleep(0.2)
+        time.sleep(3.0)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout + stderr
+    for c in ('afsmc', 'lqr'):
+        check_mcap(out / f'interrupt_me_{c}')
+        assert (out / f'interrupt_me_{c}' / 'metadata.yaml').exists()
+    left = []
+    for pid in os.listdir('/proc'):
+        if pid.isdigit():
+            try:
+                cmd = open(f'/proc/{pid}/cmdline', 'rb').read()
+            except OSError:
+                continue
+            if str(scen).encode() in cmd:
+                left.append(pid)
+    assert left == [], 'child processes left running'
