@@ -13,7 +13,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 export MPLBACKEND := Agg
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo demo-offline test lint bench clean
 
 setup: $(STAMP)
 
@@ -26,7 +26,10 @@ $(STAMP): requirements/lock.txt setup.py setup.cfg package.xml
 	@echo "setup: $(VENV) ready"
 
 demo: setup
-	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)
+	$(PY) -m hover_afsmc.cli.paper_demo --out $(OUT)
+
+demo-offline: setup
+	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)-offline
 
 test: setup
 	$(PY) -m pytest -q -p no:cacheprovider test
@@ -36,6 +39,10 @@ lint: setup
 
 bench: setup
 	$(PY) bench/bench_offline.py
+	$(PY) bench/bench_realtime.py
+	$(PY) bench/bench_realtime.py --composed
+	$(PY) bench/bench_lockstep.py
+	$(PY) bench/bench_sweep.py
 
 clean:
 	rm -rf build install log runs .pytest_cache

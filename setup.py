@@ -13,6 +13,7 @@ EXECUTABLES = {
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
     'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
+    'hover_loop': 'hover_afsmc.nodes.composed_loop:main',
     'run_experiment': 'hover_afsmc.cli.run_experiment:main',
     'compare_runs': 'hover_afsmc.cli.compare_runs:main',
     'bag_replay': 'hover_afsmc.cli.bag_replay:main',

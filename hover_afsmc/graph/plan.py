@@ -25,6 +25,7 @@ EXECUTABLE_MODULES = {
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator',
     'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder',
+    'hover_loop': 'hover_afsmc.nodes.composed_loop',
 }
 
 
@@ -49,6 +50,7 @@ class NodeSpec:
     parameters: Dict[str, object] = field(default_factory=dict)
     param_files: List[str] = field(default_factory=list)
     remaps: List[Tuple[str, str]] = field(default_factory=list)
+    arguments: List[str] = field(default_factory=list)   # before --ros-args
 
     @property
     def key(self):
@@ -57,7 +59,10 @@ class NodeSpec:
 
     def ros_args(self):
         """Return the ``--ros-args`` part of the command line."""
-        args = ['--ros-args', '-r', f'__node:={self.name}', '-r', f'__ns:={self.namespace}']
+        args = list(self.arguments) + ['--ros-args']
+        if self.executable != 'hover_loop':          # one process, several node names
+            args += ['-r', f'__node:={self.name}']
+        args += ['-r', f'__ns:={self.namespace}']
         for src, dst in self.remaps:
             args += ['-r', f'{src}:={dst}']
         for f in self.param_files:
@@ -81,7 +86,7 @@ def bag_name(scenario, controller):
 
 
 def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_file=None,
-               extra=None, bag_dir=None, context_file=None):
+               extra=None, bag_dir=None, context_file=None, composed=False):
     """Plan the processes of one experiment.
 
     Parameters
@@ -100,6 +105,9 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
     context_file : path, optional
         JSON file of run context for the bags' metadata (scenario, controller and mode
         are added per loop).
+    composed : bool
+        Run reference, controller and plant of each loop in one process (``hover_loop``)
+        instead of one process each (the default).
 
     Returns
     -------
@@ -131,6 +139,14 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
             specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, rec, [],
                                   list(remaps)))
         plant = {**common, 'wait_for_subscribers': 2 if bag_dir is not None else 1}
+        if composed:
+            # One parameter set for the three nodes; each declares only its own names.
+            params = dict(plant)
+            for exe in ('reference_generator', f'{c}_controller', 'plant_sim'):
+                params.update(extra.get(exe, {}))
+            specs.append(NodeSpec('hover_loop', 'plant_sim', ns, params, [params_file],
+                                  list(remaps), ['--controller', c]))
+            continue
         for exe, params in (('reference_generator', {**common, **sim_time}),
                             (f'{c}_controller', {**common, **sim_time}),
                             ('plant_sim', plant)):

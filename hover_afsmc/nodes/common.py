@@ -163,31 +163,40 @@ def make_executor(kind=None):
 
 
 def run_node(factory, args=None, executor=None):
+    """Run one node; see :func:`run_nodes`."""
+    return run_nodes([factory], args, executor)
+
+
+def run_nodes(factories, args=None, executor=None):
     """Jazzy ``main()`` idiom: init, build, spin; shut down on Ctrl-C or external shutdown.
 
-    ``factory()`` builds the node; a :class:`StartupError` is printed as one line and
+    Each ``factory()`` builds a node; all spin in one executor (composition). a :class:`StartupError` is printed as one line and
     exits with :attr:`NodeExit.BAD_PARAMETER`.  ``executor(node)`` may choose the executor
     kind for the built node (default: :func:`make_executor`'s).  A node may set
     ``exit_code`` and call ``rclpy.try_shutdown()`` to stop with that code.
     """
     rclpy.init(args=args)
-    node = None
+    nodes = []
     code = NodeExit.OK
     try:
         try:
-            node = factory()
-            executor, spin = make_executor(executor(node) if executor else None)
+            for factory in factories:
+                current = factory
+                nodes.append(factory())
+            ex, spin = make_executor(executor(nodes[0]) if executor else None)
         except StartupError as exc:
-            sys.stderr.write(f'[{_name(factory)}] cannot start: {exc}\n')
+            sys.stderr.write(f'[{_name(current)}] cannot start: {exc}\n')
             return int(NodeExit.BAD_PARAMETER)
-        executor.add_node(node)
+        for node in nodes:
+            ex.add_node(node)
         try:
-            spin(executor)
+            spin(ex)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        code = getattr(node, 'exit_code', NodeExit.OK)
+        codes = [int(getattr(n, 'exit_code', NodeExit.OK)) for n in nodes]
+        code = max(codes) if codes else NodeExit.OK
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             shutdown = getattr(node, 'on_shutdown', None)
             if shutdown is not None:
                 shutdown()

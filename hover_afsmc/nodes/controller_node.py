@@ -12,6 +12,7 @@ AFSMC runs exactly once per step.
 from dataclasses import asdict
 import functools
 import sys
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -90,6 +91,7 @@ class ControllerNode(Node):
         self._last_k = -1
         self.answered = 0
         self.errors = 0
+        self._compute_s = []         # time in the core controller, per step (s)
         self.get_logger().info(
             f'{controller_name} on plant set {sc.plant_set if scenario else plant_set}, '
             f'dt {self.dt * 1e3:g} ms, {self.mode} mode')
@@ -147,8 +149,11 @@ class ControllerNode(Node):
         """Compute and publish the command for step k."""
         if self.mode == 'lockstep':
             self._ref_pos, self._ref_vel = self._refs[k]
+        t0 = time.perf_counter()
         try:
             u = self.controller.compute(x, self._ref_pos, self._ref_vel)
+            if len(self._compute_s) < 200000:
+                self._compute_s.append(time.perf_counter() - t0)
         except ValueError as exc:
             self.errors += 1
             self.get_logger().error(f'step {k}: {exc}; no command sent',
@@ -160,6 +165,15 @@ class ControllerNode(Node):
         self.pub.publish(self._msg)
         self._last_k = k
         self.answered += 1
+
+
+    def on_shutdown(self):
+        """Log how long the core took per step (for bench/bench_controller.py)."""
+        if self._compute_s:
+            us = np.array(self._compute_s) * 1e6
+            sys.stderr.write(f'[{self.get_name()}] answered {self.answered} states; core '
+                             f'compute p50 {np.percentile(us, 50):.1f} us, p99 '
+                             f'{np.percentile(us, 99):.1f} us\n')
 
 
 def main(args=None, controller='afsmc'):

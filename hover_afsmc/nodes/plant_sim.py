@@ -23,6 +23,7 @@ Timing modes (parameter ``timing_mode``):
 """
 
 import collections
+import json
 import sys
 import time
 
@@ -165,6 +166,8 @@ class PlantSim(Node):
         self.create_timer(p['status_period'], self._publish_status)
         self._periods = collections.deque(maxlen=100000)
         self._ages = collections.deque(maxlen=100000)
+        self._rtts = collections.deque(maxlen=100000)
+        self._sent_wall = np.zeros(1024)     # wall time state k was published, k % 1024
         self._last_tick = None
         self._stats_window_start = 0
         if self.mode == 'realtime':
@@ -229,6 +232,7 @@ class PlantSim(Node):
         self.pub_clock.publish(self._clock_msg)
         msg = self._state_msg
         stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
+        self._sent_wall[self.k % 1024] = time.perf_counter()
         msg.position = self.x[0::2].tolist()
         msg.velocity = self.x[1::2].tolist()
         msg.effort = self.plant.torques(self.f_prev).tolist()
@@ -276,6 +280,7 @@ class PlantSim(Node):
             self.finished = True
             self.get_logger().info(f'run complete: {self.k} steps, t = {self.k * self.dt:g} s; '
                                    f'{dict(self.counts) or "no late or missing commands"}')
+            self.get_logger().info('loop statistics: ' + json.dumps(self.loop_statistics()))
             self._publish_status()
             self._stop_soon()
             return True
@@ -293,6 +298,8 @@ class PlantSim(Node):
             self.counts['non_finite_commands'] += 1
             return
         self.last_cmd_wall = time.monotonic()
+        if 0 <= self.k - j < 1024:
+            self._rtts.append(time.perf_counter() - self._sent_wall[j % 1024])
         if self.mode == 'realtime':
             if j >= self.last_cmd_k:
                 self.last_cmd, self.last_cmd_k = cmd, j
@@ -372,6 +379,7 @@ class PlantSim(Node):
         """Loop statistics since start: rate, period percentiles, fresh share, ages."""
         periods = np.array(self._periods) if self._periods else np.zeros(1)
         ages = np.array(self._ages) if self._ages else np.zeros(1)
+        rtts = np.array(self._rtts) if self._rtts else np.zeros(1)
         stepped = max(self.k, 1)
         return {
             'steps': self.k,
@@ -386,6 +394,9 @@ class PlantSim(Node):
             'watchdog_steps': self.counts['watchdog_steps'],
             'command_age_p50_ms': float(np.percentile(ages, 50) * self.dt * 1e3),
             'command_age_p99_ms': float(np.percentile(ages, 99) * self.dt * 1e3),
+            'round_trip_p50_ms': float(np.percentile(rtts, 50) * 1e3),
+            'round_trip_p99_ms': float(np.percentile(rtts, 99) * 1e3),
+            'round_trip_max_ms': float(rtts.max() * 1e3),
         }
 
     def _publish_stats(self):

@@ -1,0 +1,70 @@
+"""The real-time loop at 1 kHz: rate, jitter, round trip, fresh commands, loss and CPU.
+
+Reference, plant, one controller and the recorder run for --duration s (default 30) in
+realtime mode, once with AFSMC and once with LQR, then both loops side by side; every
+figure is printed against the targets of issue 5.  ``--executor`` picks the rclpy
+executor of every node (events, single), to compare the lever side by side.
+"""
+
+import argparse
+import os
+import platform
+import time
+
+from graph_bench import run_graph
+
+TARGETS = {'fresh': 99.5, 'period_p99': 1.2, 'rtt_p99': 1.0, 'cpu': 1.5}
+
+
+def report(label, res, duration):
+    """Print one block of figures."""
+    print(f'\n## {label}: {res["wall"]:.1f} s wall')
+    for plant, st in res['stats'].items():
+        if not st:
+            print(f'  {plant}: no loop statistics (did the plant finish?)')
+            continue
+        print(f'  {plant}: rate {st["achieved_rate_hz"]:.1f} Hz; period p50 '
+              f'{st["period_p50_ms"]:.3f} / p99 {st["period_p99_ms"]:.3f} (target <= '
+              f'{TARGETS["period_p99"]}) / max {st["period_max_ms"]:.3f} ms')
+        print(f'    round trip p50 {st["round_trip_p50_ms"]:.3f} / p99 '
+              f'{st["round_trip_p99_ms"]:.3f} (target <= {TARGETS["rtt_p99"]}) / max '
+              f'{st["round_trip_max_ms"]:.3f} ms; fresh commands '
+              f'{st["fresh_share"] * 100:.2f} % (target >= {TARGETS["fresh"]}); late '
+              f'{st["late_commands"]}, missing {st["missing_commands"]}, watchdog steps '
+              f'{st["watchdog_steps"]}')
+    steps = int(round(duration * 1000))
+    for bag, counts in res['bags'].items():
+        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust',
+                                                       'rotor_command', 'clock')}
+        total = sum(v for k, v in counts.items() if not k.startswith('_'))
+        print(f'  recorder {bag}: {total} messages, {total / duration:.0f} msg/s, '
+              f'{counts["_bytes"] / duration / 1e6:.3f} MB/s on disk; lost per topic of '
+              f'{steps}: {lost} (target 0)')
+    total_cpu = sum(res['cpu'].values())
+    cpus = ', '.join(f'{k} {v * 100:.0f} %' for k, v in sorted(res['cpu'].items()))
+    print(f'  CPU: {cpus}; total {total_cpu:.2f} cores (target <= {TARGETS["cpu"]} for one '
+          'loop)')
+
+
+def main():
+    """Run the three configurations and print the figures."""
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument('--duration', type=float, default=30.0)
+    p.add_argument('--executor', default='events', choices=('events', 'single'))
+    p.add_argument('--domain-id', type=int, default=77)
+    p.add_argument('--only', choices=('afsmc', 'lqr', 'both'))
+    p.add_argument('--composed', action='store_true',
+                   help='reference, controller and plant of a loop in one process')
+    args = p.parse_args()
+    print(f'# realtime graph, {args.duration:g} s, executor {args.executor}, '
+          f'{"composed loop (1 process + recorder)" if args.composed else "1 process per node"}, '
+          f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
+    env = {'HOVER_EXECUTOR': args.executor}
+    for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
+        res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id, env,
+                        composed=args.composed)
+        report(f'{c} loop(s) + recorder(s)', res, args.duration)
+
+
+if __name__ == '__main__':
+    main()
