@@ -34,12 +34,15 @@ def report(label, res, duration):
               f'{st["watchdog_steps"]}')
     steps = int(round(duration * 1000))
     for bag, counts in res['bags'].items():
-        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust',
-                                                       'rotor_command', 'clock')}
+        # The plant publishes state, applied_thrust and clock once per step: any shortfall
+        # in the bag is the recorder's loss.  A missing rotor_command is a state the
+        # controller never answered (it kept the latest state only), not a recording loss.
+        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust', 'clock')}
         total = sum(v for k, v in counts.items() if not k.startswith('_'))
         print(f'  recorder {bag}: {total} messages, {total / duration:.0f} msg/s, '
-              f'{counts["_bytes"] / duration / 1e6:.3f} MB/s on disk; lost per topic of '
-              f'{steps}: {lost} (target 0)')
+              f'{counts["_bytes"] / duration / 1e6:.3f} MB/s on disk; lost of {steps} per '
+              f'topic: {lost} (target 0); states the controller did not answer: '
+              f'{steps - counts.get("rotor_command", 0)}')
     total_cpu = sum(res['cpu'].values())
     cpus = ', '.join(f'{k} {v * 100:.0f} %' for k, v in sorted(res['cpu'].items()))
     print(f'  CPU: {cpus}; total {total_cpu:.2f} cores (target <= {TARGETS["cpu"]} for one '

@@ -1,6 +1,7 @@
 """Node parameters: validated at start (clear message, exit 2) and on every set."""
 
 import subprocess
+import sys
 
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -56,3 +57,20 @@ def test_bad_parameter_on_set_is_refused_with_a_reason(tmp_path):
         n = probe.count('/afsmc/state')
         assert probe.wait_for(lambda: probe.count('/afsmc/state') > n + 50, 30)
         assert all(c is None for c in graph.poll().values())
+
+
+@pytest.mark.parametrize('args, needle', [
+    (['--controller', 'pid'], "invalid choice: 'pid'"),
+    (['--mode', 'fast'], "invalid choice: 'fast'"),
+    (['--scenario', 'nope'], "unknown scenario 'nope'"),
+    (['--duration', '-5'], '--duration must be > 0'),
+])
+def test_run_experiment_refuses_bad_arguments(tmp_path, args, needle):
+    base = {'--scenario': 'normal', '--out': str(tmp_path / 'o')}
+    for i in range(0, len(args), 2):
+        base[args[i]] = args[i + 1]
+    argv = [x for kv in base.items() for x in kv]
+    r = subprocess.run([sys.executable, '-m', 'hover_afsmc.cli.run_experiment', *argv],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and needle in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -54,8 +54,7 @@ def evaluate(rows):
         lqr_worse = yq >= TRACK_BAND / 2 and yq > 2 * ya
         out.append(Verdict(
             'Fig. 5', 'Healthy: AFSMC tracks yaw almost without error, LQR cannot.',
-            'supported' if afsmc_clean and lqr_worse else
-            'partly supported' if afsmc_clean else 'not supported',
+            'supported' if afsmc_clean and lqr_worse else 'not supported',
             f'yaw RMS error AFSMC {_deg(ya)}, LQR {_deg(yq)}'
             + ('' if lqr_worse else ': LQR tracks yaw about as well')))
     else:
@@ -77,7 +76,9 @@ def evaluate(rows):
         keeps = sa < TRACK_BAND
         falls = sq >= TRACK_BAND and sq > 2 * sa
         verdict = ('supported' if keeps and falls else
-                   'partly supported' if keeps or falls else 'not supported')
+                   'partly supported: AFSMC keeps tracking, LQR does not fall' if keeps else
+                   'partly supported: LQR falls, AFSMC does not keep tracking' if falls else
+                   'not supported')
         out.append(Verdict(
             f'Fig. {fig}', f'{scen}: after the fault at 10 s AFSMC keeps tracking while LQR '
                            'falls with obvious tracking errors.', verdict,

@@ -12,7 +12,7 @@ from hover_afsmc.core.metrics import RECOVERY_BAND
 FIELDS = ('controller', 'actuator', 'mode', 'value', 'onset', 'amplitude', 'bounded',
           'diverged_at', 'dev_rms', 'dev_peak', 'peak_error', 'recovery')
 MODE_TITLES = {'loe': ('loss of effectiveness', 'lambda (-)'),
-               'lip': ('lock-in-place', 'stuck force (N); left of the axis: hold')}
+               'lip': ('lock-in-place', 'stuck force (N); "hold": the force held at the fault')}
 
 
 def write_csv(rows, path):
