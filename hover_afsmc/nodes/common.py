@@ -170,8 +170,9 @@ def run_node(factory, args=None, executor=None):
 def run_nodes(factories, args=None, executor=None):
     """Jazzy ``main()`` idiom: init, build, spin; shut down on Ctrl-C or external shutdown.
 
-    Each ``factory()`` builds a node; all spin in one executor (composition). a :class:`StartupError` is printed as one line and
-    exits with :attr:`NodeExit.BAD_PARAMETER`.  ``executor(node)`` may choose the executor
+    Each ``factory()`` builds a node; all spin in one executor (composition).  A
+    :class:`StartupError` is printed as one line and exits with
+    :attr:`NodeExit.BAD_PARAMETER`.  ``executor(node)`` may choose the executor
     kind for the built node (default: :func:`make_executor`'s).  A node may set
     ``exit_code`` and call ``rclpy.try_shutdown()`` to stop with that code.
     """

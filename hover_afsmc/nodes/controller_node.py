@@ -166,9 +166,8 @@ class ControllerNode(Node):
         self._last_k = k
         self.answered += 1
 
-
     def on_shutdown(self):
-        """Log how long the core took per step (for bench/bench_controller.py)."""
+        """Log how long the core took per step (for bench/bench_lockstep.py)."""
         if self._compute_s:
             us = np.array(self._compute_s) * 1e6
             sys.stderr.write(f'[{self.get_name()}] answered {self.answered} states; core '
