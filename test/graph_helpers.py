@@ -16,7 +16,10 @@ def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode=
     extra = dict(extra or {})
     # The plant waits for the controller, the recorder (if any) and the probe.
     wait = 3 if bag_dir is not None else 2
-    extra['plant_sim'] = {'wait_for_subscribers': wait, **extra.get('plant_sim', {})}
+    # 2 s after matching (the default is 0.5 s): this probe shares a loaded 2-core machine
+    # and must have matched the plant before step 0.
+    extra['plant_sim'] = {'wait_for_subscribers': wait, 'start_delay': 2.0,
+                          **extra.get('plant_sim', {})}
     graph = Graph(plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir),
                   tmp_path / 'logs', ros_env(domain_id=domain))
     try:

@@ -124,10 +124,10 @@ def test_loss_of_effectiveness_then_clear(loop):
     assert status[1].message.startswith('loss_of_effectiveness lambda=0.5 since')
     resp = probe.call(Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
     assert resp.success
-    _advance(probe, 100)
+    _advance(probe, 300)
     ks, cmd, app = _pairs(probe)
     last_faulty = np.nonzero(np.any(app != cmd, axis=1))[0][-1]
-    assert len(ks) - last_faulty > 90          # healthy again well before the end
+    assert len(ks) - last_faulty > 150         # healthy again well before the end
     assert np.all(np.diff(ks) == 1)
 
 
@@ -151,7 +151,7 @@ def test_lock_in_place_at_a_value_and_at_the_held_force(loop):
 def test_fault_scheduled_in_the_future(loop):
     graph, probe = loop
     ks, _, _ = _pairs(probe)
-    at = (ks[-1] + 300) * 1e-3
+    at = (ks[-1] + 1500) * 1e-3          # well ahead of the plant, even if this probe lags
     resp = _inject(probe, actuator=4, mode='loss_of_effectiveness', effectiveness=0.25, at=at)
     assert all(r.successful for r in resp.results)
     _advance(probe, 100, int(round(at * 1000)))

@@ -9,9 +9,10 @@ from sensor_msgs.msg import JointState
 from graph_helpers import running_graph
 
 NS = '/afsmc'
+# Only what the checks need: every topic this probe takes costs the 2-core machine CPU
+# that the loop under test then lacks.
 TOPICS = {f'{NS}/state': JointState, f'{NS}/rotor_command': JointState,
-          f'{NS}/reference': JointState, f'{NS}/loop_stats': DiagnosticArray,
-          f'{NS}/fault_status': DiagnosticArray}
+          f'{NS}/loop_stats': DiagnosticArray}
 
 
 def _k(msg):
@@ -28,16 +29,26 @@ def test_realtime_loop_runs_at_1khz_answered_with_stats(tmp_path):
         time.sleep(3.0)
         n1, t1 = probe.count(f'{NS}/state'), time.monotonic()
         assert probe.wait_for(lambda: probe.count(f'{NS}/loop_stats') >= 2, 5)
-        states = probe.take(f'{NS}/state')
-        cmds = probe.take(f'{NS}/rotor_command')
         stats = probe.take(f'{NS}/loop_stats')[-1][1]
         assert all(code is None for code in graph.poll().values()), graph.poll()
+        # Stop the plant, then let this probe take what is on its way: its executor serves
+        # one ready subscription at a time, and while states keep coming it can fall far
+        # behind on the commands.
+        graph.stop_one('afsmc/plant_sim')
+        n = -1
+        while probe.count(f'{NS}/rotor_command') != n:
+            n = probe.count(f'{NS}/rotor_command')
+            time.sleep(0.5)
+        states = probe.take(f'{NS}/state')
+        last = max(_k(m) for _, m in states)
+        cmds = probe.take(f'{NS}/rotor_command')
     rate = (n1 - n0) / (t1 - t0)
     assert 800.0 < rate < 1200.0, rate
     ks = np.array([_k(m) for _, m in states])
     assert np.all(np.diff(ks) == 1)                     # one state per 1 ms plant step
     answered = {_k(m) for _, m in cmds}
-    share = np.mean([k in answered for k in ks[:-5]])
+    window = ks[(ks > ks[0] + 100) & (ks <= last - 20)]
+    share = np.mean([k in answered for k in window])
     assert share > 0.95, share                          # the controller answers each state
     values = {kv.key: kv.value for kv in stats.status[0].values}
     for key in ('achieved_rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',

@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -37,19 +38,24 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
         graph.procs[key].kill()
         graph.procs[key].wait()
         t_kill = time.monotonic()
-        n_state = probe.count(f'{NS}/state')
-        time.sleep(1.0)
-        applied = [(t, m) for t, m in probe.take(f'{NS}/applied_thrust') if t > t_kill]
-        safe = [t for t, m in applied if list(m.effort) == [0.0, 0.0, 0.0, 0.0]]
-        assert safe, 'the safe input was never applied'
-        # Documented: the safe input within watchdog_timeout (50 ms) of the last command;
-        # 100 ms allows for this probe's own delivery delay.
-        assert safe[0] - t_kill < 0.05 + 0.1
-        assert all(list(m.effort) == [0.0] * 4 for t, m in applied if t > safe[0])
+
+        def safe_steps():
+            return [_k(m.header.stamp) for t, m in probe.take(f'{NS}/applied_thrust')
+                    if t > t_kill and list(m.effort) == [0.0] * 4]
+        assert probe.wait_for(lambda: len(safe_steps()) > 200, 20), \
+            'the safe input was never applied'
+        applied = sorted((_k(m.header.stamp), list(m.effort))
+                         for _, m in probe.take(f'{NS}/applied_thrust'))
+        k_safe = min(safe_steps())
+        k_last = max(k for k, eff in applied if k < k_safe and eff != [0.0] * 4)
+        # In plant time (the probe may lag the loop): the safe input follows the last
+        # commanded step within the 50 ms watchdog plus the lateness of that last command.
+        assert (k_safe - k_last) * 1e-3 <= 0.05 + 0.05
+        assert all(eff == [0.0] * 4 for k, eff in applied if k >= k_safe)
         status = [m for t, m in probe.take(f'{NS}/fault_status') if t > t_kill]
         assert any(_watchdog(m).level == DiagnosticStatus.ERROR
                    and 'safe input' in _watchdog(m).message for m in status)
-        assert probe.count(f'{NS}/state') > n_state + 500          # the plant kept stepping
+        assert len(safe_steps()) > 200                      # and the plant kept stepping
         spec = next(s for s in graph.specs if s.key == key)
         graph.start(spec)                                          # a new controller
         t_restart = time.monotonic()
@@ -78,11 +84,16 @@ def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
         g.signal('afsmc/mcap_recorder', sig)
         assert g.wait(['afsmc/mcap_recorder'], 20)
         assert g.poll()['afsmc/mcap_recorder'] == 0
+        log = g.log_text('afsmc/mcap_recorder')
     bag = bag_dir / 'normal_afsmc'
     check_mcap(bag)
     assert (bag / 'metadata.yaml').exists()
     steps = _state_steps(bag)
-    assert len(steps) > 1500 and steps == list(range(len(steps)))     # none lost
+    # The recorder may lag the loop (up to max_record_lag steps): what it had received when
+    # the signal came is all in the bag, from step 0 on, none missing.
+    assert len(steps) > 1000 and steps == list(range(len(steps)))
+    written = int(re.search(r'bag complete: (\d+) messages', log).group(1))
+    assert written == sum(1 for _ in read_raw(bag))
 
 
 def test_recorder_killed_loses_at_most_one_chunk(tmp_path):

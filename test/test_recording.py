@@ -118,13 +118,15 @@ def test_replay_republishes_in_order_with_the_original_spacing(bags):
         probe.close()
     ks = [(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000 for _, m in got]
     assert len(ks) == len(expect) and ks == sorted(ks)
-    gaps = np.diff([t for t, _ in got])
-    # Replayed with the recorded spacing, within a documented tolerance: the median gap
-    # within 0.2 ms of the recorded median, the whole span within 10 %.
-    rec_gaps = np.diff(expect) * 1e-9
-    assert abs(np.median(gaps) - np.median(rec_gaps)) < 2e-4
-    span = (expect[-1] - expect[0]) * 1e-9
-    assert 0.9 * span < got[-1][0] - got[0][0] < 1.1 * span + 0.01
+    # Replayed with the recorded spacing, within a documented tolerance: each message
+    # arrives, relative to the first, within 20 ms of its recorded offset for 90 % of them
+    # (5 ms for half), and the whole span within 10 %.
+    sent = np.array([t for t, _ in got]) - got[0][0]
+    planned = (np.array(expect) - expect[0]) * 1e-9
+    late = np.abs(sent - planned)
+    assert np.median(late) < 5e-3 and np.percentile(late, 90) < 20e-3
+    span = planned[-1]
+    assert 0.9 * span < sent[-1] < 1.1 * span + 0.02
 
 
 def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path):

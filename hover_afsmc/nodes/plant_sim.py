@@ -127,6 +127,7 @@ class PlantSim(Node):
         self.wait_for_subscribers = p['wait_for_subscribers']
         self.max_record_lag = max(0, int(p['max_record_lag']))
         self.recorded_k = -1
+        self._stopping = False
         self._holding = False
         self.plant = HoverPlant(plant_params)
         self.faults = FaultModel()
@@ -282,9 +283,24 @@ class PlantSim(Node):
                                    f'{dict(self.counts) or "no late or missing commands"}')
             self.get_logger().info('loop statistics: ' + json.dumps(self.loop_statistics()))
             self._publish_status()
-            self._stop_soon()
+            self._drain_deadline = time.monotonic() + 30.0
+            self.create_timer(0.05, self._stop_when_recorded)
             return True
         return False
+
+    def _stop_when_recorded(self):
+        """Exit once a recorder has the run (within its last report), or after 30 s.
+
+        The recorder may lag the loop; the plant's exit ends the run, so it waits until the
+        recorder has reported the last hundred steps.
+        """
+        if self._stopping:
+            return
+        behind = (self.sub_progress.get_publisher_count() > 0
+                  and self.recorded_k < self.k - 100)
+        if not behind or time.monotonic() > self._drain_deadline:
+            self._stopping = True
+            self._stop_soon()
 
     # -- lockstep ---------------------------------------------------------------------
     def _on_command(self, msg):
