@@ -5,27 +5,20 @@ Runs the batched offline simulator over a grid of actuator x fault mode x value 
 summary.md.  ``--quick`` is a small grid that finishes in seconds.
 """
 
-import argparse
 import os
 import pathlib
 import sys
 import time
 
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.scenario import load_scenario
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        """Print one line and exit 2."""
-        sys.stderr.write(f'{self.prog}: error: {message}\n')
-        sys.exit(2)
-
-
 def build_parser():
     """Command-line parser of ``fault_sweep``."""
-    p = _Parser(prog='fault_sweep', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='fault_sweep', description=__doc__.split('\n')[0])
     p.add_argument('--controller', choices=('afsmc', 'lqr', 'both'), default='both')
     p.add_argument('--out', required=True)
     p.add_argument('--scenario', default='normal', help='base scenario (plant, reference)')

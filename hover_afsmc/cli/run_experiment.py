@@ -9,7 +9,6 @@ Exit codes: 0 every loop completed and every bag was finished; 1 a process faile
 run timed out; 2 bad arguments; 3 a plant diverged; 130 interrupted (bags finished).
 """
 
-import argparse
 import json
 import os
 import pathlib
@@ -18,6 +17,7 @@ import sys
 import time
 
 from hover_afsmc import __version__
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
@@ -25,16 +25,9 @@ from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.nodes.mcap_recorder import source_revision
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        """Print one line and exit 2."""
-        sys.stderr.write(f'{self.prog}: error: {message}\n')
-        sys.exit(2)
-
-
 def build_parser():
     """Command-line parser of ``run_experiment``."""
-    p = _Parser(prog='run_experiment', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='run_experiment', description=__doc__.split('\n')[0])
     p.add_argument('--scenario', required=True, help='scenario name or YAML file')
     p.add_argument('--controller', choices=CONTROLLER_CHOICES, default='both')
     p.add_argument('--mode', choices=TIMING_MODES, default='lockstep')

@@ -1,26 +1,19 @@
 """``simulate``: one offline run of a scenario, written as CSV."""
 
-import argparse
 import sys
 import time
 
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import list_scenarios, load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        """Print one line and exit 2, as argparse does, without the usage block."""
-        sys.stderr.write(f'simulate: error: {message}\n')
-        sys.exit(2)
-
-
 def build_parser():
     """Command-line parser of ``simulate``."""
-    p = _Parser(prog='simulate', description='Run a scenario on the offline simulator '
-                                             'and write the trajectory as CSV.')
+    p = OneLineParser(prog='simulate', description='Run a scenario on the offline '
+                                                   'simulator and write the trajectory as CSV.')
     p.add_argument('--scenario', help='scenario name (see --list-scenarios) or YAML file')
     p.add_argument('--controller', choices=sorted(CONTROLLERS), help='controller')
     p.add_argument('--out', help='CSV file to write')

@@ -11,7 +11,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.params import ParameterError, from_mapping
+from hover_afsmc.core.params import from_mapping, ParameterError, require_positive
 
 AXIS_NAMES = ['roll', 'pitch', 'yaw']
 ROTOR_NAMES = ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b']
@@ -44,6 +44,15 @@ class NodeExit(enum.IntEnum):
 
 class StartupError(Exception):
     """A node cannot start; the message says why (a parameter, a file)."""
+
+
+def node_dt(dt):
+    """Validate a node's period ``dt`` (s); return (dt, dt in integer ns)."""
+    try:
+        dt = require_positive('dt', dt)
+    except ParameterError as exc:
+        raise StartupError(f'parameter {exc}') from None
+    return dt, int(round(dt * 1e9))
 
 
 def ns_to_sec(ns):

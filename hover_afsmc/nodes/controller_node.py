@@ -22,10 +22,11 @@ from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS, make_controller
-from hover_afsmc.core.params import PLANT_PRESETS, require_positive
+from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.common import build_dataclass, declare, declare_dataclass, LOOP_QOS
+from hover_afsmc.nodes.common import node_dt
 from hover_afsmc.nodes.common import PUB_QOS
 from hover_afsmc.nodes.common import ROTOR_NAMES, run_node, StartupError, step_index
 from hover_afsmc.nodes.common import validating_callback, values
@@ -71,11 +72,7 @@ class ControllerNode(Node):
             self.plant_params = PLANT_PRESETS[plant_set]
             design = build_dataclass(self.params_cls, values(self, self.field_names),
                                      'parameters')
-        try:
-            self.dt = require_positive('dt', dt)
-        except ValueError as exc:
-            raise StartupError(f'parameter {exc}') from None
-        self.dt_ns = int(round(self.dt * 1e9))
+        self.dt, self.dt_ns = node_dt(dt)
         self.controller = make_controller(controller_name, self.plant_params, self.dt, design)
         self.add_on_set_parameters_callback(validating_callback(self, self._check))
         self.add_post_set_parameters_callback(self._rebuild)

@@ -15,10 +15,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.params import ReferenceParams, require_positive
+from hover_afsmc.core.params import ReferenceParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
+from hover_afsmc.nodes.common import node_dt
 from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node, stamp_of_step
 from hover_afsmc.nodes.common import StartupError, step_index
 from hover_afsmc.nodes.common import validating_callback, values
@@ -48,11 +49,7 @@ class ReferenceGenerator(Node):
         else:
             params = build_dataclass(ReferenceParams, values(self, self.field_names),
                                      'parameters')
-        try:
-            self.dt = require_positive('dt', dt)
-        except ValueError as exc:
-            raise StartupError(f'parameter {exc}') from None
-        self.dt_ns = int(round(self.dt * 1e9))
+        self.dt, self.dt_ns = node_dt(dt)
         self.wave = SquareWave(params)
         lead = self.get_parameter('lead_steps').value
         mode = self.get_parameter('timing_mode').value
