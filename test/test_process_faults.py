@@ -62,9 +62,12 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
         assert probe.wait_for(lambda: any(
             t > t_restart and _watchdog(m).level == DiagnosticStatus.OK
             for t, m in probe.take(f'{NS}/fault_status')), 30)
-        time.sleep(0.5)
-        late = [m for t, m in probe.take(f'{NS}/applied_thrust') if t > time.monotonic() - 0.3]
-        assert late and any(list(m.effort) != [0.0] * 4 for m in late)
+        k_restart = max(safe_steps())      # a step under the safe input, after the kill
+        # The new controller's commands reach the rotors again (judged by plant steps, as
+        # this probe may lag the loop).
+        assert probe.wait_for(lambda: any(
+            _k(m.header.stamp) > k_restart and list(m.effort) != [0.0] * 4
+            for _, m in probe.take(f'{NS}/applied_thrust')), 30)
         assert graph.poll()['afsmc/plant_sim'] is None
 
 
