@@ -46,6 +46,21 @@ def _ticks(values):
     return ['hold' if math.isnan(v) else f'{v:.3g}' for v in values]
 
 
+def _label(ax, values, acts, mode):
+    """Tick and label a map's axes: fault values across, actuators up."""
+    ax.set_xticks(range(len(values)), _ticks(values), rotation=60, fontsize=7)
+    ax.set_yticks(range(len(acts)), [f'u{a}' for a in acts])
+    ax.set_xlabel(MODE_TITLES[mode][1])
+
+
+def _save(fig, path):
+    """Lay out, write and close a figure; return the file name."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path.name
+
+
 def heatmaps(rows, out_dir):
     """Write one heatmap per controller, mode, onset and amplitude; returns file names."""
     out = pathlib.Path(out_dir)
@@ -58,17 +73,10 @@ def heatmaps(rows, out_dir):
         fig.colorbar(im, ax=ax, label='deviation from healthy run, RMS (deg)')
         for i, j in zip(*np.nonzero(div)):
             ax.plot(j, i, 'rx', ms=10, mew=2)
-        ax.set_xticks(range(len(values)), _ticks(values), rotation=60, fontsize=7)
-        ax.set_yticks(range(len(acts)), [f'u{a}' for a in acts])
-        title, xlabel = MODE_TITLES[mode]
-        ax.set_xlabel(xlabel)
-        ax.set_title(f'{ctrl.upper()}: {title}, onset {onset:g} s, amplitude {amp:g} deg '
-                     '(x: diverged)', fontsize=9)
-        fig.tight_layout()
-        name = f'heatmap_{ctrl}_{mode}_t{onset:g}_a{amp:g}.png'
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        names.append(name)
+        _label(ax, values, acts, mode)
+        ax.set_title(f'{ctrl.upper()}: {MODE_TITLES[mode][0]}, onset {onset:g} s, amplitude '
+                     f'{amp:g} deg (x: diverged)', fontsize=9)
+        names.append(_save(fig, out / f'heatmap_{ctrl}_{mode}_t{onset:g}_a{amp:g}.png'))
     return names
 
 
@@ -98,15 +106,9 @@ def difference_maps(rows, out_dir):
         fig.colorbar(im, ax=axes[2], label='AFSMC - LQR (deg)')
         axes[2].set_title('difference (blue: AFSMC better)')
         for ax in axes:
-            ax.set_xticks(range(len(values)), _ticks(values), rotation=60, fontsize=7)
-            ax.set_yticks(range(len(acts)), [f'u{x}' for x in acts])
-            ax.set_xlabel(MODE_TITLES[mode][1])
+            _label(ax, values, acts, mode)
         fig.suptitle(f'{MODE_TITLES[mode][0]}, onset {onset:g} s, amplitude {amp:g} deg')
-        fig.tight_layout()
-        name = f'difference_{mode}_t{onset:g}_a{amp:g}.png'
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        names.append(name)
+        names.append(_save(fig, out / f'difference_{mode}_t{onset:g}_a{amp:g}.png'))
     return names
 
 
