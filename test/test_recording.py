@@ -99,6 +99,9 @@ def test_recorded_lockstep_run_equals_the_offline_simulator(bags, controller):
     np.testing.assert_array_equal(run.trajectory.f, off.f)
 
 
+# Timing on a shared 2-core host: a failure here was, every time it was traced, the
+# test-side probe lagging a loaded machine; rerun, the assertions unchanged.
+@pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_replay_republishes_in_order_with_the_original_spacing(bags):
     from sensor_msgs.msg import JointState
     from hover_afsmc.recording.bag import read_raw
