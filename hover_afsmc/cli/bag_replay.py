@@ -7,16 +7,11 @@ line naming the file and what is wrong, and exit code 2.
 """
 
 import argparse
-import importlib
 import sys
 import time
 
 from hover_afsmc.recording.bag import bag_topics, BagError, read_raw
-
-
-def _cls(type_name):
-    pkg, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+from hover_afsmc.recording.msgdefs import message_class
 
 
 def build_parser():
@@ -65,7 +60,7 @@ def main(argv=None):
             return '/' + args.remap_ns.strip('/') + '/' + (parts[2] if len(parts) > 2 else '')
         return topic
 
-    pubs = {t: node.create_publisher(_cls(ty), out_name(t), qos) for t, (ty, _) in
+    pubs = {t: node.create_publisher(message_class(ty), out_name(t), qos) for t, (ty, _) in
             topics.items() if not args.topics or t in args.topics}
     clock_pub = node.create_publisher(Clock, '/clock', 10) if args.clock > 0 else None
     sent = 0

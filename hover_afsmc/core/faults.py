@@ -210,11 +210,6 @@ class FaultModel:
         #: Incremented on every change of the fault state (for change notifications).
         self.version = getattr(self, 'version', -1) + 1
 
-    @property
-    def any_active(self):
-        """True if any actuator is faulty now."""
-        return self._any_active
-
     def schedule(self, fault, index=()):
         """Schedule an :class:`ActuatorFault` (replacing a pending one on that actuator)."""
         j = tuple(index) + (fault.actuator - 1,)

@@ -27,10 +27,6 @@ PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-#: Status topics: the last value is what a late joiner wants.
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class NodeExit(enum.IntEnum):
@@ -53,11 +49,6 @@ def node_dt(dt):
     except ParameterError as exc:
         raise StartupError(f'parameter {exc}') from None
     return dt, int(round(dt * 1e9))
-
-
-def ns_to_sec(ns):
-    """Convert integer nanoseconds to seconds."""
-    return ns * 1e-9
 
 
 def step_index(stamp, dt_ns):
@@ -133,17 +124,6 @@ def validating_callback(node, check):
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
     return callback
-
-
-def set_joint_state(msg, position=None, velocity=None, effort=None):
-    """Fill the arrays of a preallocated sensor_msgs/JointState (lists or arrays)."""
-    if position is not None:
-        msg.position = position
-    if velocity is not None:
-        msg.velocity = velocity
-    if effort is not None:
-        msg.effort = effort
-    return msg
 
 
 #: Executors a node can spin in, chosen by the environment variable HOVER_EXECUTOR.

@@ -10,7 +10,6 @@ time in realtime) as log time.  SIGINT or SIGTERM finish the bag; after SIGKILL 
 chunk written so far can be read back with ``bag_recover``.
 """
 
-import importlib
 import json
 import signal
 import struct
@@ -25,6 +24,7 @@ from rosgraph_msgs.msg import Clock
 from hover_afsmc import __version__
 from hover_afsmc.nodes.common import declare, run_node, StartupError
 from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml
+from hover_afsmc.recording.msgdefs import message_class
 
 #: Types of the closed loop's topics, by their last name component.
 LOOP_TOPIC_TYPES = {
@@ -34,8 +34,6 @@ LOOP_TOPIC_TYPES = {
     'fault_status': 'diagnostic_msgs/msg/DiagnosticArray',
     'loop_stats': 'diagnostic_msgs/msg/DiagnosticArray', 'clock': 'rosgraph_msgs/msg/Clock',
 }
-#: The topics run_experiment records per loop (relative to the loop's namespace).
-LOOP_TOPICS = tuple(LOOP_TOPIC_TYPES)
 
 #: Reader QoS: every sample (RELIABLE), and KEEP_ALL so that a full reader queue holds
 #: samples back (unacknowledged) instead of overwriting the oldest: nothing is lost
@@ -43,12 +41,6 @@ LOOP_TOPICS = tuple(LOOP_TOPIC_TYPES)
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-
-
-def message_class(type_name):
-    """Import the Python class of a ROS type ``pkg/msg/Type``."""
-    pkg, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def source_revision():

@@ -11,7 +11,6 @@ If the writer is killed, every chunk already written stays readable:
 """
 
 import io
-import json
 import os
 import pathlib
 import struct
@@ -310,8 +309,3 @@ def recover(path, out_dir=None):
     writer.custom_data['recovered_from'] = str(src)
     writer.finish()
     return out, len(messages)
-
-
-def context_json(data):
-    """Serialize a run-context value for a metadata record."""
-    return data if isinstance(data, str) else json.dumps(data, sort_keys=True)

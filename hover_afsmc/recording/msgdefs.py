@@ -89,6 +89,13 @@ def message_definition(type_name):
     return '\n'.join(parts) + '\n'
 
 
+def message_class(type_name):
+    """Import the Python class of a ROS type ``pkg/msg/Type`` (needs the ROS install)."""
+    import importlib
+    pkg, kind, name = _split(type_name)
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
 def type_hash(type_name):
     """Return the RIHS01 type hash of ``type_name`` from its ``.json`` description, or ''."""
     try:
