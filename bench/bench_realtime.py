@@ -34,10 +34,12 @@ def report(label, res, duration):
               f'{st["watchdog_steps"]}')
     steps = int(round(duration * 1000))
     for bag, counts in res['bags'].items():
-        # The plant publishes state, applied_thrust and clock once per step: any shortfall
-        # in the bag is the recorder's loss.  A missing rotor_command is a state the
-        # controller never answered (it kept the latest state only), not a recording loss.
-        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust', 'clock')}
+        # The plant publishes state and applied_thrust (and clock, if on) once per step, and
+        # the reference generator one reference per state: any shortfall in the bag is the
+        # recorder's loss.  A missing rotor_command is a state the controller never
+        # answered (it kept the latest state only), not a recording loss.
+        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust', 'reference',
+                                                      'clock') if counts.get(t)}
         total = sum(v for k, v in counts.items() if not k.startswith('_'))
         print(f'  recorder {bag}: {total} messages, {total / duration:.0f} msg/s, '
               f'{counts["_bytes"] / duration / 1e6:.3f} MB/s on disk; lost of {steps} per '

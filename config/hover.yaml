@@ -14,6 +14,8 @@
     duration: 0.0             # s of plant time, then exit 0; 0 = run until stopped
     start_delay: 0.5          # s after the subscribers match, before the first step
     wait_for_subscribers: 1   # matched state subscribers to wait for (controller, recorder)
+    realtime_clock: false     # realtime: also publish /clock (one more message per step)
+    realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
 /**/afsmc_controller:
   ros__parameters:
@@ -30,6 +32,7 @@
     sdot_filter: 0.0          # s, low-pass on the backward-difference ds/dt of (32)
     sigma: 0.14               # width of the Gaussian sets (45)
     centers: [-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0]   # centres of the sets (45)
+    realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
 /**/lqr_controller:
   ros__parameters:
@@ -41,6 +44,7 @@
     b_roll: 0.424             # rad/s^2/V, l K_f / J of the design model
     b_pitch: 0.424
     b_yaw: 0.0327             # rad/s^2/V, K_t / J_psi
+    realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
 /**/reference_generator:
   ros__parameters:
@@ -49,3 +53,4 @@
     period: [8.0, 8.0, 8.0]      # s; not given by the paper (see README)
     phase: [0.0, 0.0, 0.0]       # s
     offset: [0.0, 0.0, 0.0]      # deg
+    realtime_priority: 70     # realtime: SCHED_FIFO, below the plant and the controllers

@@ -14,14 +14,15 @@ def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode=
     domain = fresh_domain()
     probe = Probe(domain, topics)
     extra = dict(extra or {})
-    # The plant waits for the controller, the recorder (if any) and the probe.
-    wait = 3 if bag_dir is not None else 2
     # 2 s after matching (the default is 0.5 s): this probe shares a loaded 2-core machine
     # and must have matched the plant before step 0.
-    extra['plant_sim'] = {'wait_for_subscribers': wait, 'start_delay': 2.0,
-                          **extra.get('plant_sim', {})}
-    graph = Graph(plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir),
-                  tmp_path / 'logs', ros_env(domain_id=domain))
+    extra['plant_sim'] = {'start_delay': 2.0, **extra.get('plant_sim', {})}
+    specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir)
+    for spec in specs:
+        # The plant waits for its planned state readers and this probe.
+        if spec.name == 'plant_sim' and 'wait_for_subscribers' not in extra['plant_sim']:
+            spec.parameters['wait_for_subscribers'] += 1
+    graph = Graph(specs, tmp_path / 'logs', ros_env(domain_id=domain))
     try:
         if start:
             graph.start()

@@ -8,6 +8,7 @@ import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -21,17 +22,24 @@ def fresh_domain():
 
 
 class Probe:
-    """Subscribe to topics of a namespace and keep every message, on a spinning thread."""
+    """Subscribe to topics of a namespace and keep every message, on a spinning thread.
+
+    The subscriptions are raw: a callback only keeps the bytes, and :meth:`take`
+    deserializes them (with rclpy).  Decoding in the callback made this probe, which
+    shares the 2-core machine with the loop under test, fall behind a 1 kHz loop running
+    at real-time priority.
+    """
 
     def __init__(self, domain_id, topics, name='probe'):
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.messages = collections.defaultdict(list)
+        self.types = dict(topics)
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, msg_type in topics.items():
             self.node.create_subscription(msg_type, topic,
-                                          lambda m, t=topic: self._keep(t, m), qos)
+                                          lambda m, t=topic: self._keep(t, m), qos, raw=True)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
@@ -53,9 +61,11 @@ class Probe:
             return len(self.messages[topic])
 
     def take(self, topic):
-        """Return a copy of the (wall time, message) pairs received on ``topic``."""
+        """Return the (wall time, message) pairs received on ``topic``, deserialized."""
         with self._lock:
-            return list(self.messages[topic])
+            kept = list(self.messages[topic])
+        msg_type = self.types[topic]
+        return [(t, deserialize_message(data, msg_type)) for t, data in kept]
 
     def wait_for(self, predicate, timeout):
         """Poll ``predicate()`` until true or timeout; returns its last value."""

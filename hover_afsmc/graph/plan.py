@@ -138,7 +138,10 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
             rec.update(extra.get('mcap_recorder', {}))
             specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, rec, [],
                                   list(remaps)))
-        plant = {**common, 'wait_for_subscribers': 2 if bag_dir is not None else 1}
+        # The plant's state readers: the controller, the recorder, and in realtime the
+        # reference generator (clocked by state there).
+        readers = 1 + (bag_dir is not None) + (mode == 'realtime')
+        plant = {**common, 'wait_for_subscribers': readers}
         if composed:
             # One parameter set for the three nodes; each declares only its own names.
             params = dict(plant)

@@ -12,6 +12,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.params import from_mapping, ParameterError, require_positive
+from hover_afsmc.nodes.cdr import step_of_ns
 
 AXIS_NAMES = ['roll', 'pitch', 'yaw']
 ROTOR_NAMES = ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b']
@@ -53,8 +54,7 @@ def node_dt(dt):
 
 def step_index(stamp, dt_ns):
     """Step k of a message stamp (builtin_interfaces/Time) for a period of dt_ns ns."""
-    ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-    return (ns + dt_ns // 2) // dt_ns
+    return step_of_ns(stamp.sec * 1_000_000_000 + stamp.nanosec, dt_ns)
 
 
 def stamp_of_step(k, dt_ns, stamp):
@@ -151,6 +151,49 @@ def make_executor(kind=None):
     return EventsExecutor(), spin
 
 
+#: The ROS parameter every loop node declares for its scheduling in realtime mode.
+PRIORITY_PARAMETER = 'realtime_priority'
+
+
+def declare_priority(node, mode):
+    """Declare ``realtime_priority``; return the SCHED_FIFO priority to use (0: none).
+
+    Only realtime mode uses it: the lockstep loop runs flat out, and a real-time class
+    process that never sleeps would starve the rest of the machine.
+    """
+    declare(node, PRIORITY_PARAMETER, 0, ParameterDescriptor(
+        read_only=True, description='SCHED_FIFO priority 1-99 of this process in realtime '
+                                    'mode (every thread, DDS ones included); 0 = normal'))
+    value = node.get_parameter(PRIORITY_PARAMETER).value
+    if not isinstance(value, int) or not 0 <= value <= 99:
+        raise StartupError(f"parameter '{PRIORITY_PARAMETER}': must be an integer 0-99, "
+                           f'got {value!r}')
+    return value if mode == 'realtime' else 0
+
+
+def apply_priority(priority, logger):
+    """Put every thread of this process in SCHED_FIFO at ``priority``; True if done.
+
+    Threads created later (by the DDS layer) inherit the policy from the thread that
+    creates them.  Without the privilege (``ulimit -r``, ``rtprio`` in limits.conf, or
+    CAP_SYS_NICE) the process keeps normal scheduling and one warning says so.
+    """
+    if priority <= 0:
+        return False
+    try:
+        param = os.sched_param(priority)
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+    except (AttributeError, OSError) as exc:
+        logger.warning(f'could not set SCHED_FIFO priority {priority} ({exc}); running with '
+                       'normal scheduling.  Allow it with an rtprio limit (README, '
+                       'Real-time scheduling) or set realtime_priority to 0.')
+        return False
+    logger.info(f'SCHED_FIFO priority {priority} on {len(tids)} threads')
+    return True
+
+
 def run_node(factory, args=None, executor=None):
     """Run one node; see :func:`run_nodes`."""
     return run_nodes([factory], args, executor)
@@ -179,6 +222,8 @@ def run_nodes(factories, args=None, executor=None):
             return int(NodeExit.BAD_PARAMETER)
         for node in nodes:
             ex.add_node(node)
+        priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
+        apply_priority(priority, nodes[0].get_logger())
         try:
             spin(ex)
         except (KeyboardInterrupt, ExternalShutdownException):

@@ -25,10 +25,11 @@ from hover_afsmc.core.controllers import CONTROLLERS, make_controller
 from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_joint_state, step_of_ns
 from hover_afsmc.nodes.common import build_dataclass, declare, declare_dataclass, LOOP_QOS
-from hover_afsmc.nodes.common import node_dt
+from hover_afsmc.nodes.common import declare_priority, node_dt
 from hover_afsmc.nodes.common import PUB_QOS
-from hover_afsmc.nodes.common import ROTOR_NAMES, run_node, StartupError, step_index
+from hover_afsmc.nodes.common import ROTOR_NAMES, run_node, StartupError
 from hover_afsmc.nodes.common import validating_callback, values
 
 TIMING_MODES = ('lockstep', 'realtime')
@@ -55,6 +56,7 @@ class ControllerNode(Node):
         if self.mode not in TIMING_MODES:
             raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
                                f'got {self.mode!r}')
+        self.realtime_priority = declare_priority(self, self.mode)
         if scenario:
             try:
                 sc = load_scenario(scenario)
@@ -78,9 +80,13 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._rebuild)
 
         self.pub = self.create_publisher(JointState, 'rotor_command', PUB_QOS)
-        self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS)
-        self.create_subscription(JointState, 'reference', self._on_reference, LOOP_QOS)
-        self._msg = JointState(name=list(ROTOR_NAMES))
+        # Hot path: raw subscriptions and a preallocated CDR buffer (see nodes/cdr.py).
+        self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS, raw=True)
+        self.create_subscription(JointState, 'reference', self._on_reference, LOOP_QOS,
+                                 raw=True)
+        self._cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
+        self._last_answer = None
+        self.malformed = 0
         self._refs = {}               # step -> (position, velocity), a few steps at most
         self._ref_pos = np.zeros(3)
         self._ref_vel = np.zeros(3)
@@ -108,14 +114,19 @@ class ControllerNode(Node):
                                           design)
         self.get_logger().warning('design parameters changed: controller rebuilt and reset')
 
-    def _on_reference(self, msg):
+    def _on_reference(self, data):
         """Keep the reference by step; answer a state that waited for it."""
-        if len(msg.position) != 3:
+        try:
+            stamp, pos, vel, _ = read_joint_state(data)
+        except CdrError:
+            pos = None
+        if pos is None or pos.size != 3:
+            self.malformed += 1
             return
-        k = step_index(msg.header.stamp, self.dt_ns)
-        vel = (np.array(msg.velocity, dtype=float) if len(msg.velocity) == 3
-               else np.zeros(3))
-        self._refs[k] = (np.array(msg.position, dtype=float), vel)
+        k = step_of_ns(stamp, self.dt_ns)
+        if vel.size != 3:
+            vel = np.zeros(3)
+        self._refs[k] = (pos, vel)
         if len(self._refs) > 64:
             for old in sorted(self._refs)[:-32]:
                 del self._refs[old]
@@ -126,21 +137,26 @@ class ControllerNode(Node):
             self._pending = None
             self._answer(k, x, stamp)
 
-    def _on_state(self, msg):
+    def _on_state(self, data):
         """Answer state k (or queue it until the reference of step k, in lockstep)."""
-        if len(msg.position) != 3 or len(msg.velocity) != 3:
+        try:
+            stamp, pos, vel, _ = read_joint_state(data)
+        except CdrError:
+            pos = None
+        if pos is None or pos.size != 3 or vel.size != 3:
+            self.malformed += 1
             return
-        k = step_index(msg.header.stamp, self.dt_ns)
+        k = step_of_ns(stamp, self.dt_ns)
         if k == self._last_k:            # the plant resent step k: same answer again
-            self.pub.publish(self._msg)
+            self.pub.publish(self._last_answer)
             return
         x = np.empty(6)
-        x[0::2] = msg.position
-        x[1::2] = msg.velocity
+        x[0::2] = pos
+        x[1::2] = vel
         if self.mode == 'lockstep' and k not in self._refs:
-            self._pending = (k, x, msg.header.stamp)
+            self._pending = (k, x, stamp)
             return
-        self._answer(k, x, msg.header.stamp)
+        self._answer(k, x, stamp)
 
     def _answer(self, k, x, stamp):
         """Compute and publish the command for step k."""
@@ -156,10 +172,9 @@ class ControllerNode(Node):
             self.get_logger().error(f'step {k}: {exc}; no command sent',
                                     throttle_duration_sec=1.0)
             return
-        self._msg.header.stamp = stamp
-        self._msg.velocity = rotor_speeds(u, self.plant_params).tolist()
-        self._msg.effort = u.tolist()
-        self.pub.publish(self._msg)
+        self._last_answer = self._cdr.serialize(stamp, None, rotor_speeds(u, self.plant_params),
+                                                u)
+        self.pub.publish(self._last_answer)
         self._last_k = k
         self.answered += 1
 

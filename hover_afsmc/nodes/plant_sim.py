@@ -1,14 +1,15 @@
 """``plant_sim``: the Hover attitude model stepped at 1 kHz, with the actuator fault injector.
 
-Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` and ``/clock``;
-subscribes to ``rotor_command``; serves ``~/inject_fault`` and ``~/clear_faults``.
+Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` and ``/clock``
+(lockstep; in realtime only with ``realtime_clock``); subscribes to ``rotor_command``;
+serves ``~/inject_fault`` and ``~/clear_faults``.
 
 ``state`` (sensor_msgs/JointState, [roll, pitch, yaw]): position (rad), velocity (rad/s),
 effort = the body torques (N m) of the forces applied over the step that led to it.
 ``applied_thrust`` ([rotor_r, rotor_f, rotor_l, rotor_b]): effort = forces applied over
-the step (N) after the fault model, velocity = the matching signed rotor speeds (rad/s).
-Every array is filled: an empty float64 sequence is serialized by Fast CDR with padding
-that some bag readers (rosbags) refuse.
+the step (N) after the fault model, velocity = the matching signed rotor speeds (rad/s),
+position empty.  Both are published as bytes from :mod:`hover_afsmc.nodes.cdr` (zero
+padding, which every bag reader accepts) and ``rotor_command`` is read raw.
 
 Timing modes (parameter ``timing_mode``):
 
@@ -20,6 +21,10 @@ Timing modes (parameter ``timing_mode``):
   command held (ZOH).  Commands are counted as fresh (answering the previous state), late
   (older) or missing.  With no command for ``watchdog_timeout`` s, the plant applies the
   safe input (0 N on every rotor: no differential thrust) and says so in ``fault_status``.
+  The loop's nodes run at ``realtime_priority`` (SCHED_FIFO) when the system allows it.
+  ``/clock`` is off by default: every node is on the wall clock, the reference generator
+  is clocked by ``state`` itself, and one message fewer per step is what let the loop
+  keep its period on two cores (``bench/bench_realtime.py``).
 """
 
 import collections
@@ -45,7 +50,10 @@ from hover_afsmc.core.params import require_finite, require_nonnegative, require
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import out_of_bounds
-from hover_afsmc.nodes.common import AXIS_NAMES, declare, LOOP_QOS, NodeExit, PUB_QOS
+from hover_afsmc.nodes.cdr import CdrError, ClockWriter, JointStateWriter, read_joint_state
+from hover_afsmc.nodes.cdr import step_of_ns
+from hover_afsmc.nodes.common import AXIS_NAMES, declare, declare_priority, LOOP_QOS
+from hover_afsmc.nodes.common import NodeExit, PUB_QOS
 from hover_afsmc.nodes.common import parameter_to_python, ROTOR_NAMES, run_node
 from hover_afsmc.nodes.common import stamp_of_step, StartupError, step_index
 from hover_afsmc.nodes.common import validating_callback
@@ -74,7 +82,45 @@ _PARAMS = {
     'max_record_lag': (500, False, 'lockstep: steps the recorder may lag (its '
                                    'record_progress) before the plant waits; 0 = never wait'),
     'stats_period': (1.0, False, 'realtime: s between loop_stats messages'),
+    'realtime_clock': (False, True, 'realtime: publish /clock as well (one more message '
+                                    'per step; lockstep always does)'),
 }
+
+
+class LoopSamples:
+    """Realtime loop samples: tick periods (s), command ages (steps), round trips (s)."""
+
+    def __init__(self, maxlen):
+        self.periods = collections.deque(maxlen=maxlen)
+        self.ages = collections.deque(maxlen=maxlen)
+        self.rtts = collections.deque(maxlen=maxlen)
+        self.counts = collections.Counter()
+
+    def summary(self, dt, counts, stepped, steps):
+        """Rate, percentiles and fresh share over these samples (``stepped`` ticks)."""
+        periods = np.array(self.periods) if self.periods else np.zeros(1)
+        ages = np.array(self.ages) if self.ages else np.zeros(1)
+        rtts = np.array(self.rtts) if self.rtts else np.zeros(1)
+        p_period = np.percentile(periods, [50, 99]) * 1e3
+        p_age = np.percentile(ages, [50, 99]) * dt * 1e3
+        p_rtt = np.percentile(rtts, [50, 99]) * 1e3
+        return {
+            'steps': steps,
+            'achieved_rate_hz': 1.0 / periods.mean() if periods.mean() > 0 else 0.0,
+            'period_p50_ms': float(p_period[0]),
+            'period_p99_ms': float(p_period[1]),
+            'period_max_ms': float(periods.max() * 1e3),
+            'period_jitter_ms': float(periods.std() * 1e3),
+            'fresh_share': counts['fresh'] / stepped,
+            'late_commands': counts['late'],
+            'missing_commands': stepped - counts['fresh'] - counts['late'],
+            'watchdog_steps': counts['watchdog_steps'],
+            'command_age_p50_ms': float(p_age[0]),
+            'command_age_p99_ms': float(p_age[1]),
+            'round_trip_p50_ms': float(p_rtt[0]),
+            'round_trip_p99_ms': float(p_rtt[1]),
+            'round_trip_max_ms': float(rtts.max() * 1e3),
+        }
 
 
 class PlantSim(Node):
@@ -118,6 +164,8 @@ class PlantSim(Node):
             raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
                                f'got {p["timing_mode"]!r}')
         self.mode = p['timing_mode']
+        self.realtime_priority = declare_priority(self, self.mode)
+        self.publish_clock = self.mode == 'lockstep' or p['realtime_clock']
         self.dt_ns = int(round(self.dt * 1e9))
         self.steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else 0
         self.duration = p['duration'] if p['duration'] > 0 else None
@@ -152,7 +200,7 @@ class PlantSim(Node):
         self.pub_stats = self.create_publisher(DiagnosticArray, 'loop_stats', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
         self.sub_cmd = self.create_subscription(JointState, 'rotor_command', self._on_command,
-                                                LOOP_QOS)
+                                                LOOP_QOS, raw=True)
         self.sub_progress = self.create_subscription(Clock, 'record_progress',
                                                      self._on_progress, LOOP_QOS)
         self.create_service(SetParameters, '~/inject_fault', self._on_inject)
@@ -160,14 +208,18 @@ class PlantSim(Node):
         self.add_on_set_parameters_callback(validating_callback(self, self._check_runtime))
         self.add_post_set_parameters_callback(self._apply_runtime)
 
-        self._state_msg = JointState(name=list(AXIS_NAMES))
-        self._applied_msg = JointState(name=list(ROTOR_NAMES))
-        self._clock_msg = Clock()
+        # Hot path: preallocated CDR buffers, published as bytes (see nodes/cdr.py).
+        self._state_cdr = JointStateWriter(AXIS_NAMES)
+        self._applied_cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
+        self._clock_cdr = ClockWriter()
         self._status_version = None
         self.create_timer(p['status_period'], self._publish_status)
-        self._periods = collections.deque(maxlen=100000)
-        self._ages = collections.deque(maxlen=100000)
-        self._rtts = collections.deque(maxlen=100000)
+        # Loop timing samples (s or steps), whole run (the last 100 s) and the current
+        # loop_stats window.  Percentiles are computed over a window each stats period and
+        # over the run once at the end: over the whole history every second, they cost
+        # milliseconds that the 1 ms loop does not have.
+        self._run = LoopSamples(100000)
+        self._window = LoopSamples(None)
         self._sent_wall = np.zeros(1024)     # wall time state k was published, k % 1024
         self._last_tick = None
         self._stats_window_start = 0
@@ -204,7 +256,7 @@ class PlantSim(Node):
             return
         # Matched DDS endpoints, not graph entries: a matched reader gets step 0.
         ready = (self.pub_state.get_subscription_count() >= self.wait_for_subscribers
-                 and self.pub_clock.get_subscription_count() >= 1
+                 and (self.mode == 'realtime' or self.pub_clock.get_subscription_count() >= 1)
                  and self.sub_cmd.get_publisher_count() >= 1)
         if not ready:
             return
@@ -228,27 +280,22 @@ class PlantSim(Node):
 
     # -- publishing -------------------------------------------------------------------
     def _publish_step(self):
-        """Publish /clock and the state of the current step k."""
-        stamp_of_step(self.k, self.dt_ns, self._clock_msg.clock)
-        self.pub_clock.publish(self._clock_msg)
-        msg = self._state_msg
-        stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
+        """Publish /clock (if on) and the state of the current step k."""
+        stamp = self.k * self.dt_ns
+        if self.publish_clock:
+            self.pub_clock.publish(self._clock_cdr.serialize(stamp))
+        data = self._state_cdr.serialize(stamp, self.x[0::2], self.x[1::2],
+                                         self.plant.torques(self.f_prev))
         self._sent_wall[self.k % 1024] = time.perf_counter()
-        msg.position = self.x[0::2].tolist()
-        msg.velocity = self.x[1::2].tolist()
-        msg.effort = self.plant.torques(self.f_prev).tolist()
-        self.pub_state.publish(msg)
+        self.pub_state.publish(data)
         self._last_publish_wall = time.monotonic()
 
     def _apply_and_step(self, command):
         """Fault model, RK4 step, applied_thrust; returns False if the plant diverged."""
         f = self.faults.apply(self.plant.saturate(command), self.k * self.dt, self.f_prev,
                               self.dt)
-        msg = self._applied_msg
-        stamp_of_step(self.k, self.dt_ns, msg.header.stamp)
-        msg.velocity = rotor_speeds(f, self.plant.params).tolist()
-        msg.effort = f.tolist()
-        self.pub_applied.publish(msg)
+        self.pub_applied.publish(self._applied_cdr.serialize(
+            self.k * self.dt_ns, None, rotor_speeds(f, self.plant.params), f))
         x = self.plant.step(self.x, f, self.dt, check=False)
         self.f_prev = f
         if self.faults.version != self._status_version:
@@ -303,19 +350,24 @@ class PlantSim(Node):
             self._stop_soon()
 
     # -- lockstep ---------------------------------------------------------------------
-    def _on_command(self, msg):
-        """Take a rotor command: lockstep steps on it; realtime holds it."""
-        if len(msg.effort) != 4:
+    def _on_command(self, data):
+        """Take a rotor command (raw CDR): lockstep steps on it; realtime holds it."""
+        try:
+            stamp, _, _, cmd = read_joint_state(data)
+        except CdrError:
+            cmd = None
+        if cmd is None or cmd.size != 4:
             self.counts['malformed_commands'] += 1
             return
-        j = step_index(msg.header.stamp, self.dt_ns)
-        cmd = np.array(msg.effort, dtype=float)
+        j = step_of_ns(stamp, self.dt_ns)
         if not np.all(np.isfinite(cmd)):
             self.counts['non_finite_commands'] += 1
             return
         self.last_cmd_wall = time.monotonic()
         if 0 <= self.k - j < 1024:
-            self._rtts.append(time.perf_counter() - self._sent_wall[j % 1024])
+            rtt = time.perf_counter() - self._sent_wall[j % 1024]
+            self._run.rtts.append(rtt)
+            self._window.rtts.append(rtt)
         if self.mode == 'realtime':
             if j >= self.last_cmd_k:
                 self.last_cmd, self.last_cmd_k = cmd, j
@@ -365,7 +417,9 @@ class PlantSim(Node):
         if self.finished:
             return
         now = time.perf_counter()
-        self._periods.append(now - self._last_tick)
+        period = now - self._last_tick
+        self._run.periods.append(period)
+        self._window.periods.append(period)
         self._last_tick = now
         stale = (self.last_cmd_wall is None
                  or time.monotonic() - self.last_cmd_wall > self.watchdog_timeout)
@@ -381,49 +435,39 @@ class PlantSim(Node):
         if stale:
             command = SAFE_INPUT
             self.counts['watchdog_steps'] += 1
+            self._window.counts['watchdog_steps'] += 1
         else:
             command = self.last_cmd
-            if self.last_cmd_k == self.k:
+            age = self.k - self.last_cmd_k
+            if age == 0:
                 self.counts['fresh'] += 1
-            elif self.last_cmd_k < self.k:
+                self._window.counts['fresh'] += 1
+            elif age > 0:
                 self.counts['late'] += 1
-            self._ages.append(self.k - self.last_cmd_k)
+                self._window.counts['late'] += 1
+            self._run.ages.append(age)
+            self._window.ages.append(age)
         if self._apply_and_step(command) and not self._finish_if_done():
             self._publish_step()
 
     def loop_statistics(self):
-        """Loop statistics since start: rate, period percentiles, fresh share, ages."""
-        periods = np.array(self._periods) if self._periods else np.zeros(1)
-        ages = np.array(self._ages) if self._ages else np.zeros(1)
-        rtts = np.array(self._rtts) if self._rtts else np.zeros(1)
-        stepped = max(self.k, 1)
-        return {
-            'steps': self.k,
-            'achieved_rate_hz': 1.0 / periods.mean() if periods.mean() > 0 else 0.0,
-            'period_p50_ms': float(np.percentile(periods, 50) * 1e3),
-            'period_p99_ms': float(np.percentile(periods, 99) * 1e3),
-            'period_max_ms': float(periods.max() * 1e3),
-            'period_jitter_ms': float(periods.std() * 1e3),
-            'fresh_share': self.counts['fresh'] / stepped,
-            'late_commands': self.counts['late'],
-            'missing_commands': stepped - self.counts['fresh'] - self.counts['late'],
-            'watchdog_steps': self.counts['watchdog_steps'],
-            'command_age_p50_ms': float(np.percentile(ages, 50) * self.dt * 1e3),
-            'command_age_p99_ms': float(np.percentile(ages, 99) * self.dt * 1e3),
-            'round_trip_p50_ms': float(np.percentile(rtts, 50) * 1e3),
-            'round_trip_p99_ms': float(np.percentile(rtts, 99) * 1e3),
-            'round_trip_max_ms': float(rtts.max() * 1e3),
-        }
+        """Loop statistics of the whole run: rate, period and round-trip percentiles, fresh."""
+        return self._run.summary(self.dt, self.counts, max(self.k, 1), self.k)
 
     def _publish_stats(self):
         """Publish loop_stats (diagnostic_msgs/DiagnosticArray)."""
         if not self.started:
             return
-        stats = self.loop_statistics()
+        win = self._window
+        stats = win.summary(self.dt, win.counts, max(len(win.periods), 1), self.k)
+        stats['fresh_share_run'] = self.counts['fresh'] / max(self.k, 1)
+        stats['window_s'] = float(sum(win.periods))
+        self._window = LoopSamples(None)
         status = DiagnosticStatus(name='plant_sim: realtime loop', hardware_id='hover')
         status.level = DiagnosticStatus.OK if stats['fresh_share'] > 0.99 else \
             DiagnosticStatus.WARN
-        status.message = (f'{stats["achieved_rate_hz"]:.1f} Hz, p99 period '
+        status.message = (f'last {stats["window_s"]:.1f} s: '
+                          f'{stats["achieved_rate_hz"]:.1f} Hz, p99 period '
                           f'{stats["period_p99_ms"]:.3f} ms, fresh '
                           f'{stats["fresh_share"] * 100:.2f} %')
         status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))

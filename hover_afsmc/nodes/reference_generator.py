@@ -1,6 +1,7 @@
 """``reference_generator``: the square-wave attitude reference, one sample per plant step.
 
-Driven by ``/clock`` (the plant's time, in both timing modes): on every clock tick it
+Clocked by the plant: by ``/clock`` in lockstep, by the stamps of ``state`` in realtime
+(where the plant publishes no ``/clock`` unless asked, see plant_sim).  On every tick it
 publishes ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad,
 velocity dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped with its step's
 time.  The sample of step k is computed from t = k dt exactly as the offline simulator
@@ -9,6 +10,7 @@ does.
 
 import sys
 
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -18,10 +20,12 @@ from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.params import ReferenceParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_clock, step_of_ns
 from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
+from hover_afsmc.nodes.common import declare_priority
 from hover_afsmc.nodes.common import node_dt
-from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node, stamp_of_step
-from hover_afsmc.nodes.common import StartupError, step_index
+from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node
+from hover_afsmc.nodes.common import StartupError
 from hover_afsmc.nodes.common import validating_callback, values
 
 
@@ -53,14 +57,23 @@ class ReferenceGenerator(Node):
         self.wave = SquareWave(params)
         lead = self.get_parameter('lead_steps').value
         mode = self.get_parameter('timing_mode').value
+        if mode not in ('lockstep', 'realtime'):
+            raise StartupError("parameter 'timing_mode': must be one of ('lockstep', "
+                               f"'realtime'), got {mode!r}")
         self.lead = lead if lead >= 0 else (1 if mode == 'lockstep' else 0)
+        self.realtime_priority = declare_priority(self, mode)
         self._next_k = 0
         self.add_on_set_parameters_callback(validating_callback(self, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
-        self.create_subscription(Clock, '/clock', self._on_clock, LOOP_QOS)
-        self._msg = JointState(name=list(AXIS_NAMES), velocity=[0.0, 0.0, 0.0],
-                               effort=[0.0, 0.0, 0.0])
+        # Hot path: raw ticks (only their leading stamp is read, see nodes/cdr.py) and a
+        # preallocated CDR buffer.
+        if mode == 'realtime':
+            self.create_subscription(JointState, 'state', self._on_clock, LOOP_QOS, raw=True)
+        else:
+            self.create_subscription(Clock, '/clock', self._on_clock, LOOP_QOS, raw=True)
+        self._cdr = JointStateWriter(AXIS_NAMES)
+        self._zeros = np.zeros(3)
         self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
                                f'{params.period} s, dt {self.dt * 1e3:g} ms')
 
@@ -76,17 +89,19 @@ class ReferenceGenerator(Node):
             self.wave = SquareWave(build_dataclass(
                 ReferenceParams, values(self, self.field_names), 'parameters'))
 
-    def _on_clock(self, msg):
-        """Publish the reference of this clock's step (and lead_steps ahead)."""
-        k = step_index(msg.clock, self.dt_ns)
+    def _on_clock(self, data):
+        """Publish the reference of this tick's step (and lead_steps ahead)."""
+        try:
+            k = step_of_ns(read_clock(data), self.dt_ns)
+        except CdrError:
+            return
         if k + self.lead < self._next_k:     # a repeated tick: send its step again
             first = k
         else:
             first = max(k, self._next_k)
         for j in range(first, k + self.lead + 1):
-            stamp_of_step(j, self.dt_ns, self._msg.header.stamp)
-            self._msg.position = self.wave.position(j * self.dt).tolist()
-            self.pub.publish(self._msg)
+            self.pub.publish(self._cdr.serialize(j * self.dt_ns, self.wave.position(j * self.dt),
+                                                 self._zeros, self._zeros))
         self._next_k = max(self._next_k, k + self.lead + 1)
 
 

@@ -1,0 +1,191 @@
+"""Hand-written CDR for the loop's hot-path messages: sensor_msgs/JointState and Clock.
+
+Why: at 1 kHz, rclpy's conversion of a JointState between Python objects and C structs
+(three name strings, three lists) was the largest single cost of the plant and
+controller nodes (``bench/bench_realtime.py``, profiled with py-spy).  The loop nodes
+therefore publish bytes serialized here (``Publisher.publish(bytes)``, rclpy's raw
+publish) and take raw subscriptions, decoding only what they use.
+
+The bytes are the standard XCDR1 encoding that Fast DDS and rosbag2 use: a 4-byte
+encapsulation header (plain CDR, little-endian here), then the fields with every
+primitive aligned to its size relative to the end of that header.  Padding is zero (Fast
+CDR leaves it uninitialised).  ``test/test_cdr.py`` checks both directions against
+``rclpy.serialization`` and rosbags.  No rclpy import: this module is plain Python and
+NumPy.
+"""
+
+import struct
+
+import numpy as np
+
+#: Plain CDR, little-endian: the encapsulation header this module writes.
+CDR_LE = b'\x00\x01\x00\x00'
+_ENDIAN = {0: '>', 1: '<'}     # encapsulation kind byte -> struct byte order
+
+
+class CdrError(ValueError):
+    """Bytes that are not the expected message (truncated, wrong encapsulation)."""
+
+
+def _align(off, n):
+    return (off + n - 1) // n * n
+
+
+def _string(text):
+    raw = text.encode('utf-8') + b'\x00'
+    return struct.pack('<I', len(raw)) + raw
+
+
+class JointStateWriter:
+    """Serialize sensor_msgs/JointState with fixed names and frame, n values per array.
+
+    The constant part (names, frame_id, sequence lengths) is laid out once; each
+    :meth:`serialize` writes the stamp and 3 x n float64 into a preallocated buffer.
+
+    Parameters
+    ----------
+    names : sequence of str
+        ``name`` of every message (length n).
+    frame_id : str
+        ``header.frame_id``.
+    with_position : bool
+        False: ``position`` is empty (rotor topics carry velocity and effort only).
+    """
+
+    def __init__(self, names, frame_id='', with_position=True):
+        self.n = n = len(names)
+        body = bytearray(struct.pack('<iI', 0, 0) + _string(frame_id))
+        body += b'\x00' * (_align(len(body), 4) - len(body))
+        body += struct.pack('<I', n)
+        for name in names:
+            body += b'\x00' * (_align(len(body), 4) - len(body))
+            body += _string(name)
+        self._layout = []                        # (offset, count) of each array
+        for i in range(3):                       # position, velocity, effort
+            count = n if i or with_position else 0
+            body += b'\x00' * (_align(len(body), 4) - len(body))
+            body += struct.pack('<I', count)
+            if count:
+                body += b'\x00' * (_align(len(body), 8) - len(body))
+            self._layout.append((len(body) + 4, count))
+            body += b'\x00' * (8 * count)
+        self._buf = bytearray(CDR_LE) + body
+        self._arrays = [np.frombuffer(self._buf, dtype='<f8', count=c, offset=o)
+                        for o, c in self._layout]
+        self._stamp = struct.Struct('<iI')
+
+    def serialize(self, stamp_ns, position, velocity, effort):
+        """Return the message bytes.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            ``header.stamp`` in ns (>= 0).
+        position, velocity, effort : array_like, shape (n,)
+            The three arrays (float64); ``position`` is ignored without ``with_position``.
+
+        Returns
+        -------
+        bytes
+        """
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        self._stamp.pack_into(self._buf, 4, sec, nanosec)
+        pos, vel, eff = self._arrays
+        if pos.size:
+            pos[:] = position
+        vel[:] = velocity
+        eff[:] = effort
+        return bytes(self._buf)
+
+
+def read_joint_state(data):
+    """Decode sensor_msgs/JointState bytes: the stamp and the three arrays.
+
+    Accepts either byte order, any frame_id and names, and trailing padding (Fast CDR
+    sizes its buffer generously).
+
+    Parameters
+    ----------
+    data : bytes
+        A serialized message (encapsulation header included).
+
+    Returns
+    -------
+    stamp_ns : int
+        ``header.stamp`` in ns.
+    position, velocity, effort : ndarray, shape (len,)
+        Copies, float64.
+
+    Raises
+    ------
+    CdrError
+        If the bytes are truncated or not plain CDR.
+    """
+    if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
+        raise CdrError('not a plain-CDR message (bad encapsulation header or too short)')
+    end = _ENDIAN[data[1]]
+    mv = memoryview(data)[4:]
+    size = len(mv)
+    u32 = struct.Struct(end + 'I')
+    try:
+        sec, nanosec = struct.unpack_from(end + 'iI', mv, 0)
+        off = 8
+        off += 4 + u32.unpack_from(mv, off)[0]              # frame_id
+        off = _align(off, 4)
+        count = u32.unpack_from(mv, off)[0]
+        off += 4
+        for _ in range(count):                               # names
+            off = _align(off, 4)
+            off += 4 + u32.unpack_from(mv, off)[0]
+        arrays = []
+        dtype = np.dtype(end + 'f8')
+        for _ in range(3):
+            off = _align(off, 4)
+            n = u32.unpack_from(mv, off)[0]
+            off += 4
+            if n:
+                off = _align(off, 8)
+                if off + 8 * n > size:
+                    raise CdrError('truncated JointState array')
+                arrays.append(np.frombuffer(mv, dtype=dtype, count=n, offset=off)
+                              .astype(np.float64))
+                off += 8 * n
+            else:
+                arrays.append(np.zeros(0))
+    except struct.error as exc:
+        raise CdrError(f'truncated JointState: {exc}') from None
+    if off > size:
+        raise CdrError('truncated JointState')
+    return sec * 1_000_000_000 + nanosec, arrays[0], arrays[1], arrays[2]
+
+
+class ClockWriter:
+    """Serialize rosgraph_msgs/Clock into a preallocated buffer."""
+
+    def __init__(self):
+        self._buf = bytearray(CDR_LE + b'\x00' * 8)
+        self._stamp = struct.Struct('<iI')
+
+    def serialize(self, stamp_ns):
+        """Return the bytes of a Clock at ``stamp_ns`` (int ns >= 0)."""
+        self._stamp.pack_into(self._buf, 4, *divmod(int(stamp_ns), 1_000_000_000))
+        return bytes(self._buf)
+
+
+def read_clock(data):
+    """Decode rosgraph_msgs/Clock (or any message that starts with a Time) to ns.
+
+    Raises
+    ------
+    CdrError
+        If the bytes are too short or not plain CDR.
+    """
+    if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
+        raise CdrError('not a plain-CDR Clock (bad encapsulation header or too short)')
+    sec, nanosec = struct.unpack_from(_ENDIAN[data[1]] + 'iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def step_of_ns(stamp_ns, dt_ns):
+    """Step k of a stamp in ns for a period of dt_ns ns (rounded to the nearest step)."""
+    return (stamp_ns + dt_ns // 2) // dt_ns

@@ -1,0 +1,106 @@
+"""The hand-written CDR of the loop's messages agrees with rclpy's and rosbags' both ways."""
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import get_typestore, Stores
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from hover_afsmc.nodes.cdr import CdrError, ClockWriter, JointStateWriter
+from hover_afsmc.nodes.cdr import read_clock, read_joint_state, step_of_ns
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+NAMES = {3: ['roll', 'pitch', 'yaw'], 4: ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b'],
+         1: ['x'], 0: []}
+
+
+@pytest.mark.parametrize('n', sorted(NAMES))
+def test_written_joint_state_reads_back_in_rclpy_and_rosbags(n):
+    rng = np.random.default_rng(20261213 + n)
+    writer = JointStateWriter(NAMES[n], frame_id='hover' if n == 3 else '')
+    for _ in range(50):
+        stamp = int(rng.integers(0, 4_000_000_000_000_000))
+        pos, vel, eff = rng.normal(size=(3, n)) * 10.0 ** rng.integers(-300, 300, (3, n))
+        data = writer.serialize(stamp, pos, vel, eff)
+        msg = deserialize_message(data, JointState)
+        assert msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec == stamp
+        assert list(msg.name) == NAMES[n]
+        assert msg.header.frame_id == ('hover' if n == 3 else '')
+        np.testing.assert_array_equal(msg.position, pos)
+        np.testing.assert_array_equal(msg.velocity, vel)
+        np.testing.assert_array_equal(msg.effort, eff)
+        rb = TYPESTORE.deserialize_cdr(data, 'sensor_msgs/msg/JointState')
+        np.testing.assert_array_equal(rb.effort, eff)
+        # Same length as rclpy's own encoding of the same message.
+        assert len(data) == len(serialize_message(msg)) or n == 0
+
+
+def test_rotor_messages_without_position():
+    data = JointStateWriter(NAMES[4], with_position=False).serialize(
+        10 ** 9, None, [1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0])
+    msg = deserialize_message(data, JointState)
+    assert list(msg.position) == [] and list(msg.effort) == [5.0, 6.0, 7.0, 8.0]
+    rb = TYPESTORE.deserialize_cdr(data, 'sensor_msgs/msg/JointState')
+    assert rb.position.size == 0 and rb.velocity.tolist() == [1.0, 2.0, 3.0, 4.0]
+    stamp, p, v, e = read_joint_state(data)
+    assert stamp == 10 ** 9 and p.size == 0 and e.tolist() == [5.0, 6.0, 7.0, 8.0]
+
+
+def test_reader_decodes_what_rclpy_writes_including_empty_and_odd_layouts():
+    rng = np.random.default_rng(7)
+    cases = [(['roll', 'pitch'], [], [4.0, 5.0, 6.0], []),
+             (['roll', 'pitch', 'yaw'], [], [], [1.0]),
+             ([], [1.5], [], [2.5, 3.5]),
+             (['a' * 13, 'b'], list(rng.normal(size=5)), list(rng.normal(size=2)), [])]
+    for i, (names, pos, vel, eff) in enumerate(cases):
+        msg = JointState(name=names, position=pos, velocity=vel, effort=eff)
+        msg.header.frame_id = 'f' * i
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 12 + i, 999_999_999 - i
+        stamp, p, v, e = read_joint_state(serialize_message(msg))
+        assert stamp == (12 + i) * 10 ** 9 + 999_999_999 - i
+        np.testing.assert_array_equal(p, pos)
+        np.testing.assert_array_equal(v, vel)
+        np.testing.assert_array_equal(e, eff)
+
+
+def test_reader_refuses_truncated_or_foreign_bytes():
+    data = JointStateWriter(NAMES[3]).serialize(5, [1, 2, 3], [4, 5, 6], [7, 8, 9])
+    for cut in (0, 3, 11, 40, len(data) - 1):
+        with pytest.raises(CdrError):
+            read_joint_state(data[:cut])
+    with pytest.raises(CdrError):
+        read_joint_state(b'\x00\x03\x00\x00' + data[4:])    # not plain CDR
+    with pytest.raises(CdrError):
+        read_clock(b'\x00\x01')
+
+
+def test_big_endian_joint_state_is_read():
+    rb = TYPESTORE.types['sensor_msgs/msg/JointState']
+    hdr = TYPESTORE.types['std_msgs/msg/Header']
+    stamp = TYPESTORE.types['builtin_interfaces/msg/Time']
+    msg = rb(header=hdr(stamp=stamp(sec=3, nanosec=4), frame_id='x'), name=['a'],
+             position=np.array([1.25]), velocity=np.array([-2.0]), effort=np.array([]))
+    data = TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState', little_endian=False)
+    assert data[1] == 0
+    s, p, v, e = read_joint_state(data)
+    assert s == 3_000_000_004 and p.tolist() == [1.25] and v.tolist() == [-2.0]
+    assert e.size == 0
+
+
+def test_clock_round_trip_and_step_rounding():
+    w = ClockWriter()
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012):
+        data = w.serialize(ns)
+        assert data == serialize_message(_clock(ns))
+        msg = deserialize_message(data, Clock)
+        assert msg.clock.sec * 10 ** 9 + msg.clock.nanosec == ns
+        assert read_clock(data) == ns
+    assert step_of_ns(2_999_999, 1_000_000) == 3
+    assert step_of_ns(2_499_999, 1_000_000) == 2
+
+
+def _clock(ns):
+    c = Clock()
+    c.clock.sec, c.clock.nanosec = divmod(ns, 10 ** 9)
+    return c
