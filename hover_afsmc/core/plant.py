@@ -104,6 +104,10 @@ class HoverPlant:
         """
         u = np.asarray(u, dtype=float)
         p = self.params
+        if u.ndim == 1:     # one run, on floats (the plant node's per-step path)
+            u1, u2, u3, u4 = u.tolist()
+            return np.array([p.l * (u1 - u3), p.l * (u2 - u4),
+                             p.yaw_ratio * (u1 - u2 + u3 - u4)])
         return np.stack([p.l * (u[..., 0] - u[..., 2]), p.l * (u[..., 1] - u[..., 3]),
                          p.yaw_ratio * (u[..., 0] - u[..., 1] + u[..., 2] - u[..., 3])],
                         axis=-1)

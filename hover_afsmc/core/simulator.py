@@ -7,6 +7,7 @@ x_{k+1} = RK4(x_k, f_k, dt).  The node graph performs exactly the same sequence.
 
 from dataclasses import dataclass
 import enum
+import math
 
 import numpy as np
 
@@ -39,6 +40,14 @@ def out_of_bounds(x):
         bad |= (np.abs(x[..., 0::2]) > ANGLE_BOUND).any(axis=-1)
         bad |= (np.abs(x[..., 1::2]) > RATE_BOUND).any(axis=-1)
     return bad
+
+
+def state_out_of_bounds(x):
+    """:func:`out_of_bounds` for one state of 6 floats, without NumPy (a node's per-step check)."""
+    for i, v in enumerate(x):
+        if not math.isfinite(v) or abs(v) > (RATE_BOUND if i % 2 else ANGLE_BOUND):
+            return True
+    return False
 
 
 @dataclass

@@ -2,6 +2,7 @@
 
 from dataclasses import fields
 import enum
+import gc
 import os
 import sys
 
@@ -224,6 +225,10 @@ def run_nodes(factories, args=None, executor=None):
             ex.add_node(node)
         priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
         apply_priority(priority, nodes[0].get_logger())
+        # Everything built so far (rclpy, NumPy, the nodes) lives for the whole run: keep
+        # the cyclic collector from rescanning it, which stalled the loop for milliseconds.
+        gc.collect()
+        gc.freeze()
         try:
             spin(ex)
         except (KeyboardInterrupt, ExternalShutdownException):

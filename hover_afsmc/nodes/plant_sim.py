@@ -49,7 +49,7 @@ from hover_afsmc.core.params import ParameterError, PLANT_PRESETS, PlantParams
 from hover_afsmc.core.params import require_finite, require_nonnegative, require_positive
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import out_of_bounds
+from hover_afsmc.core.simulator import state_out_of_bounds
 from hover_afsmc.nodes.cdr import CdrError, ClockWriter, JointStateWriter, read_joint_state
 from hover_afsmc.nodes.cdr import step_of_ns
 from hover_afsmc.nodes.common import AXIS_NAMES, declare, declare_priority, LOOP_QOS
@@ -184,8 +184,9 @@ class PlantSim(Node):
         self.exit_code = NodeExit.OK
 
         self.k = 0
-        self.x = np.zeros(6)
+        self.x = (0.0,) * 6             # floats: the per-step path avoids small-array NumPy
         self.f_prev = np.zeros(4)
+        self._applied = None            # (k, forces) of the last step, published after state
         self.started = False
         self.finished = False
         self.last_cmd = np.zeros(4)
@@ -288,19 +289,29 @@ class PlantSim(Node):
                                          self.plant.torques(self.f_prev))
         self._sent_wall[self.k % 1024] = time.perf_counter()
         self.pub_state.publish(data)
+        # applied_thrust of the step that led here, after state: off the loop's critical path.
+        self._flush_applied()
+
+    def _flush_applied(self):
+        """Publish the applied_thrust of the last step, if not yet published."""
+        if self._applied is not None:
+            k, f = self._applied
+            self._applied = None
+            self.pub_applied.publish(self._applied_cdr.serialize(
+                k * self.dt_ns, None, rotor_speeds(f, self.plant.params), f))
         self._last_publish_wall = time.monotonic()
 
     def _apply_and_step(self, command):
         """Fault model, RK4 step, applied_thrust; returns False if the plant diverged."""
         f = self.faults.apply(self.plant.saturate(command), self.k * self.dt, self.f_prev,
                               self.dt)
-        self.pub_applied.publish(self._applied_cdr.serialize(
-            self.k * self.dt_ns, None, rotor_speeds(f, self.plant.params), f))
-        x = self.plant.step(self.x, f, self.dt, check=False)
+        self._applied = (self.k, f)
+        x = self.plant.step_list(self.x, f.tolist(), self.dt)
         self.f_prev = f
         if self.faults.version != self._status_version:
             self._publish_status()
-        if out_of_bounds(x):
+        if state_out_of_bounds(x):
+            self._flush_applied()
             self._diverged(x)
             return False
         self.x = x
@@ -326,6 +337,7 @@ class PlantSim(Node):
         """At the end of the configured duration: log and stop."""
         if self.steps and self.k >= self.steps and not self.finished:
             self.finished = True
+            self._flush_applied()
             self.get_logger().info(f'run complete: {self.k} steps, t = {self.k * self.dt:g} s; '
                                    f'{dict(self.counts) or "no late or missing commands"}')
             self.get_logger().info('loop statistics: ' + json.dumps(self.loop_statistics()))
