@@ -36,6 +36,7 @@ class Probe:
         self.node = Node(name, context=self.context)
         self.messages = collections.defaultdict(list)
         self.types = dict(topics)
+        self._decoded = collections.defaultdict(list)    # by topic, for take(): its caller only
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, msg_type in topics.items():
             self.node.create_subscription(msg_type, topic,
@@ -62,10 +63,12 @@ class Probe:
 
     def take(self, topic):
         """Return the (wall time, message) pairs received on ``topic``, deserialized."""
+        decoded = self._decoded[topic]
         with self._lock:
-            kept = list(self.messages[topic])
+            new = self.messages[topic][len(decoded):]
         msg_type = self.types[topic]
-        return [(t, deserialize_message(data, msg_type)) for t, data in kept]
+        decoded.extend((t, deserialize_message(data, msg_type)) for t, data in new)
+        return list(decoded)
 
     def wait_for(self, predicate, timeout):
         """Poll ``predicate()`` until true or timeout; returns its last value."""

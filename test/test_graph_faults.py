@@ -124,7 +124,10 @@ def test_loss_of_effectiveness_then_clear(loop):
     assert status[1].message.startswith('loss_of_effectiveness lambda=0.5 since')
     resp = probe.call(Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
     assert resp.success
-    _advance(probe, 300)
+    # From the plant's step at the clear ('all actuators normal from t = 1.234 s'), not
+    # from what this probe has seen: the probe may lag the loop by hundreds of steps.
+    cleared = int(round(float(re.search(r't = ([0-9.]+) s', resp.message).group(1)) * 1000))
+    _advance(probe, 300, cleared)
     ks, cmd, app = _pairs(probe)
     last_faulty = np.nonzero(np.any(app != cmd, axis=1))[0][-1]
     assert len(ks) - last_faulty > 150         # healthy again well before the end

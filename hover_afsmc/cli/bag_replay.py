@@ -64,6 +64,8 @@ def main(argv=None):
             topics.items() if not args.topics or t in args.topics}
     clock_pub = node.create_publisher(Clock, '/clock', 10) if args.clock > 0 else None
     sent = 0
+    lateness = []          # s each publish came after its scheduled time (first pass)
+    span = [None, None]    # wall times of the first and last publish
     try:
         time.sleep(0.5)       # let subscribers match before the first message
         while True:
@@ -90,6 +92,11 @@ def main(argv=None):
                         break
                     time.sleep(min(due - now, 0.001))
                 pubs[topic].publish(data)
+                now = time.monotonic()
+                if len(lateness) < 1_000_000:
+                    lateness.append(now - due)
+                span[0] = span[0] or now
+                span[1] = now
                 sent += 1
             if not args.loop or not rclpy.ok():
                 break
@@ -100,10 +107,21 @@ def main(argv=None):
         return 2
     finally:
         if not args.quiet:
-            sys.stderr.write(f'bag_replay: published {sent} messages from {args.bag}\n')
+            sys.stderr.write(f'bag_replay: published {sent} messages from {args.bag}'
+                             f'{_timing(lateness, span)}\n')
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _timing(lateness, span):
+    """Summarize the replay's own timing for the last line: lateness percentiles, span."""
+    if not lateness:
+        return ''
+    late = sorted(lateness)
+    pick = [late[min(len(late) - 1, int(q * len(late)))] * 1e3 for q in (0.5, 0.9)]
+    return (f'; lateness against the schedule p50 {pick[0]:.3f} ms, p90 {pick[1]:.3f} ms, '
+            f'max {late[-1] * 1e3:.3f} ms; span {span[1] - span[0]:.3f} s')
 
 
 if __name__ == '__main__':
