@@ -66,3 +66,15 @@ def test_realtime_loop_runs_at_1khz_answered_with_stats(tmp_path):
         assert key in values, key
     assert 800.0 < float(values['achieved_rate_hz']) < 1200.0
     assert 0.0 <= float(values['fresh_share']) <= 1.0
+
+
+def test_loop_stats_percentiles_are_numpys():
+    import collections
+    from hover_afsmc.nodes.plant_sim import _sorted_percentiles
+    rng = np.random.default_rng(20261213)
+    for n in (0, 1, 2, 7, 1000, 30001):
+        x = rng.exponential(size=n)
+        a, p = _sorted_percentiles(collections.deque(x))
+        expect = np.percentile(x if n else np.zeros(1), [50, 99])
+        np.testing.assert_allclose(p, expect, rtol=0, atol=1e-15)
+        assert np.all(np.diff(a) >= 0)

@@ -87,6 +87,20 @@ _PARAMS = {
 }
 
 
+def _sorted_percentiles(samples, q=(50.0, 99.0)):
+    """Sort ``samples`` (zeros if none); return (sorted array, percentiles ``q``).
+
+    The interpolation is NumPy's default (linear); one sort instead of ``np.percentile``'s
+    general machinery, which cost most of a millisecond for three small windows.
+    """
+    a = np.fromiter(samples, dtype=float, count=len(samples)) if samples else np.zeros(1)
+    a.sort()
+    pos = np.asarray(q) / 100.0 * (a.size - 1)
+    lo = np.floor(pos).astype(int)
+    hi = np.minimum(lo + 1, a.size - 1)
+    return a, a[lo] + (a[hi] - a[lo]) * (pos - lo)
+
+
 class LoopSamples:
     """Realtime loop samples: tick periods (s), command ages (steps), round trips (s)."""
 
@@ -98,18 +112,16 @@ class LoopSamples:
 
     def summary(self, dt, counts, stepped, steps):
         """Rate, percentiles and fresh share over these samples (``stepped`` ticks)."""
-        periods = np.array(self.periods) if self.periods else np.zeros(1)
-        ages = np.array(self.ages) if self.ages else np.zeros(1)
-        rtts = np.array(self.rtts) if self.rtts else np.zeros(1)
-        p_period = np.percentile(periods, [50, 99]) * 1e3
-        p_age = np.percentile(ages, [50, 99]) * dt * 1e3
-        p_rtt = np.percentile(rtts, [50, 99]) * 1e3
+        periods, p_period = _sorted_percentiles(self.periods)
+        _, p_age = _sorted_percentiles(self.ages)
+        rtts, p_rtt = _sorted_percentiles(self.rtts)
+        p_period, p_age, p_rtt = p_period * 1e3, p_age * dt * 1e3, p_rtt * 1e3
         return {
             'steps': steps,
             'achieved_rate_hz': 1.0 / periods.mean() if periods.mean() > 0 else 0.0,
             'period_p50_ms': float(p_period[0]),
             'period_p99_ms': float(p_period[1]),
-            'period_max_ms': float(periods.max() * 1e3),
+            'period_max_ms': float(periods[-1] * 1e3),
             'period_jitter_ms': float(periods.std() * 1e3),
             'fresh_share': counts['fresh'] / stepped,
             'late_commands': counts['late'],
@@ -119,7 +131,7 @@ class LoopSamples:
             'command_age_p99_ms': float(p_age[1]),
             'round_trip_p50_ms': float(p_rtt[0]),
             'round_trip_p99_ms': float(p_rtt[1]),
-            'round_trip_max_ms': float(rtts.max() * 1e3),
+            'round_trip_max_ms': float(rtts[-1] * 1e3),
         }
 
 
@@ -214,7 +226,7 @@ class PlantSim(Node):
         self._applied_cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._clock_cdr = ClockWriter()
         self._status_version = None
-        self.create_timer(p['status_period'], self._publish_status)
+        self.create_timer(p['status_period'], self._status_due)
         # Loop timing samples (s or steps), whole run (the last 100 s) and the current
         # loop_stats window.  Percentiles are computed over a window each stats period and
         # over the run once at the end: over the whole history every second, they cost
@@ -225,7 +237,10 @@ class PlantSim(Node):
         self._last_tick = None
         self._stats_window_start = 0
         if self.mode == 'realtime':
-            self.create_timer(p['stats_period'], self._publish_stats)
+            self.create_timer(p['stats_period'], self._stats_due)
+        # Realtime: the 1 Hz messages wait for the next tick and go out right after its
+        # state, while the controller computes (see _run_deferred).
+        self._deferred = set()
         self._wait_timer = self.create_timer(0.01, self._try_start)
         self._first_seen = None
         self._resend_timer = None
@@ -313,7 +328,7 @@ class PlantSim(Node):
         x = self.plant.step_list(self.x, f.tolist(), self.dt)
         self.f_prev = f
         if self.faults.version != self._status_version:
-            self._publish_status()
+            self._status_due()
         if state_out_of_bounds(x):
             self._flush_applied()
             self._diverged(x)
@@ -465,6 +480,29 @@ class PlantSim(Node):
             self._window.ages.append(age)
         if self._apply_and_step(command) and not self._finish_if_done():
             self._publish_step()
+            if self._deferred:
+                self._run_deferred()
+
+    def _status_due(self):
+        """Timer or fault change: publish fault_status now (lockstep) or after the next state."""
+        if self.mode == 'realtime' and self.started and not self.finished:
+            self._deferred.add(self._publish_status)
+        else:
+            self._publish_status()
+
+    def _stats_due(self):
+        """Timer: publish loop_stats after the next state."""
+        self._deferred.add(self._publish_stats)
+
+    def _run_deferred(self):
+        """Publish the due 1 Hz messages in the idle time after a tick's state.
+
+        Built at a random moment, they (0.2-0.9 ms of Python) delayed ticks and commands:
+        about 4 late commands a second, in two fixed phases of the second.
+        """
+        jobs, self._deferred = self._deferred, set()
+        for job in jobs:
+            job()
 
     def loop_statistics(self):
         """Loop statistics of the whole run: rate, period and round-trip percentiles, fresh."""
