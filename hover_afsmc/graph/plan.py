@@ -150,8 +150,12 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
             specs.append(NodeSpec('hover_loop', 'plant_sim', ns, params, [params_file],
                                   list(remaps), ['--controller', c]))
             continue
-        for exe, params in (('reference_generator', {**common, **sim_time}),
-                            (f'{c}_controller', {**common, **sim_time}),
+        # Only the recorder runs on sim time (its log times).  The controller and the
+        # reference generator work from message stamps alone and never read their node
+        # clock; on sim time each would also take /clock (rclpy's TimeSource), one more
+        # Python wake-up per step in both.
+        for exe, params in (('reference_generator', dict(common)),
+                            (f'{c}_controller', dict(common)),
                             ('plant_sim', plant)):
             params.update(extra.get(exe, {}))
             specs.append(NodeSpec(exe, exe, ns, params, [params_file], list(remaps)))
