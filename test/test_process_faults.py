@@ -10,12 +10,15 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from graph_helpers import running_graph
+from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import BagError, check_mcap, read_raw, recover
-from ros_probe import fresh_domain
+from ros_probe import fresh_domain, Probe
 
 NS = '/afsmc'
 
@@ -102,9 +105,6 @@ def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
     assert written == sum(1 for _ in read_raw(bag))
 
 
-# Timing on a shared 2-core host: a failure here was, every time it was traced, the
-# test-side probe lagging a loaded machine; rerun, the assertions unchanged.
-@pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_recorder_killed_loses_at_most_one_chunk(tmp_path):
     bag_dir = tmp_path / 'bags'
     rng = np.random.default_rng(20261213)
@@ -116,8 +116,11 @@ def test_recorder_killed_loses_at_most_one_chunk(tmp_path):
         time.sleep(float(rng.uniform(1.0, 3.0)))                   # a random moment
         g.procs['afsmc/mcap_recorder'].kill()
         g.procs['afsmc/mcap_recorder'].wait()
-        t_kill = time.monotonic()
-        seen = [m for t, m in p.take(f'{NS}/state') if t <= t_kill]
+        # The plant's own step just after the kill (its clear_faults answer says 'from t =
+        # 1.234 s'): at least every state published before the kill.  Not what this probe
+        # has seen: it may lag the loop, and the recorder, by hundreds of steps.
+        resp = p.call(Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
+        assert resp is not None and resp.success
     bag = bag_dir / 'normal_afsmc'
     with pytest.raises(BagError, match='truncated'):
         check_mcap(bag)
@@ -125,7 +128,8 @@ def test_recorder_killed_loses_at_most_one_chunk(tmp_path):
     check_mcap(out)
     steps = _state_steps(out)
     assert steps == list(range(len(steps)))
-    published = max(_k(m.header.stamp) for m in seen) + 1
+    published = int(round(float(re.search(r't = ([0-9.]+) s', resp.message).group(1))
+                          * 1000)) + 1
     lost = published - len(steps)
     total_bytes = sum(len(d) for _, _, _, d in read_raw(out))
     bytes_per_step = total_bytes / max(len(steps), 1)
@@ -201,3 +205,33 @@ def test_run_experiment_interrupted_stops_every_child_and_finishes_bags(tmp_path
             if str(scen).encode() in cmd:
                 left.append(pid)
     assert left == [], 'child processes left running'
+
+
+def test_recorder_counts_the_states_it_never_received(tmp_path):
+    from hover_afsmc.graph.plan import NodeSpec
+    from hover_afsmc.nodes.cdr import JointStateWriter
+    from hover_afsmc.recording.bag import bag_topics
+    domain = fresh_domain()
+    bag = tmp_path / 'bag'
+    spec = NodeSpec('mcap_recorder', 'mcap_recorder', '/afsmc',
+                    {'output': str(bag), 'topics': ['state']})
+    probe = Probe(domain, {})
+    graph = Graph([spec], tmp_path / 'logs', ros_env(domain_id=domain))
+    try:
+        pub = probe.node.create_publisher(JointState, '/afsmc/state', 1000)
+        graph.start()
+        assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30)
+        writer = JointStateWriter(['roll', 'pitch', 'yaw'])
+        steps = [k for k in range(300) if not 100 <= k < 107 and k != 200]   # 8 left out
+        for k in steps:
+            pub.publish(writer.serialize(k * 1_000_000, [0.0] * 3, [0.0] * 3, [0.0] * 3))
+        time.sleep(1.0)
+        assert graph.stop_one('afsmc/mcap_recorder') == 0
+    finally:
+        graph.stop()
+        probe.close()
+    assert bag_topics(bag)['/afsmc/state'][1] == len(steps)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    assert info['rosbag2_bagfile_information']['custom_data']['missing_states'] == '8'
+    log = graph.log_text('afsmc/mcap_recorder')
+    assert 'state(s) missing before t = 0.107 s' in log and '8 state(s) missing' in log

@@ -16,6 +16,8 @@ import signal
 import sys
 import time
 
+import yaml
+
 from hover_afsmc import __version__
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
@@ -138,6 +140,14 @@ def run(args):
     t0 = time.monotonic()
     print(f'run_experiment: {scenario.name}, {args.controller}, {args.mode}, {duration:g} s '
           f'of plant time, domain {domain} -> {out}', flush=True)
+    if args.mode == 'realtime' and len(loops) > 1 and (os.cpu_count() or 1) <= 2:
+        # Measured (bench/bench_realtime.py): one realtime loop with its recorder takes
+        # about 1.4 cores, so two overcommit a 2-core machine; the real-time loops win and
+        # the recorders lose states (they count them in the bag, see README).
+        sys.stderr.write(f'run_experiment: warning: two realtime loops need about 2.8 '
+                         f'cores, this machine has {os.cpu_count()}: expect late commands '
+                         'and missing states in the bags; run one loop at a time, or '
+                         'lockstep\n')
     try:
         graph.start()
         end = time.monotonic() + timeout
@@ -177,11 +187,23 @@ def run(args):
     for c in loops:
         bag = out / bag_name(args.scenario, c)
         ok = (bag / 'metadata.yaml').exists()
+        missing = _missing_states(bag) if ok else None
         print(f'  {c}: plant exit {plant_codes[f"{c}/plant_sim"]}, bag '
-              f'{"complete" if ok else "MISSING"}: {bag}')
+              f'{"complete" if ok else "MISSING"}: {bag}'
+              + (f' ({missing} state(s) missing: the recorder fell behind)'
+                 if missing else ''))
     print(f'run_experiment: {"done" if code == 0 else "FAILED (code %d)" % code} in '
           f'{wall:.1f} s wall ({duration / wall:.2f}x real time incl. start-up)')
     return code
+
+
+def _missing_states(bag):
+    """States the recorder counted as missing (gaps in the stamps), from metadata.yaml."""
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        return int(info['rosbag2_bagfile_information']['custom_data'].get('missing_states', 0))
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return None
 
 
 def main(argv=None):

@@ -11,11 +11,9 @@ import sys
 from typing import Dict, List, Tuple
 
 from hover_afsmc.core.config import config_dir
+from hover_afsmc.recording.topics import RECORDED_TOPICS
 
 CONTROLLER_CHOICES = ('afsmc', 'lqr', 'both')
-#: What each loop's recorder records (relative names; see nodes/mcap_recorder.py).
-RECORDED_TOPICS = ('state', 'reference', 'rotor_command', 'applied_thrust', 'fault_status',
-                   'loop_stats', 'clock')
 TIMING_MODES = ('lockstep', 'realtime')
 
 #: Executable name -> Python module with a ``main()``; the console scripts of setup.py.

@@ -148,7 +148,14 @@ def make_executor(kind=None):
 
     def spin(ex):
         while rclpy.ok():
-            ex.spin_once(timeout_sec=0.1)
+            try:
+                ex.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                # Seen on SIGTERM: a message taken as the context went down could not be
+                # handed to Python ('Unable to convert call argument').  The shutdown wins;
+                # while the context is up, the error is real.
+                if rclpy.ok():
+                    raise
     return EventsExecutor(), spin
 
 

@@ -25,15 +25,7 @@ from hover_afsmc import __version__
 from hover_afsmc.nodes.common import declare, run_node, StartupError
 from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml
 from hover_afsmc.recording.msgdefs import message_class
-
-#: Types of the closed loop's topics, by their last name component.
-LOOP_TOPIC_TYPES = {
-    'state': 'sensor_msgs/msg/JointState', 'reference': 'sensor_msgs/msg/JointState',
-    'rotor_command': 'sensor_msgs/msg/JointState',
-    'applied_thrust': 'sensor_msgs/msg/JointState',
-    'fault_status': 'diagnostic_msgs/msg/DiagnosticArray',
-    'loop_stats': 'diagnostic_msgs/msg/DiagnosticArray', 'clock': 'rosgraph_msgs/msg/Clock',
-}
+from hover_afsmc.recording.topics import LOOP_TOPIC_TYPES
 
 #: Reader QoS: every sample (RELIABLE), and KEEP_ALL so that a full reader queue holds
 #: samples back (unacknowledged) instead of overwriting the oldest: nothing is lost
@@ -69,6 +61,9 @@ class McapRecorder(Node):
             declare(self, name, '', ro)
         declare(self, 'flush_period', 0.2, ro)
         declare(self, 'discovery_period', 0.1, ro)
+        declare(self, 'dt', 0.001, ParameterDescriptor(
+            read_only=True, description="s, the loop's step: gaps in the state stamps are "
+                                        'counted as missing states'))
         out = self.get_parameter('output').value
         if not out:
             raise StartupError("parameter 'output': the bag directory is required")
@@ -120,6 +115,9 @@ class McapRecorder(Node):
         self.pub_progress = self.create_publisher(Clock, 'record_progress', 10)
         self._progress = Clock()
         self._state_topic = self.resolve_topic_name('state')
+        self._dt_ns = max(1, int(round(self.get_parameter('dt').value * 1e9)))
+        self._last_state_ns = None
+        self.missing_states = 0
         self.create_timer(self.get_parameter('flush_period').value, self.writer.flush)
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
@@ -161,21 +159,37 @@ class McapRecorder(Node):
         """Write one serialized message with its receive time."""
         self.writer.write(topic, data, self._clock.now().nanoseconds)
         n = self.counts[topic] = self.counts[topic] + 1
-        if topic == self._state_topic and n % 100 == 0:
+        if topic == self._state_topic:
             # The header stamp sits right after the 4-byte CDR encapsulation header.
-            self._progress.clock.sec, self._progress.clock.nanosec = struct.unpack_from(
-                '<iI', data, 4)
-            self.pub_progress.publish(self._progress)
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            self._check_gap(sec * 1_000_000_000 + nanosec)
+            if n % 100 == 0:
+                self._progress.clock.sec, self._progress.clock.nanosec = sec, nanosec
+                self.pub_progress.publish(self._progress)
+
+    def _check_gap(self, stamp_ns):
+        """Count states missing between consecutive stamps (lost before they reached us)."""
+        last, self._last_state_ns = self._last_state_ns, stamp_ns
+        if last is None or stamp_ns <= last + self._dt_ns * 3 // 2:
+            return
+        gap = (stamp_ns - last + self._dt_ns // 2) // self._dt_ns - 1
+        self.missing_states += gap
+        self.get_logger().warning(
+            f'{gap} state(s) missing before t = {stamp_ns * 1e-9:.3f} s: the recorder fell '
+            f'behind the loop and they are lost ({self.missing_states} so far)',
+            throttle_duration_sec=1.0)
 
     def on_shutdown(self):
         """Finish the bag: last chunk, summary, footer, metadata.yaml."""
         # A second Ctrl-C or SIGTERM must not cut the finishing bag short.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        self.writer.custom_data['missing_states'] = str(self.missing_states)
         self.writer.finish()
         total = sum(self.counts.values())
         sys.stderr.write(f'[mcap_recorder] bag complete: {total} messages on '
-                         f'{len(self.counts)} topics -> {self.writer.directory}\n')
+                         f'{len(self.counts)} topics, {self.missing_states} state(s) missing '
+                         f'-> {self.writer.directory}\n')
 
 
 def main(args=None):
