@@ -11,6 +11,8 @@ import os
 import platform
 import time
 
+import numpy as np
+
 from graph_bench import run_graph
 
 TARGETS = {'fresh': 99.5, 'period_p99': 1.2, 'rtt_p99': 1.0, 'cpu': 1.5}
@@ -51,6 +53,25 @@ def report(label, res, duration):
           'loop)')
 
 
+def summarize(config, runs, duration):
+    """Print the median and range over repeated runs of the figures with targets."""
+    steps = int(round(duration * 1000))
+    print(f'\n## {config}: {len(runs)} runs, median [min, max]')
+    for plant in runs[0]['stats']:
+        stats = [r['stats'].get(plant) or {} for r in runs]
+        rows = (('fresh commands (%)', [s.get('fresh_share', 0) * 100 for s in stats]),
+                ('period p99 (ms)', [s.get('period_p99_ms', float('nan')) for s in stats]),
+                ('round trip p99 (ms)', [s.get('round_trip_p99_ms', float('nan'))
+                                         for s in stats]))
+        for name, vals in rows:
+            print(f'  {plant} {name}: {np.median(vals):.3f} [{min(vals):.3f}, {max(vals):.3f}]')
+    lost = [max((steps - counts.get(t, 0) for counts in r['bags'].values()
+                 for t in ('state', 'applied_thrust', 'reference')), default=0) for r in runs]
+    cpu = [sum(r['cpu'].values()) for r in runs]
+    print(f'  recorder loss, worst topic: {np.median(lost):.0f} [{min(lost)}, {max(lost)}]; '
+          f'CPU (cores): {np.median(cpu):.2f} [{min(cpu):.2f}, {max(cpu):.2f}]')
+
+
 def main():
     """Run the three configurations and print the figures."""
     p = argparse.ArgumentParser(description=__doc__)
@@ -58,6 +79,8 @@ def main():
     p.add_argument('--executor', default='events', choices=('events', 'single'))
     p.add_argument('--domain-id', type=int, default=77)
     p.add_argument('--only', choices=('afsmc', 'lqr', 'both'))
+    p.add_argument('--repeat', type=int, default=1,
+                   help='runs of each configuration, then their median and range')
     p.add_argument('--composed', action='store_true',
                    help='reference, controller and plant of a loop in one process')
     args = p.parse_args()
@@ -66,9 +89,15 @@ def main():
           f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
     env = {'HOVER_EXECUTOR': args.executor}
     for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
-        res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id, env,
-                        composed=args.composed)
-        report(f'{c} loop(s) + recorder(s)', res, args.duration)
+        runs = []
+        for i in range(args.repeat):
+            res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id, env,
+                            composed=args.composed)
+            label = f'{c} loop(s) + recorder(s)' + (f', run {i + 1}' if args.repeat > 1 else '')
+            report(label, res, args.duration)
+            runs.append(res)
+        if args.repeat > 1:
+            summarize(c, runs, args.duration)
 
 
 if __name__ == '__main__':
