@@ -111,7 +111,8 @@ def test_replay_republishes_in_order_with_the_original_spacing(bags):
     probe = Probe(domain, {'/replay/state': JointState})
     try:
         r = _cli('bag_replay', bags['afsmc'], '--topics', '/afsmc/state', '--remap-ns',
-                 '/replay', '--start-offset', DURATION - 1.0, timeout=60, domain=domain)
+                 '/replay', '--start-offset', DURATION - 1.0, '--wait-for-subscribers', 1,
+                 timeout=60, domain=domain)
         assert r.returncode == 0, r.stderr
         probe.wait_for(lambda: probe.count('/replay/state') >= len(expect), 5)
         got = probe.take('/replay/state')
@@ -188,3 +189,17 @@ def test_bad_files_are_refused_with_one_clear_line(bad_files, tmp_path, tool):
         assert len(lines) == 1, (kind, r.stderr)
         assert str(path) in lines[0] and EXPECT[kind] in lines[0], (kind, lines[0])
         assert 'Traceback' not in r.stderr
+
+
+def test_replay_refuses_bad_options_and_an_absent_subscriber(bags):
+    for opts, text in ((['--rate', '0'], '--rate'),
+                       (['--wait-for-subscribers', '-1'], '--wait-for-subscribers'),
+                       (['--wait-timeout', '0'], '--wait-timeout')):
+        r = _cli('bag_replay', bags['afsmc'], *opts, timeout=60)
+        assert r.returncode == 2 and text in r.stderr and 'Traceback' not in r.stderr, r.stderr
+    # Nobody listens on this fresh domain: it says so after the timeout and publishes none.
+    r = _cli('bag_replay', bags['afsmc'], '--topics', '/afsmc/state', '--wait-for-subscribers',
+             1, '--wait-timeout', 1, timeout=60, domain=fresh_domain())
+    assert r.returncode == 2, r.stderr
+    assert 'fewer than 1 subscriber(s) on some topic after 1 s' in r.stderr
+    assert 'published 0 messages' in r.stderr

@@ -1,7 +1,8 @@
 """``bag_replay``: republish a bag's topics with their original timing, like ros2 bag play.
 
 ``bag_replay BAG [--rate R] [--loop] [--start-offset S] [--topics T ...] [--clock HZ]
-[--remap-ns NS]``.  Messages are published serialized, exactly as recorded; each topic's
+[--remap-ns NS] [--wait-for-subscribers N [--wait-timeout S]]``.  Messages are published
+serialized, exactly as recorded; each topic's
 type comes from the bag's schema.  A missing, empty, truncated or foreign file gives one
 line naming the file and what is wrong, and exit code 2.
 """
@@ -25,6 +26,10 @@ def build_parser():
     p.add_argument('--clock', type=float, default=0.0,
                    help='publish /clock at this rate (Hz) from the bag time; 0 = off')
     p.add_argument('--remap-ns', default='', help='replace the first namespace, e.g. /replay')
+    p.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                   help='before the first message, wait (up to --wait-timeout s) until every '
+                        'topic has N matched subscribers; 0: wait 0.5 s')
+    p.add_argument('--wait-timeout', type=float, default=10.0)
     p.add_argument('--quiet', action='store_true')
     return p
 
@@ -34,6 +39,10 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     if not args.rate > 0:
         sys.stderr.write('bag_replay: error: --rate must be > 0\n')
+        return 2
+    if args.wait_for_subscribers < 0 or not args.wait_timeout > 0:
+        sys.stderr.write('bag_replay: error: --wait-for-subscribers must be >= 0 and '
+                         '--wait-timeout > 0\n')
         return 2
     try:
         topics = bag_topics(args.bag)
@@ -67,7 +76,10 @@ def main(argv=None):
     lateness = []          # s each publish came after its scheduled time (first pass)
     span = [None, None]    # wall times of the first and last publish
     try:
-        time.sleep(0.5)       # let subscribers match before the first message
+        if not _wait_for_subscribers(pubs, args.wait_for_subscribers, args.wait_timeout):
+            sys.stderr.write(f'bag_replay: error: fewer than {args.wait_for_subscribers} '
+                             f'subscriber(s) on some topic after {args.wait_timeout:g} s\n')
+            return 2
         while True:
             first = None
             wall0 = None
@@ -112,6 +124,20 @@ def main(argv=None):
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _wait_for_subscribers(pubs, n, timeout):
+    """Wait until every publisher has ``n`` matched subscriptions (n 0: just 0.5 s)."""
+    if n <= 0:
+        time.sleep(0.5)       # let subscribers match before the first message
+        return True
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if all(pub.get_subscription_count() >= n for pub in pubs.values()):
+            time.sleep(0.1)   # the subscriber's side of the match, too
+            return True
+        time.sleep(0.01)
+    return False
 
 
 def _timing(lateness, span):

@@ -13,7 +13,7 @@ padding, which every bag reader accepts) and ``rotor_command`` is read raw.
 
 Timing modes (parameter ``timing_mode``):
 
-* ``lockstep``: deterministic.  Step k is published (``state`` then ``/clock``); the plant
+* ``lockstep``: deterministic.  Step k is published (``/clock`` then ``state``); the plant
   steps only when the ``rotor_command`` stamped with step k has arrived.  If it has not
   come within ``resend_timeout`` (wall s), step k is published again (late joiners and
   lost samples); controllers answer a repeated step with their cached command.
@@ -296,18 +296,18 @@ class PlantSim(Node):
 
     # -- publishing -------------------------------------------------------------------
     def _publish_step(self):
-        """Publish the state of the current step k, then /clock (if on).
+        """Publish /clock (if on), then the state of the current step k.
 
-        State first: the controller answers it, while the reference generator already has
-        the next reference out (``lead_steps`` 1 in lockstep; realtime has no /clock).
+        Clock first, so that a recorder on sim time logs state k at k dt (with the state
+        first, its clock still read the previous step).
         """
         stamp = self.k * self.dt_ns
+        if self.publish_clock:
+            self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         data = self._state_cdr.serialize(stamp, self.x[0::2], self.x[1::2],
                                          self.plant.torques(self.f_prev))
         self._sent_wall[self.k % 1024] = time.perf_counter()
         self.pub_state.publish(data)
-        if self.publish_clock:
-            self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         # applied_thrust of the step that led here, after state: off the loop's critical path.
         self._flush_applied()
 
