@@ -159,6 +159,14 @@ def read_joint_state(data):
     return sec * 1_000_000_000 + nanosec, arrays[0], arrays[1], arrays[2]
 
 
+def try_read_joint_state(data):
+    """:func:`read_joint_state`, or None for bytes it refuses (a node counts and drops them)."""
+    try:
+        return read_joint_state(data)
+    except CdrError:
+        return None
+
+
 class ClockWriter:
     """Serialize rosgraph_msgs/Clock into a preallocated buffer."""
 

@@ -25,7 +25,7 @@ from hover_afsmc.core.controllers import CONTROLLERS, make_controller
 from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_joint_state, step_of_ns
+from hover_afsmc.nodes.cdr import JointStateWriter, step_of_ns, try_read_joint_state
 from hover_afsmc.nodes.common import build_dataclass, declare, declare_dataclass, LOOP_QOS
 from hover_afsmc.nodes.common import declare_priority, node_dt
 from hover_afsmc.nodes.common import PUB_QOS
@@ -116,13 +116,11 @@ class ControllerNode(Node):
 
     def _on_reference(self, data):
         """Keep the reference by step; answer a state that waited for it."""
-        try:
-            stamp, pos, vel, _ = read_joint_state(data)
-        except CdrError:
-            pos = None
-        if pos is None or pos.size != 3:
+        msg = try_read_joint_state(data)
+        if msg is None or msg[1].size != 3:
             self.malformed += 1
             return
+        stamp, pos, vel, _ = msg
         k = step_of_ns(stamp, self.dt_ns)
         if vel.size != 3:
             vel = np.zeros(3)
@@ -139,13 +137,11 @@ class ControllerNode(Node):
 
     def _on_state(self, data):
         """Answer state k (or queue it until the reference of step k, in lockstep)."""
-        try:
-            stamp, pos, vel, _ = read_joint_state(data)
-        except CdrError:
-            pos = None
-        if pos is None or pos.size != 3 or vel.size != 3:
+        msg = try_read_joint_state(data)
+        if msg is None or msg[1].size != 3 or msg[2].size != 3:
             self.malformed += 1
             return
+        stamp, pos, vel, _ = msg
         k = step_of_ns(stamp, self.dt_ns)
         if k == self._last_k:            # the plant resent step k: same answer again
             self.pub.publish(self._last_answer)

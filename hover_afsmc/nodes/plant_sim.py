@@ -50,8 +50,8 @@ from hover_afsmc.core.params import require_finite, require_nonnegative, require
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import state_out_of_bounds
-from hover_afsmc.nodes.cdr import CdrError, ClockWriter, JointStateWriter, read_joint_state
-from hover_afsmc.nodes.cdr import step_of_ns
+from hover_afsmc.nodes.cdr import ClockWriter, JointStateWriter, step_of_ns
+from hover_afsmc.nodes.cdr import try_read_joint_state
 from hover_afsmc.nodes.common import AXIS_NAMES, declare, declare_priority, LOOP_QOS
 from hover_afsmc.nodes.common import NodeExit, PUB_QOS
 from hover_afsmc.nodes.common import parameter_to_python, ROTOR_NAMES, run_node
@@ -383,13 +383,11 @@ class PlantSim(Node):
     # -- lockstep ---------------------------------------------------------------------
     def _on_command(self, data):
         """Take a rotor command (raw CDR): lockstep steps on it; realtime holds it."""
-        try:
-            stamp, _, _, cmd = read_joint_state(data)
-        except CdrError:
-            cmd = None
-        if cmd is None or cmd.size != 4:
+        msg = try_read_joint_state(data)
+        if msg is None or msg[3].size != 4:
             self.counts['malformed_commands'] += 1
             return
+        stamp, _, _, cmd = msg
         j = step_of_ns(stamp, self.dt_ns)
         if not np.all(np.isfinite(cmd)):
             self.counts['non_finite_commands'] += 1
