@@ -59,6 +59,13 @@ def test_realtime_loop_runs_at_1khz_answered_with_stats(tmp_path):
     # asserted in lockstep (test_graph_lockstep.py: every step, bit for bit).
     assert answered <= set(ks.tolist()) | set(range(ks[-1], ks[-1] + 50))
     assert share > 0.5, share
+    # The loop nodes took SCHED_FIFO where this machine allows it, and said which.
+    plant_log = graph.log_text('afsmc/plant_sim')
+    if _fifo_allowed():
+        assert 'SCHED_FIFO priority 80 on' in plant_log, plant_log
+        assert 'SCHED_FIFO priority 70 on' in graph.log_text('afsmc/reference_generator')
+    else:
+        assert 'could not set SCHED_FIFO priority 80' in plant_log, plant_log
     values = {kv.key: kv.value for kv in stats.status[0].values}
     for key in ('achieved_rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
                 'period_jitter_ms', 'fresh_share', 'late_commands', 'missing_commands',
@@ -66,6 +73,14 @@ def test_realtime_loop_runs_at_1khz_answered_with_stats(tmp_path):
         assert key in values, key
     assert 800.0 < float(values['achieved_rate_hz']) < 1200.0
     assert 0.0 <= float(values['fresh_share']) <= 1.0
+
+
+def _fifo_allowed():
+    """Whether a child process may take SCHED_FIFO here (root, CAP_SYS_NICE or rtprio)."""
+    import subprocess
+    import sys
+    code = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))'
+    return subprocess.run([sys.executable, '-c', code], capture_output=True).returncode == 0
 
 
 def test_loop_stats_percentiles_are_numpys():

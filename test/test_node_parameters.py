@@ -26,6 +26,10 @@ from ros_probe import fresh_domain, parameters
     ('lqr_controller', {'gain': 'magic'}, "gain must be 'paper' or 'design'"),
     ('reference_generator', {'period': [0.0, 8.0, 8.0]}, 'period[0] must be > 0'),
     ('reference_generator', {'amplitude': [float('nan'), 2.0, 0.0]}, 'amplitude[0]'),
+    ('reference_generator', {'timing_mode': 'fast'}, "'timing_mode': must be one of"),
+    ('plant_sim', {'realtime_priority': 120}, "'realtime_priority': must be an integer 0-99"),
+    ('afsmc_controller', {'realtime_priority': -1}, "'realtime_priority': must be an integer"),
+    ('reference_generator', {'realtime_priority': 'high'}, "parameter 'realtime_priority'"),
 ])
 def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):
     spec = NodeSpec(executable, executable, '/bad', params)
@@ -74,3 +78,35 @@ def test_run_experiment_refuses_bad_arguments(tmp_path, args, needle):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and needle in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_without_the_privilege_a_realtime_node_warns_and_runs_on(tmp_path):
+    # setpriv drops CAP_SYS_NICE; with RLIMIT_RTPRIO 0 (here by default, set explicitly)
+    # SCHED_FIFO is then refused, as for a user without an rtprio limit on a Jazzy machine.
+    import resource
+    import shutil
+    import signal
+    import time
+    if shutil.which('setpriv') is None:
+        pytest.skip('setpriv (util-linux) is not installed')
+    spec = NodeSpec('plant_sim', 'plant_sim', '/unprivileged',
+                    {'timing_mode': 'realtime', 'realtime_priority': 80})
+    log = tmp_path / 'plant.log'
+    with open(log, 'wb') as out:
+        proc = subprocess.Popen(
+            ['setpriv', '--inh-caps', '-sys_nice', '--bounding-set', '-sys_nice']
+            + spec.command(), stdout=out, stderr=subprocess.STDOUT,
+            env=ros_env(domain_id=fresh_domain()),
+            preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0)))
+        try:
+            end = time.monotonic() + 30
+            while time.monotonic() < end and 'waiting for a controller' not in log.read_text():
+                time.sleep(0.1)
+            time.sleep(1.0)
+            assert proc.poll() is None, log.read_text()        # still running
+        finally:
+            proc.send_signal(signal.SIGINT)
+            code = proc.wait(timeout=20)
+    text = log.read_text()
+    assert 'could not set SCHED_FIFO priority 80' in text and 'normal scheduling' in text, text
+    assert 'Traceback' not in text and code == 0, text
