@@ -56,6 +56,7 @@ def main(argv=None):
                              f'(it has {", ".join(sorted(topics))})\n')
             return 2
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
@@ -112,6 +113,10 @@ def main(argv=None):
                 sent += 1
             if not args.loop or not rclpy.ok():
                 break
+        # A reliable writer destroyed right after its last write can take the last samples
+        # with it: wait until every matched subscriber has acknowledged them.
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=args.wait_timeout))
     except KeyboardInterrupt:
         pass
     except BagError as exc:
