@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from graph_helpers import running_graph
+from hover_afsmc.analysis.bags import messages
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import BagError, check_mcap, read_raw, recover
 from ros_probe import fresh_domain, Probe
@@ -78,10 +79,7 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
 
 
 def _state_steps(bag):
-    from rosbags.typesys import get_typestore, Stores
-    store = get_typestore(Stores.ROS2_JAZZY)
-    return sorted({_k(store.deserialize_cdr(d, ty).header.stamp)
-                   for _, ty, _, d in read_raw(bag, [f'{NS}/state'])})
+    return sorted({_k(m.header.stamp) for _, _, m in messages(bag, [f'{NS}/state'])})
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -158,12 +156,8 @@ def test_diverging_plant_stops_says_why_and_keeps_the_bag(tmp_path):
     assert 'state diverged at t = ' in log
     bag = out / 'diverge_lqr'
     check_mcap(bag)
-    from rosbags.typesys import get_typestore, Stores
-    store = get_typestore(Stores.ROS2_JAZZY)
-    states = [_k(store.deserialize_cdr(d, ty).header.stamp)
-              for _, ty, _, d in read_raw(bag, ['/lqr/state'])]
-    status = [store.deserialize_cdr(d, ty)
-              for _, ty, _, d in read_raw(bag, ['/lqr/fault_status'])]
+    states = [_k(m.header.stamp) for _, _, m in messages(bag, ['/lqr/state'])]
+    status = [m for _, _, m in messages(bag, ['/lqr/fault_status'])]
     assert sorted(set(states)) == list(range(max(states) + 1)) and 100 < max(states) < 5000
     assert any(s.name == 'plant_sim: state' and 'diverged' in s.message
                for m in status for s in m.status)

@@ -41,6 +41,19 @@ def _typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def messages(path, topics):
+    """Decode the messages of ``topics`` in a bag, in log-time order.
+
+    Yields
+    ------
+    (topic, log time in ns, message) : (str, int, rosbags message)
+
+    """
+    store = _typestore()
+    for topic, type_name, log_ns, raw in read_raw(path, topics):
+        yield topic, log_ns, store.deserialize_cdr(raw, type_name)
+
+
 def load_run(path, dt=1e-3):
     """Read a bag of one closed loop.
 
@@ -66,12 +79,10 @@ def load_run(path, dt=1e-3):
             context[k] = json.loads(v)
         except ValueError:
             context[k] = v
-    store = _typestore()
     dt_ns = int(round(dt * 1e9))
     wanted = {by_name[t]: t for t in REQUIRED}
     data = {t: {} for t in REQUIRED}
-    for topic, type_name, _, raw in read_raw(path, wanted):
-        msg = store.deserialize_cdr(raw, type_name)
+    for topic, _, msg in messages(path, wanted):
         st = msg.header.stamp
         k = (st.sec * 1_000_000_000 + st.nanosec + dt_ns // 2) // dt_ns
         kind = wanted[topic]
