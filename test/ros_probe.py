@@ -36,6 +36,7 @@ class Probe:
         self.node = Node(name, context=self.context)
         self.messages = collections.defaultdict(list)
         self.types = dict(topics)
+        self._clients = {}
         self._decoded = collections.defaultdict(list)    # by topic, for take(): its caller only
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, msg_type in topics.items():
@@ -80,9 +81,15 @@ class Probe:
             time.sleep(0.02)
         return predicate()
 
-    def call(self, srv_type, name, request, timeout=10.0):
-        """Call a service and wait for the response (None on timeout)."""
-        client = self.node.create_client(srv_type, name)
+    def call(self, srv_type, name, request, timeout=10.0, keep=False):
+        """Call a service and wait for the response (None on timeout).
+
+        ``keep``: keep the client for the next call of this service, so that the next call
+        does not wait for discovery again (a call timed against the loop).
+        """
+        client = self._clients.get(name) or self.node.create_client(srv_type, name)
+        if keep:
+            self._clients[name] = client
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 return None
@@ -92,7 +99,8 @@ class Probe:
                 time.sleep(0.01)
             return future.result() if future.done() else None
         finally:
-            self.node.destroy_client(client)
+            if name not in self._clients:
+                self.node.destroy_client(client)
 
     def close(self):
         """Stop spinning, destroy the node and shut the context down."""

@@ -107,18 +107,22 @@ def test_recorder_killed_loses_at_most_one_chunk(tmp_path):
     bag_dir = tmp_path / 'bags'
     rng = np.random.default_rng(20261213)
     chunk = 262144
-    with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'lockstep',
-                       extra={'plant_sim': {'duration': -1.0, 'max_record_lag': 0}},
-                       bag_dir=bag_dir) as (g, p):
+    # Realtime: the loop runs at 1 kHz and the recorder keeps up, so what it loses is what
+    # it held (a lockstep loop running flat out without flow control can outrun it, and
+    # then the states still on their way count as lost too).
+    with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'realtime',
+                       extra={'plant_sim': {'duration': -1.0}}, bag_dir=bag_dir) as (g, p):
         assert p.wait_for(lambda: p.count(f'{NS}/state') > 500, 60)
+        clear = (Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
+        assert p.call(*clear, keep=True).success          # the client is matched from now on
         time.sleep(float(rng.uniform(1.0, 3.0)))                   # a random moment
         g.procs['afsmc/mcap_recorder'].kill()
-        g.procs['afsmc/mcap_recorder'].wait()
         # The plant's own step just after the kill (its clear_faults answer says 'from t =
-        # 1.234 s'): at least every state published before the kill.  Not what this probe
-        # has seen: it may lag the loop, and the recorder, by hundreds of steps.
-        resp = p.call(Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
+        # 1.234 s'): every state published before the kill, and the few of the call's
+        # round trip.  Not what this probe has seen: it may lag the loop by hundreds.
+        resp = p.call(*clear, keep=True)
         assert resp is not None and resp.success
+        g.procs['afsmc/mcap_recorder'].wait()
     bag = bag_dir / 'normal_afsmc'
     with pytest.raises(BagError, match='truncated'):
         check_mcap(bag)
