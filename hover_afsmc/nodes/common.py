@@ -134,20 +134,19 @@ EXECUTORS = ('events', 'single')
 def make_executor(kind=None):
     """Return (executor, spin function) for ``kind`` (default ``$HOVER_EXECUTOR``, events).
 
-    ``events``: rclpy's EventsExecutor, driven by ``spin_once`` with a timeout (its
-    ``spin()`` busy-waits in this build).  Measured here it costs about 40 % less CPU than
-    the SingleThreadedExecutor at 1 kHz (``bench/bench_realtime.py``).
-    ``single``: the SingleThreadedExecutor and ``spin()``.
+    Both are driven by ``spin_once`` with a timeout, until the context is shut down or
+    ``stop()`` (the spin function's second argument) is true.
+    ``events``: rclpy's EventsExecutor (its ``spin()`` busy-waits in this build).
+    Measured here it costs about 40 % less CPU than the SingleThreadedExecutor at 1 kHz
+    (``bench/bench_realtime.py``).
+    ``single``: the SingleThreadedExecutor.
     """
     kind = kind or os.environ.get('HOVER_EXECUTOR', 'events')
     if kind not in EXECUTORS:
         raise StartupError(f'HOVER_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
-    if kind == 'single':
-        return SingleThreadedExecutor(), lambda ex: ex.spin()
-    from rclpy.experimental import EventsExecutor
 
-    def spin(ex):
-        while rclpy.ok():
+    def spin(ex, stop=lambda: False):
+        while rclpy.ok() and not stop():
             try:
                 ex.spin_once(timeout_sec=0.1)
             except RuntimeError:
@@ -156,6 +155,10 @@ def make_executor(kind=None):
                 # while the context is up, the error is real.
                 if rclpy.ok():
                     raise
+
+    if kind == 'single':
+        return SingleThreadedExecutor(), spin
+    from rclpy.experimental import EventsExecutor
     return EventsExecutor(), spin
 
 
@@ -236,8 +239,12 @@ def run_nodes(factories, args=None, executor=None):
         # the cyclic collector from rescanning it, which stalled the loop for milliseconds.
         gc.collect()
         gc.freeze()
+        for node in nodes:
+            hook = getattr(node, 'before_spin', None)
+            if hook is not None:
+                hook()
         try:
-            spin(ex)
+            spin(ex, lambda: any(getattr(n, 'stop_requested', False) for n in nodes))
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         codes = [int(getattr(n, 'exit_code', NodeExit.OK)) for n in nodes]

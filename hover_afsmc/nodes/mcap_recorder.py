@@ -15,6 +15,7 @@ import signal
 import struct
 import subprocess
 import sys
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -117,8 +118,11 @@ class McapRecorder(Node):
         self._state_topic = self.resolve_topic_name('state')
         self._dt_ns = max(1, int(round(self.get_parameter('dt').value * 1e9)))
         self._last_state_ns = None
+        self._reported_ns = None
+        self._signalled = None
+        self._last_message = 0.0
         self.missing_states = 0
-        self.create_timer(self.get_parameter('flush_period').value, self.writer.flush)
+        self.create_timer(self.get_parameter('flush_period').value, self._flush)
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
                 self._subscribe(topic, type_name)
@@ -158,6 +162,7 @@ class McapRecorder(Node):
     def _on_message(self, topic, data):
         """Write one serialized message with its receive time."""
         self.writer.write(topic, data, self._clock.now().nanoseconds)
+        self._last_message = time.monotonic()
         n = self.counts[topic] = self.counts[topic] + 1
         if topic == self._state_topic:
             # The header stamp sits right after the 4-byte CDR encapsulation header.
@@ -166,6 +171,19 @@ class McapRecorder(Node):
             if n % 100 == 0:
                 self._progress.clock.sec, self._progress.clock.nanosec = sec, nanosec
                 self.pub_progress.publish(self._progress)
+
+    def _flush(self):
+        """Push the bag to the OS; report the last state written if it moved on.
+
+        Between the reports of every 100th state, this one tells a plant at the end of its
+        run that the last states are in: it waits for them before it exits.
+        """
+        self.writer.flush()
+        last = self._last_state_ns
+        if last is not None and last != self._reported_ns:
+            self._reported_ns = last
+            self._progress.clock.sec, self._progress.clock.nanosec = divmod(last, 10 ** 9)
+            self.pub_progress.publish(self._progress)
 
     def _check_gap(self, stamp_ns):
         """Count states missing between consecutive stamps (lost before they reached us)."""
@@ -178,6 +196,33 @@ class McapRecorder(Node):
             f'{gap} state(s) missing before t = {stamp_ns * 1e-9:.3f} s: the recorder fell '
             f'behind the loop and they are lost ({self.missing_states} so far)',
             throttle_duration_sec=1.0)
+
+    def before_spin(self):
+        """Take SIGINT and SIGTERM from rclpy: write what the readers hold, then finish.
+
+        rclpy's handlers end in a KeyboardInterrupt raised wherever the main thread is, and
+        once that was inside the MCAP writer, half-way through a record: the finished
+        bag then had a corrupt chunk.  This handler only asks the spin loop to stop.
+        """
+        self._signalled = None
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+
+    def _on_signal(self, signum, frame):
+        if self._signalled is None:
+            self._signalled = time.monotonic()
+
+    @property
+    def stop_requested(self):
+        """After a signal: stop once no message came for 0.2 s, or after 2 s.
+
+        What the DDS readers already hold is written first: at the end of a run the
+        subscriptions of different topics were found hundreds of samples apart.
+        """
+        if self._signalled is None:
+            return False
+        now = time.monotonic()
+        return now - self._last_message > 0.2 or now - self._signalled > 2.0
 
     def on_shutdown(self):
         """Finish the bag: last chunk, summary, footer, metadata.yaml."""

@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult as Result
@@ -367,17 +368,23 @@ class PlantSim(Node):
         return False
 
     def _stop_when_recorded(self):
-        """Exit once a recorder has the run (within its last report), or after 30 s.
+        """Exit once a recorder has reported the last state, or after 30 s.
 
-        The recorder may lag the loop; the plant's exit ends the run, so it waits until the
-        recorder has reported the last hundred steps.
+        The recorder may lag the loop, and the plant's exit ends the run (its writers go,
+        and with them any sample still on its way): it waits until the recorder has
+        written the last state published (step k - 1).
         """
         if self._stopping:
             return
         behind = (self.sub_progress.get_publisher_count() > 0
-                  and self.recorded_k < self.k - 100)
+                  and self.recorded_k < self.k - 1)
         if not behind or time.monotonic() > self._drain_deadline:
             self._stopping = True
+            # Every reader of the other topics has the last samples too (a writer that goes
+            # takes unacknowledged samples with it): applied_thrust and clock had lagged
+            # behind state in a recorder by 175 steps.
+            for pub in (self.pub_state, self.pub_applied, self.pub_clock):
+                pub.wait_for_all_acked(Duration(seconds=5.0))
             self._stop_soon()
 
     # -- lockstep ---------------------------------------------------------------------
