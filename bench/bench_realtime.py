@@ -18,6 +18,19 @@ from graph_bench import run_graph
 TARGETS = {'fresh': 99.5, 'period_p99': 1.2, 'rtt_p99': 1.0, 'cpu': 1.5}
 
 
+def recorder_loss(counts, steps):
+    """Messages the recorder lost, by topic, from one bag's message counts.
+
+    The plant publishes state and applied_thrust (and clock, if on) once per step, and the
+    reference generator one reference per state: any shortfall in the bag is the
+    recorder's loss.  A missing rotor_command is a state the controller never answered
+    (it kept the latest state only), not a recording loss.
+    """
+    topics = ('state', 'applied_thrust', 'reference') + (('clock',) if counts.get('clock')
+                                                         else ())
+    return {t: steps - counts.get(t, 0) for t in topics}
+
+
 def report(label, res, duration):
     """Print one block of figures."""
     print(f'\n## {label}: {res["wall"]:.1f} s wall')
@@ -36,12 +49,7 @@ def report(label, res, duration):
               f'{st["watchdog_steps"]}')
     steps = int(round(duration * 1000))
     for bag, counts in res['bags'].items():
-        # The plant publishes state and applied_thrust (and clock, if on) once per step, and
-        # the reference generator one reference per state: any shortfall in the bag is the
-        # recorder's loss.  A missing rotor_command is a state the controller never
-        # answered (it kept the latest state only), not a recording loss.
-        lost = {t: steps - counts.get(t, 0) for t in ('state', 'applied_thrust', 'reference',
-                                                      'clock') if counts.get(t)}
+        lost = recorder_loss(counts, steps)
         total = sum(v for k, v in counts.items() if not k.startswith('_'))
         print(f'  recorder {bag}: {total} messages, {total / duration:.0f} msg/s, '
               f'{counts["_bytes"] / duration / 1e6:.3f} MB/s on disk; lost of {steps} per '
@@ -65,8 +73,8 @@ def summarize(config, runs, duration):
                                          for s in stats]))
         for name, vals in rows:
             print(f'  {plant} {name}: {np.median(vals):.3f} [{min(vals):.3f}, {max(vals):.3f}]')
-    lost = [max((steps - counts.get(t, 0) for counts in r['bags'].values()
-                 for t in ('state', 'applied_thrust', 'reference')), default=0) for r in runs]
+    lost = [max((n for counts in r['bags'].values()
+                 for n in recorder_loss(counts, steps).values()), default=0) for r in runs]
     cpu = [sum(r['cpu'].values()) for r in runs]
     print(f'  recorder loss, worst topic: {np.median(lost):.0f} [{min(lost)}, {max(lost)}]; '
           f'CPU (cores): {np.median(cpu):.2f} [{min(cpu):.2f}, {max(cpu):.2f}]')

@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -18,7 +17,7 @@ from std_srvs.srv import Trigger
 from graph_helpers import running_graph
 from hover_afsmc.analysis.bags import messages
 from hover_afsmc.graph.processes import Graph, ros_env
-from hover_afsmc.recording.bag import BagError, check_mcap, read_raw, recover
+from hover_afsmc.recording.bag import bag_info, BagError, check_mcap, read_raw, recover
 from ros_probe import fresh_domain, Probe
 
 NS = '/afsmc'
@@ -229,7 +228,6 @@ def test_recorder_counts_the_states_it_never_received(tmp_path):
         graph.stop()
         probe.close()
     assert bag_topics(bag)['/afsmc/state'][1] == len(steps)
-    info = yaml.safe_load((bag / 'metadata.yaml').read_text())
-    assert info['rosbag2_bagfile_information']['custom_data']['missing_states'] == '8'
+    assert bag_info(bag)['custom_data']['missing_states'] == '8'
     log = graph.log_text('afsmc/mcap_recorder')
     assert 'state(s) missing before t = 0.107 s' in log and '8 state(s) missing' in log

@@ -11,6 +11,8 @@ import argparse
 import sys
 import time
 
+import numpy as np
+
 from hover_afsmc.recording.bag import bag_topics, BagError, read_raw
 from hover_afsmc.recording.msgdefs import message_class
 
@@ -149,10 +151,9 @@ def _timing(lateness, span):
     """Summarize the replay's own timing for the last line: lateness percentiles, span."""
     if not lateness:
         return ''
-    late = sorted(lateness)
-    pick = [late[min(len(late) - 1, int(q * len(late)))] * 1e3 for q in (0.5, 0.9)]
-    return (f'; lateness against the schedule p50 {pick[0]:.3f} ms, p90 {pick[1]:.3f} ms, '
-            f'max {late[-1] * 1e3:.3f} ms; span {span[1] - span[0]:.3f} s')
+    p50, p90 = np.percentile(lateness, [50, 90]) * 1e3
+    return (f'; lateness against the schedule p50 {p50:.3f} ms, p90 {p90:.3f} ms, '
+            f'max {max(lateness) * 1e3:.3f} ms; span {span[1] - span[0]:.3f} s')
 
 
 if __name__ == '__main__':

@@ -25,6 +25,7 @@ from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.nodes.mcap_recorder import source_revision
+from hover_afsmc.recording.bag import bag_info
 
 
 def build_parser():
@@ -200,8 +201,7 @@ def run(args):
 def _missing_states(bag):
     """States the recorder counted as missing (gaps in the stamps), from metadata.yaml."""
     try:
-        info = yaml.safe_load((bag / 'metadata.yaml').read_text())
-        return int(info['rosbag2_bagfile_information']['custom_data'].get('missing_states', 0))
+        return int(bag_info(bag)['custom_data'].get('missing_states', 0))
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
         return None
 

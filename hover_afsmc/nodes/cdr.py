@@ -27,6 +27,13 @@ class CdrError(ValueError):
     """Bytes that are not the expected message (truncated, wrong encapsulation)."""
 
 
+def _byte_order(data, what):
+    """Struct byte order of plain-CDR ``data``; CdrError if it is not (or too short)."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
+        raise CdrError(f'not a plain-CDR {what} (bad encapsulation header or too short)')
+    return _ENDIAN[data[1]]
+
+
 def _align(off, n):
     return (off + n - 1) // n * n
 
@@ -121,9 +128,7 @@ def read_joint_state(data):
     CdrError
         If the bytes are truncated or not plain CDR.
     """
-    if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
-        raise CdrError('not a plain-CDR message (bad encapsulation header or too short)')
-    end = _ENDIAN[data[1]]
+    end = _byte_order(data, 'message')
     mv = memoryview(data)[4:]
     size = len(mv)
     u32 = struct.Struct(end + 'I')
@@ -188,9 +193,7 @@ def read_clock(data):
     CdrError
         If the bytes are too short or not plain CDR.
     """
-    if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
-        raise CdrError('not a plain-CDR Clock (bad encapsulation header or too short)')
-    sec, nanosec = struct.unpack_from(_ENDIAN[data[1]] + 'iI', data, 4)
+    sec, nanosec = struct.unpack_from(_byte_order(data, 'Clock') + 'iI', data, 4)
     return sec * 1_000_000_000 + nanosec
 
 

@@ -44,6 +44,18 @@ class StartupError(Exception):
     """A node cannot start; the message says why (a parameter, a file)."""
 
 
+#: The nodes' timing modes (parameter ``timing_mode``); see plant_sim.
+TIMING_MODES = ('lockstep', 'realtime')
+
+
+def check_timing_mode(mode):
+    """Return ``mode`` if it is a timing mode, else raise :class:`StartupError`."""
+    if mode not in TIMING_MODES:
+        raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
+                           f'got {mode!r}')
+    return mode
+
+
 def node_dt(dt):
     """Validate a node's period ``dt`` (s); return (dt, dt in integer ns)."""
     try:

@@ -26,13 +26,12 @@ from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.cdr import JointStateWriter, step_of_ns, try_read_joint_state
-from hover_afsmc.nodes.common import build_dataclass, declare, declare_dataclass, LOOP_QOS
+from hover_afsmc.nodes.common import build_dataclass, check_timing_mode, declare
+from hover_afsmc.nodes.common import declare_dataclass, LOOP_QOS
 from hover_afsmc.nodes.common import declare_priority, node_dt
 from hover_afsmc.nodes.common import PUB_QOS
 from hover_afsmc.nodes.common import ROTOR_NAMES, run_node, StartupError
 from hover_afsmc.nodes.common import validating_callback, values
-
-TIMING_MODES = ('lockstep', 'realtime')
 
 
 class ControllerNode(Node):
@@ -52,10 +51,7 @@ class ControllerNode(Node):
         scenario = self.get_parameter('scenario').value
         plant_set = self.get_parameter('plant').value
         dt = self.get_parameter('dt').value
-        self.mode = self.get_parameter('timing_mode').value
-        if self.mode not in TIMING_MODES:
-            raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
-                               f'got {self.mode!r}')
+        self.mode = check_timing_mode(self.get_parameter('timing_mode').value)
         self.realtime_priority = declare_priority(self, self.mode)
         if scenario:
             try:
@@ -176,6 +172,9 @@ class ControllerNode(Node):
 
     def on_shutdown(self):
         """Log how long the core took per step (for bench/bench_lockstep.py)."""
+        if self.malformed:
+            sys.stderr.write(f'[{self.get_name()}] dropped {self.malformed} malformed '
+                             'state/reference message(s)\n')
         if self._compute_s:
             us = np.array(self._compute_s) * 1e6
             sys.stderr.write(f'[{self.get_name()}] answered {self.answered} states; core '

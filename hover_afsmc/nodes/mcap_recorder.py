@@ -12,7 +12,6 @@ chunk written so far can be read back with ``bag_recover``.
 
 import json
 import signal
-import struct
 import subprocess
 import sys
 import time
@@ -23,6 +22,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from hover_afsmc import __version__
+from hover_afsmc.nodes.cdr import CdrError, read_clock
 from hover_afsmc.nodes.common import declare, run_node, StartupError
 from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml
 from hover_afsmc.recording.msgdefs import message_class
@@ -165,12 +165,19 @@ class McapRecorder(Node):
         self._last_message = time.monotonic()
         n = self.counts[topic] = self.counts[topic] + 1
         if topic == self._state_topic:
-            # The header stamp sits right after the 4-byte CDR encapsulation header.
-            sec, nanosec = struct.unpack_from('<iI', data, 4)
-            self._check_gap(sec * 1_000_000_000 + nanosec)
+            try:
+                stamp_ns = read_clock(data)        # the header stamp leads a JointState
+            except CdrError:
+                return
+            self._check_gap(stamp_ns)
             if n % 100 == 0:
-                self._progress.clock.sec, self._progress.clock.nanosec = sec, nanosec
-                self.pub_progress.publish(self._progress)
+                self._report(stamp_ns)
+
+    def _report(self, stamp_ns):
+        """Publish record_progress: the state of this stamp is in the bag."""
+        self._reported_ns = stamp_ns
+        self._progress.clock.sec, self._progress.clock.nanosec = divmod(stamp_ns, 10 ** 9)
+        self.pub_progress.publish(self._progress)
 
     def _flush(self):
         """Push the bag to the OS; report the last state written if it moved on.
@@ -179,11 +186,8 @@ class McapRecorder(Node):
         run that the last states are in: it waits for them before it exits.
         """
         self.writer.flush()
-        last = self._last_state_ns
-        if last is not None and last != self._reported_ns:
-            self._reported_ns = last
-            self._progress.clock.sec, self._progress.clock.nanosec = divmod(last, 10 ** 9)
-            self.pub_progress.publish(self._progress)
+        if self._last_state_ns is not None and self._last_state_ns != self._reported_ns:
+            self._report(self._last_state_ns)
 
     def _check_gap(self, stamp_ns):
         """Count states missing between consecutive stamps (lost before they reached us)."""
@@ -204,7 +208,6 @@ class McapRecorder(Node):
         once that was inside the MCAP writer, half-way through a record: the finished
         bag then had a corrupt chunk.  This handler only asks the spin loop to stop.
         """
-        self._signalled = None
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
 

@@ -53,13 +53,13 @@ from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import state_out_of_bounds
 from hover_afsmc.nodes.cdr import ClockWriter, JointStateWriter, step_of_ns
 from hover_afsmc.nodes.cdr import try_read_joint_state
-from hover_afsmc.nodes.common import AXIS_NAMES, declare, declare_priority, LOOP_QOS
+from hover_afsmc.nodes.common import AXIS_NAMES, check_timing_mode, declare
+from hover_afsmc.nodes.common import declare_priority, LOOP_QOS
 from hover_afsmc.nodes.common import NodeExit, PUB_QOS
 from hover_afsmc.nodes.common import parameter_to_python, ROTOR_NAMES, run_node
 from hover_afsmc.nodes.common import stamp_of_step, StartupError, step_index
 from hover_afsmc.nodes.common import validating_callback
 
-TIMING_MODES = ('lockstep', 'realtime')
 #: The documented safe input of the command watchdog (N per rotor).
 SAFE_INPUT = np.zeros(4)
 
@@ -173,10 +173,7 @@ class PlantSim(Node):
             require_nonnegative('start_delay', p['start_delay'])
         except ParameterError as exc:
             raise StartupError(f'parameter {exc}') from None
-        if p['timing_mode'] not in TIMING_MODES:
-            raise StartupError(f"parameter 'timing_mode': must be one of {TIMING_MODES}, "
-                               f'got {p["timing_mode"]!r}')
-        self.mode = p['timing_mode']
+        self.mode = check_timing_mode(p['timing_mode'])
         self.realtime_priority = declare_priority(self, self.mode)
         self.publish_clock = self.mode == 'lockstep' or p['realtime_clock']
         self.dt_ns = int(round(self.dt * 1e9))
@@ -236,7 +233,6 @@ class PlantSim(Node):
         self._window = LoopSamples(None)
         self._sent_wall = np.zeros(1024)     # wall time state k was published, k % 1024
         self._last_tick = None
-        self._stats_window_start = 0
         if self.mode == 'realtime':
             self.create_timer(p['stats_period'], self._stats_due)
         # Realtime: the 1 Hz messages wait for the next tick and go out right after its
@@ -309,6 +305,7 @@ class PlantSim(Node):
                                          self.plant.torques(self.f_prev))
         self._sent_wall[self.k % 1024] = time.perf_counter()
         self.pub_state.publish(data)
+        self._last_publish_wall = time.monotonic()
         # applied_thrust of the step that led here, after state: off the loop's critical path.
         self._flush_applied()
 
@@ -319,7 +316,6 @@ class PlantSim(Node):
             self._applied = None
             self.pub_applied.publish(self._applied_cdr.serialize(
                 k * self.dt_ns, None, rotor_speeds(f, self.plant.params), f))
-        self._last_publish_wall = time.monotonic()
 
     def _apply_and_step(self, command):
         """Fault model, RK4 step, applied_thrust; returns False if the plant diverged."""
@@ -401,9 +397,7 @@ class PlantSim(Node):
             return
         self.last_cmd_wall = time.monotonic()
         if 0 <= self.k - j < 1024:
-            rtt = time.perf_counter() - self._sent_wall[j % 1024]
-            self._run.rtts.append(rtt)
-            self._window.rtts.append(rtt)
+            self._sample('rtts', time.perf_counter() - self._sent_wall[j % 1024])
         if self.mode == 'realtime':
             if j >= self.last_cmd_k:
                 self.last_cmd, self.last_cmd_k = cmd, j
@@ -453,9 +447,7 @@ class PlantSim(Node):
         if self.finished:
             return
         now = time.perf_counter()
-        period = now - self._last_tick
-        self._run.periods.append(period)
-        self._window.periods.append(period)
+        self._sample('periods', now - self._last_tick)
         self._last_tick = now
         stale = (self.last_cmd_wall is None
                  or time.monotonic() - self.last_cmd_wall > self.watchdog_timeout)
@@ -470,23 +462,29 @@ class PlantSim(Node):
             self._publish_status()
         if stale:
             command = SAFE_INPUT
-            self.counts['watchdog_steps'] += 1
-            self._window.counts['watchdog_steps'] += 1
+            self._tally('watchdog_steps')
         else:
             command = self.last_cmd
             age = self.k - self.last_cmd_k
             if age == 0:
-                self.counts['fresh'] += 1
-                self._window.counts['fresh'] += 1
+                self._tally('fresh')
             elif age > 0:
-                self.counts['late'] += 1
-                self._window.counts['late'] += 1
-            self._run.ages.append(age)
-            self._window.ages.append(age)
+                self._tally('late')
+            self._sample('ages', age)
         if self._apply_and_step(command) and not self._finish_if_done():
             self._publish_step()
             if self._deferred:
                 self._run_deferred()
+
+    def _sample(self, kind, value):
+        """Add a loop sample (periods, ages or rtts) to the run and to the stats window."""
+        getattr(self._run, kind).append(value)
+        getattr(self._window, kind).append(value)
+
+    def _tally(self, name):
+        """Count a tick (fresh, late, watchdog_steps) for the run and the stats window."""
+        self.counts[name] += 1
+        self._window.counts[name] += 1
 
     def _status_due(self):
         """Timer or fault change: publish fault_status now (lockstep) or after the next state."""

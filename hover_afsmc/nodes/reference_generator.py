@@ -22,7 +22,7 @@ from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_clock, step_of_ns
 from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
-from hover_afsmc.nodes.common import declare_priority
+from hover_afsmc.nodes.common import check_timing_mode, declare_priority
 from hover_afsmc.nodes.common import node_dt
 from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node
 from hover_afsmc.nodes.common import StartupError
@@ -56,10 +56,7 @@ class ReferenceGenerator(Node):
         self.dt, self.dt_ns = node_dt(dt)
         self.wave = SquareWave(params)
         lead = self.get_parameter('lead_steps').value
-        mode = self.get_parameter('timing_mode').value
-        if mode not in ('lockstep', 'realtime'):
-            raise StartupError("parameter 'timing_mode': must be one of ('lockstep', "
-                               f"'realtime'), got {mode!r}")
+        mode = check_timing_mode(self.get_parameter('timing_mode').value)
         self.lead = lead if lead >= 0 else (1 if mode == 'lockstep' else 0)
         self.realtime_priority = declare_priority(self, mode)
         self._next_k = 0

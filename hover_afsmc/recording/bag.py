@@ -247,6 +247,12 @@ def read_raw(path, topics=None):
             yield channel.topic, schema.name, message.log_time, message.data
 
 
+def bag_info(directory):
+    """Return ``rosbag2_bagfile_information`` of a bag's metadata.yaml (a dict)."""
+    text = (pathlib.Path(directory) / 'metadata.yaml').read_text()
+    return yaml.safe_load(text)['rosbag2_bagfile_information']
+
+
 def read_metadata(path):
     """Return the MCAP metadata records of a bag as {name: {key: value}}."""
     path = check_mcap(path)
