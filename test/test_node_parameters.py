@@ -23,7 +23,7 @@ from ros_probe import fresh_domain, parameters
     ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
     ('afsmc_controller', {'surface': 'round'}, 'surface must be one of'),
     ('lqr_controller', {'R': [0.01, 0.0, 0.01]}, 'R[1] must be > 0'),
-    ('lqr_controller', {'gain': 'magic'}, "gain must be 'paper' or 'design'"),
+    ('lqr_controller', {'gain': 'magic'}, 'gain must be one of'),
     ('reference_generator', {'period': [0.0, 8.0, 8.0]}, 'period[0] must be > 0'),
     ('reference_generator', {'amplitude': [float('nan'), 2.0, 0.0]}, 'amplitude[0]'),
     ('reference_generator', {'timing_mode': 'fast'}, "'timing_mode': must be one of"),

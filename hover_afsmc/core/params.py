@@ -5,7 +5,7 @@ frozen; they are filled from the same YAML files under ``config/`` that the ROS 
 load as parameters (see :mod:`hover_afsmc.core.config`).
 """
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 import enum
 import math
 from typing import Tuple
@@ -15,40 +15,100 @@ class ParameterError(ValueError):
     """A parameter value is out of its allowed range; the message names it."""
 
 
+@dataclass(frozen=True)
+class Range:
+    """The allowed values of a numeric parameter: ``low <(=) v <= high``.
+
+    ``low_open`` excludes ``low`` itself (a quantity that must be > 0).  The same bounds
+    become the ROS parameter's FloatingPointRange or IntegerRange.
+    """
+
+    low: float
+    high: float
+    low_open: bool = False
+
+    def check(self, name, value):
+        """Return ``float(value)``; raise :class:`ParameterError` naming ``name`` if outside."""
+        v = require_finite(name, value)
+        if self.low_open and v <= self.low:
+            raise ParameterError(f'{name} must be > {self.low:g}, got {value!r}')
+        if v < self.low:
+            raise ParameterError(f'{name} must be >= {self.low:g}, got {value!r}')
+        if v > self.high:
+            raise ParameterError(f'{name} must be <= {self.high:g}, got {value!r}')
+        return v
+
+    def describe(self):
+        """Return the range as text, e.g. ``(0, 1000]``."""
+        return f'{"(" if self.low_open else "["}{self.low:g}, {self.high:g}]'
+
+
+def param(default, description, unit='', low=None, high=None, low_open=False,
+          choices=None):
+    """Declare a dataclass field with its description, unit and allowed values.
+
+    Parameters
+    ----------
+    default
+        The default value (a tuple for a fixed-length list).
+    description : str
+        One line for users; the equation number of the paper where there is one.
+    unit : str
+        SI unit, or '' for a dimensionless value.
+    low, high : float, optional
+        Bounds of a number, or of every element of a list of numbers.
+    low_open : bool
+        ``low`` itself is excluded (the value must be > low).
+    choices : tuple of str, optional
+        The allowed values of a string.
+
+    """
+    meta = {'description': description, 'unit': unit, 'choices': choices,
+            'range': Range(low, high, low_open) if low is not None else None}
+    return field(default=default, metadata=meta)
+
+
+def field_info(cls, name):
+    """Return the metadata of field ``name`` of dataclass ``cls`` (description, unit, ...)."""
+    return {f.name: f for f in fields(cls)}[name].metadata
+
+
+def check_fields(obj):
+    """Validate every field of a dataclass instance against its :func:`param` metadata."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        rng, choices = f.metadata.get('range'), f.metadata.get('choices')
+        if rng is not None:
+            if isinstance(value, tuple):
+                for i, v in enumerate(value):
+                    rng.check(f'{f.name}[{i}]', v)
+            else:
+                rng.check(f.name, value)
+        if choices and value not in choices:
+            raise ParameterError(f'{f.name} must be one of {list(choices)}, got {value!r}')
+
+
 def require_finite(name, value):
     """Return ``float(value)``, or raise :class:`ParameterError` if it is not finite."""
+    if isinstance(value, bool):
+        raise ParameterError(f'{name} must be a number, got {value!r}')
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ParameterError(f'{name} must be a number, got {value!r}') from None
-    if isinstance(value, bool) or not math.isfinite(v):
+    if not math.isfinite(v):
         raise ParameterError(f'{name} must be a finite number, got {value!r}')
     return v
 
 
 def require_positive(name, value):
     """Return ``float(value)``, or raise if it is not finite and > 0."""
-    v = require_finite(name, value)
-    if v <= 0.0:
-        raise ParameterError(f'{name} must be > 0, got {value!r}')
-    return v
+    return Range(0.0, math.inf, low_open=True).check(name, value)
 
 
 def require_nonnegative(name, value):
     """Return ``float(value)``, or raise if it is not finite and >= 0."""
-    v = require_finite(name, value)
-    if v < 0.0:
-        raise ParameterError(f'{name} must be >= 0, got {value!r}')
-    return v
-
-
-def _validate_fields(obj, positive=(), nonnegative=(), finite=()):
-    for name in positive:
-        require_positive(name, getattr(obj, name))
-    for name in nonnegative:
-        require_nonnegative(name, getattr(obj, name))
-    for name in finite:
-        require_finite(name, getattr(obj, name))
+    return Range(0.0, math.inf).check(name, value)
 
 
 def from_mapping(cls, mapping, context=''):
@@ -94,25 +154,31 @@ class PlantParams:
     The ``paper`` preset uses (43) exactly as printed.  See :data:`PLANT_PRESETS`.
     """
 
-    J_phi: float = 0.0552      # kg m^2, roll inertia, (3), (43)
-    J_theta: float = 0.0552    # kg m^2, pitch inertia, (3), (43)
-    J_psi: float = 0.11        # kg m^2, yaw inertia, (3), (43) (printed "J_varphi")
-    l: float = 0.197           # m, rotor arm, (8), (43)
-    J_r: float = 0.1188        # kg m^2, rotor inertia of the gyroscopic term, (10), (43)
-    K_p: float = 0.0036        # N/(rad/s)^2, lift coefficient F = K_p w^2, (5), (43)
-    C_D: float = 0.0036        # N m/(rad/s)^2, drag-moment coefficient, (8), (43)
-    K_fax: float = 0.0080      # N m s^2, aerodynamic friction, roll, (9), (43)
-    K_fay: float = 0.0080      # N m s^2, aerodynamic friction, pitch, (9), (43)
-    K_faz: float = 0.0091      # N m s^2, aerodynamic friction, yaw, (9), (43)
-    # Per-rotor force limit |F_i| <= input_limit (N), our reading of (13); 0 = no limit.
-    input_limit: float = 0.0
-    # False: friction -K*w^2 exactly as printed in (11); True: -K*w*|w| (always opposes).
-    signed_drag: bool = False
+    J_phi: float = param(0.0552, 'roll inertia, (3), (43)', 'kg m^2', 0.0, 100.0, True)
+    J_theta: float = param(0.0552, 'pitch inertia, (3), (43)', 'kg m^2', 0.0, 100.0, True)
+    J_psi: float = param(0.11, 'yaw inertia, (3), (43) (printed J_varphi)', 'kg m^2', 0.0,
+                         100.0, True)
+    l: float = param(0.197, 'rotor arm, (8), (43)', 'm', 0.0, 10.0, True)
+    J_r: float = param(0.1188, 'rotor inertia of the gyroscopic term, (10), (43)', 'kg m^2',
+                       0.0, 100.0)
+    K_p: float = param(0.0036, 'lift coefficient F = K_p w^2, (5), (43)', 'N/(rad/s)^2',
+                       0.0, 100.0, True)
+    C_D: float = param(0.0036, 'drag-moment coefficient, (8), (43)', 'N m/(rad/s)^2', 0.0,
+                       100.0, True)
+    K_fax: float = param(0.0080, 'aerodynamic friction, roll, (9), (43)', 'N m s^2', 0.0,
+                         100.0)
+    K_fay: float = param(0.0080, 'aerodynamic friction, pitch, (9), (43)', 'N m s^2', 0.0,
+                         100.0)
+    K_faz: float = param(0.0091, 'aerodynamic friction, yaw, (9), (43)', 'N m s^2', 0.0,
+                         100.0)
+    input_limit: float = param(0.0, 'per-rotor force limit |F_i| <= input_limit, our '
+                                    'reading of (13); 0 = no limit', 'N', 0.0, 1000.0)
+    signed_drag: bool = param(False, 'friction -K w|w| (always opposes) instead of the '
+                                     '-K w^2 printed in (11)')
 
     def __post_init__(self):
-        """Validate: inertias, arm and coefficients > 0, others >= 0."""
-        _validate_fields(self, positive=('J_phi', 'J_theta', 'J_psi', 'l', 'K_p', 'C_D'),
-                         nonnegative=('J_r', 'K_fax', 'K_fay', 'K_faz', 'input_limit'))
+        """Validate every constant against its range."""
+        check_fields(self)
 
     @property
     def yaw_ratio(self):
@@ -161,42 +227,37 @@ class SurfaceForm(str, enum.Enum):
 class AfsmcParams:
     """Design values of the adaptive fuzzy sliding-mode controller, (20)-(32), (45), (46)."""
 
-    k: Tuple[float, float, float] = (10.0, 10.0, 10.0)   # 1/s (standard form) or s (paper)
-    gamma: float = 1.0            # -, (27)-(32), (46)
-    tau: float = 0.001            # -, leakage of the adaptation law (32), (46)
-    eta: float = 20.0             # -, adaptation rate of (32), (46)
-    c: Tuple[float, float, float] = (1.0, 1.0, 1.0)      # -, actuation gain of (20), not given
-    surface: str = SurfaceForm.STANDARD.value             # form of (23), see SurfaceForm
-    # Fuzzy input scaling: z = [e / e_scale, de / de_scale] enters the sets (45) that span
-    # +-1.  Not given by the paper.  e_scale 0.1 rad (5.7 deg, the small-angle range of
-    # the model's assumption 3), de_scale 1 rad/s.
-    e_scale: float = 0.1          # rad
-    de_scale: float = 1.0         # rad/s
-    # Estimate of ds/dt in (32): backward difference, low-pass filtered with this time
-    # constant; 0 = the plain backward difference.
-    sdot_filter: float = 0.0      # s
-    sigma: float = 0.14           # -, width of every Gaussian set of (45)
-    centers: Tuple[float, ...] = (-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0)  # -, (45)
+    k: Tuple[float, float, float] = param(
+        (10.0, 10.0, 10.0), 'sliding-surface gain per axis, (23), (46); 1/s in the standard '
+        'form, s in the literal one', '', 0.0, 1000.0, True)
+    gamma: float = param(1.0, 'gamma of (27)-(32), (46)', '', 0.0, 100.0, True)
+    tau: float = param(0.001, 'leakage of the adaptation law (32), (46)', '', 0.0, 100.0,
+                       True)
+    eta: float = param(20.0, 'adaptation rate of (32), (46)', '', 0.0, 10000.0, True)
+    c: Tuple[float, float, float] = param(
+        (1.0, 1.0, 1.0), 'proportional actuation gain of (20) per axis; not given by the '
+        'paper', '', 0.0, 100.0, True)
+    surface: str = param(SurfaceForm.STANDARD.value, 'form of the sliding surface (23): '
+                         'de_plus_k_e (s = de + k e, standard) or e_plus_k_de (literal)',
+                         choices=tuple(f.value for f in SurfaceForm))
+    # Not given by the paper: 0.1 rad (5.7 deg) is the model's small-angle range
+    # (assumption 3), so a few degrees of error reach past the centre set.
+    e_scale: float = param(0.1, 'fuzzy input scaling of e: z1 = e / e_scale enters the sets '
+                                '(45) that span +-1', 'rad', 0.0, 10.0, True)
+    de_scale: float = param(1.0, 'fuzzy input scaling of de: z2 = de / de_scale', 'rad/s',
+                            0.0, 100.0, True)
+    sdot_filter: float = param(0.0, 'time constant of the low-pass on the backward-difference '
+                                    'ds/dt of (32); 0 = none', 's', 0.0, 10.0)
+    sigma: float = param(0.14, 'width of every Gaussian set of (45)', '', 0.0, 10.0, True)
+    centers: Tuple[float, ...] = param(
+        (-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0), 'centres of the Gaussian sets of (45)', '',
+        -10.0, 10.0)
 
     def __post_init__(self):
-        """Validate against the paper's sign requirements."""
-        for i, v in enumerate(self.k):
-            require_positive(f'k[{i}]', v)
-        for i, v in enumerate(self.c):
-            require_positive(f'c[{i}]', v)
-        _validate_fields(self, positive=('gamma', 'tau', 'eta', 'e_scale', 'de_scale',
-                                         'sigma'),
-                         nonnegative=('sdot_filter',))
-        try:
-            SurfaceForm(self.surface)
-        except ValueError:
-            raise ParameterError(
-                f'surface must be one of {[f.value for f in SurfaceForm]}, '
-                f'got {self.surface!r}') from None
+        """Validate every value against its range; at least two fuzzy sets."""
+        check_fields(self)
         if len(self.centers) < 2:
             raise ParameterError('centers needs at least 2 values')
-        for i, v in enumerate(self.centers):
-            require_finite(f'centers[{i}]', v)
 
 
 #: The LQR gain of (44), rows [U_phi, U_theta, U_psi], columns in the state order
@@ -216,24 +277,26 @@ class LqrParams:
     ARE for Q, R on the linear model of :func:`hover_afsmc.core.lqr.design_model`.
     """
 
-    gain: str = 'paper'
-    # Q on [psi, theta, phi, dpsi, dtheta, dphi]; (44) prints Q(1,1) = 125, but 150
-    # reproduces the printed gain (see README "Interpretations").
-    Q: Tuple[float, ...] = (150.0, 250.0, 250.0, 0.0, 10.0, 10.0)
-    R: Tuple[float, float, float] = (0.01, 0.01, 0.01)   # on [U_phi, U_theta, U_psi]
-    b_roll: float = 0.4240     # rad/s^2 per V, l K_f / J of the design model
-    b_pitch: float = 0.4240    # rad/s^2 per V
-    b_yaw: float = 0.0327      # rad/s^2 per V, K_t / J_psi
+    gain: str = param('paper', 'paper = the gain (44) as printed; design = solve the '
+                               'continuous ARE for Q and R on the design model',
+                      choices=('paper', 'design'))
+    # (44) prints Q(1,1) = 125, but 150 reproduces the printed gain (docs/paper.md).
+    Q: Tuple[float, ...] = param(
+        (150.0, 250.0, 250.0, 0.0, 10.0, 10.0), 'state weights of the LQR design on '
+        '[psi, theta, phi, dpsi, dtheta, dphi], (44)', '', 0.0, 1e6)
+    R: Tuple[float, float, float] = param(
+        (0.01, 0.01, 0.01), 'input weights of the LQR design on [U_phi, U_theta, U_psi], (44)',
+        '', 0.0, 1e6, True)
+    b_roll: float = param(0.4240, 'roll input gain l K_f / J of the design model', 'rad/s^2/V',
+                          0.0, 1000.0, True)
+    b_pitch: float = param(0.4240, 'pitch input gain l K_f / J of the design model',
+                           'rad/s^2/V', 0.0, 1000.0, True)
+    b_yaw: float = param(0.0327, 'yaw input gain K_t / J_psi of the design model',
+                         'rad/s^2/V', 0.0, 1000.0, True)
 
     def __post_init__(self):
-        """Validate Q >= 0, R > 0 and the gain choice."""
-        if self.gain not in ('paper', 'design'):
-            raise ParameterError(f"gain must be 'paper' or 'design', got {self.gain!r}")
-        for i, v in enumerate(self.Q):
-            require_nonnegative(f'Q[{i}]', v)
-        for i, v in enumerate(self.R):
-            require_positive(f'R[{i}]', v)
-        _validate_fields(self, positive=('b_roll', 'b_pitch', 'b_yaw'))
+        """Validate the gain choice, Q >= 0, R > 0."""
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -244,31 +307,34 @@ class ReferenceParams:
     at 10 s falls mid-plateau, 2 s after a step, and is not confounded with one.
     """
 
-    amplitude: Tuple[float, float, float] = (2.0, 2.0, 0.0)   # deg
-    period: Tuple[float, float, float] = (8.0, 8.0, 8.0)      # s
-    phase: Tuple[float, float, float] = (0.0, 0.0, 0.0)       # s, shift of the wave
-    offset: Tuple[float, float, float] = (0.0, 0.0, 0.0)      # deg
+    amplitude: Tuple[float, float, float] = param(
+        (2.0, 2.0, 0.0), 'square-wave amplitude on [roll, pitch, yaw] (Section 4)', 'deg',
+        -45.0, 45.0)
+    period: Tuple[float, float, float] = param(
+        (8.0, 8.0, 8.0), 'square-wave period on [roll, pitch, yaw]; not given by the paper',
+        's', 0.0, 3600.0, True)
+    phase: Tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), 'shift of each wave: +A on [phase, phase + period/2)', 's', -3600.0,
+        3600.0)
+    offset: Tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), 'offset added to each wave', 'deg', -45.0, 45.0)
 
     def __post_init__(self):
-        """Validate: periods > 0, everything finite."""
-        for name in ('amplitude', 'phase', 'offset'):
-            for i, v in enumerate(getattr(self, name)):
-                require_finite(f'{name}[{i}]', v)
-        for i, v in enumerate(self.period):
-            require_positive(f'period[{i}]', v)
+        """Validate every value against its range."""
+        check_fields(self)
 
 
 @dataclass(frozen=True)
 class SimParams:
     """Timing of a run."""
 
-    dt: float = 0.001          # s, step of RK4 and of the controller (Section 4)
-    duration: float = 30.0     # s (Section 4)
+    dt: float = param(0.001, 'step of RK4 and of the controller (Section 4)', 's', 0.0, 0.1,
+                      True)
+    duration: float = param(30.0, 'length of the run (Section 4)', 's', 0.0, 1e6, True)
 
     def __post_init__(self):
-        """Validate: dt > 0, duration >= dt."""
-        require_positive('dt', self.dt)
-        require_positive('duration', self.duration)
+        """Validate: dt and duration in range, duration >= dt."""
+        check_fields(self)
         if self.duration < self.dt:
             raise ParameterError(f'duration ({self.duration}) must be >= dt ({self.dt})')
 
