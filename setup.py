@@ -1,33 +1,23 @@
 """Build script of the ament_python package hover_afsmc."""
 
 from glob import glob
+from pathlib import Path
+import re
+from runpy import run_path
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'hover_afsmc'
+HERE = Path(__file__).resolve().parent
+#: The version is package.xml's (hover_afsmc.__version__ is tested to agree).
+VERSION = re.search(r'<version>([^<]+)</version>', (HERE / 'package.xml').read_text()).group(1)
 
-#: One console script per executable: ``ros2 run hover_afsmc NAME``.
-EXECUTABLES = {
-    'plant_sim': 'hover_afsmc.nodes.plant_sim:main',
-    'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
-    'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
-    'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
-    'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
-    'hover_loop': 'hover_afsmc.nodes.composed_loop:main',
-    'run_experiment': 'hover_afsmc.cli.run_experiment:main',
-    'compare_runs': 'hover_afsmc.cli.compare_runs:main',
-    'bag_replay': 'hover_afsmc.cli.bag_replay:main',
-    'bag_recover': 'hover_afsmc.cli.bag_recover:main',
-    'fault_sweep': 'hover_afsmc.cli.fault_sweep:main',
-    'paper_demo': 'hover_afsmc.cli.paper_demo:main',
-    'simulate': 'hover_afsmc.cli.simulate:main',
-    'paper_offline': 'hover_afsmc.cli.paper_offline:main',
-    'hover_fault': 'hover_afsmc.cli.fault_client:main',
-}
+#: One console script per executable (``ros2 run hover_afsmc NAME``): the package's own table.
+EXECUTABLES = run_path(str(HERE / PACKAGE / 'executables.py'))['EXECUTABLES']
 
 setup(
     name=PACKAGE,
-    version='0.1.0',
+    version=VERSION,
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),

@@ -2,7 +2,8 @@
 
 Needs no ROS runtime: the MCAP is read with ``mcap`` and the CDR messages decoded with
 the ``rosbags`` type store for Jazzy.  Samples are aligned by step, from their header
-stamps (step k = stamp / dt), exactly as the offline CSV lays them out.
+stamps (step k = (stamp - origin) / dt, the origin from the plant's fault_status), exactly
+as the offline CSV lays them out.
 """
 
 from dataclasses import dataclass
@@ -12,6 +13,7 @@ import pathlib
 import numpy as np
 
 from hover_afsmc.core.simulator import ExitReason, Trajectory
+from hover_afsmc.interfaces import TIME_ORIGIN_KEY
 from hover_afsmc.recording.bag import BagError, bag_topics, read_metadata, read_raw
 
 REQUIRED = ('state', 'reference', 'rotor_command', 'applied_thrust')
@@ -54,6 +56,22 @@ def messages(path, topics):
         yield topic, log_ns, store.deserialize_cdr(raw, type_name)
 
 
+def time_origin(path, status_topic):
+    """The plant's time origin (ns) from the bag's fault_status; 0 if none says.
+
+    In lockstep stamps are plant time (origin 0); in realtime they are ROS time and the
+    plant's status carries the stamp of its step 0.
+    """
+    if status_topic is None:
+        return 0
+    for _, _, msg in messages(path, [status_topic]):
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == TIME_ORIGIN_KEY and kv.value:
+                    return int(kv.value)
+    return 0
+
+
 def load_run(path, dt=1e-3):
     """Read a bag of one closed loop.
 
@@ -80,11 +98,12 @@ def load_run(path, dt=1e-3):
         except ValueError:
             context[k] = v
     dt_ns = int(round(dt * 1e9))
+    origin = time_origin(path, by_name.get('fault_status'))
     wanted = {by_name[t]: t for t in REQUIRED}
     data = {t: {} for t in REQUIRED}
     for topic, _, msg in messages(path, wanted):
         st = msg.header.stamp
-        k = (st.sec * 1_000_000_000 + st.nanosec + dt_ns // 2) // dt_ns
+        k = (st.sec * 1_000_000_000 + st.nanosec - origin + dt_ns // 2) // dt_ns
         kind = wanted[topic]
         if kind in ('state', 'reference'):
             data[kind].setdefault(k, (np.asarray(msg.position, float),

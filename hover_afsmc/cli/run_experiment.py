@@ -9,7 +9,6 @@ Exit codes: 0 every loop completed and every bag was finished; 1 a process faile
 run timed out; 2 bad arguments; 3 a plant diverged; 130 interrupted (bags finished).
 """
 
-import json
 import os
 import pathlib
 import signal
@@ -18,13 +17,12 @@ import time
 
 import yaml
 
-from hover_afsmc import __version__
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
+from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, loops_of, plan_graph
+from hover_afsmc.graph.plan import TIMING_MODES, write_context
 from hover_afsmc.graph.processes import Graph, ros_env
-from hover_afsmc.nodes.mcap_recorder import source_revision
 from hover_afsmc.recording.bag import bag_info
 
 
@@ -43,6 +41,12 @@ def build_parser():
     p.add_argument('--timeout', type=float, help='wall s before giving up (default: '
                                                  '20 x duration + 60)')
     p.add_argument('--quiet', action='store_true', help='no progress line')
+    layout = p.add_mutually_exclusive_group()
+    layout.add_argument('--composed', dest='composed', action='store_true', default=None,
+                        help="each loop's nodes and its recorder in one process (default "
+                             'in lockstep: same bags, faster)')
+    layout.add_argument('--per-node', dest='composed', action='store_false',
+                        help='one process per node (default in realtime)')
     return p
 
 
@@ -74,8 +78,10 @@ class _Progress:
             self._node = None
 
     def _on_status(self, loop, msg):
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self.times[loop] = max(self.times[loop], t)
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == 'plant_time':
+                    self.times[loop] = max(self.times[loop], float(kv.value))
 
     def __call__(self):
         """Spin briefly and redraw at most twice a second."""
@@ -111,7 +117,7 @@ def run(args):
         sys.stderr.write('run_experiment: error: --duration must be > 0\n')
         return 2
     out = pathlib.Path(args.out)
-    loops = ('afsmc', 'lqr') if args.controller == 'both' else (args.controller,)
+    loops = loops_of(args.controller)
     for c in loops:
         bag = out / bag_name(args.scenario, c)
         if bag.exists():
@@ -120,16 +126,13 @@ def run(args):
             return 2
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID', '0') or 0)
-    context = {'scenario_parameters': scenario.as_dict(), 'package_version': __version__,
-               'source_revision': source_revision(), 'duration': duration,
-               'started_at': time.strftime('%Y-%m-%dT%H:%M:%S%z')}
+    composed = args.composed if args.composed is not None else args.mode == 'lockstep'
     log_dir = out / 'logs' / pathlib.Path(args.scenario).stem
     log_dir.mkdir(parents=True, exist_ok=True)
-    context_file = log_dir / 'context.json'
-    context_file.write_text(json.dumps(context, indent=1, sort_keys=True))
+    context_file = write_context(log_dir / 'context.json', scenario, duration)
     specs = plan_graph(args.controller, args.scenario, args.mode, args.params_file,
                        extra={'plant_sim': {'duration': duration}}, bag_dir=out,
-                       context_file=context_file)
+                       context_file=context_file, composed=composed)
     graph = Graph(specs, log_dir, ros_env(domain_id=domain))
     progress = _Progress(loops, domain, duration, args.quiet)
     timeout = args.timeout or 20 * duration + 60

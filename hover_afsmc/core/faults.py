@@ -78,7 +78,7 @@ class ActuatorFault:
         return f'u{self.actuator} {self.mode.value}{extra} at {self.at:g} s'
 
 
-FAULT_FIELDS = ('actuator', 'mode', 'effectiveness', 'stuck_at', 'at')
+FAULT_FIELDS = ('actuator', 'mode', 'effectiveness', 'stuck_at', 'at', 'after')
 
 
 def _number(field, value):
@@ -113,7 +113,8 @@ def parse_fault(spec, input_limit=0.0, now=None, duration=None):
     ----------
     spec : mapping
         Keys from :data:`FAULT_FIELDS`; ``actuator`` and ``mode`` required,
-        ``effectiveness`` required for loss of effectiveness.
+        ``effectiveness`` required for loss of effectiveness.  The onset is ``at`` (plant
+        time, s) or ``after`` (s from ``now``); neither means now.
     input_limit : float
         Per-rotor force limit (N) of the plant; 0 = none.  ``stuck_at`` must lie inside.
     now : float, optional
@@ -163,18 +164,28 @@ def parse_fault(spec, input_limit=0.0, now=None, duration=None):
                                              f'[-{input_limit:g}, {input_limit:g}] N, '
                                              f'got {stuck!r}')
 
-    if spec.get('at') is not None:
+    if spec.get('at') is not None and spec.get('after') is not None:
+        raise FaultSpecError('after', 'give either at (plant time) or after (s from now), '
+                                      'not both')
+    if spec.get('after') is not None:
+        after = _number('after', spec['after'])
+        if after < 0.0:
+            raise FaultSpecError('after', f'must be >= 0 s, got {after!r}')
+        at = (0.0 if now is None else float(now)) + after
+    elif spec.get('at') is not None:
         at = _number('at', spec['at'])
         if at < 0.0:
             raise FaultSpecError('at', f'must be >= 0 s, got {at!r}')
         if now is not None and at < now:
             raise FaultSpecError('at', f'lies in the past: plant time is {now:.6f} s, '
-                                       f'got {at!r}')
+                                       f'got {at!r}; use after (s from now) for a time '
+                                       'relative to now')
     else:
         at = 0.0 if now is None else float(now)
     if duration is not None and at > duration:
-        raise FaultSpecError('at', f'lies beyond the end of the run ({duration:g} s), '
-                                   f'got {at!r}')
+        field = 'after' if spec.get('after') is not None else 'at'
+        raise FaultSpecError(field, f'lies beyond the end of the run ({duration:g} s): '
+                                    f'onset {at:g} s')
     return ActuatorFault(int(act), mode, lam, stuck, at)
 
 

@@ -1,20 +1,19 @@
-"""``hover_loop``: one closed loop (reference, controller, plant) composed in one process.
+"""``hover_loop``: one closed loop's nodes in one process, as ROS 2 composition runs them.
 
-``hover_loop --controller afsmc|lqr --ros-args ...`` builds reference_generator, the
-controller and plant_sim as separate rclpy nodes in one process and one executor.  They
-talk over the same topics as the separate processes do; the DDS participant is shared,
-so samples between them are delivered inside the process.  An option for speed beside the
-default of one process per node (see bench/bench_realtime.py).
+``hover_loop --controller afsmc|lqr [--record] --ros-args ...`` builds
+reference_generator, the controller, plant_sim and (with ``--record``) mcap_recorder as
+separate rclpy nodes in one process and one executor.  They keep their names, topics and
+QoS, so every other node and tool sees the same graph as with one process per node; the
+DDS participant is shared, so their samples are delivered inside the process.  Every
+``-p`` override reaches each node; each takes the parameters it declares.
 """
 
 import argparse
 import functools
 import sys
 
-from hover_afsmc.nodes.common import run_nodes
-from hover_afsmc.nodes.controller_node import ControllerNode
-from hover_afsmc.nodes.plant_sim import PlantSim
-from hover_afsmc.nodes.reference_generator import ReferenceGenerator
+from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.nodes.runtime import run_nodes
 
 
 def main(argv=None):
@@ -22,11 +21,22 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     split = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     p = argparse.ArgumentParser(prog='hover_loop', description=__doc__.split('\n')[0])
-    p.add_argument('--controller', choices=('afsmc', 'lqr'), default='afsmc')
+    p.add_argument('--controller', choices=sorted(CONTROLLERS), default='afsmc')
+    p.add_argument('--record', action='store_true',
+                   help='record the loop with an mcap_recorder node in this process')
     args = p.parse_args(argv[:split])
-    ros_args = ['hover_loop'] + argv[split:]
-    return run_nodes([ReferenceGenerator, functools.partial(ControllerNode, args.controller),
-                      PlantSim], ros_args)
+    from hover_afsmc.nodes.controller_node import ControllerNode
+    from hover_afsmc.nodes.mcap_recorder import McapRecorder
+    from hover_afsmc.nodes.plant_sim import PlantSim
+    from hover_afsmc.nodes.reference_generator import ReferenceGenerator
+    factories = [ReferenceGenerator, functools.partial(ControllerNode, args.controller),
+                 PlantSim]
+    if args.record:
+        factories.insert(0, McapRecorder)
+    # The recorder needs the message info (source times), which only the loop executor
+    # delivers; without it the process keeps the default.
+    return run_nodes(factories, ['hover_loop'] + argv[split:],
+                     executor=(lambda node: 'loop') if args.record else None)
 
 
 if __name__ == '__main__':

@@ -1,12 +1,13 @@
-"""``afsmc_controller`` and ``lqr_controller``: one node class around any core controller.
+"""``<name>_controller``: one node class around any controller of the core's registry.
 
 Subscribes to ``state`` and ``reference``; publishes ``rotor_command`` stamped with the
 stamp of the state it answers: effort = commanded forces u1..u4 (N) before any fault,
 velocity = the matching signed rotor speeds sign(F) sqrt(|F| / K_p) (rad/s).
 In ``lockstep`` it answers state k only with the reference of step k (so the loop is
 deterministic); in ``realtime`` it answers every state at once with the latest reference.
-A repeated state k (the plant's resend) gets the cached answer, so the adaptation of
-AFSMC runs exactly once per step.
+A repeated state k gets the cached answer, so AFSMC adapts exactly once per step.  A
+plant that starts again (its stamps go back, or jump ahead by more than a second) gets a
+controller reset to its initial state.
 """
 
 from dataclasses import asdict
@@ -16,22 +17,35 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS, make_controller
-from hover_afsmc.core.params import PLANT_PRESETS
+from hover_afsmc.core.params import PLANT_PRESETS, Range
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.interfaces import ROTOR_NAMES, TIMING_MODES
 from hover_afsmc.nodes.cdr import JointStateWriter, step_of_ns, try_read_joint_state
-from hover_afsmc.nodes.common import build_dataclass, check_timing_mode, declare
-from hover_afsmc.nodes.common import declare_dataclass, LOOP_QOS
-from hover_afsmc.nodes.common import declare_priority, node_dt
-from hover_afsmc.nodes.common import PUB_QOS
-from hover_afsmc.nodes.common import ROTOR_NAMES, run_node, StartupError
-from hover_afsmc.nodes.common import validating_callback, values
+from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_params
+from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.nodes.parameters import validating_callback
+from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS
+from hover_afsmc.nodes.runtime import run_node
+from hover_afsmc.nodes.scheduling import priority_for, priority_param
+
+#: The parameters every controller node has besides its design (the dataclass fields).
+COMMON_PARAMS = (
+    NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets the '
+                              'plant set, dt and the design', read_only=True),
+    NodeParam('plant', 'paper', 'plant parameter set of (43); the allocation L of (12) needs '
+                                'its C_D/K_p', read_only=True,
+              choices=tuple(sorted(PLANT_PRESETS))),
+    NodeParam('dt', 0.001, 'control period', 's', True, Range(0.0, 0.1, True)),
+    NodeParam('timing_mode', 'lockstep', 'lockstep (answer state k with reference k) or '
+                                         'realtime (answer at once, newest reference)',
+              read_only=True, choices=TIMING_MODES),
+    priority_param(80),
+)
 
 
 class ControllerNode(Node):
@@ -40,39 +54,32 @@ class ControllerNode(Node):
     def __init__(self, controller_name):
         super().__init__(f'{controller_name}_controller')
         self.controller_name = controller_name
-        cls = CONTROLLERS[controller_name]
-        self.params_cls = type(cls.default_params())
-        ro = ParameterDescriptor(read_only=True)
-        declare(self, 'plant', 'paper', ro)
-        declare(self, 'dt', 0.001, ro)
-        declare(self, 'scenario', '', ro)
-        declare(self, 'timing_mode', 'lockstep', ro)
-        self.field_names = declare_dataclass(self, self.params_cls)
-        scenario = self.get_parameter('scenario').value
-        plant_set = self.get_parameter('plant').value
-        dt = self.get_parameter('dt').value
-        self.mode = check_timing_mode(self.get_parameter('timing_mode').value)
-        self.realtime_priority = declare_priority(self, self.mode)
+        self.params_cls = type(CONTROLLERS[controller_name].default_params())
+        design_params = dataclass_params(self.params_cls)
+        self.field_names = [p.name for p in design_params]
+        scenario = declare_params(self, COMMON_PARAMS[:1])['scenario']
+        fixed = {}
         if scenario:
             try:
                 sc = load_scenario(scenario)
             except ConfigError as exc:
                 raise StartupError(str(exc)) from None
-            self.plant_params, dt = sc.plant, sc.sim.dt
-            design = sc.controller_params(controller_name)
-            # Show the values in use as this node's parameters.
-            self.set_parameters([Parameter(k, value=list(v) if isinstance(v, tuple) else v)
-                                 for k, v in asdict(design).items()])
-        else:
-            if plant_set not in PLANT_PRESETS:
-                raise StartupError(f"parameter 'plant': must be one of "
-                                   f'{sorted(PLANT_PRESETS)}, got {plant_set!r}')
-            self.plant_params = PLANT_PRESETS[plant_set]
-            design = build_dataclass(self.params_cls, values(self, self.field_names),
-                                     'parameters')
-        self.dt, self.dt_ns = node_dt(dt)
-        self.controller = make_controller(controller_name, self.plant_params, self.dt, design)
-        self.add_on_set_parameters_callback(validating_callback(self, self._check))
+            fixed = {'plant': sc.plant_set, 'dt': sc.sim.dt,
+                     **asdict(sc.controller_params(controller_name))}
+        p = declare_params(self, COMMON_PARAMS[1:] + tuple(design_params), fixed)
+        self.plant_set = p['plant']
+        self.plant_params = sc.plant if scenario else PLANT_PRESETS[self.plant_set]
+        self.mode = p['timing_mode']
+        self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
+        self.dt = p['dt']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self._restart_gap = max(int(round(1.0 / self.dt)), 2)
+        self.design = build_dataclass(self.params_cls, current(self, self.field_names),
+                                      'parameters')
+        self.controller = make_controller(controller_name, self.plant_params, self.dt,
+                                          self.design)
+        self.add_on_set_parameters_callback(
+            validating_callback(self, design_params, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
 
         self.pub = self.create_publisher(JointState, 'rotor_command', PUB_QOS)
@@ -87,17 +94,16 @@ class ControllerNode(Node):
         self._ref_pos = np.zeros(3)
         self._ref_vel = np.zeros(3)
         self._pending = None
-        self._last_k = -1
+        self._last_k = None
         self.answered = 0
         self.errors = 0
         self._compute_s = []         # time in the core controller, per step (s)
-        self.get_logger().info(
-            f'{controller_name} on plant set {sc.plant_set if scenario else plant_set}, '
-            f'dt {self.dt * 1e3:g} ms, {self.mode} mode')
+        self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, dt '
+                               f'{self.dt * 1e3:g} ms, {self.mode} mode')
 
     def _check(self, changes):
-        """Validate a parameter change by building the design dataclass with it."""
-        merged = values(self, self.field_names)
+        """Validate a design change by building the design dataclass with it."""
+        merged = current(self, self.field_names)
         merged.update({k: v for k, v in changes.items() if k in self.field_names})
         build_dataclass(self.params_cls, merged, 'parameters')
 
@@ -105,9 +111,10 @@ class ControllerNode(Node):
         """Rebuild the core controller with the new design (its state is reset)."""
         if not any(p.name in self.field_names for p in params):
             return
-        design = build_dataclass(self.params_cls, values(self, self.field_names), 'parameters')
+        self.design = build_dataclass(self.params_cls, current(self, self.field_names),
+                                      'parameters')
         self.controller = make_controller(self.controller_name, self.plant_params, self.dt,
-                                          design)
+                                          self.design)
         self.get_logger().warning('design parameters changed: controller rebuilt and reset')
 
     def _on_reference(self, data):
@@ -139,9 +146,12 @@ class ControllerNode(Node):
             return
         stamp, pos, vel, _ = msg
         k = step_of_ns(stamp, self.dt_ns)
-        if k == self._last_k:            # the plant resent step k: same answer again
+        last = self._last_k
+        if k == last:                    # the plant published step k again: same answer
             self.pub.publish(self._last_answer)
             return
+        if last is not None and (k < last or k - last > self._restart_gap):
+            self._restart(k, last)
         x = np.empty(6)
         x[0::2] = pos
         x[1::2] = vel
@@ -149,6 +159,14 @@ class ControllerNode(Node):
             self._pending = (k, x, stamp)
             return
         self._answer(k, x, stamp)
+
+    def _restart(self, k, last):
+        """A new run of the plant: start from the controller's initial state."""
+        self.controller.reset()
+        self._refs = {j: r for j, r in self._refs.items() if abs(j - k) < 64}
+        self._pending = None
+        self.get_logger().info(f'the plant started again (step {last} -> {k}): '
+                               'controller reset')
 
     def _answer(self, k, x, stamp):
         """Compute and publish the command for step k."""
@@ -183,12 +201,8 @@ class ControllerNode(Node):
 
 
 def main(args=None, controller='afsmc'):
-    """Run a controller node."""
-    return run_node(functools.partial(_factory, controller), args)
-
-
-def _factory(controller):
-    return ControllerNode(controller)
+    """Run the controller node of ``controller`` (a name of the core's registry)."""
+    return run_node(functools.partial(ControllerNode, controller), args)
 
 
 def afsmc_main(args=None):
@@ -202,5 +216,5 @@ def lqr_main(args=None):
 
 
 if __name__ == '__main__':
-    name = sys.argv[1] if len(sys.argv) > 1 and sys.argv[1] in CONTROLLERS else 'afsmc'
-    sys.exit(main(None, name))
+    sys.exit(main(None, sys.argv[1] if len(sys.argv) > 1 and sys.argv[1] in CONTROLLERS
+                  else 'afsmc'))

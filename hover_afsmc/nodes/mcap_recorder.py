@@ -1,49 +1,78 @@
 """``mcap_recorder``: record a closed loop's topics into a rosbag2 MCAP bag, as they came.
 
 Subscribes to serialized messages (no decode) on the listed ``topics`` (``name`` for the
-loop's own topics, whose types are known, or ``name:pkg/msg/Type``), all created before
-spinning; or, with no list, on every topic under ``namespace`` (default: its own
-namespace) as publishers appear.  Discovery mode spins the SingleThreadedExecutor: the
-EventsExecutor does not pick up subscriptions created while it spins.  Each
-message is written with its receive time on the node's clock (sim time in lockstep, wall
-time in realtime) as log time.  SIGINT or SIGTERM finish the bag; after SIGKILL every
-chunk written so far can be read back with ``bag_recover``.
+loop's own topics, whose types are known, or ``name:pkg/msg/Type``), or, with no list, on
+every topic under ``namespace`` (default: its own) as publishers appear.  As rosbag2 does,
+each message is written with its receive time on the node's clock as log time (sim time
+with ``use_sim_time``), the publisher's source time as publish time, and each topic with
+the QoS its publishers offer.  A loop topic's message that repeats a step already
+recorded (a plant that published its step again) is not written twice.
+
+Chunks are closed every ``chunk_period`` s at least, so a SIGKILL loses at most that much;
+``bag_recover`` rebuilds a complete bag from a cut file.  SIGINT or SIGTERM write what the
+readers already hold, then finish the bag.  In realtime mode the recorder runs at
+``realtime_priority`` (SCHED_FIFO, below the loop), so that other programs at normal
+priority cannot starve it.
 """
 
 import json
-import signal
-import subprocess
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from hover_afsmc import __version__
+from hover_afsmc.core.params import Range
+from hover_afsmc.interfaces import LOOP_TOPIC_TYPES, TIMING_MODES
 from hover_afsmc.nodes.cdr import CdrError, read_clock
-from hover_afsmc.nodes.common import declare, run_node, StartupError
-from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml
+from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.nodes.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
+from hover_afsmc.nodes.runtime import run_node, RUNTIME
+from hover_afsmc.nodes.scheduling import priority_for, priority_param
+from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml, source_revision
 from hover_afsmc.recording.msgdefs import message_class
-from hover_afsmc.recording.topics import LOOP_TOPIC_TYPES
 
-#: Reader QoS: every sample (RELIABLE), and KEEP_ALL so that a full reader queue holds
-#: samples back (unacknowledged) instead of overwriting the oldest: nothing is lost
-#: while the writer's own history (1000 samples) lasts.
-RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+#: Loop topics whose messages lead with a stamp of their step: repeats are dropped.
+STAMPED = ('state', 'reference', 'rotor_command', 'applied_thrust', 'clock')
+#: A message repeating one of the last REPEAT_WINDOW steps counts as a repeat.
+REPEAT_WINDOW = 64
 
-
-def source_revision():
-    """Return the git revision of the package source, or '' outside a checkout."""
-    try:
-        out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
-                             timeout=5, cwd=__file__.rsplit('/', 3)[0])
-        return out.stdout.strip() if out.returncode == 0 else ''
-    except (OSError, subprocess.SubprocessError):
-        return ''
+RECORDER_PARAMS = (
+    NodeParam('output', '', 'bag directory to write (created; must not hold a bag)',
+              read_only=True),
+    NodeParam('topics', [''], "topics to record: a loop topic's name (state, ...) or "
+                              "'name:pkg/msg/Type'; empty: every topic of the namespace",
+              read_only=True),
+    NodeParam('namespace', '', 'namespace whose topics are recorded when topics is empty '
+                               "(default: this node's)", read_only=True),
+    NodeParam('chunk_size', 262144, 'bytes of messages per chunk before compression',
+              'bytes', True, Range(1024, 64 * 1024 * 1024)),
+    NodeParam('chunk_period', 0.25, 'a chunk is closed at least this often: what a SIGKILL '
+                                    'can lose', 's', True, Range(0.0, 10.0, True)),
+    NodeParam('compression', 'zstd', 'chunk compression', read_only=True,
+              choices=('zstd', 'lz4', 'none')),
+    NodeParam('flush_period', 0.1, 'time between record_progress reports (and chunk age '
+                                   'checks)', 's', True, Range(0.0, 10.0, True)),
+    NodeParam('discovery_period', 0.1, 'time between looks for new topics (topics empty)',
+              's', True, Range(0.0, 60.0, True)),
+    NodeParam('dt', 0.001, "the loop's step: gaps in the state stamps are counted as "
+                           'missing states', 's', True, Range(0.0, 0.1, True)),
+    NodeParam('sim_time_topic', '', 'a recorded topic of rosgraph_msgs/Clock (e.g. clock): '
+                                    "log times are then its newest stamp, the plant's sim "
+                                    "time, without a /clock subscription of rclpy's own; "
+                                    'empty: the node clock (use_sim_time works as usual)',
+              read_only=True),
+    NodeParam('timing_mode', 'lockstep', "the loop's timing mode (realtime_priority applies "
+                                         'in realtime)', read_only=True, choices=TIMING_MODES),
+    NodeParam('context_file', '', 'JSON file of run context for the bag metadata',
+              read_only=True),
+    NodeParam('run_scenario', '', 'scenario of the run (bag metadata)', read_only=True),
+    NodeParam('run_controller', '', 'controller of the run (bag metadata)', read_only=True),
+    NodeParam('run_mode', '', 'timing mode of the run (bag metadata)', read_only=True),
+    priority_param(60),
+)
 
 
 class McapRecorder(Node):
@@ -51,44 +80,25 @@ class McapRecorder(Node):
 
     def __init__(self):
         super().__init__('mcap_recorder')
-        ro = ParameterDescriptor(read_only=True)
-        declare(self, 'output', '', ro)
-        declare(self, 'namespace', '', ro)
-        declare(self, 'topics', [''], ro)
-        declare(self, 'chunk_size', 262144, ro)
-        declare(self, 'compression', 'zstd', ro)
-        declare(self, 'context_file', '', ro)
-        for name in ('run_scenario', 'run_controller', 'run_mode'):
-            declare(self, name, '', ro)
-        declare(self, 'flush_period', 0.2, ro)
-        declare(self, 'discovery_period', 0.1, ro)
-        declare(self, 'dt', 0.001, ParameterDescriptor(
-            read_only=True, description="s, the loop's step: gaps in the state stamps are "
-                                        'counted as missing states'))
-        out = self.get_parameter('output').value
-        if not out:
+        p = declare_params(self, RECORDER_PARAMS)
+        if not p['output']:
             raise StartupError("parameter 'output': the bag directory is required")
-        chunk = self.get_parameter('chunk_size').value
-        if chunk < 1024:
-            raise StartupError(f"parameter 'chunk_size': must be >= 1024 bytes, got {chunk}")
-        comp = self.get_parameter('compression').value
-        if comp not in ('zstd', 'lz4', 'none'):
-            raise StartupError(f"parameter 'compression': zstd, lz4 or none, got {comp!r}")
         context = {}
-        path = self.get_parameter('context_file').value
-        if path:
+        if p['context_file']:
             try:
-                with open(path) as fh:
+                with open(p['context_file']) as fh:
                     context = json.load(fh)
             except (OSError, ValueError) as exc:
-                raise StartupError(f"parameter 'context_file': {path}: {exc}") from None
+                raise StartupError(f"parameter 'context_file': {p['context_file']}: "
+                                   f'{exc}') from None
         for name in ('run_scenario', 'run_controller', 'run_mode'):
-            if self.get_parameter(name).value:
-                context[name[4:]] = self.get_parameter(name).value
-        ns = self.get_parameter('namespace').value or self.get_namespace()
+            if p[name]:
+                context[name[4:]] = p[name]
+        self.realtime_priority = priority_for(p['realtime_priority'], p['timing_mode'])
+        ns = p['namespace'] or self.get_namespace()
         self.prefix = '/' + ns.strip('/') + '/' if ns.strip('/') else '/'
         self.wanted = {}
-        for entry in self.get_parameter('topics').value:
+        for entry in p['topics']:
             if not entry:
                 continue
             name, _, type_name = entry.partition(':')
@@ -98,7 +108,9 @@ class McapRecorder(Node):
                                    f"'{name}:pkg/msg/Type'")
             self.wanted[self.resolve_topic_name(name)] = type_name
         try:
-            self.writer = BagWriter(out, chunk_size=chunk, compression=comp,
+            self.writer = BagWriter(p['output'], chunk_size=p['chunk_size'],
+                                    compression=p['compression'],
+                                    max_chunk_age=p['chunk_period'],
                                     library=f'hover_afsmc {__version__} mcap_recorder')
         except (BagError, OSError) as exc:
             raise StartupError(f"parameter 'output': {exc}") from None
@@ -107,33 +119,40 @@ class McapRecorder(Node):
         self.writer.add_metadata('hover_afsmc', {k: v if isinstance(v, str) else
                                                  json.dumps(v, sort_keys=True)
                                                  for k, v in context.items()})
-        self.writer.custom_data.update({'recorder': 'hover_afsmc mcap_recorder',
-                                        'clock': 'sim' if self._sim_time() else 'system'})
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_topic = (self.resolve_topic_name(p['sim_time_topic'])
+                             if p['sim_time_topic'] else None)
+        self._sim_now = 0
+        self.writer.custom_data.update({
+            'recorder': 'hover_afsmc mcap_recorder',
+            'clock': 'sim' if self.sim_time or self._clock_topic else 'system'})
         self.subs = {}
+        self.types = {}
         self.counts = {}
+        self._stamped = {}            # topic -> newest stamp (ns), for the loop's topics
         self._clock = self.get_clock()
-        # Lockstep flow control: tell the plant how far the bag has got (every 100 states).
-        self.pub_progress = self.create_publisher(Clock, 'record_progress', 10)
+        # Lockstep flow control: tell the plant how far the bag has got.
+        self.pub_progress = self.create_publisher(Clock, 'record_progress', SLOW_QOS)
         self._progress = Clock()
         self._state_topic = self.resolve_topic_name('state')
-        self._dt_ns = max(1, int(round(self.get_parameter('dt').value * 1e9)))
+        self._status_topic = self.resolve_topic_name('fault_status')
+        self._dt_ns = int(round(p['dt'] * 1e9))
         self._last_state_ns = None
         self._reported_ns = None
         self._signalled = None
         self._last_message = 0.0
         self.missing_states = 0
-        self.create_timer(self.get_parameter('flush_period').value, self._flush)
+        self.repeats = 0
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p['flush_period'], self._flush, clock=steady)
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
                 self._subscribe(topic, type_name)
         else:
-            self.create_timer(self.get_parameter('discovery_period').value, self._discover)
+            self.create_timer(p['discovery_period'], self._discover, clock=steady)
             self._discover()
         what = f'topics {sorted(self.wanted)}' if self.wanted else f'{self.prefix}*'
         self.get_logger().info(f'recording {what} into {self.writer.path}')
-
-    def _sim_time(self):
-        return bool(self.get_parameter('use_sim_time').value)
 
     def _discover(self):
         """Subscribe to recorded topics whose publishers have appeared."""
@@ -145,33 +164,61 @@ class McapRecorder(Node):
             self._subscribe(topic, types[0])
 
     def _subscribe(self, topic, type_name):
-        """Add a topic to the bag and subscribe to it raw."""
+        """Subscribe to a topic raw; its channel is written with its first message."""
         try:
             cls = message_class(type_name)
         except (ImportError, AttributeError, ValueError):
             self.get_logger().warning(f'{topic}: type {type_name} not importable; skipped')
             self.subs[topic] = None
             return
-        self.writer.add_topic(topic, type_name, qos_yaml())
+        self.types[topic] = type_name
         self.counts[topic] = 0
-        self.subs[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic: self._on_message(t, data), RECORD_QOS,
-            raw=True)
+        stamped = topic.rsplit('/', 1)[-1] in STAMPED
+
+        def callback(data, info, t=topic, s=stamped):
+            self._on_message(t, s, data, info)
+        self.subs[topic] = self.create_subscription(cls, topic, callback, RECORD_QOS, raw=True)
         self.get_logger().info(f'recording {topic} ({type_name})')
 
-    def _on_message(self, topic, data):
-        """Write one serialized message with its receive time."""
-        self.writer.write(topic, data, self._clock.now().nanoseconds)
-        self._last_message = time.monotonic()
-        n = self.counts[topic] = self.counts[topic] + 1
-        if topic == self._state_topic:
+    def _add_channel(self, topic):
+        """Register the topic's channel with the QoS its publishers offer."""
+        profiles = [rosbag2_profile(e.qos_profile)
+                    for e in self.get_publishers_info_by_topic(topic)]
+        self.writer.add_topic(topic, self.types[topic], qos_yaml(profiles or None))
+
+    def _on_message(self, topic, stamped, data, info):
+        """Write one serialized message with its receive and source times."""
+        if stamped:
             try:
-                stamp_ns = read_clock(data)        # the header stamp leads a JointState
+                stamp = read_clock(data)       # the header stamp leads the loop's messages
             except CdrError:
-                return
-            self._check_gap(stamp_ns)
-            if n % 100 == 0:
-                self._report(stamp_ns)
+                stamp = None
+            if stamp is not None:
+                last = self._stamped.get(topic)
+                if last is not None and last - REPEAT_WINDOW * self._dt_ns < stamp <= last:
+                    self.repeats += 1
+                    return
+                self._stamped[topic] = stamp
+        if topic not in self.writer.topics:
+            self._add_channel(topic)
+        if self._clock_topic is not None:
+            if topic == self._clock_topic and stamp is not None:
+                self._sim_now = max(self._sim_now, stamp)
+            log_ns = self._sim_now
+        elif self.sim_time:
+            log_ns = self._clock.now().nanoseconds
+        else:
+            log_ns = info['received_timestamp']
+        self.writer.write(topic, data, log_ns, info['source_timestamp'] or log_ns,
+                          info['publication_sequence_number'] or 0)
+        self._last_message = time.monotonic()
+        self.counts[topic] += 1
+        if topic == self._state_topic and stamped and stamp is not None:
+            self._check_gap(stamp)
+            if (stamp // self._dt_ns) % 100 == 0:
+                self._report(stamp)
+        elif topic == self._status_topic:
+            self._flush()                     # a status ends a run: report at once
 
     def _report(self, stamp_ns):
         """Publish record_progress: the state of this stamp is in the bag."""
@@ -180,11 +227,7 @@ class McapRecorder(Node):
         self.pub_progress.publish(self._progress)
 
     def _flush(self):
-        """Push the bag to the OS; report the last state written if it moved on.
-
-        Between the reports of every 100th state, this one tells a plant at the end of its
-        run that the last states are in: it waits for them before it exits.
-        """
+        """Close an old chunk; report the last state written if it moved on."""
         self.writer.flush()
         if self._last_state_ns is not None and self._last_state_ns != self._reported_ns:
             self._report(self._last_state_ns)
@@ -197,56 +240,42 @@ class McapRecorder(Node):
         gap = (stamp_ns - last + self._dt_ns // 2) // self._dt_ns - 1
         self.missing_states += gap
         self.get_logger().warning(
-            f'{gap} state(s) missing before t = {stamp_ns * 1e-9:.3f} s: the recorder fell '
-            f'behind the loop and they are lost ({self.missing_states} so far)',
+            f'{gap} state(s) missing before step {stamp_ns // self._dt_ns}: the recorder '
+            f'fell behind the loop and they are lost ({self.missing_states} so far)',
             throttle_duration_sec=1.0)
 
-    def before_spin(self):
-        """Take SIGINT and SIGTERM from rclpy: write what the readers hold, then finish.
-
-        rclpy's handlers end in a KeyboardInterrupt raised wherever the main thread is, and
-        once that was inside the MCAP writer, half-way through a record: the finished
-        bag then had a corrupt chunk.  This handler only asks the spin loop to stop.
-        """
-        signal.signal(signal.SIGINT, self._on_signal)
-        signal.signal(signal.SIGTERM, self._on_signal)
-
-    def _on_signal(self, signum, frame):
+    def on_signal(self):
+        """SIGINT/SIGTERM: drain the readers first (see :meth:`stop_hook`)."""
         if self._signalled is None:
             self._signalled = time.monotonic()
+        return True
 
-    @property
-    def stop_requested(self):
+    def stop_hook(self):
         """After a signal: stop once no message came for 0.2 s, or after 2 s.
 
         What the DDS readers already hold is written first: at the end of a run the
         subscriptions of different topics were found hundreds of samples apart.
         """
         if self._signalled is None:
-            return False
+            return
         now = time.monotonic()
-        return now - self._last_message > 0.2 or now - self._signalled > 2.0
+        if now - self._last_message > 0.2 or now - self._signalled > 2.0:
+            RUNTIME.stop()
 
     def on_shutdown(self):
         """Finish the bag: last chunk, summary, footer, metadata.yaml."""
-        # A second Ctrl-C or SIGTERM must not cut the finishing bag short.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         self.writer.custom_data['missing_states'] = str(self.missing_states)
+        self.writer.custom_data['repeated_messages_dropped'] = str(self.repeats)
         self.writer.finish()
         total = sum(self.counts.values())
         sys.stderr.write(f'[mcap_recorder] bag complete: {total} messages on '
-                         f'{len(self.counts)} topics, {self.missing_states} state(s) missing '
-                         f'-> {self.writer.directory}\n')
+                         f'{len(self.writer.topics)} topics, {self.missing_states} state(s) '
+                         f'missing -> {self.writer.directory}\n')
 
 
 def main(args=None):
-    """Run the mcap_recorder node."""
-    return run_node(McapRecorder, args, executor=_executor_for)
-
-
-def _executor_for(node):
-    return 'events' if node.wanted else 'single'
+    """Run the mcap_recorder node (on the lean executor: it gives the source times)."""
+    return run_node(McapRecorder, args, executor=lambda node: 'loop')
 
 
 if __name__ == '__main__':

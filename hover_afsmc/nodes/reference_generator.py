@@ -1,32 +1,48 @@
 """``reference_generator``: the square-wave attitude reference, one sample per plant step.
 
 Clocked by the plant: by ``/clock`` in lockstep, by the stamps of ``state`` in realtime
-(where the plant publishes no ``/clock`` unless asked, see plant_sim).  On every tick it
-publishes ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad,
-velocity dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped with its step's
-time.  The sample of step k is computed from t = k dt exactly as the offline simulator
-does.
+(where the plant publishes no ``/clock`` unless asked).  On every tick it publishes
+``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad, velocity
+dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped like the plant's step.  The
+sample of step k is computed from t = k dt exactly as the offline simulator does; in
+realtime, k counts from the plant's time origin (its ``fault_status``).
 """
 
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.params import ReferenceParams
+from hover_afsmc.core.params import Range, ReferenceParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_clock, step_of_ns
-from hover_afsmc.nodes.common import AXIS_NAMES, build_dataclass, declare, declare_dataclass
-from hover_afsmc.nodes.common import check_timing_mode, declare_priority
-from hover_afsmc.nodes.common import node_dt
-from hover_afsmc.nodes.common import LOOP_QOS, PUB_QOS, run_node
-from hover_afsmc.nodes.common import StartupError
-from hover_afsmc.nodes.common import validating_callback, values
+from hover_afsmc.interfaces import AXIS_NAMES, TIMING_MODES
+from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_clock
+from hover_afsmc.nodes.diagnostics import time_origin
+from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_params
+from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.nodes.parameters import validating_callback
+from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
+from hover_afsmc.nodes.runtime import run_node
+from hover_afsmc.nodes.scheduling import priority_for, priority_param
+
+COMMON_PARAMS = (
+    NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets dt and '
+                              'the reference', read_only=True),
+    NodeParam('dt', 0.001, 'publishing period (one sample per plant step)', 's', True,
+              Range(0.0, 0.1, True)),
+    NodeParam('timing_mode', 'lockstep', 'lockstep (clocked by /clock) or realtime '
+                                         '(clocked by state)', read_only=True,
+              choices=TIMING_MODES),
+    NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 1 in lockstep '
+                                '(off the critical path), 0 in realtime', 'steps', True,
+              Range(-1, 1000)),
+    priority_param(70),
+)
 
 
 class ReferenceGenerator(Node):
@@ -34,41 +50,38 @@ class ReferenceGenerator(Node):
 
     def __init__(self):
         super().__init__('reference_generator')
-        ro = ParameterDescriptor(read_only=True)
-        declare(self, 'dt', 0.001, ro)
-        declare(self, 'scenario', '', ro)
-        declare(self, 'timing_mode', 'lockstep', ro)
-        declare(self, 'lead_steps', -1, ParameterDescriptor(
-            read_only=True, description='samples published ahead; -1: 1 in lockstep, 0 in '
-                                        'realtime'))
-        self.field_names = declare_dataclass(self, ReferenceParams)
-        scenario = self.get_parameter('scenario').value
-        dt = self.get_parameter('dt').value
+        design_params = dataclass_params(ReferenceParams)
+        self.field_names = [p.name for p in design_params]
+        scenario = declare_params(self, COMMON_PARAMS[:1])['scenario']
+        fixed = {}
         if scenario:
             try:
                 sc = load_scenario(scenario)
             except ConfigError as exc:
                 raise StartupError(str(exc)) from None
-            params, dt = sc.reference, sc.sim.dt
-        else:
-            params = build_dataclass(ReferenceParams, values(self, self.field_names),
-                                     'parameters')
-        self.dt, self.dt_ns = node_dt(dt)
+            fixed = {'dt': sc.sim.dt, **{k: list(v) for k, v in sc.reference.__dict__.items()}}
+        p = declare_params(self, COMMON_PARAMS[1:] + tuple(design_params), fixed)
+        self.dt = p['dt']
+        self.dt_ns = int(round(self.dt * 1e9))
+        params = build_dataclass(ReferenceParams, current(self, self.field_names),
+                                 'parameters')
         self.wave = SquareWave(params)
-        lead = self.get_parameter('lead_steps').value
-        mode = check_timing_mode(self.get_parameter('timing_mode').value)
-        self.lead = lead if lead >= 0 else (1 if mode == 'lockstep' else 0)
-        self.realtime_priority = declare_priority(self, mode)
+        self.mode = p['timing_mode']
+        self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else int(self.mode == 'lockstep')
+        self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self._next_k = 0
-        self.add_on_set_parameters_callback(validating_callback(self, self._check))
+        self.origin_ns = 0 if self.mode == 'lockstep' else None
+        self.add_on_set_parameters_callback(
+            validating_callback(self, design_params, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
-        # Hot path: raw ticks (only their leading stamp is read, see nodes/cdr.py) and a
-        # preallocated CDR buffer.
-        if mode == 'realtime':
-            self.create_subscription(JointState, 'state', self._on_clock, LOOP_QOS, raw=True)
+        # Hot path: raw ticks (only their leading stamp is read) and a preallocated buffer.
+        if self.mode == 'realtime':
+            self.create_subscription(JointState, 'state', self._on_tick, LOOP_QOS, raw=True)
+            self.create_subscription(DiagnosticArray, 'fault_status', self._on_status,
+                                     STATUS_QOS)
         else:
-            self.create_subscription(Clock, '/clock', self._on_clock, LOOP_QOS, raw=True)
+            self.create_subscription(Clock, '/clock', self._on_tick, LOOP_QOS, raw=True)
         self._cdr = JointStateWriter(AXIS_NAMES)
         self._zeros = np.zeros(3)
         self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
@@ -76,7 +89,7 @@ class ReferenceGenerator(Node):
 
     def _check(self, changes):
         """Validate a change by building ReferenceParams with it."""
-        merged = values(self, self.field_names)
+        merged = current(self, self.field_names)
         merged.update({k: v for k, v in changes.items() if k in self.field_names})
         build_dataclass(ReferenceParams, merged, 'parameters')
 
@@ -84,20 +97,33 @@ class ReferenceGenerator(Node):
         """Use the new wave parameters from the next sample on."""
         if any(p.name in self.field_names for p in params):
             self.wave = SquareWave(build_dataclass(
-                ReferenceParams, values(self, self.field_names), 'parameters'))
+                ReferenceParams, current(self, self.field_names), 'parameters'))
 
-    def _on_clock(self, data):
+    def _on_status(self, msg):
+        """Realtime: take the plant's time origin (a new run of the plant moves it)."""
+        origin = time_origin(msg)
+        if origin is not None and origin != self.origin_ns:
+            self.origin_ns = origin
+            self._next_k = 0
+
+    def _on_tick(self, data):
         """Publish the reference of this tick's step (and lead_steps ahead)."""
         try:
-            k = step_of_ns(read_clock(data), self.dt_ns)
+            stamp = read_clock(data)
         except CdrError:
             return
-        if k + self.lead < self._next_k:     # a repeated tick: send its step again
-            first = k
-        else:
-            first = max(k, self._next_k)
+        if self.origin_ns is None:        # realtime, before the plant's status: step 0
+            self.origin_ns = stamp
+        k = (stamp - self.origin_ns + self.dt_ns // 2) // self.dt_ns
+        if k < 0:
+            return
+        if k + self.lead + 1 < self._next_k:       # the plant started again
+            self._next_k = k
+        # A repeated tick (the plant published its step again) sends its samples again.
+        first = k if k + self.lead + 1 == self._next_k else max(k, self._next_k)
         for j in range(first, k + self.lead + 1):
-            self.pub.publish(self._cdr.serialize(j * self.dt_ns, self.wave.position(j * self.dt),
+            self.pub.publish(self._cdr.serialize(self.origin_ns + j * self.dt_ns,
+                                                 self.wave.position(j * self.dt),
                                                  self._zeros, self._zeros))
         self._next_k = max(self._next_k, k + self.lead + 1)
 

@@ -14,34 +14,56 @@ import io
 import os
 import pathlib
 import struct
+import subprocess
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 import yaml
 
+from hover_afsmc.recording.mcap_writer import McapWriter
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 9
 
 
+def source_revision():
+    """Return the git revision of the package source, or '' outside a checkout."""
+    try:
+        out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
+                             timeout=5, cwd=__file__.rsplit('/', 3)[0])
+        return out.stdout.strip() if out.returncode == 0 else ''
+    except (OSError, subprocess.SubprocessError):
+        return ''
+
+
 class BagError(ValueError):
     """A file is not a readable bag; the message names the file and the problem."""
 
 
-def qos_yaml(reliability='reliable', durability='volatile', depth=1000,
-             history='keep_last'):
-    """Return the offered_qos_profiles YAML text rosbag2 stores per channel (a list)."""
+def qos_yaml(profiles=None):
+    """Return the ``offered_qos_profiles`` YAML text rosbag2 stores per channel.
+
+    ``profiles`` is a list of mappings (one per publisher, see
+    :func:`hover_afsmc.nodes.qos.rosbag2_profile`); by default the one profile of this
+    package's loop publishers (reliable, volatile, keep last 1000).
+    """
+    if profiles is None:
+        profiles = [default_profile()]
+    return dump_yaml(list(profiles)).strip()
+
+
+def default_profile(reliability='reliable', durability='volatile', depth=1000,
+                    history='keep_last'):
+    """Return one rosbag2 QoS profile mapping with infinite durations."""
     def infinite():   # a fresh mapping each time: shared ones would become YAML anchors
         return {'sec': 9223372036, 'nsec': 854775807}
-    profile = {'history': history, 'depth': depth, 'reliability': reliability,
-               'durability': durability, 'deadline': infinite(), 'lifespan': infinite(),
-               'liveliness': 'automatic', 'liveliness_lease_duration': infinite(),
-               'avoid_ros_namespace_conventions': False}
-    return dump_yaml([profile]).strip()
+    return {'history': history, 'depth': depth, 'reliability': reliability,
+            'durability': durability, 'deadline': infinite(), 'lifespan': infinite(),
+            'liveliness': 'automatic', 'liveliness_lease_duration': infinite(),
+            'avoid_ros_namespace_conventions': False}
 
 
 class BagWriter:
@@ -52,14 +74,17 @@ class BagWriter:
     directory : path
         Created; must not hold a bag already.
     chunk_size : int
-        Bytes per chunk before compression.  On SIGKILL, at most the messages of the
-        chunk being filled are lost (plus what the OS had not written).
+        Bytes per chunk before compression.
+    max_chunk_age : float
+        s: a chunk is closed at least this often, so a SIGKILL loses at most this much
+        time of messages (plus what the OS had not written).
     compression : str
         ``zstd`` (default), ``lz4`` or ``none``.
 
     """
 
-    def __init__(self, directory, chunk_size=262144, compression='zstd', library=''):
+    def __init__(self, directory, chunk_size=262144, compression='zstd', library='',
+                 max_chunk_age=0.25):
         self.directory = pathlib.Path(directory)
         if (self.directory / 'metadata.yaml').exists():
             raise BagError(f'{self.directory}: already holds a bag')
@@ -67,10 +92,9 @@ class BagWriter:
         self.name = self.directory.name
         self.path = self.directory / f'{self.name}_0.mcap'
         self._file = open(self.path, 'wb')
-        comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
-                'none': CompressionType.NONE}[compression]
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
-        self._writer.start(profile='ros2', library=library or 'hover_afsmc')
+        self._writer = McapWriter(self._file, profile='ros2', library=library or 'hover_afsmc',
+                                  chunk_size=chunk_size, max_chunk_age=max_chunk_age,
+                                  compression=compression)
         self._schemas = {}
         self.topics = {}          # topic -> dict(type, channel, count, qos)
         self.first_ns = None
@@ -80,28 +104,29 @@ class BagWriter:
         self._finished = False
 
     def add_topic(self, topic, type_name, qos=None):
-        """Register a topic of ROS type ``pkg/msg/Type``; returns its channel id."""
+        """Register a topic of ROS type ``pkg/msg/Type``; return its channel id.
+
+        ``qos`` is the ``offered_qos_profiles`` YAML text (:func:`qos_yaml`).
+        """
         if topic in self.topics:
             return self.topics[topic]['channel']
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding='ros2msg',
-                data=message_definition(type_name).encode())
+                type_name, 'ros2msg', message_definition(type_name).encode())
         qos = qos or qos_yaml()
         channel = self._writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self._schemas[type_name],
-            metadata={'offered_qos_profiles': qos, 'topic_type_hash': type_hash(type_name)})
+            topic, 'cdr', self._schemas[type_name],
+            {'offered_qos_profiles': qos, 'topic_type_hash': type_hash(type_name)})
         self.topics[topic] = {'type': type_name, 'channel': channel, 'count': 0, 'qos': qos}
         return channel
 
-    def write(self, topic, data, log_time_ns, publish_time_ns=None):
+    def write(self, topic, data, log_time_ns, publish_time_ns=None, sequence=0):
         """Append one serialized message (bytes) to ``topic`` at ``log_time_ns``."""
         entry = self.topics[topic]
         entry['count'] += 1
-        self._writer.add_message(channel_id=entry['channel'], log_time=log_time_ns,
-                                 data=data, sequence=entry['count'],
-                                 publish_time=log_time_ns if publish_time_ns is None
-                                 else publish_time_ns)
+        self._writer.add_message(entry['channel'], log_time_ns, data,
+                                 log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 sequence)
         self.count += 1
         if self.first_ns is None or log_time_ns < self.first_ns:
             self.first_ns = log_time_ns
@@ -109,9 +134,9 @@ class BagWriter:
             self.last_ns = log_time_ns
 
     def flush(self):
-        """Push what the writer has emitted to the OS (a finished chunk survives SIGKILL)."""
+        """Close the open chunk if it is old enough (call it periodically)."""
         if not self._finished:
-            self._file.flush()
+            self._writer.tick()
 
     def add_metadata(self, name, data):
         """Store a MCAP metadata record (string -> string)."""
@@ -311,7 +336,7 @@ def recover(path, out_dir=None):
     messages.sort(key=lambda m: m.log_time)
     for m in messages:
         if m.channel_id in by_topic:
-            writer.write(by_topic[m.channel_id], m.data, m.log_time, m.publish_time)
+            writer.write(by_topic[m.channel_id], m.data, m.log_time, m.publish_time, m.sequence)
     writer.custom_data['recovered_from'] = str(src)
     writer.finish()
     return out, len(messages)

@@ -1,8 +1,8 @@
 """Message definition text for MCAP schemas (``ros2msg``), as rosbag2 writes it.
 
 The ``.msg`` files come from the ``share/<pkg>/msg`` directories of the ROS install (the
-Jazzy wheels put them under the venv).  The schema text is the type's own definition,
-then each type it depends on, once, each after a line of 80 ``=`` and ``MSG: pkg/msg/T``.
+Jazzy wheels put them under the venv).  The text is what rosbag2's message definition
+source writes: Foxglove and PlotJuggler parse it to decode the messages.
 """
 
 import json
@@ -12,7 +12,7 @@ import re
 import sys
 
 PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
-              'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+              'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string'}
 SEPARATOR = '=' * 80
 
 
@@ -46,47 +46,49 @@ def _split(type_name):
     raise MessageDefinitionError(f'not a ROS type name: {type_name!r}')
 
 
+#: A field's type at the start of a line of a .msg file (rosbag2's pattern).
+_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+#: pkg/Type or pkg/msg/Type.
+_TYPE_NAME = re.compile(r'^([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)$')
+
+
 def _dependencies(text, pkg):
-    deps = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
+    """The non-primitive field types of a .msg text, spelled as the fields spell them."""
+    deps = set()
+    for m in _FIELD_TYPE.finditer(text):
+        name = m.group(1)
+        if name in PRIMITIVES:
             continue
-        m = re.match(r'^(\S+)\s+\w+\s*(=)?', line)
-        if m is None or m.group(2):                  # not a field, or a constant
-            continue
-        field_type = m.group(1)
-        base = re.sub(r'\[.*\]$', '', field_type)
-        base = re.sub(r'<=\d+$', '', base)
-        if base in PRIMITIVES:
-            continue
-        if base == 'Header':
-            base = 'std_msgs/Header'
-        if '/' not in base:
-            base = f'{pkg}/{base}'
-        p, _, n = _split(base)
-        deps.append(f'{p}/msg/{n}')
-    return deps
+        deps.add(name if '/' in name else f'{pkg}/{name}')
+    return sorted(deps)
+
+
+def _msg_text(type_name):
+    m = _TYPE_NAME.match(type_name)
+    if m is None:
+        raise MessageDefinitionError(f'not a ROS message type name: {type_name!r}')
+    return m.group(1), _find(f'{m.group(1)}/msg/{m.group(2)}', '.msg').read_text()
 
 
 def message_definition(type_name):
-    """Return the full ``ros2msg`` schema text of ``type_name``, e.g. sensor_msgs/msg/Imu."""
-    pkg, kind, name = _split(type_name)
-    root = _find(type_name, '.msg').read_text()
-    seen, order, stack = {f'{pkg}/{kind}/{name}'}, [], list(_dependencies(root, pkg))
-    texts = {}
-    while stack:
-        dep = stack.pop(0)
-        if dep in seen:
-            continue
-        seen.add(dep)
-        texts[dep] = _find(dep, '.msg').read_text()
-        order.append(dep)
-        stack.extend(_dependencies(texts[dep], _split(dep)[0]))
-    parts = [root.rstrip('\n')]
-    for dep in order:
-        parts.append(f'{SEPARATOR}\nMSG: {dep}\n{texts[dep].rstrip(chr(10))}')
-    return '\n'.join(parts) + '\n'
+    """Return the ``ros2msg`` schema text of ``type_name`` exactly as rosbag2 writes it.
+
+    The type's own .msg text, then each type it depends on, depth first in sorted order,
+    once each: a newline, 80 ``=``, ``MSG: `` and the dependency's name as its field spells
+    it (``std_msgs/Header``), then that type's text.
+    """
+    seen = set()
+
+    def text_of(name):
+        pkg, text = _msg_text(name)
+        out = text
+        for dep in _dependencies(text, pkg):
+            if dep not in seen:
+                seen.add(dep)
+                out += f'\n{SEPARATOR}\nMSG: {dep}\n' + text_of(dep)
+        return out
+
+    return text_of(type_name)
 
 
 def message_class(type_name):

@@ -5,7 +5,8 @@ Does what ``ros2 service call <ns>/plant_sim/inject_fault rcl_interfaces/srv/Set
 
     hover_fault --ns /afsmc inject --actuator 2 --mode loss_of_effectiveness \\
         --effectiveness 0.5
-    hover_fault --ns /afsmc inject --actuator 2 --mode lock_in_place --stuck-at 0.3
+    hover_fault --ns /afsmc inject --actuator 2 --mode lock_in_place --stuck-at 0.3 \\
+        --after 2
     hover_fault --ns /afsmc clear
 
 Exit code 0 if the plant accepted, 1 if it refused (its reason is printed), 2 on bad
@@ -28,7 +29,9 @@ def build_parser():
                      help='loss_of_effectiveness, lock_in_place or none')
     inj.add_argument('--effectiveness', type=float, help='lambda, 0 < lambda < 1')
     inj.add_argument('--stuck-at', type=float, help='N; default: hold the applied force')
-    inj.add_argument('--at', type=float, help='plant time (s); default: now')
+    when = inj.add_mutually_exclusive_group()
+    when.add_argument('--at', type=float, help='onset, plant time (s); default: now')
+    when.add_argument('--after', type=float, help='onset, s from now')
     sub.add_parser('clear', help='call plant_sim/clear_faults')
     return p
 
@@ -50,7 +53,7 @@ def main(argv=None):
         else:
             fields = {'actuator': args.actuator, 'mode': args.mode,
                       'effectiveness': args.effectiveness, 'stuck_at': args.stuck_at,
-                      'at': args.at}
+                      'at': args.at, 'after': args.after}
             req = SetParameters.Request(parameters=[
                 Parameter(k, value=v).to_parameter_msg() for k, v in fields.items()
                 if v is not None])

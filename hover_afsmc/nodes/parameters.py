@@ -1,0 +1,191 @@
+"""ROS parameters of the nodes: one table entry per parameter, with its descriptor.
+
+A :class:`NodeParam` carries what a user sees in ``ros2 param describe``: the type (from
+the default), a description with the unit, the read-only flag and the allowed range
+(a FloatingPointRange or IntegerRange, from the same :class:`~hover_afsmc.core.params.Range`
+that validates the value).  The design dataclasses of the core give their fields' metadata
+(:func:`hover_afsmc.core.params.param`), so the controller and reference nodes describe
+their parameters from the same source as the offline simulator validates them.
+"""
+
+from dataclasses import dataclass, fields
+from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
+
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.params import from_mapping, ParameterError, Range
+
+
+class StartupError(Exception):
+    """A node cannot start; the message says why (a parameter, a file)."""
+
+
+@dataclass(frozen=True)
+class NodeParam:
+    """One ROS parameter of a node.
+
+    Attributes
+    ----------
+    name : str
+    default : bool, int, float, str or a list of them
+        Its type is the parameter's type.
+    description : str
+        One line; the unit is appended in brackets.
+    unit : str
+    read_only : bool
+        True for what is fixed at start (dt, the timing mode, the plant set...).
+    range : Range, optional
+        Allowed values of a number (of each element of a list).
+    choices : tuple of str, optional
+        Allowed values of a string.
+
+    """
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ''
+    read_only: bool = False
+    range: Optional[Range] = None
+    choices: Optional[Tuple[str, ...]] = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        """Build a new ParameterDescriptor (rclpy writes into the one it is given)."""
+        text = self.description + (f' [{self.unit}]' if self.unit else '')
+        desc = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.choices:
+            desc.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        rng = self.range
+        if rng is not None:
+            sample = self.default[0] if isinstance(self.default, (list, tuple)) \
+                and self.default else self.default
+            if isinstance(sample, int) and not isinstance(sample, bool):
+                desc.integer_range = [IntegerRange(from_value=int(rng.low),
+                                                   to_value=int(rng.high), step=1)]
+            else:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(rng.low), to_value=float(rng.high), step=0.0)]
+            if rng.low_open:
+                extra = f'must be > {rng.low:g}'
+                desc.additional_constraints = ', '.join(
+                    t for t in (desc.additional_constraints, extra) if t)
+        return desc
+
+    def check(self, value: Any) -> Any:
+        """Validate ``value``; raise :class:`ParameterError` naming the parameter."""
+        if self.range is not None:
+            if isinstance(value, (list, tuple)):
+                for i, v in enumerate(value):
+                    self.range.check(f'{self.name}[{i}]', v)
+            else:
+                self.range.check(self.name, value)
+        if self.choices and value not in self.choices:
+            raise ParameterError(f'{self.name} must be one of {list(self.choices)}, '
+                                 f'got {value!r}')
+        return value
+
+
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def dataclass_params(cls, read_only: Iterable[str] = ()) -> List[NodeParam]:
+    """One :class:`NodeParam` per field of the design dataclass ``cls``."""
+    out = []
+    ro = set(read_only)
+    for f in fields(cls):
+        meta = f.metadata
+        out.append(NodeParam(f.name, _ros_value(f.default), meta.get('description', f.name),
+                             meta.get('unit', ''), f.name in ro, meta.get('range'),
+                             meta.get('choices')))
+    return out
+
+
+def declare_params(node, params: Iterable[NodeParam], values: Optional[Dict[str, Any]] = None
+                   ) -> Dict[str, Any]:
+    """Declare every parameter; return their values (overrides applied), validated.
+
+    ``values`` fixes some parameters to the given values whatever the overrides say (a
+    scenario's plant set and dt): they are declared with them and overrides are ignored,
+    so that ``ros2 param get`` shows what the node uses.  A type mismatch or a value out
+    of range raises :class:`StartupError` naming the parameter.
+    """
+    values = values or {}
+    out = {}
+    for p in params:
+        fixed = p.name in values
+        try:
+            node.declare_parameter(p.name, _ros_value(values[p.name]) if fixed else p.default,
+                                   p.descriptor(), ignore_override=fixed)
+            value = python_value(node.get_parameter(p.name).value)
+            p.check(value)
+        except ParameterError as exc:
+            raise StartupError(f'parameter {exc}') from None
+        except Exception as exc:   # noqa: B902 - rclpy raises several types here
+            raise StartupError(f'parameter {p.name!r}: {exc}') from None
+        out[p.name] = value
+    return out
+
+
+def python_value(value: Any) -> Any:
+    """A parameter value as plain Python (lists for the array types)."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value)
+    return value
+
+
+def current(node, names: Iterable[str]) -> Dict[str, Any]:
+    """Return the current values of the named parameters as plain Python values."""
+    return {n: python_value(node.get_parameter(n).value) for n in names}
+
+
+def build_dataclass(cls, mapping: Dict[str, Any], what: str):
+    """``from_mapping`` with the error turned into :class:`StartupError`."""
+    try:
+        return from_mapping(cls, mapping, what)
+    except ParameterError as exc:
+        raise StartupError(str(exc)) from None
+
+
+def validating_callback(node, params: Iterable[NodeParam],
+                        check: Optional[Callable[[Dict[str, Any]], None]] = None):
+    """Make an on-set callback: every change is checked against its table entry.
+
+    ``check(changes)`` may refuse a combination (raise ParameterError).  A refusal names
+    the parameter and the reason, and nothing changes.
+    """
+    table = {p.name: p for p in params}
+
+    def callback(changed):
+        changes = {p.name: python_value(p.value) for p in changed}
+        try:
+            for name, value in changes.items():
+                if name in table:
+                    table[name].check(value)
+            if check is not None:
+                check(changes)
+        except (ParameterError, ConfigError, StartupError, ValueError, TypeError) as exc:
+            node.get_logger().warning(f'refused parameter change {sorted(changes)}: {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+    return callback
+
+
+def parameter_to_python(value) -> Any:
+    """Convert rcl_interfaces/ParameterValue to a Python value (None if NOT_SET)."""
+    kind = value.type
+    if kind == 1:
+        return value.bool_value
+    if kind == 2:
+        return int(value.integer_value)
+    if kind == 3:
+        return float(value.double_value)
+    if kind == 4:
+        return value.string_value
+    arrays = {5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+              8: 'double_array_value', 9: 'string_array_value'}
+    if kind in arrays:
+        return list(getattr(value, arrays[kind]))
+    return None

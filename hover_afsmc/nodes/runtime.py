@@ -1,0 +1,168 @@
+"""The Jazzy ``main()`` idiom of every hover_afsmc executable: init, build, spin, stop.
+
+Signals are the process's own: SIGINT and SIGTERM only ask the nodes to stop, and the
+spin loop returns; then each node's ``on_shutdown`` runs, the nodes are destroyed and the
+context is shut down.  No callback ever runs on a shut-down context, so a Ctrl-C never
+ends in a publish on an invalid context (rclpy's own handlers shut the context down
+while a timer may still be due).
+"""
+
+import enum
+import gc
+import os
+import signal
+import sys
+from typing import Callable, List, Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+from hover_afsmc.nodes.parameters import StartupError
+from hover_afsmc.nodes.scheduling import apply_priority
+
+
+class NodeExit(enum.IntEnum):
+    """Exit codes of the node executables."""
+
+    OK = 0
+    ERROR = 1
+    BAD_PARAMETER = 2
+    DIVERGED = 3
+
+
+#: Executors a node can spin in: rclpy's EventsExecutor (the loop nodes' default), this
+#: package's LoopExecutor (the recorder's: it delivers the message info), rclpy's
+#: SingleThreadedExecutor (for comparison).  ``$HOVER_EXECUTOR`` overrides the default.
+EXECUTORS = ('events', 'loop', 'single')
+
+
+class Runtime:
+    """What the nodes of one process share: the stop request and the exit code.
+
+    A node calls :meth:`stop` (with an exit code) when its work is done; a signal calls
+    it too.  The spin loop then returns at once.
+    """
+
+    def __init__(self):
+        self.stopped = Future()
+        self.exit_code = NodeExit.OK
+        self.signalled = False
+
+    def stop(self, code: int = NodeExit.OK) -> None:
+        """Ask the process to stop, keeping the worst exit code asked for."""
+        self.exit_code = max(self.exit_code, NodeExit(code))
+        if not self.stopped.done():
+            self.stopped.set_result(True)
+
+
+#: The runtime of this process; nodes find it here (one per process).
+RUNTIME = Runtime()
+
+
+def make_executor(kind: Optional[str] = None):
+    """Return the executor ``kind`` (None: ``$HOVER_EXECUTOR``, else ``events``)."""
+    kind = kind or os.environ.get('HOVER_EXECUTOR') or 'events'
+    if kind not in EXECUTORS:
+        raise StartupError(f'HOVER_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    if kind == 'loop':
+        from hover_afsmc.nodes.executor import LoopExecutor
+        return LoopExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def spin(executor, runtime: Runtime, hooks: Sequence[Callable[[], None]] = ()) -> None:
+    """Spin until the runtime is stopped or the context goes down.
+
+    ``hooks`` are called between spins (every 0.1 s at most): a recorder draining its
+    readers after a signal stops the runtime from there.
+    """
+    while rclpy.ok() and not runtime.stopped.done():
+        try:
+            executor.spin_until_future_complete(runtime.stopped, timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            break
+        except RuntimeError:
+            # A message taken as the context went down could not be handed to Python.
+            if rclpy.ok():
+                raise
+            break
+        for hook in hooks:
+            hook()
+
+
+def _install_signal_handlers(runtime: Runtime, nodes) -> None:
+    def handler(signum, frame):
+        runtime.signalled = True
+        for node in nodes:
+            on_signal = getattr(node, 'on_signal', None)
+            if on_signal is not None and on_signal():
+                return                 # the node stops by itself once it has drained
+        runtime.stop()
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def run_nodes(factories: List[Callable[[], object]], args=None,
+              executor: Optional[Callable[[object], str]] = None) -> int:
+    """Init, build every node (one process, one executor), spin, shut down; exit code.
+
+    A :class:`StartupError` is printed as one line and gives exit code 2.  A node stops
+    the process with ``RUNTIME.stop(code)``.  ``node.on_signal()`` returning True defers
+    the stop to the node (it calls ``RUNTIME.stop`` when done); ``node.stop_hook()`` is
+    polled between spins.  ``node.before_spin()`` and ``node.on_shutdown()`` run around
+    the spin loop.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    runtime = RUNTIME
+    nodes: list = []
+    current = factories[0] if factories else None
+    try:
+        try:
+            for factory in factories:
+                current = factory
+                nodes.append(factory())
+            ex = make_executor(executor(nodes[0]) if executor else None)
+        except StartupError as exc:
+            sys.stderr.write(f'[{_name(current)}] cannot start: {exc}\n')
+            return int(NodeExit.BAD_PARAMETER)
+        _install_signal_handlers(runtime, nodes)
+        for node in nodes:
+            ex.add_node(node)
+        priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
+        apply_priority(priority, nodes[0].get_logger())
+        # Everything built so far lives for the whole run: keep the cyclic collector
+        # from rescanning it (it stalled the 1 kHz loop for milliseconds).
+        gc.collect()
+        gc.freeze()
+        for node in nodes:
+            hook = getattr(node, 'before_spin', None)
+            if hook is not None:
+                hook()
+        hooks = [h for h in (getattr(n, 'stop_hook', None) for n in nodes) if h is not None]
+        spin(ex, runtime, hooks)
+        return int(runtime.exit_code)
+    finally:
+        # A second signal must not cut the shutdown short (a recorder finishing its bag).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        for node in reversed(nodes):
+            shutdown = getattr(node, 'on_shutdown', None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_node(factory: Callable[[], object], args=None, executor=None) -> int:
+    """Run one node; see :func:`run_nodes`."""
+    return run_nodes([factory], args, executor)
+
+
+def _name(factory) -> str:
+    return getattr(factory, '__name__', None) or getattr(
+        getattr(factory, 'func', None), '__name__', 'node')

@@ -1,0 +1,49 @@
+"""Real-time scheduling of a node process: SCHED_FIFO for every thread, DDS ones included."""
+
+import os
+
+from hover_afsmc.core.params import Range
+from hover_afsmc.nodes.parameters import NodeParam
+
+#: The ROS parameter every loop node declares for its scheduling in realtime mode.
+PRIORITY_PARAMETER = 'realtime_priority'
+
+
+def priority_param(default: int) -> NodeParam:
+    """The ``realtime_priority`` parameter of a node (read-only, 0-99)."""
+    return NodeParam(PRIORITY_PARAMETER, default,
+                     'SCHED_FIFO priority of this process in realtime mode (every thread, '
+                     'DDS ones included); 0 = normal scheduling', read_only=True,
+                     range=Range(0, 99))
+
+
+def priority_for(value: int, mode: str) -> int:
+    """The priority to apply: ``value`` in realtime mode, 0 (normal) in lockstep.
+
+    The lockstep loop runs flat out, and a real-time class process that never sleeps
+    would starve the rest of the machine.
+    """
+    return value if mode == 'realtime' else 0
+
+
+def apply_priority(priority: int, logger) -> bool:
+    """Put every thread of this process in SCHED_FIFO at ``priority``; True if done.
+
+    Threads created later (by the DDS layer) inherit the policy from the thread that
+    creates them.  Without the privilege (``ulimit -r``, ``rtprio`` in limits.conf, or
+    CAP_SYS_NICE) the process keeps normal scheduling and one warning says so.
+    """
+    if priority <= 0:
+        return False
+    try:
+        param = os.sched_param(priority)
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+    except (AttributeError, OSError) as exc:
+        logger.warning(f'could not set SCHED_FIFO priority {priority} ({exc}); running with '
+                       'normal scheduling.  Allow it with an rtprio limit (docs/realtime.md) '
+                       'or set realtime_priority to 0.')
+        return False
+    logger.info(f'SCHED_FIFO priority {priority} on {len(tids)} threads')
+    return True

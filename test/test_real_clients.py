@@ -1,0 +1,338 @@
+"""The real clients, as a user types them: ros2 run, launch, service, param, topic; Foxglove.
+
+The package is built with colcon into a temporary workspace and every command runs in a
+bash that sourced its ``install/setup.bash``.  The ``ros2 run``, ``ros2 launch`` and
+``ros2 service call`` lines are read out of the README, so the README cannot drift from
+what works.  Foxglove's own decoders (``@mcap/core``, ``@foxglove/rosmsg``,
+``@foxglove/rosmsg2-serialization`` on Node.js) open every kind of bag the package writes.
+"""
+
+import json
+import os
+import re
+import shlex
+import subprocess
+import time
+
+import pytest
+
+from clients import build_workspace, ctrl_c, FOXGLOVE, group_alive, kill_group
+from clients import readme_commands, require_node, require_ros2, Shell, wait_for_text
+from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
+from ros_probe import fresh_domain
+
+pytestmark = pytest.mark.clients
+
+TYPE_NAMES = {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}
+CLEAN = re.compile(r'Traceback|\[FATAL\]|Exception in')
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory):
+    require_ros2()
+    return build_workspace(tmp_path_factory.mktemp('ws'))
+
+
+def _shell(workspace, tmp_path):
+    return Shell(workspace, tmp_path / 'cwd', fresh_domain())
+
+
+def _bags(root):
+    return sorted(p.parent for p in root.glob('**/metadata.yaml'))
+
+
+def _foxglove(paths):
+    """Decode every message of every bag with Foxglove's readers; {file: {topic: count}}."""
+    require_node()
+    r = subprocess.run(['node', str(FOXGLOVE / 'decode.mjs'), *map(str, paths)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = {}
+    for line in r.stdout.splitlines():
+        doc = json.loads(line)
+        out[doc['file']] = {t: v['count'] for t, v in doc['topics'].items()}
+    return out
+
+
+def _assert_foxglove_reads_all(bags):
+    decoded = _foxglove(bags)
+    assert len(decoded) == len(bags)
+    for bag in bags:
+        ours = {t: n for t, (_, n) in bag_topics(bag).items()}
+        theirs = next(v for k, v in decoded.items() if k.startswith(str(bag)))
+        assert theirs == ours, (bag, theirs, ours)
+
+
+def test_launch_show_args(workspace, tmp_path):
+    r = _shell(workspace, tmp_path).run('ros2 launch hover_afsmc hover.launch.py --show-args')
+    assert r.returncode == 0, r.stderr
+    for name in ('controller', 'scenario', 'mode', 'record', 'bag_dir', 'duration',
+                 'composed', 'realtime_priority'):
+        assert f"'{name}':" in r.stdout, (name, r.stdout)
+
+
+@pytest.fixture(scope='module')
+def launched(workspace, tmp_path_factory):
+    """Every ``ros2 launch`` line of the README, run to its end: (shell, results)."""
+    shell = Shell(workspace, tmp_path_factory.mktemp('launch'), fresh_domain())
+    commands = readme_commands(['ros2 launch'])
+    assert commands, 'the README has no ros2 launch line'
+    return shell, [(c, shell.run(c, timeout=600)) for c in commands]
+
+
+def test_readme_launch_lines_record_and_end_by_themselves(launched):
+    shell, results = launched
+    for command, r in results:
+        assert r.returncode == 0, (command, r.stdout[-3000:], r.stderr[-3000:])
+        assert not CLEAN.search(r.stdout + r.stderr), (command, r.stdout + r.stderr)
+        assert 'every plant has finished its run' in r.stdout + r.stderr
+    bags = _bags(shell.cwd)
+    controllers = {b.name.rsplit('_', 1)[-1] for b in bags}
+    assert {'afsmc', 'lqr'} <= controllers, bags
+    for bag in bags:
+        check_mcap(bag)
+        counts = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(bag).items()}
+        assert counts['state'] == counts['rotor_command'] == counts['applied_thrust'] > 0
+
+
+def test_foxglove_decodes_lockstep_bags(launched):
+    _assert_foxglove_reads_all(_bags(launched[0].cwd))
+
+
+def _started(shell, command, log, needle='controller found; stepping', count=1,
+             timeout=90):
+    proc = shell.start(command, log)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if log.exists() and log.read_text(errors='replace').count(needle) >= count:
+            return proc
+        if proc.poll() is not None:
+            break
+        time.sleep(0.2)
+    kill_group(proc)
+    pytest.fail(f'{command} did not get going: {log.read_text(errors="replace")[-3000:]}')
+
+
+def test_ctrl_c_stops_a_realtime_launch_cleanly(workspace, tmp_path):
+    shell = _shell(workspace, tmp_path)
+    log = tmp_path / 'launch.log'
+    proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
+                           'duration:=-1 bag_dir:=bags', log)
+    time.sleep(3.0)
+    code = ctrl_c(proc, timeout=60)
+    text = log.read_text(errors='replace')
+    assert code == 0, text[-3000:]
+    assert not CLEAN.search(text), text
+    assert not group_alive(proc.pid), 'processes left behind'
+    assert re.search(r'process has finished cleanly .*mcap_recorder|mcap_recorder.*'
+                     r'finished cleanly', text) or 'bag complete' in text, text
+    bags = _bags(shell.cwd / 'bags')
+    assert len(bags) == 1
+    check_mcap(bags[0])
+    _assert_foxglove_reads_all(bags)
+
+
+@pytest.fixture(scope='module')
+def loop(workspace, tmp_path_factory):
+    """A realtime loop without end (normal scheduling, so the CLI stays responsive)."""
+    tmp = tmp_path_factory.mktemp('loop')
+    shell = Shell(workspace, tmp, fresh_domain())
+    log = tmp / 'launch.log'
+    proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
+                           'duration:=-1 realtime_priority:=0 bag_dir:=bags', log)
+    yield shell, log
+    code = ctrl_c(proc, timeout=60)
+    assert code == 0, log.read_text(errors='replace')[-3000:]
+
+
+def test_readme_service_calls_succeed_on_a_running_loop(loop):
+    shell, log = loop
+    commands = readme_commands(['ros2 service call'])
+    assert len(commands) >= 3
+    for command in commands:
+        r = shell.run(command, timeout=120)
+        assert r.returncode == 0, (command, r.stdout, r.stderr)
+        assert 'successful=False' not in r.stdout and 'success=False' not in r.stdout, \
+            (command, r.stdout)
+        assert 'successful=True' in r.stdout or 'success=True' in r.stdout, r.stdout
+
+
+def test_a_refused_service_call_says_so_in_every_result(loop):
+    shell, _ = loop
+    r = shell.run("ros2 service call /afsmc/plant_sim/inject_fault "
+                  "rcl_interfaces/srv/SetParameters '{parameters: ["
+                  "{name: actuator, value: {type: 2, integer_value: 9}}, "
+                  "{name: mode, value: {type: 4, string_value: none}}]}'")
+    assert r.returncode == 0, r.stderr
+    reasons = re.findall(r"reason='([^']*)'", r.stdout)
+    assert len(reasons) == 2 and all(x.startswith('refused, nothing changed') for x in reasons)
+    assert 'actuator: must be 1-4' in reasons[0], reasons
+
+
+def _expected_parameters():
+    """Node name -> its parameter table, from the nodes' own declarations."""
+    from hover_afsmc.core.controllers import CONTROLLERS
+    from hover_afsmc.nodes.controller_node import COMMON_PARAMS as CONTROLLER
+    from hover_afsmc.nodes.mcap_recorder import RECORDER_PARAMS
+    from hover_afsmc.nodes.parameters import dataclass_params
+    from hover_afsmc.nodes.plant_sim import PLANT_PARAMS
+    from hover_afsmc.nodes.reference_generator import COMMON_PARAMS as REFERENCE
+    from hover_afsmc.core.params import ReferenceParams
+    design = type(CONTROLLERS['afsmc'].default_params())
+    return {'plant_sim': PLANT_PARAMS,
+            'afsmc_controller': CONTROLLER + tuple(dataclass_params(design)),
+            'reference_generator': REFERENCE + tuple(dataclass_params(ReferenceParams)),
+            'mcap_recorder': RECORDER_PARAMS}
+
+
+def _type_name(default):
+    if isinstance(default, list):
+        return TYPE_NAMES[type(default[0])] + ' array'
+    return TYPE_NAMES[type(default)]
+
+
+def _describe(text):
+    """Parse ``ros2 param describe`` output into {name: {field: value}}."""
+    out, current = {}, None
+    for line in text.splitlines():
+        m = re.match(r'Parameter name: (\S+)', line)
+        if m:
+            current = out[m.group(1)] = {'read_only': False}
+            continue
+        m = re.match(r'\s+(Type|Description|Min value|Max value|Additional constraints): '
+                     r'(.*)', line)
+        if m and current is not None:
+            current[m.group(1)] = m.group(2)
+        elif current is not None and line.strip() == 'Read only: true':
+            current['read_only'] = True
+    return out
+
+
+def test_param_describe_of_every_parameter_of_every_node(loop):
+    shell, _ = loop
+    for node, table in _expected_parameters().items():
+        names = [p.name for p in table]
+        r = shell.run(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
+        assert r.returncode == 0, (node, r.stderr)
+        got = _describe(r.stdout)
+        assert list(got) == names, (node, list(got))
+        for p in table:
+            d = got[p.name]
+            desc = p.descriptor()
+            assert d['Type'] == _type_name(p.default), (node, p.name, d)
+            assert d['Description'] == desc.description and desc.description, (node, p.name)
+            assert d['read_only'] == p.read_only, (node, p.name)
+            if p.range is not None:
+                assert float(d['Min value']) == p.range.low, (node, p.name, d)
+                assert float(d['Max value']) == p.range.high, (node, p.name, d)
+            elif isinstance(p.default, (int, float)) and not isinstance(p.default, bool):
+                pytest.fail(f'{node} {p.name}: a number without a range')
+
+
+def _new_value(p, current):
+    """A valid value different from ``current`` for parameter ``p``."""
+    if isinstance(p.default, bool):
+        return not current
+    if p.choices:
+        return next(c for c in p.choices if c != current)
+    if isinstance(p.default, list):
+        low, high = p.range.low, p.range.high
+        return [min(high, max(low + (high - low) * 1e-3, v * 1.1 if v else 0.5))
+                for v in current]
+    if isinstance(p.default, (int, float)):
+        low, high = p.range.low, p.range.high
+        v = current * 1.5 if current else (low + high) / 2
+        v = min(high, max(v, low + (high - low) * 1e-3))
+        return int(round(v)) if isinstance(p.default, int) else v
+    return current + '_x'
+
+
+def _literal(value):
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list):
+        return '[' + ','.join(_literal(v) for v in value) + ']'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def test_param_set_of_every_writable_parameter_takes_effect(loop):
+    shell, log = loop
+    for node, table in _expected_parameters().items():
+        for p in table:
+            get = shell.run(f'ros2 param get /afsmc/{node} {p.name}')
+            assert get.returncode == 0, (node, p.name, get.stderr)
+            current = _parse_get(get.stdout)
+            value = _new_value(p, current)
+            r = shell.run(f'ros2 param set /afsmc/{node} {p.name} '
+                          f'{shlex.quote(_literal(value))}')
+            if p.read_only:
+                assert 'read-only' in r.stdout + r.stderr, (node, p.name, r.stdout)
+                continue
+            assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
+                (node, p.name, value, r.stdout, r.stderr)
+            after = _parse_get(shell.run(f'ros2 param get /afsmc/{node} {p.name}').stdout)
+            assert after == pytest.approx(value), (node, p.name, after, value)
+            # The node says what it took into use (read back from what it runs with).
+            assert wait_for_text(log, rf'\[{node}\].*{p.name} = ', 10), (node, p.name)
+
+
+def _parse_get(text):
+    m = re.search(r'value is: (.*)$', text.strip(), flags=re.S)
+    assert m, text
+    raw = m.group(1).strip()
+    if raw in ('True', 'False'):
+        return raw == 'True'
+    try:
+        return json.loads(raw.replace("'", '"'))
+    except ValueError:
+        return raw
+
+
+def test_topic_echo_once_of_every_topic(loop):
+    from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
+    shell, _ = loop
+    topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock'] + ['record_progress']
+    for topic in topics:
+        r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
+        assert r.returncode == 0, (topic, r.stderr)
+        assert r.stdout.strip() and 'Traceback' not in r.stderr, (topic, r.stdout, r.stderr)
+
+
+def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
+    shell = _shell(workspace, tmp_path)
+    commands = readme_commands(['ros2 run'])
+    assert commands
+    for i, command in enumerate(commands):
+        log = tmp_path / f'run{i}.log'
+        # From the workspace root, as the README says (relative paths there).
+        proc = shell.start(f'cd {shlex.quote(str(shell.workspace))} && {command}', log)
+        assert wait_for_text(log, r'\[INFO\]', 60), log.read_text(errors='replace')
+        time.sleep(1.0)
+        code = ctrl_c(proc)
+        text = log.read_text(errors='replace')
+        assert code == 0, (command, text)
+        assert not CLEAN.search(text), (command, text)
+
+
+def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
+    shell = _shell(workspace, tmp_path)
+    log = tmp_path / 'rec.log'
+    proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
+                           'duration:=-1 bag_dir:=bags', log)
+    time.sleep(2.0)
+    pids = [int(p) for p in os.listdir('/proc') if p.isdigit()]
+    for pid in pids:
+        try:
+            cmd = open(f'/proc/{pid}/cmdline', 'rb').read()
+        except OSError:
+            continue
+        if b'mcap_recorder' in cmd and str(shell.workspace).encode() in cmd:
+            os.kill(pid, 9)
+    time.sleep(0.5)
+    ctrl_c(proc, timeout=60)
+    bags = sorted((shell.cwd / 'bags').glob('*_afsmc'))
+    assert len(bags) == 1
+    out, n = recover(bags[0])
+    assert n > 0
+    _assert_foxglove_reads_all([out])
+    os.environ.get('HOME')
