@@ -7,6 +7,10 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.hover-setup
 OUT ?= runs/demo
+# The real ros2 command line and launch (not on PyPI): installed from these tarballs where
+# they exist, so that the client tests run; elsewhere those tests skip and say why.
+ROS2_CLIENTS ?= $(abspath ../shared/tools/ros2-jazzy-clients/install.sh)
+FOXGLOVE := test/foxglove
 # The ROS wheels do not set AMENT_PREFIX_PATH; message definitions live under the venv.
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -17,11 +21,15 @@ export MPLBACKEND := Agg
 
 setup: $(STAMP)
 
-$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml
+$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/package-lock.json
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/lock.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@if [ -f "$(ROS2_CLIENTS)" ]; then bash "$(ROS2_CLIENTS)" $(VENV); \
+	  else echo "setup: no $(ROS2_CLIENTS): the ros2 client tests will skip"; fi
+	@if command -v npm >/dev/null; then npm ci --silent --no-audit --no-fund --prefix $(FOXGLOVE); \
+	  else echo "setup: no npm: the Foxglove decoder tests will skip"; fi
 	@touch $(STAMP)
 	@echo "setup: $(VENV) ready"
 

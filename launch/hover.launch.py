@@ -36,7 +36,13 @@ ARGUMENTS = (
                      '-1 = until Ctrl-C'),
     ('composed', 'false', "true: each loop's nodes and recorder in one process (faster in "
                           'lockstep); false: one process per node'),
+    ('realtime_priority', '', 'SCHED_FIFO priority of every node in realtime mode; default '
+                              'config/hover.yaml (loop 80, recorder 60); 0 = normal '
+                              'scheduling'),
 )
+
+#: The executables whose realtime_priority the launch argument sets.
+_PRIORITIZED = ('plant_sim', 'reference_generator', 'mcap_recorder')
 
 
 def _flag(name, text):
@@ -47,15 +53,18 @@ def _flag(name, text):
 
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
-              composed='false'):
+              composed='false', realtime_priority=''):
     """Return the launch_ros Node actions of the planned graph, and the plants among them."""
     try:
         sc = load_scenario(scenario)
     except ConfigError as exc:
         raise ValueError(str(exc)) from None
     extra = {}
+    if realtime_priority:
+        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in ('afsmc', 'lqr')):
+            extra[exe] = {'realtime_priority': int(realtime_priority)}
     if duration:
-        extra['plant_sim'] = {'duration': float(duration)}
+        extra.setdefault('plant_sim', {})['duration'] = float(duration)
     run_time = float(duration) if duration else sc.sim.duration
     bags = None
     context = None

@@ -92,7 +92,7 @@ class Shell:
 
     def start(self, command, log):
         """Start ``command`` in its own process group (a terminal's foreground job)."""
-        return subprocess.Popen(['bash', '-c', 'exec ' + self._script(command)],
+        return subprocess.Popen(['bash', '-c', self._script(command)],
                                 cwd=self.cwd, env=self.env, stdout=open(log, 'wb'),
                                 stderr=subprocess.STDOUT, start_new_session=True)
 

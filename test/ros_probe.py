@@ -16,6 +16,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 _DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
 
 
+def plant_step(stamp, origin_ns=0, dt_ns=1_000_000):
+    """Plant step k of a message stamp (builtin_interfaces/Time) or of ns."""
+    ns = stamp if isinstance(stamp, int) else stamp.sec * 1_000_000_000 + stamp.nanosec
+    return (ns - origin_ns + dt_ns // 2) // dt_ns
+
+
 def fresh_domain():
     """Return a ROS_DOMAIN_ID not used by another test of this run (10..99)."""
     return 10 + (next(_DOMAINS) - 10) % 90
@@ -70,6 +76,20 @@ class Probe:
         msg_type = self.types[topic]
         decoded.extend((t, deserialize_message(data, msg_type)) for t, data in new)
         return list(decoded)
+
+    def time_origin(self, topic, timeout=10.0):
+        """The plant's time origin (ns) from the latest message on its fault_status topic."""
+        from hover_afsmc.nodes.diagnostics import time_origin
+
+        def origin():
+            for _, msg in reversed(self.take(topic)):
+                value = time_origin(msg)
+                if value is not None:
+                    return value
+            return None
+        value = self.wait_for(lambda: origin() is not None, timeout) and origin()
+        assert value is not None, f'no time origin on {topic}'
+        return value
 
     def wait_for(self, predicate, timeout):
         """Poll ``predicate()`` until true or timeout; returns its last value."""

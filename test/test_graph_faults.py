@@ -11,7 +11,9 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from graph_helpers import running_graph
-from ros_probe import parameters
+from ros_probe import parameters, plant_step
+
+pytestmark = pytest.mark.graph
 
 NS = '/afsmc'
 TOPICS = {f'{NS}/rotor_command': JointState, f'{NS}/applied_thrust': JointState,
@@ -19,8 +21,7 @@ TOPICS = {f'{NS}/rotor_command': JointState, f'{NS}/applied_thrust': JointState,
 
 
 def _k(msg):
-    s = msg.header.stamp
-    return (s.sec * 1_000_000_000 + s.nanosec + 500_000) // 1_000_000
+    return plant_step(msg.header.stamp)           # lockstep: stamps are plant time
 
 
 def _pairs(probe):

@@ -12,12 +12,14 @@ from hover_afsmc.graph.plan import NodeSpec
 from hover_afsmc.graph.processes import ros_env
 from ros_probe import fresh_domain, parameters
 
+pytestmark = pytest.mark.graph
+
 
 @pytest.mark.parametrize('executable, params, needle', [
     ('plant_sim', {'dt': -0.001}, 'dt must be > 0'),
     ('plant_sim', {'dt': float('nan')}, 'dt must be a finite number'),
-    ('plant_sim', {'timing_mode': 'fast'}, "'timing_mode': must be one of"),
-    ('plant_sim', {'plant': 'moon'}, "'plant': must be one of"),
+    ('plant_sim', {'timing_mode': 'fast'}, 'timing_mode must be one of'),
+    ('plant_sim', {'plant': 'moon'}, 'plant must be one of'),
     ('plant_sim', {'scenario': 'nope'}, "unknown scenario 'nope'"),
     ('plant_sim', {'dt': 'fast'}, "parameter 'dt'"),
     ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
@@ -26,9 +28,11 @@ from ros_probe import fresh_domain, parameters
     ('lqr_controller', {'gain': 'magic'}, 'gain must be one of'),
     ('reference_generator', {'period': [0.0, 8.0, 8.0]}, 'period[0] must be > 0'),
     ('reference_generator', {'amplitude': [float('nan'), 2.0, 0.0]}, 'amplitude[0]'),
-    ('reference_generator', {'timing_mode': 'fast'}, "'timing_mode': must be one of"),
-    ('plant_sim', {'realtime_priority': 120}, "'realtime_priority': must be an integer 0-99"),
-    ('afsmc_controller', {'realtime_priority': -1}, "'realtime_priority': must be an integer"),
+    ('reference_generator', {'timing_mode': 'fast'}, 'timing_mode must be one of'),
+    ('plant_sim', {'realtime_priority': 120}, 'realtime_priority must be <= 99, got 120'),
+    ('afsmc_controller', {'realtime_priority': -1}, 'realtime_priority must be >= 0'),
+    ('mcap_recorder', {'output': '/tmp/x', 'chunk_size': 10}, 'chunk_size must be >= 1024'),
+    ('mcap_recorder', {'output': '/tmp/x', 'compression': 'gzip'}, 'compression must be one'),
     ('reference_generator', {'realtime_priority': 'high'}, "parameter 'realtime_priority'"),
 ])
 def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):

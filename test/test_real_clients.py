@@ -159,10 +159,10 @@ def test_readme_service_calls_succeed_on_a_running_loop(loop):
 
 def test_a_refused_service_call_says_so_in_every_result(loop):
     shell, _ = loop
-    r = shell.run("ros2 service call /afsmc/plant_sim/inject_fault "
-                  "rcl_interfaces/srv/SetParameters '{parameters: ["
-                  "{name: actuator, value: {type: 2, integer_value: 9}}, "
-                  "{name: mode, value: {type: 4, string_value: none}}]}'")
+    request = ('{parameters: [{name: actuator, value: {type: 2, integer_value: 9}}, '
+               '{name: mode, value: {type: 4, string_value: none}}]}')
+    r = shell.run('ros2 service call /afsmc/plant_sim/inject_fault '
+                  f'rcl_interfaces/srv/SetParameters {shlex.quote(request)}')
     assert r.returncode == 0, r.stderr
     reasons = re.findall(r"reason='([^']*)'", r.stdout)
     assert len(reasons) == 2 and all(x.startswith('refused, nothing changed') for x in reasons)
@@ -235,6 +235,8 @@ def _new_value(p, current):
         return not current
     if p.choices:
         return next(c for c in p.choices if c != current)
+    if isinstance(p.default, list) and isinstance(p.default[0], str):
+        return current + ['x']
     if isinstance(p.default, list):
         low, high = p.range.low, p.range.high
         return [min(high, max(low + (high - low) * 1e-3, v * 1.1 if v else 0.5))
@@ -262,7 +264,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(loop):
             get = shell.run(f'ros2 param get /afsmc/{node} {p.name}')
             assert get.returncode == 0, (node, p.name, get.stderr)
             current = _parse_get(get.stdout)
-            value = _new_value(p, current)
+            value = current if p.read_only else _new_value(p, current)
             r = shell.run(f'ros2 param set /afsmc/{node} {p.name} '
                           f'{shlex.quote(_literal(value))}')
             if p.read_only:
@@ -273,11 +275,11 @@ def test_param_set_of_every_writable_parameter_takes_effect(loop):
             after = _parse_get(shell.run(f'ros2 param get /afsmc/{node} {p.name}').stdout)
             assert after == pytest.approx(value), (node, p.name, after, value)
             # The node says what it took into use (read back from what it runs with).
-            assert wait_for_text(log, rf'\[{node}\].*{p.name} = ', 10), (node, p.name)
+            assert wait_for_text(log, rf'\[afsmc\.{node}\].*\b{p.name} = ', 10), (node, p.name)
 
 
 def _parse_get(text):
-    m = re.search(r'value is: (.*)$', text.strip(), flags=re.S)
+    m = re.search(r'values? (?:is|are): (.*)$', text.strip(), flags=re.S)
     assert m, text
     raw = m.group(1).strip()
     if raw in ('True', 'False'):

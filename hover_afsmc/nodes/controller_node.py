@@ -115,7 +115,9 @@ class ControllerNode(Node):
                                       'parameters')
         self.controller = make_controller(self.controller_name, self.plant_params, self.dt,
                                           self.design)
-        self.get_logger().warning('design parameters changed: controller rebuilt and reset')
+        changed = ', '.join(f'{p.name} = {getattr(self.controller.params, p.name)!r}'
+                            for p in params if p.name in self.field_names)
+        self.get_logger().warning(f'design changed, controller rebuilt and reset: {changed}')
 
     def _on_reference(self, data):
         """Keep the reference by step; answer a state that waited for it."""

@@ -184,14 +184,19 @@ class PlantSim(Node):
 
     # -- parameters -------------------------------------------------------------------
     def _apply_runtime(self, params):
-        """Take validated runtime parameters into use."""
+        """Take validated runtime parameters into use, and say so."""
+        names = {prm.name for prm in params if prm.name in self.params}
         for prm in params:
+            if prm.name not in names:
+                continue
+            self.params[prm.name] = prm.value
             if prm.name == 'status_period':
                 self._status_timer.cancel()
                 self.destroy_timer(self._status_timer)
                 self._status_timer = self.create_timer(prm.value, self.status_due)
-            self.params[prm.name] = prm.value
-        self.driver.parameters_changed({prm.name for prm in params})
+        self.driver.parameters_changed(names)
+        for name in sorted(names):
+            self.get_logger().info(f'{name} = {self.params[name]!r} from now on')
 
     # -- start ------------------------------------------------------------------------
     def _try_start(self):

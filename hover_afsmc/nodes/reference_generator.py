@@ -98,6 +98,10 @@ class ReferenceGenerator(Node):
         if any(p.name in self.field_names for p in params):
             self.wave = SquareWave(build_dataclass(
                 ReferenceParams, current(self, self.field_names), 'parameters'))
+            for p in params:
+                if p.name in self.field_names:
+                    self.get_logger().info(f'{p.name} = {getattr(self.wave.params, p.name)!r} '
+                                           'from the next sample on')
 
     def _on_status(self, msg):
         """Realtime: take the plant's time origin (a new run of the plant moves it)."""

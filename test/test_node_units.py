@@ -1,0 +1,163 @@
+"""The nodes' pure parts, without DDS: parameter tables, message builders, loop statistics."""
+
+import collections
+
+import numpy as np
+import pytest
+
+from hover_afsmc.core.faults import FaultModel, parse_fault
+from hover_afsmc.core.params import AfsmcParams, Range, ReferenceParams
+from hover_afsmc.nodes import diagnostics
+from hover_afsmc.nodes.loop_stats import LoopSamples, sorted_percentiles
+from hover_afsmc.nodes.parameters import dataclass_params, NodeParam
+from hover_afsmc.nodes.plant_realtime import RealtimeDriver
+
+
+def test_every_node_parameter_has_a_description_and_numbers_a_range():
+    from hover_afsmc.nodes.controller_node import COMMON_PARAMS as CONTROLLER
+    from hover_afsmc.nodes.mcap_recorder import RECORDER_PARAMS
+    from hover_afsmc.nodes.plant_sim import PLANT_PARAMS
+    from hover_afsmc.nodes.reference_generator import COMMON_PARAMS as REFERENCE
+    tables = [PLANT_PARAMS, CONTROLLER, REFERENCE, RECORDER_PARAMS,
+              dataclass_params(AfsmcParams), dataclass_params(ReferenceParams)]
+    for table in tables:
+        names = [p.name for p in table]
+        assert len(names) == len(set(names))
+        for p in table:
+            d = p.descriptor()
+            assert d.description and not d.description.startswith(('AfsmcParams', 'Lqr'))
+            number = isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
+            if number or (isinstance(p.default, list) and isinstance(p.default[0], float)):
+                assert p.range is not None, p.name
+                assert d.floating_point_range or d.integer_range, p.name
+                assert p.range.low <= (p.default[0] if isinstance(p.default, list)
+                                       else p.default) <= p.range.high, p.name
+
+
+def test_each_parameter_gets_its_own_descriptor():
+    a = NodeParam('a', 1.0, 'first', 's', True, Range(0.0, 2.0, True))
+    b = NodeParam('b', 'x', 'second', read_only=False, choices=('x', 'y'))
+    da, db = a.descriptor(), b.descriptor()
+    assert da is not a.descriptor()
+    assert da.description == 'first [s]' and da.read_only and not db.read_only
+    assert da.floating_point_range[0].from_value == 0.0
+    assert da.floating_point_range[0].to_value == 2.0
+    assert 'must be > 0' in da.additional_constraints
+    assert db.additional_constraints == 'one of: x, y' and not db.floating_point_range
+    n = NodeParam('n', 5, 'count', range=Range(0, 9)).descriptor()
+    assert n.integer_range[0].from_value == 0 and n.integer_range[0].to_value == 9
+
+
+def test_parameter_checks_name_the_parameter():
+    p = NodeParam('gain', [1.0, 2.0], 'x', range=Range(0.0, 5.0, True))
+    p.check([1.0, 5.0])
+    with pytest.raises(ValueError, match=r'gain\[1\] must be > 0'):
+        p.check([1.0, 0.0])
+    with pytest.raises(ValueError, match='mode must be one of'):
+        NodeParam('mode', 'a', 'x', choices=('a', 'b')).check('c')
+
+
+def test_fault_status_carries_the_actuators_watchdog_and_time_origin():
+    faults = FaultModel()
+    faults.schedule(parse_fault({'actuator': 2, 'mode': 'loss_of_effectiveness',
+                                 'effectiveness': 0.5, 'at': 1.0}))
+    faults.apply(np.ones(4), 1.0, np.zeros(4))
+    msg = diagnostics.fault_status(1_000_000_000 + 1_000_000_000, faults.status(),
+                                   started=True, watchdog_active=False,
+                                   watchdog_timeout=0.05, step=1000, dt=0.001,
+                                   mode='realtime', time_origin_ns=1_000_000_000)
+    assert msg.header.stamp.sec == 2
+    names = [s.name for s in msg.status]
+    assert names[:4] == [f'plant_sim: actuator u{i} ({r})' for i, r in
+                         zip(range(1, 5), ('rotor_r', 'rotor_f', 'rotor_l', 'rotor_b'))]
+    assert msg.status[1].message.startswith('loss_of_effectiveness lambda=0.5 since')
+    assert diagnostics.time_origin(msg) == 1_000_000_000
+    clock = next(s for s in msg.status if s.name == 'plant_sim: plant time')
+    assert {kv.key: kv.value for kv in clock.values}['plant_time'] == '1'
+    before = diagnostics.fault_status(0, faults.status(), started=False,
+                                      watchdog_active=False, watchdog_timeout=0.05, step=0,
+                                      dt=0.001, mode='realtime', time_origin_ns=None)
+    assert diagnostics.time_origin(before) is None
+
+
+def test_loop_stats_percentiles_are_numpys():
+    rng = np.random.default_rng(20261213)
+    for n in (0, 1, 2, 7, 1000, 30001):
+        x = rng.exponential(size=n)
+        a, p = sorted_percentiles(collections.deque(x))
+        expect = np.percentile(x if n else np.zeros(1), [50, 99])
+        np.testing.assert_allclose(p, expect, rtol=0, atol=1e-15)
+        assert np.all(np.diff(a) >= 0)
+
+
+def test_loop_stats_summary_counts_ticks_by_kind():
+    s = LoopSamples()
+    s.counts.update(fresh=7, late=2, missing=1)
+    s.periods.extend([0.001] * 10)
+    out = s.summary(0.001)
+    assert out['ticks'] == 10 and out['fresh_share'] == 0.7
+    assert out['late_ticks'] == 2 and out['missing_ticks'] == 1
+    assert out['achieved_rate_hz'] == pytest.approx(1000.0)
+
+
+class _FakePlant:
+    """Just what the realtime driver uses of the plant node."""
+
+    def __init__(self):
+        self.params = {'watchdog_timeout': 0.05, 'stats_period': 1.0}
+        self.k, self.dt, self.started, self.finished = 0, 0.001, True, False
+        self.watchdog_active = False
+        self.applied = []
+        self.warnings = []
+
+    def create_publisher(self, *a):
+        return None
+
+    def create_timer(self, *a):
+        return None
+
+    def publish_step(self):
+        pass
+
+    def publish_status(self):
+        pass
+
+    def get_logger(self):
+        plant = self
+
+        class Log:
+            def warning(self, text):
+                plant.warnings.append(text)
+
+            def info(self, text):
+                pass
+        return Log()
+
+    def apply_and_step(self, command):
+        self.applied.append(np.array(command))
+        self.k += 1
+        return True
+
+    def finish_if_done(self):
+        return False
+
+
+def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
+    import hover_afsmc.nodes.plant_realtime as rt
+    now = [100.0]
+    monkeypatch.setattr(rt.time, 'monotonic', lambda: now[0])
+    plant = _FakePlant()
+    driver = RealtimeDriver(plant)
+    driver.start()
+    now[0] += 0.002                      # the first ticks, before any command
+    driver._tick()
+    assert not plant.watchdog_active and not plant.warnings
+    assert driver.run.counts['missing'] == 1
+    driver.on_command(1, np.ones(4))      # answers the state of the first tick
+    now[0] += 0.001
+    driver._tick()
+    assert driver.run.counts['fresh'] == 1 and list(plant.applied[-1]) == [1.0] * 4
+    now[0] += 0.06                       # no command for longer than the watchdog
+    driver._tick()
+    assert plant.watchdog_active and 'no command for 50 ms' in plant.warnings[0]
+    assert list(plant.applied[-1]) == [0.0] * 4
