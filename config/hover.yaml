@@ -1,6 +1,6 @@
 # ROS 2 parameters of every hover_afsmc node, and the defaults of the offline simulator.
 # Pass it to a node with: --ros-args --params-file config/hover.yaml
-# Units and equation numbers: hover_afsmc/core/params.py.  Interpretations: README.md.
+# Units and equation numbers: hover_afsmc/core/params.py.  Interpretations: docs/paper.md.
 /**/plant_sim:
   ros__parameters:
     plant: paper              # parameter set: paper ((43) as printed) or quanser
@@ -30,6 +30,8 @@
     e_scale: 0.1              # rad, fuzzy input scaling of e (sets of (45) span +-1)
     de_scale: 1.0             # rad/s, fuzzy input scaling of de
     sdot_filter: 0.0          # s, low-pass on the backward-difference ds/dt of (32)
+    update: before_output     # Euler step of (32) before the output (31); after_output
+    anti_windup: true         # freeze (32)'s gradient on an axis the input limit cuts
     sigma: 0.14               # width of the Gaussian sets (45)
     centers: [-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0]   # centres of the sets (45)
     realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
@@ -38,12 +40,29 @@
   ros__parameters:
     plant: paper
     dt: 0.001
-    gain: paper               # paper = (44) as printed; design = CARE on Q, R below
+    gain: paper               # paper = (44) as printed; design = CARE on Q, R below on
+                              # Quanser's model; plant = CARE on the plant it drives
+    output: force             # force: the output is nu of (12); volts: nu = K_f, K_t x it
     Q: [150.0, 250.0, 250.0, 0.0, 10.0, 10.0]   # on [psi, theta, phi, dpsi, dtheta, dphi]
     R: [0.01, 0.01, 0.01]     # on [U_phi, U_theta, U_psi]
     b_roll: 0.424             # rad/s^2/V, l K_f / J of the design model
     b_pitch: 0.424
     b_yaw: 0.0327             # rad/s^2/V, K_t / J_psi
+    K_f: 0.1188               # N/V, Quanser's thrust constant (output: volts)
+    K_t: 0.0036               # N m/V, Quanser's thrust-torque constant (output: volts)
+    realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
+
+/**/lqi_controller:
+  ros__parameters:
+    plant: paper              # designed on the linearization at rest of this plant set
+    dt: 0.001
+    # Weights on [roll, pitch, yaw]; the defaults give the AFSMC's small-signal poles
+    # (docs/paper.md, "A fair baseline").
+    Q_int: [16153.0, 16153.0, 16153.0]   # on the integral of the angle error
+    Q_angle: [323.06, 323.06, 323.06]    # on the angle error
+    Q_rate: [0.191, 0.191, 1.056]        # on the rate error
+    R: [0.01, 0.01, 0.01]                # on [U_phi, U_theta, U_psi]
+    anti_windup: true         # hold an axis's integral while the input limit cuts it
     realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
 /**/reference_generator:

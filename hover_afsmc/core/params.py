@@ -171,8 +171,12 @@ class PlantParams:
                          100.0)
     K_faz: float = param(0.0091, 'aerodynamic friction, yaw, (9), (43)', 'N m s^2', 0.0,
                          100.0)
-    input_limit: float = param(0.0, 'per-rotor force limit |F_i| <= input_limit, our '
-                                    'reading of (13); 0 = no limit', 'N', 0.0, 1000.0)
+    input_limit: float = param(0.0, 'per-rotor force limit K_p w_max^2 of (13); 0 = no upper '
+                                    'limit', 'N', 0.0, 1000.0)
+    input_limit_mode: str = param(
+        'symmetric', 'how (13) bounds each rotor: symmetric = |F_i| <= input_limit (a '
+        'reversible rotor), one_sided = 0 <= F_i <= input_limit (thrust only, the bounds of '
+        '(13) on U_phi and U_psi)', choices=('symmetric', 'one_sided'))
     signed_drag: bool = param(False, 'friction -K w|w| (always opposes) instead of the '
                                      '-K w^2 printed in (11)')
 
@@ -223,6 +227,15 @@ class SurfaceForm(str, enum.Enum):
     STANDARD = 'de_plus_k_e'
 
 
+class UpdateOrder(str, enum.Enum):
+    """Where the explicit Euler step of the adaptation law (32) falls in a control period."""
+
+    #: theta_hat_k = theta_hat_(k-1) + dt (32)(s_k), then v0_k = xi_k theta_hat_k; the default.
+    BEFORE = 'before_output'
+    #: v0_k = xi_k theta_hat_(k-1), then the Euler step: (31)-(32) read in the order printed.
+    AFTER = 'after_output'
+
+
 @dataclass(frozen=True)
 class AfsmcParams:
     """Design values of the adaptive fuzzy sliding-mode controller, (20)-(32), (45), (46)."""
@@ -248,6 +261,13 @@ class AfsmcParams:
                             0.0, 100.0, True)
     sdot_filter: float = param(0.0, 'time constant of the low-pass on the backward-difference '
                                     'ds/dt of (32); 0 = none', 's', 0.0, 10.0)
+    update: str = param(UpdateOrder.BEFORE.value, 'order of the Euler step of (32) and the '
+                        'output (31) in one control period: before_output (theta_hat_k from '
+                        's_k, then v0_k) or after_output (v0_k from theta_hat_(k-1), the plain '
+                        'reading)', choices=tuple(f.value for f in UpdateOrder))
+    anti_windup: bool = param(True, 'freeze the gradient term of (32) on an axis while the '
+                                    'input limit (13) cuts its output and the step would push '
+                                    'further; no effect without a limit')
     sigma: float = param(0.14, 'width of every Gaussian set of (45)', '', 0.0, 10.0, True)
     centers: Tuple[float, ...] = param(
         (-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0), 'centres of the Gaussian sets of (45)', '',
@@ -271,15 +291,24 @@ PAPER_LQR_GAIN = (
 
 @dataclass(frozen=True)
 class LqrParams:
-    """LQR design, (44).
+    """LQR design, (44), and the units its output is read in.
 
-    ``gain = 'paper'`` uses (44) as printed.  ``gain = 'design'`` solves the continuous
-    ARE for Q, R on the linear model of :func:`hover_afsmc.core.lqr.design_model`.
+    ``gain``: ``paper`` uses (44) as printed; ``design`` solves the continuous ARE for Q, R
+    on Quanser's voltage model (:func:`hover_afsmc.core.controllers.lqr.design_model`),
+    which reproduces (44); ``plant`` solves it for the same Q, R on the linearization at
+    rest of the plant the controller drives.  ``output``: ``force`` takes the LQR output as
+    the virtual input of (12) in N (N m for yaw); ``volts`` takes it as Quanser voltages and
+    maps it through K_f (roll, pitch) and K_t (yaw).
     """
 
     gain: str = param('paper', 'paper = the gain (44) as printed; design = solve the '
-                               'continuous ARE for Q and R on the design model',
-                      choices=('paper', 'design'))
+                               'continuous ARE for Q and R on the design model; plant = '
+                               'solve it on the linearized plant it drives',
+                      choices=('paper', 'design', 'plant'))
+    output: str = param('force', 'units of the LQR output: force = the virtual input of (12) '
+                                 'directly; volts = Quanser voltages, U_phi = K_f V_phi, '
+                                 'U_theta = K_f V_theta, U_psi = K_t V_psi',
+                        choices=('force', 'volts'))
     # (44) prints Q(1,1) = 125, but 150 reproduces the printed gain (docs/paper.md).
     Q: Tuple[float, ...] = param(
         (150.0, 250.0, 250.0, 0.0, 10.0, 10.0), 'state weights of the LQR design on '
@@ -293,9 +322,45 @@ class LqrParams:
                            'rad/s^2/V', 0.0, 1000.0, True)
     b_yaw: float = param(0.0327, 'yaw input gain K_t / J_psi of the design model',
                          'rad/s^2/V', 0.0, 1000.0, True)
+    K_f: float = param(0.1188, "Quanser's thrust-force constant, for output = volts (printed "
+                               'J_r in (43))', 'N/V', 0.0, 100.0, True)
+    K_t: float = param(0.0036, "Quanser's thrust-torque constant, for output = volts "
+                               '(printed K_p, C_D in (43))', 'N m/V', 0.0, 100.0, True)
 
     def __post_init__(self):
-        """Validate the gain choice, Q >= 0, R > 0."""
+        """Validate the choices, Q >= 0, R > 0."""
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class LqiParams:
+    """LQR with integral action, designed on the linearized plant it drives.
+
+    The state of the design is ``[z, y, dy]`` per axis [roll, pitch, yaw], with
+    ``z = integral of (y - y_d)``; the law is ``nu = K_z int(e) + K_y e + K_dy de``.
+    The default weights make K_z, K_y, K_dy the PID gains of the AFSMC's small-signal
+    equivalent at rest on every axis (:func:`hover_afsmc.core.linear.pid_equivalent`):
+    Q_int = r K_i^2, Q_angle = r (K_p^2 - 2 K_i K_d), Q_rate = r (K_d^2 - 2 K_p / b), the
+    inverse of :func:`hover_afsmc.core.linear.lqi_weights_for_poles`.
+    """
+
+    Q_int: Tuple[float, float, float] = param(
+        (16153.0, 16153.0, 16153.0), 'weights on the integral of the error, [roll, pitch, '
+        'yaw]', '1/(rad^2 s^2)', 0.0, 1e9)
+    Q_angle: Tuple[float, float, float] = param(
+        (323.06, 323.06, 323.06), 'weights on the angle error, [roll, pitch, yaw]', '1/rad^2',
+        0.0, 1e9)
+    Q_rate: Tuple[float, float, float] = param(
+        (0.191, 0.191, 1.056), 'weights on the rate error, [roll, pitch, yaw]', 's^2/rad^2', 0.0,
+        1e9)
+    R: Tuple[float, float, float] = param(
+        (0.01, 0.01, 0.01), 'weights on [U_phi, U_theta, U_psi]', '', 0.0, 1e6, True)
+    anti_windup: bool = param(True, 'hold the integrator of an axis while the input limit (13) '
+                                    'cuts its output and the error would push further; no '
+                                    'effect without a limit')
+
+    def __post_init__(self):
+        """Validate every weight against its range."""
         check_fields(self)
 
 

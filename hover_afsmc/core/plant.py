@@ -81,6 +81,34 @@ def _rk4_components(phi, p, th, q, psi, r, ob, u1, u2, u3, u4, c, signed, dt):
     )
 
 
+class InputLimit:
+    """The per-rotor force bounds of (13).
+
+    (13) bounds U_phi, U_theta by +-K_p w_max^2 and U_psi by +-2 C_D w_max^2: the ranges
+    of differences of thrusts 0 <= F_i <= K_p w_max^2.  ``one_sided`` is that reading;
+    ``symmetric`` (|F_i| <= limit) reads a rotor as reversible, as the Hover's motors are.
+
+    Parameters
+    ----------
+    params : PlantParams
+        ``input_limit`` (N; 0 = no upper bound) and ``input_limit_mode``.
+
+    """
+
+    def __init__(self, params):
+        self.high = params.input_limit if params.input_limit > 0.0 else math.inf
+        self.one_sided = params.input_limit_mode == 'one_sided'
+        self.low = 0.0 if self.one_sided else -self.high
+        #: False when nothing is ever clipped (no limit, symmetric).
+        self.active = self.one_sided or math.isfinite(self.high)
+
+    def clip(self, u):
+        """Clip rotor forces (..., 4) to [low, high] (N)."""
+        if not self.active:
+            return np.asarray(u, dtype=float)
+        return np.clip(u, self.low, self.high)
+
+
 class HoverPlant:
     """The attitude dynamics (15) of the Hover with parameters (43).
 
@@ -94,8 +122,8 @@ class HoverPlant:
     def __init__(self, params=None):
         self.params = params if params is not None else PlantParams()
         self._c = self.params.coefficients()
-        lim = self.params.input_limit
-        self.input_limit = lim if lim > 0.0 else math.inf
+        self.limit = InputLimit(self.params)
+        self.input_limit = self.limit.high
 
     def torques(self, u):
         """Body torques of the rotor forces, Gamma_f of (8): shape (..., 4) -> (..., 3), N m.
@@ -113,10 +141,8 @@ class HoverPlant:
                         axis=-1)
 
     def saturate(self, u):
-        """Clip rotor forces to the input limit (13), shape (..., 4), N."""
-        if math.isinf(self.input_limit):
-            return np.asarray(u, dtype=float)
-        return np.clip(u, -self.input_limit, self.input_limit)
+        """Clip rotor forces to the input limit (13), shape (..., 4), N (:class:`InputLimit`)."""
+        return self.limit.clip(u)
 
     def derivative(self, x, u):
         """Evaluate the right-hand side f(x) + g(x) u of (15).

@@ -12,6 +12,7 @@ A scenario file (``config/scenarios/NAME.yaml``) holds::
     reference: {}                # ReferenceParams fields to change
     afsmc: {}                    # AfsmcParams fields to change
     lqr: {}                      # LqrParams fields to change
+    lqi: {}                      # LqiParams fields to change
     faults:                      # at most one per actuator, validated by parse_fault
       - {actuator: 2, mode: loss_of_effectiveness, effectiveness: 0.5, at: 10.0}
 
@@ -26,11 +27,16 @@ from typing import Tuple
 from hover_afsmc.core.config import ConfigError, config_dir, node_parameters, read_yaml
 from hover_afsmc.core.config import split_known
 from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
-from hover_afsmc.core.params import AfsmcParams, LqrParams, ParameterError, PLANT_PRESETS
+from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, ParameterError
+from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams, from_mapping
 
 SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
-                 'plant_overrides', 'reference', 'afsmc', 'lqr', 'faults')
+                 'plant_overrides', 'reference', 'afsmc', 'lqr', 'lqi', 'faults')
+
+#: The design dataclass of each controller: its scenario key and its node's section
+#: ``/**/NAME_controller`` in config/hover.yaml.
+DESIGNS = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}
 
 
 @dataclass(frozen=True)
@@ -46,6 +52,7 @@ class Scenario:
     afsmc: AfsmcParams
     lqr: LqrParams
     faults: Tuple[ActuatorFault, ...]
+    lqi: LqiParams = LqiParams()
     figure: int = 0
     source: str = ''
 
@@ -62,7 +69,10 @@ class Scenario:
 
     def controller_params(self, name):
         """Return the design parameters of controller ``name``."""
-        return {'afsmc': self.afsmc, 'lqr': self.lqr}[name]
+        if name not in DESIGNS:
+            raise KeyError(f'no design parameters for controller {name!r}; '
+                           f'known: {", ".join(sorted(DESIGNS))}')
+        return getattr(self, name)
 
     def as_dict(self):
         """Return a plain nested dict of every parameter, for metadata and reports."""
@@ -70,7 +80,7 @@ class Scenario:
             'name': self.name, 'description': self.description, 'figure': self.figure,
             'duration': self.sim.duration, 'dt': self.sim.dt, 'plant_set': self.plant_set,
             'plant': asdict(self.plant), 'reference': asdict(self.reference),
-            'afsmc': asdict(self.afsmc), 'lqr': asdict(self.lqr),
+            'afsmc': asdict(self.afsmc), 'lqr': asdict(self.lqr), 'lqi': asdict(self.lqi),
             'faults': [{'actuator': f.actuator, 'mode': f.mode.value,
                         'effectiveness': f.effectiveness, 'stuck_at': f.stuck_at,
                         'at': f.at} for f in self.faults],
@@ -107,14 +117,14 @@ def _section(data, key, path):
 
 
 def _defaults(params_file):
-    """Defaults from the ROS parameter file: plant set, reference, AFSMC, LQR."""
+    """Defaults from the ROS parameter file: plant set and overrides, reference, designs."""
     plant_node = node_parameters('plant_sim', params_file)
     ref, _ = split_known(node_parameters('reference_generator', params_file),
                          ReferenceParams)
-    afsmc, _ = split_known(node_parameters('afsmc_controller', params_file), AfsmcParams)
-    lqr, _ = split_known(node_parameters('lqr_controller', params_file), LqrParams)
+    designs = {name: split_known(node_parameters(f'{name}_controller', params_file), cls)[0]
+               for name, cls in DESIGNS.items()}
     plant_over, _ = split_known(plant_node, PlantParams)
-    return plant_node.get('plant', 'paper'), plant_over, ref, afsmc, lqr
+    return plant_node.get('plant', 'paper'), plant_over, ref, designs
 
 
 def load_scenario(name_or_path, params_file=None):
@@ -140,7 +150,7 @@ def load_scenario(name_or_path, params_file=None):
         raise ConfigError(f'{path}: unknown key {unknown[0]!r}; allowed: '
                           f'{", ".join(SCENARIO_KEYS)}')
     try:
-        plant_set, plant_over, ref, afsmc, lqr = _defaults(params_file)
+        plant_set, plant_over, ref, defaults = _defaults(params_file)
         name = data.get('name', path.stem)
         if not isinstance(name, str):
             raise ConfigError(f'{path}: name must be a string, got {name!r}')
@@ -162,9 +172,8 @@ def load_scenario(name_or_path, params_file=None):
         plant = from_mapping(PlantParams, base, 'plant_overrides')
         reference = from_mapping(ReferenceParams, {**ref, **_section(data, 'reference', path)},
                                  'reference')
-        afsmc_p = from_mapping(AfsmcParams, {**afsmc, **_section(data, 'afsmc', path)},
-                               'afsmc')
-        lqr_p = from_mapping(LqrParams, {**lqr, **_section(data, 'lqr', path)}, 'lqr')
+        designs = {name: from_mapping(cls, {**defaults[name], **_section(data, name, path)},
+                                      name) for name, cls in DESIGNS.items()}
         raw_faults = data.get('faults') or []
         if not isinstance(raw_faults, list):
             raise ConfigError(f'{path}: faults must be a list')
@@ -183,5 +192,5 @@ def load_scenario(name_or_path, params_file=None):
     except ParameterError as exc:
         raise ConfigError(f'{path}: {exc}') from None
     return Scenario(name=name, description=description, sim=sim, plant_set=plant_set,
-                    plant=plant, reference=reference, afsmc=afsmc_p, lqr=lqr_p,
-                    faults=tuple(faults), figure=figure, source=str(path))
+                    plant=plant, reference=reference, faults=tuple(faults), figure=figure,
+                    source=str(path), **designs)

@@ -1,15 +1,17 @@
-"""Attitude controllers behind one interface: AFSMC (20)-(32) and LQR (44)."""
+"""Attitude controllers behind one interface: AFSMC (20)-(32), LQR (44) and LQI."""
 
 from hover_afsmc.core.controllers.afsmc import AfsmcController
 from hover_afsmc.core.controllers.base import Controller
+from hover_afsmc.core.controllers.lqi import LqiController
 from hover_afsmc.core.controllers.lqr import LqrController
 
-#: Controller classes by the name used on the command line and in the YAML.
-CONTROLLERS = {'afsmc': AfsmcController, 'lqr': LqrController}
+#: Controller classes by the name used on the command line, in the YAML (a scenario's
+#: key and the ``/**/NAME_controller`` section of config/hover.yaml) and in topics.
+CONTROLLERS = {'afsmc': AfsmcController, 'lqi': LqiController, 'lqr': LqrController}
 
 
 def make_controller(name, plant_params, dt, params=None):
-    """Build the controller called ``name`` ('afsmc' or 'lqr')."""
+    """Build the controller called ``name`` (a key of :data:`CONTROLLERS`)."""
     try:
         cls = CONTROLLERS[name]
     except KeyError:
@@ -18,5 +20,5 @@ def make_controller(name, plant_params, dt, params=None):
     return cls(plant_params, dt, params)
 
 
-__all__ = ['AfsmcController', 'CONTROLLERS', 'Controller', 'LqrController',
+__all__ = ['AfsmcController', 'CONTROLLERS', 'Controller', 'LqiController', 'LqrController',
            'make_controller']

@@ -1,22 +1,23 @@
 """The adaptive fuzzy sliding-mode controller (AFSMC), (20)-(32) with (45), (46)."""
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.core.controllers.base import Controller
-from hover_afsmc.core.params import AfsmcParams, SurfaceForm
+from hover_afsmc.core.params import AfsmcParams, SurfaceForm, UpdateOrder
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: angles, then rates.
 _ERR_ORDER = np.array([0, 2, 4, 1, 3, 5])
 
 
-def fuzzy_basis(z, centers, sigma):
+def fuzzy_basis(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float) -> np.ndarray:
     """Evaluate the normalized fuzzy basis xi(z) of (29) with the Gaussian sets (45).
 
     Parameters
     ----------
-    z : ndarray, shape (..., 2)
+    z : array_like, shape (..., 2)
         Scaled inputs [e / e_scale, de / de_scale] of one axis (-).
-    centers : ndarray, shape (M,)
+    centers : array_like, shape (M,)
         Centres of the M Gaussian sets per input (-); (45) uses 7 on [-1, 1].
     sigma : float
         Width of every set (-); 0.14 in (45).
@@ -28,18 +29,30 @@ def fuzzy_basis(z, centers, sigma):
         centre-average defuzzification).  Sums to 1 over the last two axes.
 
     """
-    z = np.asarray(z, dtype=float)
-    d = (z[..., None] - centers) / sigma
+    d = (np.asarray(z, dtype=float)[..., None] - centers) / sigma
     d2 = d * d
-    mu = np.exp(-0.5 * (d2 - d2.min(axis=-1, keepdims=True)))   # no 0/0 far out
+    # Shift by the nearest set before exp: the normalized memberships are unchanged,
+    # and far outside +-1 they no longer all underflow to 0 (0/0).
+    mu = np.exp(-0.5 * (d2 - d2.min(axis=-1, keepdims=True)))
     mu /= mu.sum(axis=-1, keepdims=True)
     return mu[..., 0, :, None] * mu[..., 1, None, :]
 
 
-def membership(z, centers, sigma):
+def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float) -> np.ndarray:
     """Evaluate the raw memberships mu_F(z) of (45), shape (..., M)."""
     d = (np.asarray(z, dtype=float)[..., None] - centers) / sigma
     return np.exp(-0.5 * d * d)
+
+
+def surface_gains(params: AfsmcParams):
+    """Return (k_e, k_de), shape (3,) each, with s = k_e e + k_de de in the form of (23).
+
+    ``de_plus_k_e``: s = de + k e, so (k, 1); ``e_plus_k_de`` (literal (23)): (1, k).
+    """
+    k = np.array(params.k, dtype=float)
+    if SurfaceForm(params.surface) is SurfaceForm.STANDARD:
+        return k, np.ones(3)
+    return np.ones(3), k
 
 
 class AfsmcController(Controller):
@@ -47,14 +60,18 @@ class AfsmcController(Controller):
 
     One step, per axis i (all vectorized):
 
-    1. e, de from (24); s from (23) in the form ``params.surface``;
+    1. e, de from (24); s = k_e e + k_de de, (23) in the form ``params.surface``;
     2. ds/dt by backward difference (optionally low-pass filtered), 0 on the first step;
-    3. xi from z = [e / e_scale, de / de_scale] and (45);
-    4. theta_hat <- theta_hat (1 - dt eta tau) + dt eta (ds/dt + k s / gamma^2) xi, the
-       explicit Euler step of (32), applied before the output so a step in s acts at once;
+    3. xi from z = [e / e_scale, de / de_scale] and (45), by :func:`fuzzy_basis`;
+    4. the explicit Euler step of (32),
+       theta_hat <- theta_hat (1 - dt eta tau) + dt eta (ds/dt + k s / gamma^2) xi,
+       taken before the output (``update = before_output``, the default, so a step in s
+       acts at once) or after it (``after_output``);
     5. v0 = xi . theta_hat (31); nu = c v0 (20); u = L^- nu (19).
 
-    theta_hat starts at zero.
+    With ``anti_windup`` and an input limit, the gradient term of step 4 is skipped on
+    an axis whose output the limit cut in the last period, when it would push the output
+    further the same way (conditional integration).  theta_hat starts at zero.
     """
 
     name = 'afsmc'
@@ -66,18 +83,19 @@ class AfsmcController(Controller):
 
     def __init__(self, plant_params, dt, params=None):
         p = params if params is not None else AfsmcParams()
-        self._k = np.array(p.k)
+        self._k_e, self._k_de = surface_gains(p)
         self._c = np.array(p.c)
         self._centers = np.array(p.centers)
+        self._sigma = p.sigma
         self._inv_scale = np.repeat([1.0 / p.e_scale, 1.0 / p.de_scale], 3)
-        self._gauss = -0.5 / p.sigma ** 2
         self._inv_dt = 1.0 / dt
         self._decay = 1.0 - dt * p.eta * p.tau
         self._rate = dt * p.eta
-        self._standard = SurfaceForm(p.surface) is SurfaceForm.STANDARD
-        self._kg = self._k / p.gamma ** 2
+        self._kg = np.array(p.k) / p.gamma ** 2
         self._filter = dt / (p.sdot_filter + dt)
+        self._before = UpdateOrder(p.update) is UpdateOrder.BEFORE
         super().__init__(plant_params, dt, p)
+        self._anti_windup = p.anti_windup and self.limit.active
 
     def reset(self, batch_shape=()):
         """Zero theta_hat, forget s and ds/dt."""
@@ -85,32 +103,85 @@ class AfsmcController(Controller):
         m = len(self.params.centers)
         self.theta_hat = np.zeros(self.batch_shape + (3, m, m))
         self._s_prev = None
-        self._sdot = np.zeros(self.batch_shape + (3,))
+        #: ds/dt of (32) used in the last period, after the optional low-pass, (..., 3).
+        self.sdot = np.zeros(self.batch_shape + (3,))
 
     def sliding_surface(self, e, de):
         """Compute s of (23): ``de + k e`` (standard) or ``e + k de`` (paper), shape (..., 3)."""
-        return de + self._k * e if self._standard else e + self._k * de
+        return self._k_e * e + self._k_de * de
 
     def virtual_input(self, x, y_d, dy_d):
-        """Compute nu = c xi theta_hat after the adaptation step (32); shape (..., 3)."""
+        """Compute nu = c xi theta_hat around the adaptation step (32); shape (..., 3)."""
         # err = [e, de] of (24) for the three axes in one array, shape (..., 6).
+        if dy_d.shape != y_d.shape:
+            dy_d = np.broadcast_to(dy_d, y_d.shape)
         err = np.concatenate((y_d, dy_d), axis=-1) - x[..., _ERR_ORDER]
-        e, de = err[..., :3], err[..., 3:]
-        s = self.sliding_surface(e, de)
+        s = self.sliding_surface(err[..., :3], err[..., 3:])
         if self._s_prev is not None:
             raw = (s - self._s_prev) * self._inv_dt
-            self._sdot = raw if self._filter == 1.0 else (
-                self._sdot + self._filter * (raw - self._sdot))
+            self.sdot = raw if self._filter == 1.0 else (
+                self.sdot + self._filter * (raw - self.sdot))
         self._s_prev = s
-        # Memberships (45) of the scaled e and de of all axes in one exp: (..., 6, M).
-        d = (err * self._inv_scale)[..., None] - self._centers
-        d2 = d * d
-        # Shift by the nearest set before exp: the normalized memberships are unchanged,
-        # and far outside +-1 they no longer all underflow to 0 (0/0).
-        mu = np.exp((d2 - d2.min(axis=-1, keepdims=True)) * self._gauss)
-        mu /= mu.sum(axis=-1, keepdims=True)
-        xi = mu[..., :3, :, None] * mu[..., 3:, None, :]
+        # z of axis i is [e_i, de_i] scaled: (..., 6) -> (..., 3, 2).
+        z = (err * self._inv_scale).reshape(err.shape[:-1] + (2, 3)).swapaxes(-1, -2)
+        xi = fuzzy_basis(z, self._centers, self._sigma)
+        grad = self._rate * (self.sdot + self._kg * s)
+        if self._anti_windup:
+            grad = np.where(grad * self.excess > 0.0, 0.0, grad)
         th = self.theta_hat
+        if not self._before:
+            nu = self._c * (xi * th).sum(axis=(-2, -1))
         th *= self._decay
-        th += (self._rate * (self._sdot + self._kg * s))[..., None, None] * xi
-        return self._c * (xi * th).sum(axis=(-2, -1))
+        th += grad[..., None, None] * xi
+        if self._before:
+            nu = self._c * (xi * th).sum(axis=(-2, -1))
+        return nu
+
+    def basis_energy(self):
+        """Return |xi(0)|^2, the squared norm of the fuzzy basis at z = 0 (-)."""
+        xi0 = fuzzy_basis(np.zeros(2), self._centers, self._sigma)
+        return float((xi0 * xi0).sum())
+
+    def small_signal(self):
+        """Linearize the AFSMC at rest, theta_hat = 0, for :mod:`hover_afsmc.core.linear`.
+
+        At theta_hat = 0 the output nu = c xi(z) . theta_hat has the differential
+        c xi(0) . d theta_hat: only w = xi(0) . theta_hat reaches the output, and by (32)
+
+            w_k = (1 - dt eta tau) w_(k-1) + dt eta |xi(0)|^2 (sdot_k + k s_k / gamma^2).
+
+        The state per axis is [w, s_(k-1), sdot_(k-1)], in blocks of 3 axes.  The
+        components of theta_hat orthogonal to xi(0) decay at 1 - dt eta tau and never
+        reach the output.  It is the equilibrium of healthy and loss-of-effectiveness
+        runs; a lock-in-place at a nonzero force moves the equilibrium away from it.
+
+        Returns
+        -------
+        A (9, 9), B (9, 6), C (3, 9), D (3, 6) : ndarray
+            See :meth:`Controller.small_signal`.
+
+        """
+        n0 = self.basis_energy()
+        a, r, idt = self._filter, self._rate, self._inv_dt
+        eye = np.eye(3)
+        k_e, k_de = np.diag(self._k_e), np.diag(self._k_de)
+        sd_s = a * idt                       # d sdot_k / d s_k
+        g_w = n0 * r
+        A = np.zeros((9, 9))
+        B = np.zeros((9, 6))
+        A[0:3, 0:3] = self._decay * eye
+        A[0:3, 3:6] = -g_w * sd_s * eye
+        A[0:3, 6:9] = g_w * (1.0 - a) * eye
+        A[6:9, 3:6] = -sd_s * eye
+        A[6:9, 6:9] = (1.0 - a) * eye
+        gain_s = g_w * (sd_s * eye + np.diag(self._kg))
+        B[0:3] = np.hstack([gain_s @ k_e, gain_s @ k_de])
+        B[3:6] = np.hstack([k_e, k_de])
+        B[6:9] = sd_s * B[3:6]
+        c = np.diag(self._c)
+        if self._before:
+            C, D = c @ A[0:3], c @ B[0:3]
+        else:
+            C = np.hstack([c, np.zeros((3, 6))])
+            D = np.zeros((3, 6))
+        return A, B, C, D

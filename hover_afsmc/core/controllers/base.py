@@ -7,6 +7,7 @@ import numpy as np
 
 from hover_afsmc.core.allocation import Allocator
 from hover_afsmc.core.params import require_positive
+from hover_afsmc.core.plant import InputLimit
 
 
 class Controller(abc.ABC):
@@ -26,6 +27,12 @@ class Controller(abc.ABC):
     Every method accepts an optional leading batch dimension: ``x`` of shape (6,) or
     (B, 6), after ``reset(batch_shape=(B,))``.
 
+    Under a one-sided input limit (13) the allocation adds the least common force that
+    makes every rotor force >= 0 (the direction [1, 1, 1, 1] is the null space of L, so
+    nu is unchanged).  Under any limit, ``excess`` holds the part of nu that the clipping
+    removes, L (u - clip(u)) per axis (exactly 0 when nothing is clipped), for the
+    anti-windup of the controllers' integrators.
+
     """
 
     #: Name used on the command line, in topics and in YAML.
@@ -36,6 +43,7 @@ class Controller(abc.ABC):
         self.dt = require_positive('dt', dt)
         self.params = params if params is not None else self.default_params()
         self.allocator = Allocator(plant_params)
+        self.limit = InputLimit(plant_params)
         self.batch_shape = ()
         self.reset()
 
@@ -47,6 +55,8 @@ class Controller(abc.ABC):
     def reset(self, batch_shape=()):
         """Forget all internal state (adaptation, filters); set the batch shape."""
         self.batch_shape = tuple(batch_shape)
+        #: The part of nu the input limit removed in the last period, shape (..., 3).
+        self.excess = np.zeros(self.batch_shape + (3,))
 
     def compute(self, x, y_d, dy_d):
         """Compute the rotor forces for one control period.
@@ -79,11 +89,33 @@ class Controller(abc.ABC):
         # One reduction instead of three: any NaN or inf makes the sum non-finite.
         if not math.isfinite(x.sum() + y_d.sum() + dy_d.sum()):
             raise ValueError(f'{self.name}: state or reference is not finite')
-        return self.allocator.forces(self.virtual_input(x, y_d, dy_d))
+        nu = self.virtual_input(x, y_d, dy_d)
+        u = self.allocator.forces(nu)
+        if self.limit.active:
+            if self.limit.one_sided:
+                u = u - np.minimum(u.min(axis=-1, keepdims=True), 0.0)
+            self.excess = (u - self.limit.clip(u)) @ self.allocator.L.T
+        return u
 
     @abc.abstractmethod
     def virtual_input(self, x, y_d, dy_d):
         """Compute the virtual input nu = [U_phi, U_theta, U_psi] of (12), shape (..., 3)."""
+
+    @abc.abstractmethod
+    def small_signal(self):
+        """Return the controller's linearization at rest, one control period per step.
+
+        Returns
+        -------
+        A : ndarray, shape (n, n)
+        B : ndarray, shape (n, 6)
+        C : ndarray, shape (3, n)
+        D : ndarray, shape (3, 6)
+            ``c_(k+1) = A c_k + B err_k``, ``nu_k = C c_k + D err_k`` with
+            ``err = [e_phi, e_theta, e_psi, de_phi, de_theta, de_psi]`` of (24) and nu of
+            (12).  Exact for the linear controllers; for AFSMC see its docstring.
+
+        """
 
     @staticmethod
     def errors(x, y_d, dy_d):

@@ -1,13 +1,17 @@
-"""The LQR baseline of Section 4, gain (44)."""
+"""The LQR baseline of Section 4, gain (44), and its re-design on the plant it drives."""
 
 import numpy as np
 
 from hover_afsmc.core.controllers.base import Controller
+from hover_afsmc.core.linear import plant_input_model
 from hover_afsmc.core.params import LqrParams, PAPER_LQR_GAIN
 
 #: Index of our state [phi, dphi, theta, dtheta, psi, dpsi] for each column of (44),
 #: whose state order is [psi, theta, phi, dpsi, dtheta, dphi].
 GAIN_ORDER = (4, 2, 0, 5, 3, 1)
+
+#: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: the order of err = [e, de].
+ERR_ORDER = (0, 2, 4, 1, 3, 5)
 
 
 def design_model(params):
@@ -36,6 +40,24 @@ def design_model(params):
     return a, b
 
 
+def output_map(params):
+    """Return M, shape (3, 3): nu = M v for the LQR output v (``params.output``).
+
+    ``force``: the identity.  ``volts``: diag(K_f, K_f, K_t), Quanser's thrust and torque
+    per volt, so that the plant sees the gains of :func:`design_model`.
+    """
+    if params.output == 'volts':
+        return np.diag([params.K_f, params.K_f, params.K_t])
+    return np.eye(3)
+
+
+def paper_order_q(params):
+    """Return diag(Q) of ``params`` with its entries moved to our state order, shape (6, 6)."""
+    q = np.zeros(6)
+    q[list(GAIN_ORDER)] = params.Q
+    return np.diag(q)
+
+
 def design_gain(params):
     """Solve the continuous ARE for Q, R of ``params`` on :func:`design_model`.
 
@@ -54,11 +76,33 @@ def design_gain(params):
     return np.linalg.solve(r, b.T @ p)
 
 
+def plant_gain(params, plant_params):
+    """Solve the continuous ARE for Q, R of ``params`` on the plant linearized at rest.
+
+    The input is the LQR output v; the plant sees nu = M v (:func:`output_map`) through
+    u = L^- nu (19).
+
+    Returns
+    -------
+    ndarray, shape (3, 6)
+        K in our state order [phi, dphi, theta, dtheta, psi, dpsi].
+
+    """
+    from scipy.linalg import solve_continuous_are
+
+    a, b_nu = plant_input_model(plant_params)
+    b = b_nu @ output_map(params)
+    r = np.diag(params.R)
+    p = solve_continuous_are(a, b, paper_order_q(params), r)
+    return np.linalg.solve(r, b.T @ p)
+
+
 class LqrController(Controller):
-    """State feedback nu = -K (x - x_d), (44) with the sign that stabilizes.
+    """State feedback nu = M K (x_d - x), (44) with the sign that stabilizes.
 
     The paper prints ``u = K (x - x_d)``; with K > 0 that is positive feedback.  The
-    stabilizing law is ``nu = -K (x - x_d) = K (x_d - x)``, then u = L^- nu (19).
+    stabilizing law is ``v = -K (x - x_d) = K (x_d - x)``, then nu = M v
+    (:func:`output_map`) and u = L^- nu (19).
     """
 
     name = 'lqr'
@@ -70,16 +114,26 @@ class LqrController(Controller):
 
     def __init__(self, plant_params, dt, params=None):
         super().__init__(plant_params, dt, params)
-        k = (np.array(PAPER_LQR_GAIN) if self.params.gain == 'paper'
-             else design_gain(self.params))
-        self.gain_paper_order = k
-        # The same gain with columns in our state order.
-        self.gain = np.zeros((3, 6))
-        self.gain[:, list(GAIN_ORDER)] = k
+        p = self.params
+        if p.gain == 'plant':
+            k = plant_gain(p, plant_params)
+            self.gain_paper_order = k[:, list(GAIN_ORDER)]
+        else:
+            k = np.zeros((3, 6))
+            self.gain_paper_order = (np.array(PAPER_LQR_GAIN) if p.gain == 'paper'
+                                     else design_gain(p))
+            k[:, list(GAIN_ORDER)] = self.gain_paper_order
+        #: nu = gain (x_d - x): M K with columns in our state order, shape (3, 6).
+        self.gain = output_map(p) @ k
 
     def virtual_input(self, x, y_d, dy_d):
-        """Compute nu = K (x_d - x), x_d = [phi_d, dphi_d, theta_d, dtheta_d, psi_d, dpsi_d]."""
+        """Compute nu = M K (x_d - x), x_d = [phi_d, dphi_d, theta_d, dtheta_d, psi_d, dpsi_d]."""
         x_d = np.empty(np.broadcast_shapes(x.shape[:-1], y_d.shape[:-1]) + (6,))
         x_d[..., 0::2] = y_d
         x_d[..., 1::2] = dy_d
         return (x_d - x) @ self.gain.T
+
+    def small_signal(self):
+        """Return the static gain as (A, B, C, D) with no state: D = gain on err = [e, de]."""
+        return (np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0)),
+                self.gain[:, list(ERR_ORDER)].copy())
