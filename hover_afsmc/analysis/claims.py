@@ -1,95 +1,176 @@
 """The paper's claims, stated as tests on measured metrics, with verdicts and numbers.
 
-Thresholds: an error "almost without error" / "keeps tracking" is a settled RMS below
-``TRACK_BAND`` (0.1 deg, the recovery band of the metrics); "obvious tracking errors"
-means a settled RMS after the fault of at least ``TRACK_BAND`` and at least twice the
-AFSMC's.  The settled error leaves out 1 s after each reference step (the step transients
-would otherwise dominate every RMS).
+A claim compares the AFSMC (the subject) with a baseline (the paper's LQR unless said
+otherwise) on one scenario.  Every test uses the one band of the metrics,
+:data:`hover_afsmc.core.metrics.BAND` (0.1 deg), on the settled error (1 s after each
+reference step left out):
+
+- "tracks" / "keeps tracking": the worst axis's settled RMS error is below the band;
+- "cannot track" / "falls with obvious tracking errors": the baseline's is at least the
+  band and more than twice the subject's.
+
+A verdict is ``supported``, ``not supported`` or ``not testable here`` (the scenario cannot
+show the difference the claim is about).  The peak transient deviations from the same
+controller's healthy run are reported beside the settled RMS, never folded into the test.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
+from typing import Dict, Optional
 
-TRACK_BAND = math.radians(0.1)
-AXES = ('roll', 'pitch', 'yaw')
-FAULT_FIGURES = {'loe_u2': 6, 'lip_u2': 7, 'loe_u1': 8}
+from hover_afsmc.core.metrics import AXES, BAND
+
+SUPPORTED = 'supported'
+NOT_SUPPORTED = 'not supported'
+NOT_TESTABLE = 'not testable here'
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and the scenario that tests it."""
+
+    key: str
+    figure: str
+    text: str
+    scenario: str
+
+
+CLAIMS = (
+    Claim('fig5_track', 'Fig. 5', 'Healthy: both controllers track the reference.', 'normal'),
+    Claim('fig5_yaw', 'Fig. 5', 'Healthy: AFSMC tracks yaw almost without error, LQR cannot.',
+          'yaw_step'),
+    Claim('fig6', 'Fig. 6', 'Loss of effectiveness in u2 at 10 s: AFSMC keeps tracking, LQR '
+                            'falls with obvious tracking errors.', 'loe_u2'),
+    Claim('fig7', 'Fig. 7', 'Lock-in-place of u2 at 10 s: AFSMC keeps tracking, LQR falls '
+                            'with obvious tracking errors.', 'lip_u2'),
+    Claim('fig8', 'Fig. 8', 'Loss of effectiveness in u1 at 10 s: AFSMC keeps tracking, LQR '
+                            'falls with obvious tracking errors.', 'loe_u1'),
+)
+CLAIM_BY_KEY = {c.key: c for c in CLAIMS}
 
 
 @dataclass
 class Verdict:
-    """One claim, whether the runs support it, and the numbers behind the answer."""
+    """A claim, whether the runs support it, the numbers behind the answer.
 
-    figure: str
-    claim: str
-    verdict: str            # 'supported', 'partly supported', 'not supported', 'no data'
+    ``numbers`` holds, in degrees: ``subject`` and ``baseline`` (the settled RMS the test
+    uses, worst axis), ``subject_peak`` and ``baseline_peak`` (the peak transient: the
+    deviation from the healthy run for a fault, the settled peak error when healthy).
+    ``conditions`` says where the verdict flips (filled by the report).
+    """
+
+    claim: Claim
+    verdict: str
     evidence: str
+    numbers: Dict[str, float] = field(default_factory=dict)
+    conditions: str = ''
+    source: str = ''
+
+    @property
+    def figure(self):
+        """Return the figure of the claim, e.g. ``Fig. 6``."""
+        return self.claim.figure
 
 
 def _deg(v):
-    return f'{math.degrees(v):.3f} deg'
+    return '-' if v is None or math.isnan(v) else f'{math.degrees(v):.3f}°'
 
 
-def _worst(row, key):
-    return max(row[f'{key}_{a}'] for a in AXES)
+def worst(row, key):
+    """Return (max over axes of ``row[key_axis]``, its axis); NaN and '' if absent."""
+    vals = [(row.get(f'{key}_{a}', math.nan), a) for a in AXES]
+    vals = [(v, a) for v, a in vals if not math.isnan(v)]
+    return max(vals) if vals else (math.nan, '')
 
 
-def evaluate(rows):
-    """Evaluate every claim on metrics rows (dicts from ``run_metrics``)."""
-    by = {(r['scenario'].replace('_healthy', ''), r['controller']): r for r in rows}
-    out = []
-    a, q = by.get(('normal', 'afsmc')), by.get(('normal', 'lqr'))
-    if a and q:
-        ok_a = _worst(a, 'settled_rms_all') < TRACK_BAND
-        ok_q = _worst(q, 'settled_rms_all') < TRACK_BAND
-        out.append(Verdict(
-            'Fig. 5', 'Healthy: both controllers track the reference.',
-            'supported' if ok_a and ok_q else 'partly supported' if ok_a or ok_q
-            else 'not supported',
-            f'worst settled RMS error: AFSMC {_deg(_worst(a, "settled_rms_all"))}, '
-            f'LQR {_deg(_worst(q, "settled_rms_all"))} (band {_deg(TRACK_BAND)}); '
-            f'RMS incl. steps roll AFSMC {_deg(a["rms_all_roll"])}, '
-            f'LQR {_deg(q["rms_all_roll"])}'))
-        ya, yq = a['rms_all_yaw'], q['rms_all_yaw']
-        afsmc_clean = ya < TRACK_BAND / 2
-        lqr_worse = yq >= TRACK_BAND / 2 and yq > 2 * ya
-        out.append(Verdict(
-            'Fig. 5', 'Healthy: AFSMC tracks yaw almost without error, LQR cannot.',
-            'supported' if afsmc_clean and lqr_worse else 'not supported',
-            f'yaw RMS error AFSMC {_deg(ya)}, LQR {_deg(yq)}'
-            + ('' if lqr_worse else ': LQR tracks yaw about as well')))
+def _tracks(v):
+    return v < BAND
+
+
+def _falls(baseline, subject):
+    return baseline >= BAND and baseline > 2.0 * subject
+
+
+def judge(claim: Claim, subject: Optional[dict], baseline: Optional[dict],
+          names=('AFSMC', 'LQR')) -> Verdict:
+    """Test ``claim`` on the metrics rows (:func:`~hover_afsmc.core.metrics.run_metrics`).
+
+    Parameters
+    ----------
+    claim : Claim
+    subject, baseline : dict or None
+        Rows of the AFSMC and of the baseline on ``claim.scenario`` (for a fault claim,
+        computed against their own healthy runs).
+    names : (str, str)
+        How the evidence names them.
+
+    """
+    sn, bn = names
+    if subject is None or baseline is None:
+        return Verdict(claim, NOT_TESTABLE, f'no run of {claim.scenario} with both controllers')
+    diverged = [n for n, r in ((sn, subject), (bn, baseline)) if r['exit_reason'] != 'completed']
+    if claim.key == 'fig5_track':
+        s, sa = worst(subject, 'settled_rms_all')
+        b, ba = worst(baseline, 'settled_rms_all')
+        sp, _ = worst(subject, 'settled_peak_all')
+        bp, _ = worst(baseline, 'settled_peak_all')
+        ok = not diverged and _tracks(s) and _tracks(b)
+        ev = (f'settled RMS error (worst axis): {sn} {_deg(s)} ({sa}), {bn} {_deg(b)} ({ba}); '
+              f'settled peak: {sn} {_deg(sp)}, {bn} {_deg(bp)}')
+    elif claim.key == 'fig5_yaw':
+        if max(subject.get('ref_peak_yaw', 0.0), baseline.get('ref_peak_yaw', 0.0)) == 0.0:
+            return Verdict(claim, NOT_TESTABLE,
+                           f'the yaw reference is 0 and max |psi| is {_deg(subject["peak_all_yaw"])}'
+                           f' ({sn}), {_deg(baseline["peak_all_yaw"])} ({bn}): with J_phi = '
+                           'J_theta and L L^- = I, psi = dpsi = 0 is invariant',
+                           {'subject': subject['settled_rms_all_yaw'],
+                            'baseline': baseline['settled_rms_all_yaw']})
+        s, b = subject['settled_rms_all_yaw'], baseline['settled_rms_all_yaw']
+        sp, bp = subject['settled_peak_all_yaw'], baseline['settled_peak_all_yaw']
+        ok = not diverged and _tracks(s) and _falls(b, s)
+        ev = (f'settled yaw RMS error: {sn} {_deg(s)}, {bn} {_deg(b)}; settled yaw peak: '
+              f'{sn} {_deg(sp)}, {bn} {_deg(bp)}; yaw RMS with the steps: '
+              f'{sn} {_deg(subject["rms_all_yaw"])}, {bn} {_deg(baseline["rms_all_yaw"])}')
     else:
-        out.append(Verdict('Fig. 5', 'Healthy runs of both controllers.', 'no data',
-                           'no normal run of both controllers among the bags'))
-    for scen, fig in FAULT_FIGURES.items():
-        a, q = by.get((scen, 'afsmc')), by.get((scen, 'lqr'))
-        if not (a and q):
-            out.append(Verdict(f'Fig. {fig}', f'{scen}: AFSMC keeps tracking, LQR falls.',
-                               'no data', 'this scenario was not run with both controllers'))
-            continue
-        sa, sq = _worst(a, 'settled_rms_post'), _worst(q, 'settled_rms_post')
-        if math.isnan(sa) or math.isnan(sq):
-            out.append(Verdict(f'Fig. {fig}', f'{scen}: AFSMC keeps tracking, LQR falls.',
-                               'no data', 'the runs end before the fault has settled'))
-            continue
-        da = max(a.get(f'dev_rms_{x}', math.nan) for x in AXES)
-        dq = max(q.get(f'dev_rms_{x}', math.nan) for x in AXES)
-        keeps = sa < TRACK_BAND
-        falls = sq >= TRACK_BAND and sq > 2 * sa
-        verdict = ('supported' if keeps and falls else
-                   'partly supported: AFSMC keeps tracking, LQR does not fall' if keeps else
-                   'partly supported: LQR falls, AFSMC does not keep tracking' if falls else
-                   'not supported')
-        out.append(Verdict(
-            f'Fig. {fig}', f'{scen}: after the fault at 10 s AFSMC keeps tracking while LQR '
-                           'falls with obvious tracking errors.', verdict,
-            f'worst settled RMS after the fault: AFSMC {_deg(sa)}, LQR {_deg(sq)}; '
-            f'deviation from the healthy run (RMS, worst axis): AFSMC {_deg(da)}, '
-            f'LQR {_deg(dq)}; recovery: AFSMC {_fmt_rec(a)}, LQR {_fmt_rec(q)}'))
+        s, sa = worst(subject, 'settled_rms_post')
+        b, ba = worst(baseline, 'settled_rms_post')
+        sp, spa = worst(subject, 'dev_peak')
+        bp, bpa = worst(baseline, 'dev_peak')
+        if math.isnan(s) or math.isnan(b):
+            return Verdict(claim, NOT_TESTABLE, 'the runs end before the fault has settled')
+        keeps = sn not in diverged and _tracks(s)
+        falls = bn in diverged or _falls(b, s)
+        ok = keeps and falls
+        why = '' if ok else (f': {sn} does not keep tracking' if not keeps else
+                             f': {bn} does not fall')
+        ev = (f'settled RMS after the fault (worst axis): {sn} {_deg(s)} ({sa}), {bn} '
+              f'{_deg(b)} ({ba}){why}; peak deviation from the healthy run: {sn} {_deg(sp)} '
+              f'({spa}), {bn} {_deg(bp)} ({bpa}); recovery: {sn} {fmt_recovery(subject)}, '
+              f'{bn} {fmt_recovery(baseline)}')
+    if diverged:
+        ev = f'{" and ".join(diverged)} diverged; ' + ev
+    return Verdict(claim, SUPPORTED if ok else NOT_SUPPORTED, ev,
+                   {'subject': s, 'baseline': b, 'subject_peak': sp, 'baseline_peak': bp})
+
+
+def evaluate(rows, subject='afsmc', baseline='lqr', names=('AFSMC', 'LQR')):
+    """Judge every claim of :data:`CLAIMS` on metrics rows of several runs.
+
+    The yaw claim uses ``yaw_step`` when present, else ``normal`` (not testable there).
+    """
+    by = {(r['scenario'], r['controller']): r for r in rows}
+    out = []
+    for claim in CLAIMS:
+        scen = claim.scenario
+        if claim.key == 'fig5_yaw' and (scen, subject) not in by:
+            scen = 'normal'
+        out.append(judge(claim, by.get((scen, subject)), by.get((scen, baseline)), names))
     return out
 
 
-def _fmt_rec(row):
+def fmt_recovery(row):
+    """Format a row's recovery time: ``1.23 s``, ``never`` or ``-``."""
     v = row.get('recovery_time')
-    if v is None:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
         return '-'
     return 'never' if math.isinf(v) else f'{v:.2f} s'

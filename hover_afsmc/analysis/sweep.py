@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from hover_afsmc.core.faults import ActuatorFault, FaultMode
-from hover_afsmc.core.metrics import RECOVERY_BAND
+from hover_afsmc.core.metrics import BAND, recovery_from_last, step_windows
+from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.simulator import build, run_loop, simulate
 
 MODES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE}
@@ -123,7 +124,8 @@ def run_batch(base, points, duration, record=False):
     dict of ndarray, one entry per point
         ``dev_rms`` (rad, max over axes, after the onset), ``dev_peak`` (rad),
         ``peak_error`` (rad, |y_d - y| after the onset, max over axes), ``recovery``
-        (s; inf if never back inside the band), ``bounded`` (bool), ``diverged_at`` (s or
+        (s, :func:`~hover_afsmc.core.metrics.recovery_time`; inf if never back inside
+        the band), ``bounded`` (bool), ``diverged_at`` (s or
         NaN); with ``record`` also ``x``, ``u``, ``f`` trajectories of shape (N, B, .).
 
     """
@@ -143,6 +145,10 @@ def run_batch(base, points, duration, record=False):
     onset_k = np.array([int(round(p.onset / dt)) for p in points])
     y_h = healthy.x[:, 0::2]
     n = len(ref)
+    t = np.arange(n) * dt
+    edges = SquareWave(sc.reference).edges(duration)
+    # Step windows after each point's onset: left out of the recovery test (metrics).
+    windows = np.column_stack([step_windows(t, edges, p.onset) for p in points])
     sq = np.zeros((b, 3))
     peak_dev = np.zeros(b)
     peak_err = np.zeros(b)
@@ -161,14 +167,14 @@ def run_batch(base, points, duration, record=False):
         np.maximum(peak_dev, np.where(active, mag, 0.0), out=peak_dev)
         err = np.abs(ref[k] - x[:, 0::2]).max(axis=1)
         np.maximum(peak_err, np.where(active, err, 0.0), out=peak_err)
-        last_out[active & (mag > RECOVERY_BAND)] = k
+        last_out[active & (mag > BAND) & ~windows[k]] = k
 
     _, _, div = run_loop(plant, controller, faults, ref, np.zeros((b, 6)), dt, observe,
                          single=False)
     counted = np.maximum(n - onset_k, 1)
     bounded = div < 0
-    recovery = np.where(last_out < 0, 0.0, (last_out + 1 - onset_k) * dt)
-    recovery = np.where(last_out == n - 1, math.inf, recovery)
+    recovery = np.array([recovery_from_last(t, int(last), p.onset, edges)
+                         for last, p in zip(last_out, points)])
     out = {'dev_rms': np.sqrt(sq / counted[:, None]).max(axis=1), 'dev_peak': peak_dev,
            'peak_error': peak_err, 'recovery': recovery, 'bounded': bounded,
            'diverged_at': np.where(bounded, math.nan, div * dt)}

@@ -7,7 +7,7 @@ import pathlib
 import numpy as np
 
 from hover_afsmc.analysis.plots import plt
-from hover_afsmc.core.metrics import RECOVERY_BAND
+from hover_afsmc.core.metrics import BAND
 
 FIELDS = ('controller', 'actuator', 'mode', 'value', 'onset', 'amplitude', 'bounded',
           'diverged_at', 'dev_rms', 'dev_peak', 'peak_error', 'recovery')
@@ -114,7 +114,7 @@ def difference_maps(rows, out_dir):
 
 def summary(rows, images, options):
     """Markdown: the fault region each controller survives, and where one beats the other."""
-    band = math.degrees(RECOVERY_BAND)
+    band = math.degrees(BAND)
     lines = ['# Fault sweep', '', f'Grid: {options}', '',
              f'"Holds" means the loop stayed bounded and its deviation from the healthy run '
              f'stayed under {band:g} deg RMS after the fault.', '',

@@ -1,19 +1,20 @@
 """Tracking metrics of a run, and of a faulty run against the same controller's healthy run.
 
 All inputs are arrays over steps; angles in rad, forces in N, time in s.  The report
-tables convert to degrees.
+tables convert to degrees.  docs/paper.md ("Metrics") defines each one for users.
 """
 
 import math
 
 import numpy as np
 
-#: Recovery band (rad): after a fault, the run has recovered once the deviation from the
-#: healthy run stays inside +-RECOVERY_BAND on every axis until the end.  0.1 deg is a
-#: twentieth of the 2 deg reference, about the encoder resolution of the Hover.
-RECOVERY_BAND = math.radians(0.1)
+#: The one tolerance band (rad) of every metric and claim: "tracks" is a settled RMS
+#: error below it, "recovered" a deviation from the healthy run back inside it.  0.1 deg
+#: is a twentieth of the 2 deg reference, about the encoder resolution of the Hover.
+BAND = math.radians(0.1)
 
-#: Settling allowance (s) after a reference step, excluded from the "settled" error.
+#: Settling allowance (s) after a reference step, excluded from the "settled" error and
+#: from the recovery test.
 SETTLE_TIME = 1.0
 
 AXES = ('roll', 'pitch', 'yaw')
@@ -61,37 +62,67 @@ def error_stats(t, err, mask=None, dt=None):
 
 def settled_mask(t, edges, settle=SETTLE_TIME):
     """Mask of samples not within ``settle`` s after any reference step in ``edges``."""
-    m = np.ones(len(t), dtype=bool)
+    return ~step_windows(t, edges, None, settle)
+
+
+def step_windows(t, edges, t0=None, settle=SETTLE_TIME):
+    """Mask of samples in [edge, edge + settle) for the edges after ``t0`` (all if None)."""
+    m = np.zeros(len(t), dtype=bool)
     for te in edges:
-        m &= ~((t >= te - 1e-12) & (t < te + settle))
+        if t0 is None or te > t0 + 1e-12:
+            m |= (t >= te - 1e-12) & (t < te + settle - 1e-12)
     return m
 
 
-def recovery_time(t, deviation, t_fault, band=RECOVERY_BAND):
-    """Time after ``t_fault`` until |deviation| stays inside ``band`` on every axis.
+def recovery_time(t, deviation, t_fault, edges=(), band=BAND, settle=SETTLE_TIME):
+    """Time after ``t_fault`` until the deviation from the healthy run is back in the band.
+
+    The samples in the ``settle`` s after each reference step later than the fault are
+    left out: there the faulty run's step transient may differ from the healthy one's
+    (reported as the step-transient peak), which is not the fault's own effect.  If the
+    deviation comes back inside the band within such a window, the step hides when the
+    fault's transient ended: the recovery is put at the end of that window (an upper
+    bound).
 
     Parameters
     ----------
-    t : ndarray (N,)
+    t : ndarray (N,), s
     deviation : ndarray (N, A), rad
     t_fault : float, s
-    band : float, rad
+    edges : sequence of float
+        Reference step times (s).
+    band, settle : float
+        rad, s.
 
     Returns
     -------
     float
-        s; 0 if the deviation never leaves the band; ``inf`` if it is outside the band
-        at the end of the run (never recovered).
+        s; 0 if the deviation never leaves the band outside the windows; ``inf`` if it is
+        outside at the end of the run (never recovered).
 
     """
     after = t >= t_fault - 1e-12
-    outside = np.any(np.abs(deviation) > band, axis=1) & after
-    if not outside.any():
+    windows = step_windows(t, edges, t_fault, settle)
+    outside = np.any(np.abs(deviation) > band, axis=1) & after & ~windows
+    last = int(np.nonzero(outside)[0][-1]) if outside.any() else -1
+    return recovery_from_last(t, last, t_fault, edges, settle)
+
+
+def recovery_from_last(t, last, t_fault, edges=(), settle=SETTLE_TIME):
+    """:func:`recovery_time` from the index of the last sample out of the band (-1: none).
+
+    The index counts only samples after the fault and outside the step windows; a
+    streaming computation (the fault sweep) keeps it instead of the whole deviation.
+    """
+    if last < 0:
         return 0.0
-    last = int(np.nonzero(outside)[0][-1])
     if last == len(t) - 1:
         return math.inf
-    return float(t[last + 1] - t_fault)
+    t_back = float(t[last + 1])
+    for te in edges:
+        if te > t_fault + 1e-12 and te - 1e-12 <= t_back < te + settle - 1e-12:
+            t_back = te + settle
+    return t_back - t_fault
 
 
 def run_metrics(traj, healthy=None, t_fault=None, edges=()):
@@ -105,7 +136,17 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
     t_fault : float, optional
         Fault onset (s); windows "pre" and "post" split there (whole run if None).
     edges : sequence of float
-        Reference step times, for the settled error.
+        Reference step times, for the settled error and the recovery.
+
+    Returns
+    -------
+    dict
+        ``{kind}{stat}_{window}_{axis}`` for kind '' or 'settled_', stat rms/iae/peak,
+        window all/pre/post; ``ref_peak_{axis}`` (max |y_d|); ``effort_rms_*``, ``effort_int_*``; ``force_peak_*`` (max
+        commanded |u|) and ``applied_peak_*`` (max applied |f|); with a healthy run
+        ``dev_{rms,iae,peak}_{axis}`` after the fault, ``dev_fault_peak_*`` (from the fault
+        to the next reference step), ``dev_step_peak_*`` (in the settle windows of later
+        steps) and ``recovery_time`` (:func:`recovery_time`).
 
     """
     t = traj.t
@@ -113,6 +154,8 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
     err = traj.ref - traj.x[:, 0::2]
     out = {'controller': traj.controller, 'scenario': traj.scenario,
            'exit_reason': traj.exit_reason.value, 'duration': float(len(t) * dt)}
+    for axis, v in zip(AXES, np.abs(traj.ref).max(axis=0) if len(t) else [math.nan] * 3):
+        out[f'ref_peak_{axis}'] = float(v)
     windows = {'all': window_mask(t)}
     if t_fault is not None:
         windows['pre'] = window_mask(t, None, t_fault)
@@ -127,17 +170,32 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
         u_rms = np.sqrt(np.mean(traj.u[mask] ** 2)) if mask.any() else math.nan
         out[f'effort_rms_{wname}'] = float(u_rms)
         out[f'effort_int_{wname}'] = float(np.sum(traj.u[mask] ** 2) * dt)
+    for wname, mask in windows.items():
+        out[f'force_peak_{wname}'] = float(np.abs(traj.u[mask]).max()) if mask.any() \
+            else math.nan
+        out[f'applied_peak_{wname}'] = float(np.abs(traj.f[mask]).max()) if mask.any() \
+            else math.nan
     if healthy is not None and t_fault is not None and len(t):
-        # Pair the samples by step (a recorded run may miss some), not by row.
-        k_run = np.rint(t / dt).astype(np.int64)
-        k_h = np.rint(healthy.t / dt).astype(np.int64)
-        common, i_run, i_h = np.intersect1d(k_run, k_h, return_indices=True)
-        dev = traj.x[i_run, 0::2] - healthy.x[i_h, 0::2]
-        tc = common * dt
+        if np.array_equal(t, healthy.t):
+            dev, tc = traj.x[:, 0::2] - healthy.x[:, 0::2], t
+        else:
+            # Pair the samples by step (a recorded run may miss some), not by row.
+            k_run = np.rint(t / dt).astype(np.int64)
+            k_h = np.rint(healthy.t / dt).astype(np.int64)
+            common, i_run, i_h = np.intersect1d(k_run, k_h, return_indices=True)
+            dev = traj.x[i_run, 0::2] - healthy.x[i_h, 0::2]
+            tc = common * dt
         post = window_mask(tc, t_fault, None)
-        stats = error_stats(tc, dev, post, dt)
-        for stat, values in stats.items():
-            for axis, v in zip(AXES, values):
-                out[f'dev_{stat}_{axis}'] = float(v)
-        out['recovery_time'] = recovery_time(tc, dev, t_fault)
+        later = [te for te in edges if te > t_fault + 1e-12]
+        parts = {'': post,
+                 'fault_': post & window_mask(tc, None, later[0] if later else None),
+                 'step_': post & step_windows(tc, edges, t_fault)}
+        for kind, mask in parts.items():
+            stats = error_stats(tc, dev, mask, dt)
+            for stat, values in stats.items():
+                if kind and stat != 'peak':
+                    continue
+                for axis, v in zip(AXES, values):
+                    out[f'dev_{kind}{stat}_{axis}'] = float(v)
+        out['recovery_time'] = recovery_time(tc, dev, t_fault, edges)
     return out

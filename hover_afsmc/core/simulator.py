@@ -35,6 +35,8 @@ class ExitReason(enum.Enum):
 def out_of_bounds(x):
     """Flag where a state (..., 6) is non-finite or beyond the divergence bounds."""
     x = np.asarray(x)
+    if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
+        return np.zeros(x.shape[:-1], dtype=bool)
     bad = ~np.isfinite(x).all(axis=-1)
     with np.errstate(invalid='ignore'):
         bad |= (np.abs(x[..., 0::2]) > ANGLE_BOUND).any(axis=-1)
@@ -104,8 +106,8 @@ def run_loop(plant, controller, faults, ref_table, x0, dt, observer=None, single
     controller : Controller
         Already reset for the batch shape of ``x0``.
     faults : FaultModel
-    ref_table : ndarray, shape (N, 3)
-        y_d per step (rad); the rates are zero (square waves).
+    ref_table : ndarray, shape (N, 3) or (N, B, 3)
+        y_d per step (rad), shared or per batch member; the rates are zero (square waves).
     x0 : ndarray, shape (6,) or (B, 6)
     dt : float
     observer : callable, optional
@@ -125,7 +127,7 @@ def run_loop(plant, controller, faults, ref_table, x0, dt, observer=None, single
 
     """
     x = np.array(x0, dtype=float)
-    zero3 = np.zeros(3)
+    zero3 = np.zeros(np.shape(ref_table)[1:])
     f_prev = np.zeros(x.shape[:-1] + (4,))
     diverged_at = np.full(x.shape[:-1], -1, dtype=np.int64)
     n = len(ref_table)
@@ -198,3 +200,99 @@ def simulate(scenario, controller_name, x0=None):
     t = np.arange(steps) * scenario.sim.dt
     return Trajectory(t, xs[:steps], ref_table[:steps], us[:steps], fs[:steps], reason,
                       controller_name, scenario.name)
+
+
+class ControllerStack:
+    """Several controllers side by side on one batch: controller j drives rows slices[j].
+
+    Parameters
+    ----------
+    controllers : sequence of (Controller, int)
+        Each controller with the number of batch rows it drives, in row order; each is
+        reset to its own batch shape.
+
+    """
+
+    def __init__(self, controllers):
+        self.slices = []
+        self.controllers = []
+        start = 0
+        for ctrl, n in controllers:
+            ctrl.reset((n,))
+            self.controllers.append(ctrl)
+            self.slices.append(slice(start, start + n))
+            start += n
+        self.size = start
+
+    def compute(self, x, y_d, dy_d):
+        """Rotor forces (B, 4) from states (B, 6) and references (B, 3) or (3,)."""
+        out = np.empty(x.shape[:-1] + (4,))
+        per_row = np.ndim(y_d) == 2
+        for sl, ctrl in zip(self.slices, self.controllers):
+            out[sl] = ctrl.compute(x[sl], y_d[sl] if per_row else y_d, dy_d[sl]
+                                   if np.ndim(dy_d) == 2 else dy_d)
+        return out
+
+
+def simulate_many(runs):
+    """Simulate many runs at once on the batched path; they must share plant and timing.
+
+    Parameters
+    ----------
+    runs : sequence of (Scenario, str) or (Scenario, str, dataclass)
+        A scenario and a controller name, optionally with the design parameters to use
+        instead of the scenario's.  Runs with the same controller and design share one
+        controller object over their rows; references and faults are per run.
+
+    Returns
+    -------
+    list of Trajectory
+        One per run, in order; a diverged run ends at the step it diverged, as with
+        :func:`simulate`.
+
+    Notes
+    -----
+    The batched plant step performs the same operations as the single one; a batch run
+    agrees with :func:`simulate` to rounding (test_fault_sweep.py).
+
+    """
+    runs = [(r[0], r[1], r[2] if len(r) > 2 else r[0].controller_params(r[1])) for r in runs]
+    first = runs[0][0]
+    for sc, _, _ in runs:
+        if sc.plant != first.plant or sc.sim != first.sim:
+            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in plant '
+                             'or timing; run them in separate batches')
+    dt, n = first.sim.dt, first.sim.steps
+    groups = {}
+    for i, (_, name, design) in enumerate(runs):
+        groups.setdefault((name, design), []).append(i)
+    order = [i for idx in groups.values() for i in idx]
+    stack = ControllerStack([(make_controller(name, first.plant, dt, design), len(idx))
+                             for (name, design), idx in groups.items()])
+    b = len(order)
+    tables = {}
+    ref = np.empty((n, b, 3))
+    faults = FaultModel((b,))
+    for row, i in enumerate(order):
+        sc = runs[i][0]
+        if sc.reference not in tables:
+            tables[sc.reference] = SquareWave(sc.reference).table(n, dt)
+        ref[:, row] = tables[sc.reference]
+        for fault in sc.faults:
+            faults.schedule(fault, (row,))
+    plant = HoverPlant(first.plant)
+    xs, us, fs = np.empty((n, b, 6)), np.empty((n, b, 4)), np.empty((n, b, 4))
+
+    def record(k, x, u, f):
+        xs[k], us[k], fs[k] = x, u, f
+
+    _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, record,
+                         single=False)
+    out = [None] * len(runs)
+    for row, i in enumerate(order):
+        sc, name, _ = runs[i]
+        steps = n if div[row] < 0 else int(div[row]) + 1
+        reason = ExitReason.COMPLETED if div[row] < 0 else ExitReason.DIVERGED
+        out[i] = Trajectory(np.arange(steps) * dt, xs[:steps, row], ref[:steps, row],
+                            us[:steps, row], fs[:steps, row], reason, name, sc.name)
+    return out

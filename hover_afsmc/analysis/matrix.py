@@ -1,0 +1,268 @@
+"""The interpretation matrix: readings of the paper by fault sizes, on the offline simulator.
+
+The paper leaves open choices that change its results (docs/paper.md): the units of the
+LQR output, the plant constants, the surface form and the update order of the AFSMC, the
+fault sizes lambda and u_bar.  A :class:`Reading` fixes the first four; a
+:class:`Variant` fixes a scenario and its fault size.  :func:`run_matrix` simulates every
+design needed on every variant, as a few batches of :func:`simulate_many`, and judges each
+claim under each reading and variant with :func:`~hover_afsmc.analysis.claims.judge`.
+"""
+
+from dataclasses import dataclass, replace
+import math
+import time
+from typing import Optional, Tuple
+
+from hover_afsmc.analysis.claims import CLAIMS, judge
+from hover_afsmc.core.faults import FaultMode
+from hover_afsmc.core.metrics import run_metrics
+from hover_afsmc.core.params import PLANT_PRESETS
+from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.simulator import simulate_many
+
+#: The ``value`` of a lock-in-place variant that holds the force applied at the fault.
+HELD = math.inf
+
+
+@dataclass(frozen=True)
+class Design:
+    """A registered controller with design overrides; ``label`` names it in tables."""
+
+    label: str
+    controller: str
+    overrides: Tuple[Tuple[str, object], ...] = ()
+
+    def params(self, scenario):
+        """Return the design dataclass: the scenario's, with the overrides applied."""
+        return replace(scenario.controller_params(self.controller), **dict(self.overrides))
+
+
+AFSMC = Design('AFSMC', 'afsmc')
+AFSMC_LITERAL = Design('AFSMC s=e+k de', 'afsmc', (('surface', 'e_plus_k_de'),))
+AFSMC_AFTER = Design('AFSMC after', 'afsmc', (('update', 'after_output'),))
+AFSMC_LITERAL_AFTER = Design('AFSMC s=e+k de, after', 'afsmc',
+                             (('surface', 'e_plus_k_de'), ('update', 'after_output')))
+AFSMC_NO_AW = Design('AFSMC no anti-windup', 'afsmc', (('anti_windup', False),))
+LQR = Design('LQR (44)', 'lqr')
+LQR_VOLTS = Design('LQR (44) volts', 'lqr', (('output', 'volts'),))
+LQR_PLANT = Design('LQR re-designed', 'lqr', (('gain', 'plant'),))
+LQI = Design('LQI', 'lqi')
+LQI_NO_AW = Design('LQI no anti-windup', 'lqi', (('anti_windup', False),))
+
+#: The comparison designs: the paper's LQR and the two fair baselines.
+BASELINES = (LQR, LQR_PLANT, LQI)
+
+#: The designs run on ``lip_u2_limited`` (one-sided input limit): anti-windup on and off.
+LIMITED_DESIGNS = (AFSMC, AFSMC_NO_AW, LQR, LQI, LQI_NO_AW)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the paper: plant constants and the two controllers as read."""
+
+    key: str
+    text: str
+    plant: str
+    afsmc: Design
+    lqr: Design
+    consistent: str
+
+
+READINGS = (
+    Reading('R1', 'default: LQR output in N, `paper` plant, s = de + k e, update before output',
+            'paper', AFSMC, LQR,
+            'no: (44) is designed in volts; on forces the loop gain is 8.4x (roll, pitch) '
+            'and 278x (yaw) its design'),
+    Reading('R2', 'LQR output in volts (K_f, K_t), `paper` plant', 'paper', AFSMC, LQR_VOLTS,
+            "no: needs the yaw ratio K_t/K_f = 0.030 m of the LQR's own model; the plant's "
+            'C_D/K_p is 1 m'),
+    Reading('R3', 'LQR output in N, `quanser` plant', 'quanser', AFSMC, LQR,
+            'no: as R1, the gain is 8.4x and 278x its design'),
+    Reading('R4', 'LQR output in volts, `quanser` plant', 'quanser', AFSMC, LQR_VOLTS,
+            'yes: the LQR runs at its design gain, forces = K_f V, yaw ratio K_t/K_f'),
+    Reading('R5', 'AFSMC s = e + k de as printed in (23)', 'paper', AFSMC_LITERAL, LQR,
+            'as R1; the surface has a 10 s time constant'),
+    Reading('R6', 'AFSMC update after the output (31)-(32) as printed', 'paper', AFSMC_AFTER,
+            LQR, 'as R1'),
+    Reading('R7', 'both: s = e + k de and update after the output', 'paper',
+            AFSMC_LITERAL_AFTER, LQR, 'as R1; the sampled yaw loop is unstable (|z| = 1.08)'),
+)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A scenario and its fault size: lambda (loss of effectiveness), u_bar in N or
+    :data:`HELD` (lock-in-place), None (healthy, or the scenario file's own value)."""
+
+    scenario: str
+    value: Optional[float] = None
+
+    @property
+    def label(self):
+        """Return e.g. ``loe_u2 lambda=0.25``, ``lip_u2 u=held``, ``normal``."""
+        if self.value is None:
+            return self.scenario
+        if self.scenario.startswith('lip'):
+            return f'{self.scenario} u={"held" if self.value == HELD else f"{self.value:g}"}'
+        return f'{self.scenario} lambda={self.value:g}'
+
+    def short(self):
+        """Return the value alone: ``0.25``, ``held``, ``+0.5``."""
+        if self.value is None:
+            return ''
+        if self.value == HELD:
+            return 'held'
+        return f'{self.value:+g}' if self.scenario.startswith('lip') else f'{self.value:g}'
+
+
+LAMBDAS = (0.1, 0.25, 0.5, 0.75)
+STUCK = (HELD, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
+VARIANTS = ((Variant('normal'), Variant('yaw_step'))
+            + tuple(Variant('loe_u2', v) for v in LAMBDAS)
+            + tuple(Variant('lip_u2', v) for v in STUCK)
+            + tuple(Variant('loe_u1', v) for v in LAMBDAS))
+
+
+def default_variant(scenario_name):
+    """Return the :class:`Variant` of a shipped scenario file with its own fault size."""
+    sc = load_scenario(scenario_name)
+    if not sc.faults:
+        return Variant(scenario_name)
+    (f,) = sc.faults
+    if f.mode is FaultMode.LOCK_IN_PLACE:
+        return Variant(scenario_name, HELD if f.stuck_at is None else f.stuck_at)
+    return Variant(scenario_name, f.effectiveness)
+
+
+def with_preset(plant_params, current, preset):
+    """Return ``plant_params`` with the constants in which preset ``current`` and
+    ``preset`` differ taken from ``preset`` (overrides such as the input limit stay)."""
+    a, b = PLANT_PRESETS[current], PLANT_PRESETS[preset]
+    return replace(plant_params, **{f: getattr(b, f) for f in vars(a)
+                                    if getattr(a, f) != getattr(b, f)})
+
+
+def variant_scenario(variant, plant='paper', _cache={}):
+    """Return the Scenario of ``variant`` on the plant preset ``plant``."""
+    if variant.scenario not in _cache:
+        _cache[variant.scenario] = load_scenario(variant.scenario)
+    sc = _cache[variant.scenario]
+    if sc.plant_set != plant:
+        sc = replace(sc, plant_set=plant, plant=with_preset(sc.plant, sc.plant_set, plant))
+    if variant.value is not None:
+        (f,) = sc.faults
+        if f.mode is FaultMode.LOCK_IN_PLACE:
+            f = replace(f, stuck_at=None if variant.value == HELD else variant.value)
+        else:
+            f = replace(f, effectiveness=variant.value)
+        sc = replace(sc, faults=(f,))
+    return replace(sc, name=variant.label)
+
+
+@dataclass
+class MatrixResult:
+    """Metrics rows by (plant, design label, variant label), and what it took."""
+
+    rows: dict
+    trajectories: dict
+    runs: int = 0
+    seconds: float = 0.0
+
+    def row(self, plant, design, variant):
+        """Return the metrics row of one run, or None."""
+        return self.rows.get((plant, design.label, variant.label))
+
+    def verdict(self, claim, reading_or_pair, variant):
+        """Judge ``claim`` on ``variant`` under a Reading, or a (plant, subject, baseline)."""
+        if isinstance(reading_or_pair, Reading):
+            plant, subj, base = (reading_or_pair.plant, reading_or_pair.afsmc,
+                                 reading_or_pair.lqr)
+        else:
+            plant, subj, base = reading_or_pair
+        return judge(claim, self.row(plant, subj, variant), self.row(plant, base, variant),
+                     (subj.label, base.label))
+
+
+def run_designs(pairs, plant, keep=(), result=None):
+    """Simulate (design, scenario) pairs as one batch and add their metrics rows.
+
+    A faulty scenario is compared with the same design on its healthy twin (the
+    ``normal`` variant, or the scenario without faults), which is added to the batch when
+    it is not among ``pairs``.  ``keep``: (design label, scenario name) pairs whose
+    trajectories are kept.
+    """
+    result = result or MatrixResult({}, {})
+    pairs = list(pairs)
+    have = {(d.label, sc.name) for d, sc in pairs}
+    for d, sc in list(pairs):
+        healthy = _healthy_twin(sc)
+        if healthy is not None and (d.label, healthy.name) not in have:
+            pairs.append((d, healthy))
+            have.add((d.label, healthy.name))
+    runs = [(sc, d.controller, d.params(sc), d) for d, sc in pairs]
+    trajs = simulate_many([r[:3] for r in runs])
+    by = {(d.label, sc.name): tr for (sc, _, _, d), tr in zip(runs, trajs)}
+    for (sc, _, _, d), tr in zip(runs, trajs):
+        twin = _healthy_twin(sc)
+        healthy = by[(d.label, twin.name)] if twin is not None else None
+        edges = SquareWave(sc.reference).edges(sc.sim.duration)
+        row = run_metrics(tr, healthy, sc.fault_time, edges)
+        row['design'] = d.label
+        result.rows[(plant, d.label, sc.name)] = row
+        if (d.label, sc.name) in keep:
+            result.trajectories[(plant, d.label, sc.name)] = tr
+    result.runs += len(runs)
+    return result
+
+
+def _healthy_twin(sc):
+    """The healthy run a faulty variant is compared with: its scenario without faults."""
+    if not sc.faults:
+        return None
+    base = sc.name.split(' ')[0]
+    if base in ('loe_u2', 'lip_u2', 'loe_u1'):
+        return replace(variant_scenario(Variant('normal'), sc.plant_set), plant=sc.plant)
+    return replace(sc.healthy(), name=f'{base}_healthy')
+
+
+def run_matrix(progress=None, keep=()):
+    """Run the matrix: every reading's designs and the baselines, one batch per plant.
+
+    The designs of the default reading, the baselines and the LQR readings run on every
+    variant; the other AFSMC readings on the scenario files' own fault sizes.  About 200
+    runs of 30 s; about half a minute on one core.
+    """
+    t0 = time.perf_counter()
+    result = MatrixResult({}, {})
+    own = [default_variant(name) for name in ('normal', 'yaw_step', 'loe_u2', 'lip_u2',
+                                              'loe_u1')]
+    plan = {}
+    for r in READINGS:
+        for d in (r.afsmc, r.lqr):
+            full = d in (AFSMC,) or d.controller != 'afsmc'
+            plan.setdefault(r.plant, {}).setdefault(d, VARIANTS if full else own)
+    for d in BASELINES:
+        plan['paper'].setdefault(d, VARIANTS)
+    for plant, designs in plan.items():
+        if progress:
+            progress(f'matrix: {plant} plant, {", ".join(d.label for d in designs)}')
+        run_designs([(d, variant_scenario(v, plant)) for d, vs in designs.items() for v in vs],
+                    plant, keep, result)
+    limited = load_scenario('lip_u2_limited')
+    if progress:
+        progress('matrix: lip_u2_limited')
+    run_designs([(d, limited) for d in LIMITED_DESIGNS], 'limited', keep, result)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def claim_variants(claim):
+    """Return the variants of :data:`VARIANTS` that test ``claim``."""
+    return [v for v in VARIANTS if v.scenario == claim.scenario]
+
+
+__all__ = ['AFSMC', 'BASELINES', 'CLAIMS', 'Design', 'HELD', 'LQI', 'LQR', 'LQR_PLANT',
+           'LQR_VOLTS', 'MatrixResult', 'READINGS', 'Reading', 'VARIANTS', 'Variant',
+           'claim_variants', 'default_variant', 'run_designs', 'run_matrix',
+           'variant_scenario']
