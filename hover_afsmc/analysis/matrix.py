@@ -9,6 +9,7 @@ claim under each reading and variant with :func:`~hover_afsmc.analysis.claims.ju
 """
 
 from dataclasses import dataclass, replace
+import functools
 import math
 import time
 from typing import Optional, Tuple
@@ -113,7 +114,9 @@ class Variant:
             return ''
         if self.value == HELD:
             return 'held'
-        return f'{self.value:+g}' if self.scenario.startswith('lip') else f'{self.value:g}'
+        if self.scenario.startswith('lip') and self.value != 0.0:
+            return f'{self.value:+g}'
+        return f'{self.value:g}'
 
 
 LAMBDAS = (0.1, 0.25, 0.5, 0.75)
@@ -124,6 +127,7 @@ VARIANTS = ((Variant('normal'), Variant('yaw_step'))
             + tuple(Variant('loe_u1', v) for v in LAMBDAS))
 
 
+@functools.lru_cache(maxsize=None)
 def default_variant(scenario_name):
     """Return the :class:`Variant` of a shipped scenario file with its own fault size."""
     sc = load_scenario(scenario_name)

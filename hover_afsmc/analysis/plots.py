@@ -6,8 +6,9 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 
-COLOURS = {'afsmc': '#d62728', 'lqr': '#1f77b4'}
-LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR'}
+COLOURS = {'afsmc': '#d62728', 'lqr': '#1f77b4', 'lqi': '#2ca02c', 'LQR re-designed': '#9467bd',
+           'LQI': '#2ca02c', 'AFSMC': '#d62728', 'LQR (44)': '#1f77b4'}
+LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR', 'lqi': 'LQI'}
 AXES = ('roll', 'pitch', 'yaw')
 
 
@@ -62,6 +63,40 @@ def forces_figure(tr, path, title, fault_time=None):
     axes[0].legend(loc='upper right', fontsize=8)
     axes[-1].set_xlabel('time (s)')
     fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def peak_forces_figure(groups, path, title):
+    """Grouped bars of the largest commanded and applied rotor force per run.
+
+    Parameters
+    ----------
+    groups : dict
+        scenario -> {controller label: (commanded peak, applied peak)} (N).
+    path : path
+        PNG to write.
+
+    """
+    scen = list(groups)
+    names = list(dict.fromkeys(n for g in groups.values() for n in g))
+    width = 0.8 / max(len(names), 1)
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(scen) + 2), 4.0))
+    for j, name in enumerate(names):
+        xs = [i + (j - (len(names) - 1) / 2) * width for i in range(len(scen))]
+        cmd = [groups[s].get(name, (math.nan, math.nan))[0] for s in scen]
+        app = [groups[s].get(name, (math.nan, math.nan))[1] for s in scen]
+        colour = COLOURS.get(name)
+        ax.bar(xs, cmd, width * 0.95, color=colour, alpha=0.35,
+               label=f'{LABELS.get(name, name)} commanded')
+        ax.bar(xs, app, width * 0.55, color=colour, label=f'{LABELS.get(name, name)} applied')
+    ax.set_xticks(range(len(scen)))
+    ax.set_xticklabels(scen, rotation=20, ha='right', fontsize=8)
+    ax.set_ylabel('peak |F_i| (N)')
+    ax.grid(alpha=0.3, axis='y')
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

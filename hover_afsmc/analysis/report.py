@@ -1,79 +1,345 @@
-"""The comparison of runs: metrics table, figures and the paper's claims, as Markdown."""
+"""The comparison of runs as one Markdown report: verdicts, matrix, linear analysis, figures.
 
+Order: the verdict of each claim of the paper and the conditions under which it flips;
+the interpretation matrix; the linear analysis; the fair baselines and the input limit;
+the figures; the metrics of the recorded runs.  The recorded runs (bags) give the
+verdicts where they cover a claim's scenario; the parts that need many runs come from the
+offline simulator, which computes what the lockstep graph computes.
+"""
+
+import math
 import pathlib
+import time
 
-from hover_afsmc.analysis.claims import evaluate, TRACK_BAND
-from hover_afsmc.analysis.plots import attitude_figure, forces_figure
+from hover_afsmc.analysis import matrix as mx
+from hover_afsmc.analysis.claims import CLAIMS, fmt_recovery, judge, NOT_TESTABLE, SUPPORTED
+from hover_afsmc.analysis.claims import worst
+from hover_afsmc.analysis.linear_table import linear_rows, markdown as linear_markdown
+from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
-from hover_afsmc.core.metrics import run_metrics
+from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.simulator import simulate
 
-FIGURE_OF = {'normal': 5, 'loe_u2': 6, 'lip_u2': 7, 'loe_u1': 8}
-ORDER = ('normal', 'loe_u2', 'lip_u2', 'loe_u1')
+FIGURE_OF = {'normal': 5, 'yaw_step': 5, 'loe_u2': 6, 'lip_u2': 7, 'lip_u2_hold': 7,
+             'lip_u2_limited': 7, 'loe_u1': 8}
+ORDER = ('normal', 'yaw_step', 'loe_u2', 'lip_u2', 'lip_u2_hold', 'loe_u1', 'lip_u2_limited')
+SYMBOL = {SUPPORTED: '✓', 'not supported': '✗', NOT_TESTABLE: '–'}
+SCENARIO_LABELS = {'normal': 'normal', 'yaw_step': 'yaw_step'}
 
 
-def _edges(scenario_name, duration):
+def _scenario(name):
     try:
-        sc = load_scenario(scenario_name)
-    except Exception:   # noqa: B902 - a user's scenario file may be gone; no edges then
-        return []
-    return SquareWave(sc.reference).edges(duration)
+        return load_scenario(name)
+    except Exception:   # noqa: B902 - a user's scenario file may be gone
+        return None
 
 
-def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source=''):
-    """Write metrics.md, metrics.csv, the figures and report.md; return (rows, verdicts).
+def _deg(v):
+    return '-' if v is None or (isinstance(v, float) and math.isnan(v)) \
+        else f'{math.degrees(v):.3f}'
+
+
+def bag_rows(runs, offline=True):
+    """Metrics rows of recorded runs; a faulty run is compared with its healthy twin.
+
+    The twin is the same controller's ``normal`` run when the scenario shares its plant
+    and reference, else the healthy version of the scenario simulated offline.
+    """
+    normal = _scenario('normal')
+    healthy = {r.controller: r.trajectory for r in runs if r.scenario == 'normal'}
+    rows = []
+    for r in runs:
+        sc = _scenario(r.scenario)
+        edges = SquareWave(sc.reference).edges(float(r.trajectory.t[-1])) if sc else []
+        twin = None
+        if r.fault_time is not None:
+            if sc is not None and normal is not None and sc.plant == normal.plant \
+                    and sc.reference == normal.reference:
+                twin = healthy.get(r.controller)
+            elif sc is not None and offline and r.controller in ('afsmc', 'lqr', 'lqi'):
+                twin = simulate(sc.healthy(), r.controller)
+        m = run_metrics(r.trajectory, twin, r.fault_time, edges)
+        m['scenario'] = r.scenario
+        m['full'] = sc is not None and len(r.trajectory.t) >= sc.sim.steps
+        rows.append(m)
+    return rows
+
+
+def main_verdicts(rows, result):
+    """Verdict of each claim: from full-length bags when they have its scenario, else from
+    the offline runs of the default reading (R1) at the scenario file's fault size."""
+    by = {(r['scenario'], r['controller']): r for r in rows if r.get('full')}
+    out = []
+    r1 = mx.READINGS[0]
+    for claim in CLAIMS:
+        a, q = by.get((claim.scenario, 'afsmc')), by.get((claim.scenario, 'lqr'))
+        if a and q:
+            v = judge(claim, a, q)
+            v.source = 'bags'
+        elif result is not None:
+            v = result.verdict(claim, r1, mx.default_variant(claim.scenario))
+            v.source = 'offline'
+        else:
+            v = judge(claim, None, None)
+        out.append(v)
+    return out
+
+
+def flip_conditions(claim, verdict, result):
+    """Where the verdict differs: fault sizes (R1), other readings, the fair baselines."""
+    if result is None:
+        return ''
+    r1 = mx.READINGS[0]
+    own = mx.default_variant(claim.scenario)
+    flips = {}
+
+    def add(text, v):
+        flips.setdefault(v.verdict, []).append(text)
+
+    variants = mx.claim_variants(claim)
+    if len(variants) > 1:
+        sym = 'ū₂' if claim.scenario.startswith('lip') else 'λ'
+        unit = ' N' if sym == 'ū₂' else ''
+        changed = {}
+        for var in variants:
+            v = result.verdict(claim, r1, var)
+            if v.verdict != verdict.verdict:
+                changed.setdefault(v.verdict, []).append(var.short())
+        for kind, vals in changed.items():
+            flips.setdefault(kind, []).append(f'{sym} = {", ".join(vals)}{unit}')
+    for reading in mx.READINGS[1:]:
+        v = result.verdict(claim, reading, own)
+        if v.verdict != verdict.verdict:
+            add(reading.key, v)
+    for base in (mx.LQR_PLANT, mx.LQI):
+        v = result.verdict(claim, ('paper', mx.AFSMC, base), own)
+        if v.verdict != verdict.verdict:
+            add(f'against the {base.label}', v)
+    parts = [f'**{kind}** with {"; ".join(items)}' for kind, items in flips.items()]
+    text = '; '.join(parts) if parts else 'holds under every fault size, reading and baseline'
+    if claim.key == 'fig5_yaw':
+        text = ('not testable with the paper\'s 0° yaw reference (normal: ψ ≡ 0 for both); '
+                + text)
+    return text
+
+
+def verdict_table(verdicts):
+    """The first table of the report."""
+    lines = ['| figure | claim | verdict | numbers | flips to | from |',
+             '|---|---|---|---|---|---|']
+    for v in verdicts:
+        lines.append(f'| {v.figure} | {v.claim.text} | **{v.verdict}** | {v.evidence} '
+                     f'| {v.conditions} | {v.source} |')
+    return '\n'.join(lines)
+
+
+def _cell(result, claim, pair, default):
+    """Symbols over the variants of ``claim``, then subject/baseline at the file's size."""
+    syms = []
+    for var in mx.claim_variants(claim):
+        key = (pair[0], pair[1].label, var.label)
+        if key not in result.rows:
+            syms.append('·')
+            continue
+        syms.append(SYMBOL.get(result.verdict(claim, pair, var).verdict, '?'))
+    v = result.verdict(claim, pair, default)
+    nums = v.numbers
+    num = []
+    for side, design in (('subject', pair[1]), ('baseline', pair[2])):
+        row = result.row(pair[0], design, default)
+        num.append('div.' if row is not None and row['exit_reason'] != 'completed'
+                   else _deg(nums.get(side)))
+    tail = f' {num[0]}/{num[1]}' if nums else ''
+    return ''.join(syms) + tail, v.verdict == SUPPORTED
+
+
+def matrix_table(result):
+    """The interpretation matrix in Markdown, with the figures each reading reproduces."""
+    head = ['reading', 'self-consistent']
+    for c in CLAIMS:
+        vs = mx.claim_variants(c)
+        if len(vs) > 1:
+            sym = 'ū₂' if c.scenario.startswith('lip') else 'λ'
+            head.append(f'{c.figure} ({sym} = {" ".join(v.short() for v in vs)})')
+        else:
+            head.append(f'{c.figure} {"yaw" if c.key == "fig5_yaw" else "tracking"}')
+    head.append('reproduces')
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    pairs = [(r.key + ': ' + r.text, r.consistent, (r.plant, r.afsmc, r.lqr))
+             for r in mx.READINGS]
+    pairs += [(f'R1 against the {b.label}', 'yes: designed on the plant it drives',
+               ('paper', mx.AFSMC, b)) for b in (mx.LQR_PLANT, mx.LQI)]
+    for label, consistent, pair in pairs:
+        cells, ok = [], {}
+        for c in CLAIMS:
+            text, good = _cell(result, c, pair, mx.default_variant(c.scenario))
+            cells.append(text)
+            ok.setdefault(c.figure, []).append(good)
+        figs = [f.split()[-1] for f, goods in ok.items() if all(goods)]
+        lines.append(f'| {label} | {consistent} | ' + ' | '.join(cells)
+                     + f' | {", ".join(figs) or "none"} |')
+    return '\n'.join(lines)
+
+
+def baselines_table(result):
+    """AFSMC beside the paper's LQR and the two fair baselines, on the default variants."""
+    designs = (mx.AFSMC, mx.LQR, mx.LQR_PLANT, mx.LQI)
+    variants = [mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
+                mx.Variant('lip_u2', mx.HELD), mx.default_variant('lip_u2'),
+                mx.Variant('lip_u2', -0.5), mx.default_variant('loe_u1')]
+    lines = ['| run | ' + ' | '.join(d.label for d in designs) + ' |',
+             '|---|' + '---|' * len(designs)]
+    for var in variants:
+        cells = []
+        for d in designs:
+            row = result.row('paper', d, var)
+            cells.append(_summary(row, var.value is not None))
+        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+    lim = load_scenario('lip_u2_limited')
+    lines += ['', f'**Input limit (13) as one-sided thrust** ({lim.description}): the same '
+              'numbers, and the largest commanded force.', '',
+              '| design | settled RMS / peak dev. / peak force (N) | largest commanded force '
+              '(N) | recovery |', '|---|---|---|---|']
+    for d in mx.LIMITED_DESIGNS:
+        row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
+        rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
+        lines.append(f'| {d.label} | {_summary(row, True)} | '
+                     f'{row["force_peak_all"]:.2f} | {rec} |')
+    return '\n'.join(lines)
+
+
+def _summary(row, faulty):
+    if row is None:
+        return '-'
+    if row['exit_reason'] != 'completed':
+        return 'diverged'
+    s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
+    p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
+    return f'{_deg(s)} / {_deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
+
+
+def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source='', offline=True,
+            progress=None):
+    """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
     ----------
     runs : list
         Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
         (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
+    offline : bool
+        Also compute the offline parts: the matrix, the flip conditions, the baselines
+        and the linear analysis (about half a minute).
 
     """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    healthy = {r.controller: r.trajectory for r in runs if r.scenario == 'normal'}
-    rows = []
     key = {s: i for i, s in enumerate(ORDER)}
     runs = sorted(runs, key=lambda r: (key.get(r.scenario, 99), r.scenario, r.controller))
-    for r in runs:
-        t_fault = r.fault_time if r.fault_time is not None else (
-            10.0 if r.scenario == 'normal' else None)
-        duration = float(r.trajectory.t[-1]) if len(r.trajectory.t) else 0.0
-        m = run_metrics(r.trajectory, healthy.get(r.controller) if r.scenario != 'normal'
-                        else None, t_fault, _edges(r.scenario, duration))
-        m['scenario'] = r.scenario
-        rows.append(m)
+    rows = bag_rows(runs, offline)
     table = markdown_table(rows)
     (out / 'metrics.md').write_text(table + '\n')
     write_csv(rows, out / 'metrics.csv')
-    images = []
-    for scen in dict.fromkeys(r.scenario for r in runs):
-        group = {r.controller: r.trajectory for r in runs if r.scenario == scen}
-        fault = next((r.fault_time for r in runs if r.scenario == scen), None)
-        fig = FIGURE_OF.get(scen)
-        name = f'attitude_{scen}.png'
-        attitude_figure(group, out / name, f'{scen}' + (f' (paper Fig. {fig})' if fig else ''),
-                        fault)
-        images.append((f'{scen}: roll, pitch and yaw', name))
-        for c, tr in sorted(group.items()):
-            fname = f'forces_{scen}_{c}.png'
-            forces_figure(tr, out / fname, f'{scen} / {c}: rotor forces', fault)
-            images.append((f'{scen} / {c}: rotor forces commanded and applied', fname))
-    verdicts = evaluate(rows)
+    result, t0 = None, time.process_time()
+    if offline:
+        keep = {(d.label, 'yaw_step') for d in (mx.AFSMC, mx.LQR)}
+        result = mx.run_matrix(progress, keep)
+    verdicts = main_verdicts(rows, result)
+    for v in verdicts:
+        v.conditions = flip_conditions(v.claim, v, result)
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']
-    lines += ["## The paper's claims", '',
-              f'Thresholds: tracking means a settled RMS error below {TRACK_BAND * 57.29578:.1f}'
-              ' deg (1 s after each reference step left out); obvious errors mean at '
-              'least that and twice the AFSMC error.', '',
-              '| figure | claim | verdict | numbers |', '|---|---|---|---|']
-    for v in verdicts:
-        lines.append(f'| {v.figure} | {v.claim} | **{v.verdict}** | {v.evidence} |')
-    lines += ['', '## Metrics (angles in degrees)', '', table, '', '## Figures', '']
-    for caption, name in images:
+    lines += ["## 1. The paper's claims", '',
+              f'A controller *tracks* when its settled RMS error (worst axis; {SETTLE_TIME:g} s '
+              f'after each reference step left out) is below {math.degrees(BAND):.1f}°; the '
+              'LQR *falls with obvious tracking errors* when its settled RMS is at least that '
+              "and more than twice the AFSMC's.  Peaks are the largest deviation from the same "
+              "controller's healthy run after the fault (a fault claim) or the largest settled "
+              'error (a healthy claim).  Angles in degrees; "flips to" lists the conditions of '
+              'the matrix below under which the verdict changes.', '',
+              verdict_table(verdicts), '']
+    if result is not None:
+        lines += ['## 2. Interpretation matrix', '',
+                  f'{result.runs} runs of 30 s on the offline simulator, which computes what '
+                  'the lockstep ROS graph computes (a single run equals the graph to the last '
+                  f'bit; these batched runs agree to rounding), in '
+                  f'{time.process_time() - t0:.0f} s of CPU.  Each cell: the verdict at each '
+                  'fault size (✓ supported, ✗ not supported, · not run), then the AFSMC and '
+                  'baseline settled RMS (deg) at the scenario file\'s size (λ = 0.5, ū₂ = '
+                  '+0.5 N).  "reproduces": the figures all of whose claims hold there.', '',
+                  matrix_table(result), '',
+                  '## 3. Linear analysis at rest', '',
+                  'Loop gain: the plant\'s angular acceleration per unit of controller output '
+                  'against the model the controller was designed on (Quanser\'s voltage model '
+                  'for (44); the plant itself for the re-designed LQR and the LQI).  '
+                  'Yaw/pitch coupling: yaw acceleration per pitch acceleration for a pitch '
+                  'command (the poles do not show it: the two couplings of a fault scale by '
+                  'C_D/K_p and its inverse, and only their product moves a pole).  AFSMC: its '
+                  'PID equivalent at θ̂ = 0 (K_p N/rad, K_i N/(rad s), K_d N s/rad).  max '
+                  'abs(z): the sampled loop that runs, 1 ms, the controller\'s own '
+                  'linearization.', '', linear_markdown(linear_rows()), '',
+                  '## 4. Fair baselines', '',
+                  'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '
+                  'run (healthy: the settled peak error), its axis / largest applied rotor '
+                  'force (N).  LQR re-designed: the Q, R of (44) solved on the plant it drives. '
+                  " LQI: integral action, designed on the plant, with the AFSMC's small-signal "
+                  'poles (matched bandwidth).', '', baselines_table(result), '']
+    lines += ['## 5. Figures', '']
+    for caption, name in _figures(runs, rows, result, out):
         lines += [f'### {caption}', '', f'![{caption}]({name})', '']
+    lines += ['## 6. Metrics of the recorded runs', '', table, '',
+              'Definitions: docs/paper.md ("Metrics").', '']
     (out / 'report.md').write_text('\n'.join(lines))
     return rows, verdicts
+
+
+def _figures(runs, rows, result, out):
+    images = []
+    groups = {}
+    for r in runs:
+        groups.setdefault(r.scenario, {})[r.controller] = r
+    if result is not None and 'yaw_step' not in groups:
+        for d in (mx.AFSMC, mx.LQR):
+            tr = result.trajectories.get(('paper', d.label, 'yaw_step'))
+            if tr is not None:
+                groups.setdefault('yaw_step (offline)', {})[d.controller] = _Run(tr)
+    for scen, group in groups.items():
+        fault = next((r.fault_time for r in group.values()), None)
+        fig = FIGURE_OF.get(scen.split(' ')[0])
+        name = f'attitude_{scen.split(" ")[0]}.png'
+        attitude_figure({c: r.trajectory for c, r in group.items()}, out / name,
+                        scen + (f' (paper Fig. {fig})' if fig else ''), fault)
+        images.append((f'{scen}: roll, pitch and yaw', name))
+    for scen, group in groups.items():
+        for c, r in sorted(group.items()):
+            fname = f'forces_{scen.split(" ")[0]}_{c}.png'
+            forces_figure(r.trajectory, out / fname, f'{scen} / {c}: rotor forces',
+                          r.fault_time)
+            images.append((f'{scen} / {c}: rotor forces commanded and applied', fname))
+    peaks = {}
+    for row in rows:
+        peaks.setdefault(row['scenario'], {})[row['controller']] = (row['force_peak_all'],
+                                                                    row['applied_peak_all'])
+    if result is not None:
+        for var in (mx.Variant('normal'), mx.default_variant('loe_u2'),
+                    mx.default_variant('lip_u2'), mx.default_variant('loe_u1')):
+            for d in (mx.LQR_PLANT, mx.LQI):
+                row = result.row('paper', d, var)
+                if row is not None:
+                    peaks.setdefault(var.scenario, {})[d.label] = (row['force_peak_all'],
+                                                                   row['applied_peak_all'])
+    peak_forces_figure(peaks, out / 'peak_forces.png', 'largest rotor force per run')
+    images.append(('largest commanded and applied rotor force per run', 'peak_forces.png'))
+    return images
+
+
+class _Run:
+    """An offline trajectory in the shape of a recorded run, for the figures."""
+
+    def __init__(self, trajectory):
+        self.trajectory = trajectory
+        self.fault_time = None
+        self.controller = trajectory.controller

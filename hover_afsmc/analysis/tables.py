@@ -3,19 +3,41 @@
 import csv
 import math
 
-#: Columns of the summary table: (header, metrics key, scale).  Angles shown in degrees.
-SUMMARY_COLUMNS = (
-    ('RMS pre roll', 'rms_pre_roll', 'deg'), ('RMS pre pitch', 'rms_pre_pitch', 'deg'),
-    ('RMS pre yaw', 'rms_pre_yaw', 'deg'),
-    ('RMS post roll', 'rms_post_roll', 'deg'), ('RMS post pitch', 'rms_post_pitch', 'deg'),
-    ('RMS post yaw', 'rms_post_yaw', 'deg'),
-    ('settled RMS post pitch', 'settled_rms_post_pitch', 'deg'),
-    ('settled RMS post yaw', 'settled_rms_post_yaw', 'deg'),
-    ('peak post yaw', 'peak_post_yaw', 'deg'),
-    ('dev RMS roll', 'dev_rms_roll', 'deg'), ('dev RMS pitch', 'dev_rms_pitch', 'deg'),
-    ('dev RMS yaw', 'dev_rms_yaw', 'deg'), ('recovery', 'recovery_time', 's'),
-    ('effort RMS', 'effort_rms_all', 'N'),
-)
+from hover_afsmc.core.metrics import AXES
+
+
+def _first(row, *keys):
+    """The first of ``keys`` whose value in ``row`` is a number other than NaN."""
+    for k in keys:
+        v = row.get(k)
+        if isinstance(v, (int, float)) and not math.isnan(v):
+            return v
+    return None
+
+
+def _worst(row, stem):
+    vals = [row.get(f'{stem}_{a}') for a in AXES]
+    vals = [v for v in vals if isinstance(v, float) and not math.isnan(v)]
+    return max(vals) if vals else None
+
+
+#: Columns of the summary table: (header, function of a metrics row, unit).  The settled
+#: errors are after the fault for a faulty run, over the whole run for a healthy one.
+SUMMARY_COLUMNS = tuple(
+    [(f'settled RMS {a}', (lambda r, a=a: _first(r, f'settled_rms_post_{a}',
+                                                  f'settled_rms_all_{a}')), 'deg')
+     for a in AXES]
+    + [(f'settled peak {a}', (lambda r, a=a: _first(r, f'settled_peak_post_{a}',
+                                                   f'settled_peak_all_{a}')), 'deg')
+       for a in AXES]
+    + [(f'dev RMS {a}', (lambda r, a=a: r.get(f'dev_rms_{a}')), 'deg') for a in AXES]
+    + [(f'dev peak {a}', (lambda r, a=a: r.get(f'dev_peak_{a}')), 'deg') for a in AXES]
+    + [('fault peak', lambda r: _worst(r, 'dev_fault_peak'), 'deg'),
+       ('step peak', lambda r: _worst(r, 'dev_step_peak'), 'deg'),
+       ('recovery', lambda r: r.get('recovery_time'), 's'),
+       ('effort RMS', lambda r: r.get('effort_rms_all'), 'N'),
+       ('peak force', lambda r: r.get('force_peak_all'), 'N'),
+       ('peak applied', lambda r: r.get('applied_peak_all'), 'N')])
 
 
 def _fmt(value, unit):
@@ -34,7 +56,7 @@ def markdown_table(rows, columns=SUMMARY_COLUMNS):
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for r in rows:
         cells = [r['scenario'], r['controller']]
-        cells += [_fmt(r.get(key), unit) for _, key, unit in columns]
+        cells += [_fmt(get(r), unit) for _, get, unit in columns]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 

@@ -1,0 +1,164 @@
+"""The linear analysis of the report: loop gains and closed-loop poles at rest.
+
+For each controller reading, plant preset and fault (healthy, loss of effectiveness of u2
+at lambda, lock-in-place of u2): the loop gain per axis against the model the controller
+was designed on, the poles of the continuous loop (the LQR and LQI laws; for the AFSMC
+its PID equivalent, :func:`~hover_afsmc.core.linear.pid_equivalent`) and the largest
+|z| of the loop that runs, sampled at the control period with the controller's own
+:meth:`small_signal` (|z| > 1: unstable).
+"""
+
+from dataclasses import dataclass
+import math
+from typing import List
+
+import numpy as np
+
+from hover_afsmc.core import linear
+from hover_afsmc.core.controllers import make_controller
+from hover_afsmc.core.controllers.afsmc import surface_gains
+from hover_afsmc.core.controllers.lqr import design_model, output_map
+from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, PLANT_PRESETS
+
+DT = 1e-3
+
+
+@dataclass
+class LinearRow:
+    """One line of the linear-analysis table."""
+
+    controller: str
+    presets: str
+    fault: str
+    gains: str
+    coupling: str
+    poles: str
+    max_z: float
+
+
+def fmt_poles(poles, digits=3) -> str:
+    """Format poles compactly: ``-145 (x2), -3.88, -19.1±16.4j``; conjugates merged."""
+    items = {}
+    for p in np.asarray(poles, dtype=complex):
+        if p.imag < -1e-9 * max(1.0, abs(p)):
+            continue
+        re, im = float(f'{p.real:.{digits}g}'), float(f'{abs(p.imag):.{digits}g}')
+        key = (re, im if abs(p.imag) > 1e-9 * max(1.0, abs(p)) else 0.0)
+        items[key] = items.get(key, 0) + 1
+    out = []
+    for (re, im), n in sorted(items.items()):
+        text = f'{re:g}' + (f'±{im:g}j' if im else '')
+        out.append(text.replace('-', '−') + (f' (×{n})' if n > 1 else ''))
+    return ', '.join(out)
+
+
+def _continuous(plant_params, eff, k_x, k_z=None, output=None):
+    """Poles of the continuous loop nu = M (K_x (x_d - x) + K_z int(e)) at rest."""
+    a, b = linear.plant_input_model(plant_params, eff)
+    b = b @ (np.eye(3) if output is None else output)
+    if k_z is None:
+        return linear.continuous_poles(a, b, k_x)
+    big = np.zeros((9, 9))
+    big[:6, :6] = a - b @ k_x
+    big[:6, 6:] = b @ k_z
+    big[6:, :6] = -np.eye(6)[0::2]          # d int(e)/dt = -y at the reference 0
+    s = np.linalg.eigvals(big)
+    return s[np.lexsort((s.imag, s.real))]
+
+
+def _gains(plant_params, eff, output, design_b):
+    g = np.diag(linear.input_gains(plant_params, eff, output))
+    return ' / '.join(f'{v:.3g}' for v in g / design_b)
+
+
+def _coupling(plant_params, eff):
+    """Yaw acceleration per unit of pitch acceleration for a pitch command, (-)."""
+    g = linear.input_gains(plant_params, eff)
+    return f'{g[2, 1] / g[1, 1]:.3g}'
+
+
+def _pid_gains(ctrl):
+    k_e, k_de = surface_gains(ctrl.params)
+    gain = np.array(ctrl.params.c) * ctrl.params.eta * ctrl.basis_energy()
+    return linear.pid_equivalent(k_e, k_de, np.array(ctrl.params.k) / ctrl.params.gamma ** 2,
+                                 gain)
+
+
+def _row(label, name, params, eff, fault):
+    """Compute one (controller, fault) line for every preset; merged if they agree."""
+    per = {}
+    for preset, pp in PLANT_PRESETS.items():
+        ctrl = make_controller(name, pp, DT, params)
+        if name == 'lqr':
+            m = output_map(ctrl.params)
+            k = np.linalg.solve(m, ctrl.gain) if ctrl.params.output == 'volts' else ctrl.gain
+            _, bd = design_model(ctrl.params)
+            design_b = (np.array([bd[5, 0], bd[4, 1], bd[3, 2]])
+                        if ctrl.params.gain != 'plant'
+                        else np.diag(linear.input_gains(pp, None, m)))
+            gains = _gains(pp, eff, m, design_b)
+            poles = _continuous(pp, eff, k, output=m)
+        elif name == 'lqi':
+            gains = _gains(pp, eff, None, np.diag(linear.input_gains(pp)))
+            poles = _continuous(pp, eff, ctrl.gain, ctrl.gain_int)
+        else:
+            kp, ki, kd = _pid_gains(ctrl)
+            gains = 'PID ' + ', '.join(f'{a:.4g}/{b:.4g}/{c:.4g}'
+                                       for a, b, c in sorted(set(zip(kp, ki, kd))))
+            k_x = np.zeros((3, 6))
+            k_x[np.arange(3), [0, 2, 4]] = kp
+            k_x[np.arange(3), [1, 3, 5]] = kd
+            poles = _continuous(pp, eff, k_x, np.diag(ki))
+        _, max_z, _ = linear.loop_poles(ctrl, eff)
+        per[preset] = (gains, _coupling(pp, eff), fmt_poles(poles), round(max_z, 4))
+    groups = {}
+    for preset, v in per.items():
+        groups.setdefault(v, []).append(preset)
+    return [LinearRow(label, ', '.join(ps), fault, *v) for v, ps in groups.items()]
+
+
+FAULTS = (('healthy', None), ('LOE u2, λ = 0.5', (2, 0.5)), ('LIP u2', (2, 0.0)))
+
+#: (label, controller, params, faults): the designs of the report's linear analysis.
+DESIGNS = (
+    ('LQR (44)', 'lqr', LqrParams(), FAULTS),
+    ('LQR (44) volts', 'lqr', LqrParams(output='volts'), FAULTS),
+    ('LQR re-designed', 'lqr', LqrParams(gain='plant'), FAULTS),
+    ('LQI', 'lqi', LqiParams(), FAULTS),
+    ('AFSMC', 'afsmc', AfsmcParams(), FAULTS),
+    ('AFSMC s=e+k de', 'afsmc', AfsmcParams(surface='e_plus_k_de'), FAULTS[:1]),
+    ('AFSMC after', 'afsmc', AfsmcParams(update='after_output'), FAULTS[:1]),
+    ('AFSMC s=e+k de, after', 'afsmc',
+     AfsmcParams(surface='e_plus_k_de', update='after_output'), FAULTS[:1]),
+)
+
+
+def linear_rows() -> List[LinearRow]:
+    """Every line of the table, design models first."""
+    lq = LqrParams()
+    a, b = design_model(lq)
+    from hover_afsmc.core.controllers.lqr import design_gain
+    rows = [LinearRow('LQR design model (Quanser, volts)', '-', 'healthy', '1 / 1 / 1', '0',
+                      fmt_poles(linear.continuous_poles(a, b, design_gain(lq))), math.nan)]
+    ap = AfsmcParams()
+    k = np.array(ap.k)
+    surf = fmt_poles(-k) if ap.surface == 'de_plus_k_e' else fmt_poles(-1.0 / k)
+    rows.append(LinearRow('AFSMC design (23), (28)', '-', 'healthy', '-', '0',
+                          f'surface {surf}; reaching {fmt_poles(-k / ap.gamma ** 2)}', math.nan))
+    for label, name, params, faults in DESIGNS:
+        for fault, spec in faults:
+            rows += _row(label, name, params, linear.effectiveness(spec), fault)
+    return rows
+
+
+def markdown(rows: List[LinearRow]) -> str:
+    """The table in Markdown."""
+    lines = ['| controller | preset | fault | loop gain roll / pitch / yaw (× design) '
+             '| yaw/pitch coupling | continuous poles (1/s) | max abs(z), 1 ms |',
+             '|---|---|---|---|---|---|---|']
+    for r in rows:
+        z = '-' if math.isnan(r.max_z) else (f'**{r.max_z:.4f}**' if r.max_z >= 1.0
+                                              else f'{r.max_z:.4f}')
+        lines.append(f'| {r.controller} | {r.presets} | {r.fault} | {r.gains} | {r.coupling} '
+                     f'| {r.poles} | {z} |')
+    return '\n'.join(lines)
