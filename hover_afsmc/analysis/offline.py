@@ -1,4 +1,4 @@
-"""Run the paper's scenarios with both controllers on the offline simulator."""
+"""Run the paper's scenarios with the registered controllers on the offline simulator."""
 
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.reference import SquareWave
@@ -6,11 +6,16 @@ from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
 
 PAPER_SCENARIOS = ('normal', 'loe_u2', 'lip_u2', 'loe_u1')
+#: The paper's four scenarios and ``yaw_step``, which makes the yaw claim of Fig. 5 testable.
+DEMO_SCENARIOS = PAPER_SCENARIOS + ('yaw_step',)
 CONTROLLER_NAMES = ('afsmc', 'lqr')
 
 
 def paper_runs(scenarios=PAPER_SCENARIOS, controllers=CONTROLLER_NAMES, progress=None):
     """Simulate every (scenario, controller) and compute metrics against the healthy run.
+
+    A faulty scenario's healthy run is the same controller's ``normal`` run when the two
+    share plant and reference, else its own scenario without faults.
 
     Returns
     -------
@@ -21,17 +26,20 @@ def paper_runs(scenarios=PAPER_SCENARIOS, controllers=CONTROLLER_NAMES, progress
 
     """
     rows, trajs, healthy = [], {}, {}
+    normal = load_scenario('normal')
     for name in scenarios:
         sc = load_scenario(name)
         edges = SquareWave(sc.reference).edges(sc.sim.duration)
-        t_fault = sc.fault_time if sc.fault_time is not None else 10.0
+        twin = normal if (sc.plant == normal.plant and sc.reference == normal.reference
+                          and sc.sim == normal.sim) else sc.healthy()
         for c in controllers:
             if progress:
                 progress(f'simulating {name} / {c}')
-            key = (sc.healthy().name, c)
+            key = (twin.name, c)
             if key not in healthy:
-                healthy[key] = simulate(sc.healthy(), c)
-            traj = healthy[key] if not sc.faults else simulate(sc, c)
+                healthy[key] = simulate(twin, c)
+            traj = healthy[key] if sc is twin else simulate(sc, c)
             trajs[(name, c)] = traj
-            rows.append(run_metrics(traj, healthy[key], t_fault, edges))
+            rows.append(run_metrics(traj, healthy[key] if sc.faults else None, sc.fault_time,
+                                    edges))
     return rows, trajs

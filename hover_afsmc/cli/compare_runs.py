@@ -1,8 +1,10 @@
-"""``compare_runs``: metrics table, figures and the paper's claims from recorded bags.
+"""``compare_runs``: the paper's claims, the interpretation matrix and figures from bags.
 
 ``compare_runs BAG... --out DIR`` (BAG: a bag directory, a .mcap file, or a directory of
-bags).  Needs no ROS runtime.  Writes DIR/metrics.md, metrics.csv, attitude_*.png,
-forces_*.png and report.md.  Exit 2 with one line per bad file.
+bags).  Needs no ROS runtime.  Writes DIR/report.md (verdicts first), metrics.md,
+metrics.csv, attitude_*.png, forces_*.png and peak_forces.png.  The matrix, the linear
+analysis and the baselines are computed on the offline simulator (about half a minute;
+``--no-offline`` leaves them out).  Exit 2 with one line per bad file.
 """
 
 import argparse
@@ -32,6 +34,8 @@ def main(argv=None):
     p.add_argument('bags', nargs='+', help='bag directories, .mcap files or folders of bags')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--title', default='hover_afsmc: comparison of runs')
+    p.add_argument('--no-offline', action='store_true',
+                   help='leave out the offline parts (matrix, linear analysis, baselines)')
     args = p.parse_args(argv)
     runs, bad = [], 0
     for path in expand(args.bags):
@@ -44,11 +48,15 @@ def main(argv=None):
         return 2
     from hover_afsmc.analysis.report import compare
     rows, verdicts = compare(runs, args.out, args.title,
-                             f'{len(runs)} runs: ' + ', '.join(r.label for r in runs))
+                             f'{len(runs)} runs: ' + ', '.join(r.label for r in runs),
+                             offline=not args.no_offline,
+                             progress=lambda m: print(m, file=sys.stderr, flush=True))
     print(open(pathlib.Path(args.out) / 'metrics.md').read())
     print("The paper's claims:")
     for v in verdicts:
-        print(f'  [{v.verdict}] {v.figure} {v.claim}\n      {v.evidence}')
+        print(f'  [{v.verdict}] {v.figure} {v.claim.text} ({v.source})\n      {v.evidence}')
+        if v.conditions:
+            print(f'      flips to: {v.conditions}')
     print(f'report: {pathlib.Path(args.out) / "report.md"}')
     return 0
 
