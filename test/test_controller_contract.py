@@ -78,3 +78,55 @@ def test_non_finite_input_raises(controller, bad):
 def test_wrong_state_shape_raises(controller):
     with pytest.raises(ValueError, match='6 entries'):
         controller.compute(np.zeros(5), np.zeros(3), np.zeros(3))
+
+
+def test_small_signal_model_reproduces_the_law_near_rest(controller):
+    """small_signal() is the linearization of the law that runs (errors of 1e-7 rad)."""
+    a, b, c, d = controller.small_signal()
+    rng = np.random.default_rng(3)
+    errs = rng.normal(scale=1e-7, size=(200, 6))
+    state = None
+    worst = 0.0
+    for k, err in enumerate(errs):
+        nu = controller.virtual_input(np.zeros(6), err[:3], err[3:])
+        if k == 0:
+            # Start the linear model from the law's state after its first step (the first
+            # step of AFSMC has no ds/dt yet).
+            state = _state_after_first_step(controller, err, a.shape[0])
+            continue
+        nu_lin = c @ state + d @ err
+        state = a @ state + b @ err
+        worst = max(worst, np.abs(nu - nu_lin).max() / max(np.abs(nu_lin).max(), 1e-300))
+    assert worst < 1e-4
+
+
+def _state_after_first_step(ctrl, err, n):
+    if n == 0:
+        return np.zeros(0)
+    if hasattr(ctrl, 'integral'):
+        return ctrl.integral.copy()
+    from hover_afsmc.core.controllers.afsmc import fuzzy_basis
+    p = ctrl.params
+    xi0 = fuzzy_basis(np.zeros(2), np.array(p.centers), p.sigma)
+    return np.concatenate([(ctrl.theta_hat * xi0).sum(axis=(-2, -1)),
+                           ctrl.sliding_surface(err[:3], err[3:]), ctrl.sdot])
+
+
+def test_nothing_is_clipped_without_a_limit(controller):
+    _drive(controller)
+    assert not controller.excess.any()
+
+
+def test_one_sided_limit_gives_nonnegative_forces_with_the_same_torques():
+    from hover_afsmc.core.params import PlantParams
+    plant = PlantParams(input_limit=50.0, input_limit_mode='one_sided')
+    for name in sorted(CONTROLLERS):
+        free = make_controller(name, PLANT_PRESETS['paper'], DT)
+        ctrl = make_controller(name, plant, DT)
+        for _ in range(5):
+            u_free = free.compute(np.zeros(6), np.array([0.03, -0.02, 0.01]), np.zeros(3))
+            u = ctrl.compute(np.zeros(6), np.array([0.03, -0.02, 0.01]), np.zeros(3))
+        assert u.min() == pytest.approx(0.0, abs=1e-15) and u.min() >= 0.0
+        np.testing.assert_allclose(ctrl.allocator.L @ u, free.allocator.L @ u_free,
+                                   rtol=1e-12, atol=1e-15)
+        assert not ctrl.excess.any()

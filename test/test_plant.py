@@ -90,3 +90,12 @@ def test_input_limit_clips():
     np.testing.assert_array_equal(plant.saturate(np.array([2.0, -3.0, 0.5, -1.0])),
                                   [1.0, -1.0, 0.5, -1.0])
     assert HoverPlant().saturate(np.array([50.0]))[0] == 50.0
+
+
+def test_one_sided_limit_clips_to_thrust_only():
+    plant = HoverPlant(PlantParams(input_limit=1.0, input_limit_mode='one_sided'))
+    np.testing.assert_array_equal(plant.saturate(np.array([2.0, -3.0, 0.5, -0.0])),
+                                  [1.0, 0.0, 0.5, 0.0])
+    no_top = HoverPlant(PlantParams(input_limit_mode='one_sided'))
+    np.testing.assert_array_equal(no_top.saturate(np.array([50.0, -1.0, 0.0, 3.0])),
+                                  [50.0, 0.0, 0.0, 3.0])

@@ -119,10 +119,11 @@ def judge(claim: Claim, subject: Optional[dict], baseline: Optional[dict],
               f'settled peak: {sn} {_deg(sp)}, {bn} {_deg(bp)}')
     elif claim.key == 'fig5_yaw':
         if max(subject.get('ref_peak_yaw', 0.0), baseline.get('ref_peak_yaw', 0.0)) == 0.0:
+            peaks = (_deg(subject['peak_all_yaw']), _deg(baseline['peak_all_yaw']))
             return Verdict(claim, NOT_TESTABLE,
-                           f'the yaw reference is 0 and max |psi| is {_deg(subject["peak_all_yaw"])}'
-                           f' ({sn}), {_deg(baseline["peak_all_yaw"])} ({bn}): with J_phi = '
-                           'J_theta and L L^- = I, psi = dpsi = 0 is invariant',
+                           f'the yaw reference is 0 and max |psi| is {peaks[0]} ({sn}), '
+                           f'{peaks[1]} ({bn}): with J_phi = J_theta and L L^- = I, '
+                           'psi = dpsi = 0 is invariant',
                            {'subject': subject['settled_rms_all_yaw'],
                             'baseline': baseline['settled_rms_all_yaw']})
         s, b = subject['settled_rms_all_yaw'], baseline['settled_rms_all_yaw']

@@ -152,13 +152,14 @@ def linear_rows() -> List[LinearRow]:
 
 
 def markdown(rows: List[LinearRow]) -> str:
-    """The table in Markdown."""
+    """Format the rows as a Markdown table."""
     lines = ['| controller | preset | fault | loop gain roll / pitch / yaw (× design) '
              '| yaw/pitch coupling | continuous poles (1/s) | max abs(z), 1 ms |',
              '|---|---|---|---|---|---|---|']
     for r in rows:
-        z = '-' if math.isnan(r.max_z) else (f'**{r.max_z:.4f}**' if r.max_z >= 1.0
-                                              else f'{r.max_z:.4f}')
+        z = '-' if math.isnan(r.max_z) else f'{r.max_z:.4f}'
+        if r.max_z >= 1.0:
+            z = f'**{z}** (unstable)'
         lines.append(f'| {r.controller} | {r.presets} | {r.fault} | {r.gains} | {r.coupling} '
                      f'| {r.poles} | {z} |')
     return '\n'.join(lines)

@@ -93,8 +93,11 @@ READINGS = (
 
 @dataclass(frozen=True)
 class Variant:
-    """A scenario and its fault size: lambda (loss of effectiveness), u_bar in N or
-    :data:`HELD` (lock-in-place), None (healthy, or the scenario file's own value)."""
+    """A scenario and its fault size.
+
+    ``value``: lambda (loss of effectiveness), u_bar in N or :data:`HELD` (lock-in-place),
+    None (a healthy scenario).
+    """
 
     scenario: str
     value: Optional[float] = None
@@ -140,8 +143,11 @@ def default_variant(scenario_name):
 
 
 def with_preset(plant_params, current, preset):
-    """Return ``plant_params`` with the constants in which preset ``current`` and
-    ``preset`` differ taken from ``preset`` (overrides such as the input limit stay)."""
+    """Move ``plant_params`` from preset ``current`` to preset ``preset``.
+
+    The constants in which the two presets differ are taken from ``preset``; overrides
+    such as the input limit stay.
+    """
     a, b = PLANT_PRESETS[current], PLANT_PRESETS[preset]
     return replace(plant_params, **{f: getattr(b, f) for f in vars(a)
                                     if getattr(a, f) != getattr(b, f)})
@@ -221,12 +227,13 @@ def run_designs(pairs, plant, keep=(), result=None):
 
 
 def _healthy_twin(sc):
-    """The healthy run a faulty variant is compared with: its scenario without faults."""
+    """Return the healthy run a faulty variant is compared with."""
     if not sc.faults:
         return None
     base = sc.name.split(' ')[0]
     if base in ('loe_u2', 'lip_u2', 'loe_u1'):
-        return replace(variant_scenario(Variant('normal'), sc.plant_set), plant=sc.plant)
+        return replace(variant_scenario(Variant('normal'), sc.plant_set), plant=sc.plant,
+                       sim=sc.sim)
     return replace(sc.healthy(), name=f'{base}_healthy')
 
 

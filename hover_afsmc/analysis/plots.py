@@ -69,7 +69,7 @@ def forces_figure(tr, path, title, fault_time=None):
 
 
 def peak_forces_figure(groups, path, title):
-    """Grouped bars of the largest commanded and applied rotor force per run.
+    """Draw grouped bars of the largest commanded and applied rotor force per run.
 
     Parameters
     ----------

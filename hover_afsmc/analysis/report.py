@@ -68,8 +68,11 @@ def bag_rows(runs, offline=True):
 
 
 def main_verdicts(rows, result):
-    """Verdict of each claim: from full-length bags when they have its scenario, else from
-    the offline runs of the default reading (R1) at the scenario file's fault size."""
+    """Judge each claim on the bags, or offline where the bags lack its scenario.
+
+    Full-length bags of both controllers decide; otherwise the offline runs of the
+    default reading (R1) at the scenario file's fault size.
+    """
     by = {(r['scenario'], r['controller']): r for r in rows if r.get('full')}
     out = []
     r1 = mx.READINGS[0]
@@ -120,13 +123,13 @@ def flip_conditions(claim, verdict, result):
     parts = [f'**{kind}** with {"; ".join(items)}' for kind, items in flips.items()]
     text = '; '.join(parts) if parts else 'holds under every fault size, reading and baseline'
     if claim.key == 'fig5_yaw':
-        text = ('not testable with the paper\'s 0° yaw reference (normal: ψ ≡ 0 for both); '
+        text = ("not testable with the paper's 0° yaw reference (normal: ψ ≡ 0 for both); "
                 + text)
     return text
 
 
 def verdict_table(verdicts):
-    """The first table of the report."""
+    """Format the verdicts as the first table of the report."""
     lines = ['| figure | claim | verdict | numbers | flips to | from |',
              '|---|---|---|---|---|---|']
     for v in verdicts:
@@ -156,7 +159,7 @@ def _cell(result, claim, pair, default):
 
 
 def matrix_table(result):
-    """The interpretation matrix in Markdown, with the figures each reading reproduces."""
+    """Format the interpretation matrix, with the figures each reading reproduces."""
     head = ['reading', 'self-consistent']
     for c in CLAIMS:
         vs = mx.claim_variants(c)
@@ -268,18 +271,18 @@ def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source='', o
                   f'bit; these batched runs agree to rounding), in '
                   f'{time.process_time() - t0:.0f} s of CPU.  Each cell: the verdict at each '
                   'fault size (✓ supported, ✗ not supported, · not run), then the AFSMC and '
-                  'baseline settled RMS (deg) at the scenario file\'s size (λ = 0.5, ū₂ = '
+                  "baseline settled RMS (deg) at the scenario file's size (λ = 0.5, ū₂ = "
                   '+0.5 N).  "reproduces": the figures all of whose claims hold there.', '',
                   matrix_table(result), '',
                   '## 3. Linear analysis at rest', '',
-                  'Loop gain: the plant\'s angular acceleration per unit of controller output '
-                  'against the model the controller was designed on (Quanser\'s voltage model '
+                  "Loop gain: the plant's angular acceleration per unit of controller output "
+                  "against the model the controller was designed on (Quanser's voltage model "
                   'for (44); the plant itself for the re-designed LQR and the LQI).  '
                   'Yaw/pitch coupling: yaw acceleration per pitch acceleration for a pitch '
                   'command (the poles do not show it: the two couplings of a fault scale by '
                   'C_D/K_p and its inverse, and only their product moves a pole).  AFSMC: its '
                   'PID equivalent at θ̂ = 0 (K_p N/rad, K_i N/(rad s), K_d N s/rad).  max '
-                  'abs(z): the sampled loop that runs, 1 ms, the controller\'s own '
+                  "abs(z): the sampled loop that runs, 1 ms, the controller's own "
                   'linearization.', '', linear_markdown(linear_rows()), '',
                   '## 4. Fair baselines', '',
                   'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '

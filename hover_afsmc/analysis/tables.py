@@ -7,7 +7,7 @@ from hover_afsmc.core.metrics import AXES
 
 
 def _first(row, *keys):
-    """The first of ``keys`` whose value in ``row`` is a number other than NaN."""
+    """Return the first of ``keys`` whose value in ``row`` is a number other than NaN."""
     for k in keys:
         v = row.get(k)
         if isinstance(v, (int, float)) and not math.isnan(v):
@@ -23,13 +23,13 @@ def _worst(row, stem):
 
 #: Columns of the summary table: (header, function of a metrics row, unit).  The settled
 #: errors are after the fault for a faulty run, over the whole run for a healthy one.
+def _settled(stat, axis):
+    return lambda r: _first(r, f'settled_{stat}_post_{axis}', f'settled_{stat}_all_{axis}')
+
+
 SUMMARY_COLUMNS = tuple(
-    [(f'settled RMS {a}', (lambda r, a=a: _first(r, f'settled_rms_post_{a}',
-                                                  f'settled_rms_all_{a}')), 'deg')
-     for a in AXES]
-    + [(f'settled peak {a}', (lambda r, a=a: _first(r, f'settled_peak_post_{a}',
-                                                   f'settled_peak_all_{a}')), 'deg')
-       for a in AXES]
+    [(f'settled RMS {a}', _settled('rms', a), 'deg') for a in AXES]
+    + [(f'settled peak {a}', _settled('peak', a), 'deg') for a in AXES]
     + [(f'dev RMS {a}', (lambda r, a=a: r.get(f'dev_rms_{a}')), 'deg') for a in AXES]
     + [(f'dev peak {a}', (lambda r, a=a: r.get(f'dev_peak_{a}')), 'deg') for a in AXES]
     + [('fault peak', lambda r: _worst(r, 'dev_fault_peak'), 'deg'),

@@ -1,5 +1,4 @@
-"""Linear analysis at rest: the plant under faults, the controllers' small-signal models,
-the sampled closed loop and its poles.
+"""Linear analysis at rest: plant under faults, small-signal controllers, closed-loop poles.
 
 At rest (x = 0, u = 0) every product of rates in (11) vanishes, so the plant is a double
 integrator per axis with input matrix g of (16).  A fault of Table 1 scales the column of
@@ -26,7 +25,7 @@ ERR_ORDER = (0, 2, 4, 1, 3, 5)
 
 
 def effectiveness(fault: Optional[Tuple[int, float]] = None) -> np.ndarray:
-    """Return the per-rotor effectiveness (4,) of a fault ``(actuator 1-4, lambda)``.
+    """Return the effectiveness of each rotor, shape (4,), under a fault (actuator, lambda).
 
     ``None`` is healthy (all ones); lambda = 0 is lock-in-place.
     """

@@ -142,8 +142,9 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
     -------
     dict
         ``{kind}{stat}_{window}_{axis}`` for kind '' or 'settled_', stat rms/iae/peak,
-        window all/pre/post; ``ref_peak_{axis}`` (max |y_d|); ``effort_rms_*``, ``effort_int_*``; ``force_peak_*`` (max
-        commanded |u|) and ``applied_peak_*`` (max applied |f|); with a healthy run
+        window all/pre/post; ``ref_peak_{axis}`` (max |y_d|); ``effort_rms_*``,
+        ``effort_int_*``; ``force_peak_*`` (max commanded |u|) and ``applied_peak_*`` (max
+        applied |f|); with a healthy run
         ``dev_{rms,iae,peak}_{axis}`` after the fault, ``dev_fault_peak_*`` (from the fault
         to the next reference step), ``dev_step_peak_*`` (in the settle windows of later
         steps) and ``recovery_time`` (:func:`recovery_time`).
