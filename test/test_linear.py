@@ -141,3 +141,24 @@ def test_the_nonlinear_loop_agrees_from_a_small_yaw_offset(update, diverges):
     x0[4] = math.radians(0.01)
     _, steps, div = run_loop(plant, ctrl, faults, ref, x0, DT)
     assert (0 <= div < 300) if diverges else div < 0
+
+
+def test_the_second_identity_of_38_has_the_wrong_sign():
+    """s'G e' = -(e'/2 + s)'G(e'/2 + s) + e'G e'/4 + s'G s, as printed, is -s'G e'."""
+    rng = np.random.default_rng(2)
+    g = np.diag([B_ROLL, B_ROLL, B_YAW])
+    s, e = rng.normal(size=3), rng.normal(size=3)
+    printed = -(e / 2 + s) @ g @ (e / 2 + s) + e @ g @ e / 4 + s @ g @ s
+    corrected = -(s - e / 2) @ g @ (s - e / 2) + e @ g @ e / 4 + s @ g @ s
+    assert printed == pytest.approx(-(s @ g @ e))
+    assert corrected == pytest.approx(s @ g @ e)
+
+
+def test_proof_conditions():
+    from hover_afsmc.analysis.linear_table import proof_rows
+    rows = {(r['preset'], r['fault']): r for r in proof_rows()}
+    h = rows[('paper', 'healthy')]
+    assert h['asymmetry'] == 0.0 and h['eig_max'] == pytest.approx(B_YAW) and h['holds']
+    assert rows[('paper', 'LIP u2')]['asymmetry'] > 0.1
+    q = rows[('quanser', 'LOE u2, λ = 0.5')]
+    assert q['eig_min'] < 0.0 and not q['holds']

@@ -163,3 +163,44 @@ def markdown(rows: List[LinearRow]) -> str:
         lines.append(f'| {r.controller} | {r.presets} | {r.fault} | {r.gains} | {r.coupling} '
                      f'| {r.poles} | {z} |')
     return '\n'.join(lines)
+
+
+def proof_rows(params=None):
+    """Check the assumptions of the stability proof (37)-(42) on G of (22), per preset.
+
+    For each preset and fault: the asymmetry ||G - G^T|| / ||G|| (the completions of
+    squares in (38) need G symmetric), the eigenvalues of the symmetric part (the proof
+    needs G >= 0) and whether G <= beta I holds with beta = k0 / gamma^2 - tau / 2, the
+    beta that the choice tau = 2 (k0 / gamma^2 - beta) of the proof gives for the tau of
+    ``params``.
+
+    Returns
+    -------
+    list of dict
+        Keys ``preset``, ``fault``, ``asymmetry``, ``eig_min``, ``eig_max``, ``beta``, ``holds``.
+
+    """
+    p = params if params is not None else AfsmcParams()
+    k0 = min(p.k) / p.gamma ** 2
+    beta = k0 - p.tau / 2.0
+    out = []
+    for preset, pp in PLANT_PRESETS.items():
+        for fault, spec in FAULTS:
+            g = linear.input_gains(pp, linear.effectiveness(spec), np.diag(p.c))
+            ev = np.linalg.eigvalsh((g + g.T) / 2.0)
+            out.append({'preset': preset, 'fault': fault,
+                        'asymmetry': float(np.linalg.norm(g - g.T) / np.linalg.norm(g)),
+                        'eig_min': float(ev[0]), 'eig_max': float(ev[-1]), 'beta': beta,
+                        'holds': bool(ev[0] >= 0.0 and ev[-1] <= beta)})
+    return out
+
+
+def proof_markdown(rows):
+    """Format :func:`proof_rows` as a Markdown table."""
+    lines = ['| preset | fault | asymmetry of G | eigenvalues of (G + Gᵀ)/2 | G ≤ βI, '
+             f'β = {rows[0]["beta"]:g} |', '|---|---|---|---|---|']
+    for r in rows:
+        lines.append(f'| {r["preset"]} | {r["fault"]} | {r["asymmetry"]:.3f} | '
+                     f'{r["eig_min"]:.3g} … {r["eig_max"]:.3g} | '
+                     f'{"yes" if r["holds"] else "**no**"} |')
+    return '\n'.join(lines)

@@ -15,6 +15,7 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis.claims import CLAIMS, fmt_recovery, judge, NOT_TESTABLE, SUPPORTED
 from hover_afsmc.analysis.claims import worst
 from hover_afsmc.analysis.linear_table import linear_rows, markdown as linear_markdown
+from hover_afsmc.analysis.linear_table import proof_markdown, proof_rows
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -284,6 +285,9 @@ def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source='', o
                   'PID equivalent at θ̂ = 0 (K_p N/rad, K_i N/(rad s), K_d N s/rad).  max '
                   "abs(z): the sampled loop that runs, 1 ms, the controller's own "
                   'linearization.', '', linear_markdown(linear_rows()), '',
+                  'The stability proof (37)-(42) needs G of (22) symmetric, positive '
+                  'semi-definite and below k0/γ² − τ/2 (docs/paper.md):', '',
+                  proof_markdown(proof_rows()), '',
                   '## 4. Fair baselines', '',
                   'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '
                   'run (healthy: the settled peak error), its axis / largest applied rotor '
