@@ -9,7 +9,8 @@ import pytest
 from hover_afsmc.analysis.claims import CLAIM_BY_KEY, evaluate, judge, NOT_SUPPORTED
 from hover_afsmc.analysis.claims import NOT_TESTABLE, SUPPORTED
 from hover_afsmc.core.metrics import AXES, BAND
-from hover_afsmc.core.params import AfsmcParams
+from hover_afsmc.core.params import AfsmcParams, PLANT_PRESETS
+from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate, simulate_many
 
 
@@ -60,13 +61,17 @@ def test_yaw_claim_on_a_yaw_square_wave():
 
 
 def test_simulate_many_equals_single_runs(scenarios):
-    """Designs, references and faults per run, in one batch: equal to simulate()."""
+    """Designs, plants, references and faults per run, in one batch: equal to simulate()."""
     short = {n: replace(sc, sim=replace(sc.sim, duration=0.6)) for n, sc in scenarios.items()}
     yaw = replace(short['normal'], name='yaw',
                   reference=replace(short['normal'].reference, amplitude=(1.0, -2.0, 2.0)))
     lit = AfsmcParams(surface='e_plus_k_de')
+    quanser = replace(short['lip_u2'], name='q', plant=PLANT_PRESETS['quanser'])
+    limited = load_scenario('lip_u2_limited')
+    limited = replace(limited, sim=replace(limited.sim, duration=0.6))
     runs = [(short['normal'], 'afsmc'), (short['loe_u2'], 'lqr'), (yaw, 'afsmc', lit),
-            (short['lip_u2'], 'lqi'), (yaw, 'lqr'), (short['loe_u1'], 'afsmc')]
+            (short['lip_u2'], 'lqi'), (yaw, 'lqr'), (short['loe_u1'], 'afsmc'),
+            (quanser, 'afsmc'), (quanser, 'lqr'), (limited, 'lqi'), (limited, 'afsmc')]
     batch = simulate_many(runs)
     for run, tr in zip(runs, batch):
         sc = run[0] if len(run) == 2 else replace(run[0], afsmc=run[2])

@@ -194,34 +194,34 @@ class MatrixResult:
                      (subj.label, base.label))
 
 
-def run_designs(pairs, plant, keep=(), result=None):
+def run_designs(pairs, plant='paper', keep=(), result=None):
     """Simulate (design, scenario) pairs as one batch and add their metrics rows.
 
-    A faulty scenario is compared with the same design on its healthy twin (the
-    ``normal`` variant, or the scenario without faults), which is added to the batch when
-    it is not among ``pairs``.  ``keep``: (design label, scenario name) pairs whose
-    trajectories are kept.
+    A pair may carry its own plant label, (label, design, scenario); else ``plant`` is
+    the label.  Rows are keyed (plant label, design label, scenario name).  A faulty
+    scenario is compared with the same design on its healthy twin (the ``normal``
+    variant, or the scenario without faults), added to the batch when it is not among
+    ``pairs``.  ``keep``: (design label, scenario name) pairs whose trajectories are kept.
     """
     result = result or MatrixResult({}, {})
-    pairs = list(pairs)
-    have = {(d.label, sc.name) for d, sc in pairs}
-    for d, sc in list(pairs):
+    runs = [p if len(p) == 3 else (plant,) + tuple(p) for p in pairs]
+    have = {(lab, d.label, sc.name) for lab, d, sc in runs}
+    for lab, d, sc in list(runs):
         healthy = _healthy_twin(sc)
-        if healthy is not None and (d.label, healthy.name) not in have:
-            pairs.append((d, healthy))
-            have.add((d.label, healthy.name))
-    runs = [(sc, d.controller, d.params(sc), d) for d, sc in pairs]
-    trajs = simulate_many([r[:3] for r in runs])
-    by = {(d.label, sc.name): tr for (sc, _, _, d), tr in zip(runs, trajs)}
-    for (sc, _, _, d), tr in zip(runs, trajs):
+        if healthy is not None and (lab, d.label, healthy.name) not in have:
+            runs.append((lab, d, healthy))
+            have.add((lab, d.label, healthy.name))
+    trajs = simulate_many([(sc, d.controller, d.params(sc)) for _, d, sc in runs])
+    by = {(lab, d.label, sc.name): tr for (lab, d, sc), tr in zip(runs, trajs)}
+    for (lab, d, sc), tr in zip(runs, trajs):
         twin = _healthy_twin(sc)
-        healthy = by[(d.label, twin.name)] if twin is not None else None
+        healthy = by[(lab, d.label, twin.name)] if twin is not None else None
         edges = SquareWave(sc.reference).edges(sc.sim.duration)
         row = run_metrics(tr, healthy, sc.fault_time, edges)
         row['design'] = d.label
-        result.rows[(plant, d.label, sc.name)] = row
+        result.rows[(lab, d.label, sc.name)] = row
         if (d.label, sc.name) in keep:
-            result.trajectories[(plant, d.label, sc.name)] = tr
+            result.trajectories[(lab, d.label, sc.name)] = tr
     result.runs += len(runs)
     return result
 
@@ -241,8 +241,9 @@ def run_matrix(progress=None, keep=()):
     """Run the matrix: every reading's designs and the baselines, one batch per plant.
 
     The designs of the default reading, the baselines and the LQR readings run on every
-    variant; the other AFSMC readings on the scenario files' own fault sizes.  About 200
-    runs of 30 s; about half a minute on one core.
+    variant; the other AFSMC readings on the scenario files' own fault sizes; the designs
+    of :data:`LIMITED_DESIGNS` on ``lip_u2_limited``.  All of it, about 170 runs of 30 s
+    on three plants, is one batch of :func:`simulate_many`.
     """
     t0 = time.perf_counter()
     result = MatrixResult({}, {})
@@ -255,15 +256,15 @@ def run_matrix(progress=None, keep=()):
             plan.setdefault(r.plant, {}).setdefault(d, VARIANTS if full else own)
     for d in BASELINES:
         plan['paper'].setdefault(d, VARIANTS)
+    pairs = []
     for plant, designs in plan.items():
-        if progress:
-            progress(f'matrix: {plant} plant, {", ".join(d.label for d in designs)}')
-        run_designs([(d, variant_scenario(v, plant)) for d, vs in designs.items() for v in vs],
-                    plant, keep, result)
+        for d, vs in designs.items():
+            pairs += [(plant, d, variant_scenario(v, plant)) for v in vs]
     limited = load_scenario('lip_u2_limited')
+    pairs += [('limited', d, limited) for d in LIMITED_DESIGNS]
     if progress:
-        progress('matrix: lip_u2_limited')
-    run_designs([(d, limited) for d in LIMITED_DESIGNS], 'limited', keep, result)
+        progress(f'matrix: {len(pairs)} runs and their healthy twins, one batch')
+    run_designs(pairs, keep=keep, result=result)
     result.seconds = time.perf_counter() - t0
     return result
 

@@ -81,6 +81,36 @@ def _rk4_components(phi, p, th, q, psi, r, ob, u1, u2, u3, u4, c, signed, dt):
     )
 
 
+class StackedPlantParams:
+    """Plant parameter sets of a batch, one per row, for :class:`HoverPlant`'s batch path.
+
+    Each field of :class:`PlantParams` becomes an array over the rows, shaped to
+    broadcast: shape (B,) against the rates, (B, 1) against the forces (``K_p``,
+    ``input_limit``).  Every row performs the operations of a plant with its own set.
+
+    Parameters
+    ----------
+    sets : sequence of PlantParams
+        One per batch row; ``signed_drag`` must agree.
+
+    """
+
+    def __init__(self, sets):
+        self.sets = tuple(sets)
+        drag = {p.signed_drag for p in self.sets}
+        if len(drag) != 1:
+            raise ValueError('StackedPlantParams: signed_drag must be the same in every row')
+        self.signed_drag = drag.pop()
+        self.K_p = np.array([p.K_p for p in self.sets])[:, None]
+        self.input_limit = np.array([p.input_limit for p in self.sets])[:, None]
+        self.input_limit_mode = np.array([p.input_limit_mode for p in self.sets])[:, None]
+
+    def coefficients(self):
+        """Return the a_1..a_8, b_1..b_3 of (17), each an array (B,)."""
+        per = [p.coefficients() for p in self.sets]
+        return {k: np.array([c[k] for c in per]) for k in per[0]}
+
+
 class InputLimit:
     """The per-rotor force bounds of (13).
 
@@ -96,6 +126,12 @@ class InputLimit:
     """
 
     def __init__(self, params):
+        if isinstance(params, StackedPlantParams):     # bounds per row, shape (B, 1)
+            self.high = np.where(params.input_limit > 0.0, params.input_limit, math.inf)
+            self.one_sided = params.input_limit_mode == 'one_sided'
+            self.low = np.where(self.one_sided, 0.0, -self.high)
+            self.active = bool(self.one_sided.any() or np.isfinite(self.high).any())
+            return
         self.high = params.input_limit if params.input_limit > 0.0 else math.inf
         self.one_sided = params.input_limit_mode == 'one_sided'
         self.low = 0.0 if self.one_sided else -self.high
@@ -114,8 +150,9 @@ class HoverPlant:
 
     Parameters
     ----------
-    params : PlantParams
-        Physical constants; see :data:`hover_afsmc.core.params.PLANT_PRESETS`.
+    params : PlantParams or StackedPlantParams
+        Physical constants; see :data:`hover_afsmc.core.params.PLANT_PRESETS`.  A
+        :class:`StackedPlantParams` serves the batch path only (:meth:`step` on (B, 6)).
 
     """
 

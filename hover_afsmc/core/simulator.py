@@ -13,7 +13,7 @@ import numpy as np
 
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.faults import FaultModel
-from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
 
 #: A state is declared diverged when an angle leaves +-ANGLE_BOUND (rad) or a rate leaves
@@ -235,14 +235,14 @@ class ControllerStack:
 
 
 def simulate_many(runs):
-    """Simulate many runs at once on the batched path; they must share plant and timing.
+    """Simulate many runs at once on the batched path; they must share the timing.
 
     Parameters
     ----------
     runs : sequence of (Scenario, str) or (Scenario, str, dataclass)
         A scenario and a controller name, optionally with the design parameters to use
-        instead of the scenario's.  Runs with the same controller and design share one
-        controller object over their rows; references and faults are per run.
+        instead of the scenario's.  Runs with the same controller, design and plant share
+        one controller object over their rows; plant, references and faults are per run.
 
     Returns
     -------
@@ -259,16 +259,16 @@ def simulate_many(runs):
     runs = [(r[0], r[1], r[2] if len(r) > 2 else r[0].controller_params(r[1])) for r in runs]
     first = runs[0][0]
     for sc, _, _ in runs:
-        if sc.plant != first.plant or sc.sim != first.sim:
-            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in plant '
-                             'or timing; run them in separate batches')
+        if sc.sim != first.sim:
+            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing; '
+                             'run them in separate batches')
     dt, n = first.sim.dt, first.sim.steps
     groups = {}
-    for i, (_, name, design) in enumerate(runs):
-        groups.setdefault((name, design), []).append(i)
+    for i, (sc, name, design) in enumerate(runs):
+        groups.setdefault((name, design, sc.plant), []).append(i)
     order = [i for idx in groups.values() for i in idx]
-    stack = ControllerStack([(make_controller(name, first.plant, dt, design), len(idx))
-                             for (name, design), idx in groups.items()])
+    stack = ControllerStack([(make_controller(name, plant, dt, design), len(idx))
+                             for (name, design, plant), idx in groups.items()])
     b = len(order)
     tables = {}
     ref = np.empty((n, b, 3))
@@ -280,7 +280,9 @@ def simulate_many(runs):
         ref[:, row] = tables[sc.reference]
         for fault in sc.faults:
             faults.schedule(fault, (row,))
-    plant = HoverPlant(first.plant)
+    plants = [runs[i][0].plant for i in order]
+    plant = HoverPlant(first.plant if all(p == first.plant for p in plants)
+                       else StackedPlantParams(plants))
     xs, us, fs = np.empty((n, b, 6)), np.empty((n, b, 4)), np.empty((n, b, 4))
 
     def record(k, x, u, f):
