@@ -31,7 +31,7 @@
     de_scale: 1.0             # rad/s, fuzzy input scaling of de
     sdot_filter: 0.0          # s, low-pass on the backward-difference ds/dt of (32)
     update: before_output     # Euler step of (32) before the output (31); after_output
-    anti_windup: true         # freeze (32)'s gradient on an axis the input limit cuts
+    anti_windup: true         # freeze (32)'s gradient on an axis beyond its bound of (13)
     sigma: 0.14               # width of the Gaussian sets (45)
     centers: [-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0]   # centres of the sets (45)
     realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
@@ -62,7 +62,7 @@
     Q_angle: [323.06, 323.06, 323.06]    # on the angle error
     Q_rate: [0.191, 0.191, 1.056]        # on the rate error
     R: [0.01, 0.01, 0.01]                # on [U_phi, U_theta, U_psi]
-    anti_windup: true         # hold an axis's integral while the input limit cuts it
+    anti_windup: true         # hold an axis's integral while beyond its bound of (13)
     realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
 /**/reference_generator:

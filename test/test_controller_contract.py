@@ -130,3 +130,17 @@ def test_one_sided_limit_gives_nonnegative_forces_with_the_same_torques():
         np.testing.assert_allclose(ctrl.allocator.L @ u, free.allocator.L @ u_free,
                                    rtol=1e-12, atol=1e-15)
         assert not ctrl.excess.any()
+
+
+def test_lqi_integral_holds_beyond_the_bound_of_13():
+    from hover_afsmc.core.params import LqiParams, PlantParams
+    plant = PlantParams(input_limit=0.05)
+    out = {}
+    for aw in (True, False):
+        ctrl = make_controller('lqi', plant, DT, LqiParams(anti_windup=aw))
+        for _ in range(2000):
+            ctrl.compute(np.zeros(6), np.array([0.0, 0.02, 0.0]), np.zeros(3))
+        out[aw] = ctrl.integral[1]
+    # Without anti-windup the integral is the error times the time; with it, it stops.
+    assert out[False] == pytest.approx(0.02 * 2000 * DT)
+    assert out[True] < 0.1 * out[False]

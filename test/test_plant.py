@@ -99,3 +99,14 @@ def test_one_sided_limit_clips_to_thrust_only():
     no_top = HoverPlant(PlantParams(input_limit_mode='one_sided'))
     np.testing.assert_array_equal(no_top.saturate(np.array([50.0, -1.0, 0.0, 3.0])),
                                   [50.0, 0.0, 0.0, 3.0])
+
+
+@pytest.mark.parametrize('mode, scale', [('one_sided', 1.0), ('symmetric', 2.0)])
+def test_virtual_bounds_are_those_of_13(mode, scale):
+    """One-sided: |U_phi|, |U_theta| <= K_p w^2, |U_psi| <= 2 C_D w^2, as printed in (13)."""
+    for preset in sorted(PLANT_PRESETS):
+        p = PlantParams(**{**PLANT_PRESETS[preset].__dict__, 'input_limit': 1.5,
+                           'input_limit_mode': mode})
+        bounds = HoverPlant(p).limit.virtual_bounds(p.yaw_ratio)
+        np.testing.assert_allclose(bounds, scale * 1.5 * np.array([1.0, 1.0, 2 * p.C_D / p.K_p]))
+    assert np.all(np.isinf(HoverPlant().limit.virtual_bounds(1.0)))

@@ -265,9 +265,9 @@ class AfsmcParams:
                         'output (31) in one control period: before_output (theta_hat_k from '
                         's_k, then v0_k) or after_output (v0_k from theta_hat_(k-1), the plain '
                         'reading)', choices=tuple(f.value for f in UpdateOrder))
-    anti_windup: bool = param(True, 'freeze the gradient term of (32) on an axis while the '
-                                    'input limit (13) cuts its output and the step would push '
-                                    'further; no effect without a limit')
+    anti_windup: bool = param(True, 'freeze the gradient term of (32) on an axis while its '
+                                    'output is beyond its bound of (13) and the step would '
+                                    'push further; no effect without a limit')
     sigma: float = param(0.14, 'width of every Gaussian set of (45)', '', 0.0, 10.0, True)
     centers: Tuple[float, ...] = param(
         (-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0), 'centres of the Gaussian sets of (45)', '',
@@ -355,9 +355,9 @@ class LqiParams:
         1e9)
     R: Tuple[float, float, float] = param(
         (0.01, 0.01, 0.01), 'weights on [U_phi, U_theta, U_psi]', '', 0.0, 1e6, True)
-    anti_windup: bool = param(True, 'hold the integrator of an axis while the input limit (13) '
-                                    'cuts its output and the error would push further; no '
-                                    'effect without a limit')
+    anti_windup: bool = param(True, 'hold the integrator of an axis while its output is '
+                                    'beyond its bound of (13) and the error would push '
+                                    'further; no effect without a limit')
 
     def __post_init__(self):
         """Validate every weight against its range."""

@@ -138,6 +138,16 @@ class InputLimit:
         #: False when nothing is ever clipped (no limit, symmetric).
         self.active = self.one_sided or math.isfinite(self.high)
 
+    def virtual_bounds(self, yaw_ratio):
+        """Return the bounds (13) on [U_phi, U_theta, U_psi], shape (3,): |nu_i| <= bound_i.
+
+        One-sided thrust gives (13) itself: K_p w_max^2 on U_phi and U_theta and
+        2 C_D w_max^2 = 2 (C_D / K_p) K_p w_max^2 on U_psi; a symmetric limit doubles
+        them.  Infinite without an upper limit.
+        """
+        scale = 1.0 if np.all(self.one_sided) else 2.0
+        return np.array([1.0, 1.0, 2.0 * yaw_ratio]) * scale * self.high
+
     def clip(self, u):
         """Clip rotor forces (..., 4) to [low, high] (N)."""
         if not self.active:

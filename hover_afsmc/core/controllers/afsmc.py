@@ -70,8 +70,8 @@ class AfsmcController(Controller):
     5. v0 = xi . theta_hat (31); nu = c v0 (20); u = L^- nu (19).
 
     With ``anti_windup`` and an input limit, the gradient term of step 4 is skipped on
-    an axis whose output the limit cut in the last period, when it would push the output
-    further the same way (conditional integration).  theta_hat starts at zero.
+    an axis whose output was beyond its bound of (13) in the last period, when it would
+    push the output further out (conditional integration).  theta_hat starts at zero.
     """
 
     name = 'afsmc'

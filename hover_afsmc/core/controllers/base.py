@@ -29,9 +29,11 @@ class Controller(abc.ABC):
 
     Under a one-sided input limit (13) the allocation adds the least common force that
     makes every rotor force >= 0 (the direction [1, 1, 1, 1] is the null space of L, so
-    nu is unchanged).  Under any limit, ``excess`` holds the part of nu that the clipping
-    removes, L (u - clip(u)) per axis (exactly 0 when nothing is clipped), for the
-    anti-windup of the controllers' integrators.
+    nu is unchanged).  Under any limit, ``excess`` holds the part of nu beyond the bounds
+    that the limit puts on U_phi, U_theta, U_psi, (13) (:meth:`InputLimit.virtual_bounds`;
+    exactly 0 inside them), for the anti-windup of the controllers' integrators.  The
+    bounds are per axis: a rotor the controller does not know is stuck cannot make them
+    look reached.
 
     """
 
@@ -44,6 +46,7 @@ class Controller(abc.ABC):
         self.params = params if params is not None else self.default_params()
         self.allocator = Allocator(plant_params)
         self.limit = InputLimit(plant_params)
+        self._nu_max = self.limit.virtual_bounds(plant_params.yaw_ratio)
         self.batch_shape = ()
         self.reset()
 
@@ -55,7 +58,7 @@ class Controller(abc.ABC):
     def reset(self, batch_shape=()):
         """Forget all internal state (adaptation, filters); set the batch shape."""
         self.batch_shape = tuple(batch_shape)
-        #: The part of nu the input limit removed in the last period, shape (..., 3).
+        #: The part of nu beyond the bounds of (13) in the last period, shape (..., 3).
         self.excess = np.zeros(self.batch_shape + (3,))
 
     def compute(self, x, y_d, dy_d):
@@ -94,7 +97,7 @@ class Controller(abc.ABC):
         if self.limit.active:
             if self.limit.one_sided:
                 u = u - np.minimum(u.min(axis=-1, keepdims=True), 0.0)
-            self.excess = (u - self.limit.clip(u)) @ self.allocator.L.T
+            self.excess = nu - np.clip(nu, -self._nu_max, self._nu_max)
         return u
 
     @abc.abstractmethod

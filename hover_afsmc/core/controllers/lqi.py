@@ -50,8 +50,8 @@ class LqiController(Controller):
 
     The integral is updated before the output, by the explicit Euler sum
     ``I_k = I_(k-1) + dt e_k``.  With ``anti_windup`` and an input limit, the update of an
-    axis is skipped while the limit cut that axis's output in the last period and the
-    update would push it further (conditional integration).
+    axis is skipped while that axis's output was beyond its bound of (13) in the last
+    period and the update would push it further out (conditional integration).
     """
 
     name = 'lqi'
