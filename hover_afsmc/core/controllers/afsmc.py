@@ -94,6 +94,7 @@ class AfsmcController(Controller):
         self._kg = np.array(p.k) / p.gamma ** 2
         self._filter = dt / (p.sdot_filter + dt)
         self._before = UpdateOrder(p.update) is UpdateOrder.BEFORE
+        self._standard = SurfaceForm(p.surface) is SurfaceForm.STANDARD
         super().__init__(plant_params, dt, p)
         self._anti_windup = p.anti_windup and self.limit.active
 
@@ -108,7 +109,7 @@ class AfsmcController(Controller):
 
     def sliding_surface(self, e, de):
         """Compute s of (23): ``de + k e`` (standard) or ``e + k de`` (paper), shape (..., 3)."""
-        return self._k_e * e + self._k_de * de
+        return de + self._k_e * e if self._standard else e + self._k_de * de
 
     def virtual_input(self, x, y_d, dy_d):
         """Compute nu = c xi theta_hat around the adaptation step (32); shape (..., 3)."""
