@@ -331,7 +331,7 @@ def _figures(runs, rows, result, out):
         peaks.setdefault(row['scenario'], {})[row['controller']] = (row['force_peak_all'],
                                                                     row['applied_peak_all'])
     if result is not None:
-        for var in (mx.Variant('normal'), mx.default_variant('loe_u2'),
+        for var in (mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                     mx.default_variant('lip_u2'), mx.default_variant('loe_u1')):
             for d in (mx.LQR_PLANT, mx.LQI):
                 row = result.row('paper', d, var)
