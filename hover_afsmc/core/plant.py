@@ -81,21 +81,96 @@ def _rk4_components(phi, p, th, q, psi, r, ob, u1, u2, u3, u4, c, signed, dt):
     )
 
 
+class StackedPlantParams:
+    """Plant parameter sets of a batch, one per row, for :class:`HoverPlant`'s batch path.
+
+    Each field of :class:`PlantParams` becomes an array over the rows, shaped to
+    broadcast: shape (B,) against the rates, (B, 1) against the forces (``K_p``,
+    ``input_limit``).  Every row performs the operations of a plant with its own set.
+
+    Parameters
+    ----------
+    sets : sequence of PlantParams
+        One per batch row; ``signed_drag`` must agree.
+
+    """
+
+    def __init__(self, sets):
+        self.sets = tuple(sets)
+        drag = {p.signed_drag for p in self.sets}
+        if len(drag) != 1:
+            raise ValueError('StackedPlantParams: signed_drag must be the same in every row')
+        self.signed_drag = drag.pop()
+        self.K_p = np.array([p.K_p for p in self.sets])[:, None]
+        self.input_limit = np.array([p.input_limit for p in self.sets])[:, None]
+        self.input_limit_mode = np.array([p.input_limit_mode for p in self.sets])[:, None]
+
+    def coefficients(self):
+        """Return the a_1..a_8, b_1..b_3 of (17), each an array (B,)."""
+        per = [p.coefficients() for p in self.sets]
+        return {k: np.array([c[k] for c in per]) for k in per[0]}
+
+
+class InputLimit:
+    """The per-rotor force bounds of (13).
+
+    (13) bounds U_phi, U_theta by +-K_p w_max^2 and U_psi by +-2 C_D w_max^2: the ranges
+    of differences of thrusts 0 <= F_i <= K_p w_max^2.  ``one_sided`` is that reading;
+    ``symmetric`` (|F_i| <= limit) reads a rotor as reversible, as the Hover's motors are.
+
+    Parameters
+    ----------
+    params : PlantParams
+        ``input_limit`` (N; 0 = no upper bound) and ``input_limit_mode``.
+
+    """
+
+    def __init__(self, params):
+        if isinstance(params, StackedPlantParams):     # bounds per row, shape (B, 1)
+            self.high = np.where(params.input_limit > 0.0, params.input_limit, math.inf)
+            self.one_sided = params.input_limit_mode == 'one_sided'
+            self.low = np.where(self.one_sided, 0.0, -self.high)
+            self.active = bool(self.one_sided.any() or np.isfinite(self.high).any())
+            return
+        self.high = params.input_limit if params.input_limit > 0.0 else math.inf
+        self.one_sided = params.input_limit_mode == 'one_sided'
+        self.low = 0.0 if self.one_sided else -self.high
+        #: False when nothing is ever clipped (no limit, symmetric).
+        self.active = self.one_sided or math.isfinite(self.high)
+
+    def virtual_bounds(self, yaw_ratio):
+        """Return the bounds (13) on [U_phi, U_theta, U_psi], shape (3,): |nu_i| <= bound_i.
+
+        One-sided thrust gives (13) itself: K_p w_max^2 on U_phi and U_theta and
+        2 C_D w_max^2 = 2 (C_D / K_p) K_p w_max^2 on U_psi; a symmetric limit doubles
+        them.  Infinite without an upper limit.
+        """
+        scale = 1.0 if np.all(self.one_sided) else 2.0
+        return np.array([1.0, 1.0, 2.0 * yaw_ratio]) * scale * self.high
+
+    def clip(self, u):
+        """Clip rotor forces (..., 4) to [low, high] (N)."""
+        if not self.active:
+            return np.asarray(u, dtype=float)
+        return np.clip(u, self.low, self.high)
+
+
 class HoverPlant:
     """The attitude dynamics (15) of the Hover with parameters (43).
 
     Parameters
     ----------
-    params : PlantParams
-        Physical constants; see :data:`hover_afsmc.core.params.PLANT_PRESETS`.
+    params : PlantParams or StackedPlantParams
+        Physical constants; see :data:`hover_afsmc.core.params.PLANT_PRESETS`.  A
+        :class:`StackedPlantParams` serves the batch path only (:meth:`step` on (B, 6)).
 
     """
 
     def __init__(self, params=None):
         self.params = params if params is not None else PlantParams()
         self._c = self.params.coefficients()
-        lim = self.params.input_limit
-        self.input_limit = lim if lim > 0.0 else math.inf
+        self.limit = InputLimit(self.params)
+        self.input_limit = self.limit.high
 
     def torques(self, u):
         """Body torques of the rotor forces, Gamma_f of (8): shape (..., 4) -> (..., 3), N m.
@@ -113,10 +188,8 @@ class HoverPlant:
                         axis=-1)
 
     def saturate(self, u):
-        """Clip rotor forces to the input limit (13), shape (..., 4), N."""
-        if math.isinf(self.input_limit):
-            return np.asarray(u, dtype=float)
-        return np.clip(u, -self.input_limit, self.input_limit)
+        """Clip rotor forces to the input limit (13), shape (..., 4), N (:class:`InputLimit`)."""
+        return self.limit.clip(u)
 
     def derivative(self, x, u):
         """Evaluate the right-hand side f(x) + g(x) u of (15).
