@@ -5,6 +5,7 @@
   ros__parameters:
     plant: paper              # parameter set: paper ((43) as printed) or quanser
     input_limit: 0.0          # N, per-rotor force limit, our reading of (13); 0 = none
+    input_limit_mode: symmetric   # |F| <= limit, or one_sided: 0 <= F <= limit
     signed_drag: false        # friction -K w|w| instead of the printed -K w^2
     dt: 0.001                 # s, RK4 step (Section 4)
     timing_mode: lockstep     # lockstep (deterministic, /clock) or realtime (wall clock)

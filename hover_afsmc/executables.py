@@ -9,6 +9,7 @@ NODES = {
     'plant_sim': 'hover_afsmc.nodes.plant_sim:main',
     'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
+    'lqi_controller': 'hover_afsmc.nodes.controller_node:lqi_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
     'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
     'hover_loop': 'hover_afsmc.nodes.composed_loop:main',

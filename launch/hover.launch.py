@@ -61,7 +61,7 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
         raise ValueError(str(exc)) from None
     extra = {}
     if realtime_priority:
-        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in ('afsmc', 'lqr')):
+        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in ('afsmc', 'lqr', 'lqi')):
             extra[exe] = {'realtime_priority': int(realtime_priority)}
     if duration:
         extra.setdefault('plant_sim', {})['duration'] = float(duration)

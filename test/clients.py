@@ -119,7 +119,7 @@ def kill_group(proc):
 
 
 def group_alive(pgid):
-    """PIDs still alive in process group ``pgid``."""
+    """Return the ids of the processes still alive in process group ``pgid``."""
     alive = []
     for pid in os.listdir('/proc'):
         if pid.isdigit():
@@ -142,7 +142,7 @@ def wait_for_text(path, needle, timeout):
 
 
 def readme_commands(prefixes, readme=ROOT / 'README.md'):
-    """The shell commands of the README's ``sh`` blocks that start with one of ``prefixes``.
+    """Return the commands of the README's ``sh`` blocks that start with ``prefixes``.
 
     A command continues over lines that end with a backslash or leave a quote open, as
     a shell reads it.

@@ -78,7 +78,7 @@ class Probe:
         return list(decoded)
 
     def time_origin(self, topic, timeout=10.0):
-        """The plant's time origin (ns) from the latest message on its fault_status topic."""
+        """Return the plant's time origin (ns) from the latest fault_status message."""
         from hover_afsmc.nodes.diagnostics import time_origin
 
         def origin():

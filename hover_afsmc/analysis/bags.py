@@ -57,7 +57,7 @@ def messages(path, topics):
 
 
 def time_origin(path, status_topic):
-    """The plant's time origin (ns) from the bag's fault_status; 0 if none says.
+    """Return the plant's time origin (ns) from the bag's fault_status; 0 if none says.
 
     In lockstep stamps are plant time (origin 0); in realtime they are ROS time and the
     plant's status carries the stamp of its step 0.

@@ -10,7 +10,7 @@ import pathlib
 import sys
 import time
 
-from hover_afsmc.analysis.offline import PAPER_SCENARIOS
+from hover_afsmc.analysis.offline import DEMO_SCENARIOS
 from hover_afsmc.cli import compare_runs, run_experiment
 
 
@@ -21,7 +21,7 @@ def main(argv=None):
     p.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'))
     p.add_argument('--duration', type=float, help='s of plant time per run (default 30)')
     p.add_argument('--domain-id', type=int, default=None)
-    p.add_argument('--scenarios', default=','.join(PAPER_SCENARIOS))
+    p.add_argument('--scenarios', default=','.join(DEMO_SCENARIOS))
     args = p.parse_args(argv)
     out = pathlib.Path(args.out or f'runs/demo-{time.strftime("%Y%m%d-%H%M%S")}')
     bags = out / 'bags'

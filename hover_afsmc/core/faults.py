@@ -106,7 +106,7 @@ def parse_mode(value):
         raise FaultSpecError('mode', f'unknown mode {value!r}; allowed: {allowed}') from None
 
 
-def parse_fault(spec, input_limit=0.0, now=None, duration=None):
+def parse_fault(spec, input_limit=0.0, now=None, duration=None, limit_mode='symmetric'):
     """Validate a fault request and return an :class:`ActuatorFault`.
 
     Parameters
@@ -117,6 +117,8 @@ def parse_fault(spec, input_limit=0.0, now=None, duration=None):
         time, s) or ``after`` (s from ``now``); neither means now.
     input_limit : float
         Per-rotor force limit (N) of the plant; 0 = none.  ``stuck_at`` must lie inside.
+    limit_mode : {'symmetric', 'one_sided'}
+        The plant's reading of (13): ``|F| <= input_limit`` or ``0 <= F <= input_limit``.
     now : float, optional
         Current plant time (s): ``at`` defaults to it and may not lie before it.
     duration : float, optional
@@ -159,10 +161,11 @@ def parse_fault(spec, input_limit=0.0, now=None, duration=None):
         if mode is not FaultMode.LOCK_IN_PLACE:
             raise FaultSpecError('stuck_at', f'only applies to lock_in_place, not {mode.value}')
         stuck = _number('stuck_at', spec['stuck_at'])
-        if input_limit > 0.0 and abs(stuck) > input_limit:
+        high = input_limit if input_limit > 0.0 else math.inf
+        low = 0.0 if limit_mode == 'one_sided' else -high
+        if not low <= stuck <= high:
             raise FaultSpecError('stuck_at', f'must lie in the input range '
-                                             f'[-{input_limit:g}, {input_limit:g}] N, '
-                                             f'got {stuck!r}')
+                                             f'[{low:g}, {high:g}] N, got {stuck!r}')
 
     if spec.get('at') is not None and spec.get('after') is not None:
         raise FaultSpecError('after', 'give either at (plant time) or after (s from now), '

@@ -182,7 +182,8 @@ def load_scenario(name_or_path, params_file=None):
             if not isinstance(spec, dict):
                 raise ConfigError(f'{path}: faults[{i}] must be a mapping')
             try:
-                fault = parse_fault(spec, plant.input_limit, duration=sim.duration)
+                fault = parse_fault(spec, plant.input_limit, duration=sim.duration,
+                                    limit_mode=plant.input_limit_mode)
             except FaultSpecError as exc:
                 raise ConfigError(f'{path}: faults[{i}].{exc}') from None
             if any(f.actuator == fault.actuator for f in faults):

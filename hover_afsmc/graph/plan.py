@@ -16,7 +16,7 @@ from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
 
 #: The closed loops a run can have: one controller, or the paper's two side by side.
-CONTROLLER_CHOICES = ('afsmc', 'lqr', 'both')
+CONTROLLER_CHOICES = ('afsmc', 'lqr', 'lqi', 'both')
 
 #: The composed executable: several nodes in one process, so no ``__node`` remap.
 COMPOSED = 'hover_loop'
@@ -113,7 +113,7 @@ def write_context(path, scenario, duration) -> pathlib.Path:
 
 
 def loops_of(controller: str) -> Tuple[str, ...]:
-    """The controllers of the closed loops of ``controller`` (``both``: AFSMC and LQR)."""
+    """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR)."""
     if controller not in CONTROLLER_CHOICES:
         raise ValueError(f'controller must be one of {CONTROLLER_CHOICES}, got {controller!r}')
     return ('afsmc', 'lqr') if controller == 'both' else (controller,)
@@ -125,7 +125,7 @@ def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_fi
 
     Parameters
     ----------
-    controller : {'afsmc', 'lqr', 'both'}
+    controller : {'afsmc', 'lqr', 'lqi', 'both'}
         One closed loop per controller, each in its own namespace ``/afsmc``, ``/lqr``.
     scenario : str
         Scenario name or YAML path, given to every node.

@@ -163,7 +163,7 @@ class ControllerNode(Node):
         self._answer(k, x, stamp)
 
     def _restart(self, k, last):
-        """A new run of the plant: start from the controller's initial state."""
+        """Start from the controller's initial state: the plant began a new run."""
         self.controller.reset()
         self._refs = {j: r for j, r in self._refs.items() if abs(j - k) < 64}
         self._pending = None
@@ -215,6 +215,11 @@ def afsmc_main(args=None):
 def lqr_main(args=None):
     """Entry point of ``lqr_controller``."""
     return main(args, 'lqr')
+
+
+def lqi_main(args=None):
+    """Entry point of ``lqi_controller``."""
+    return main(args, 'lqi')
 
 
 if __name__ == '__main__':

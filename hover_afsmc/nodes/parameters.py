@@ -130,7 +130,7 @@ def declare_params(node, params: Iterable[NodeParam], values: Optional[Dict[str,
 
 
 def python_value(value: Any) -> Any:
-    """A parameter value as plain Python (lists for the array types)."""
+    """Return a parameter value as plain Python (lists for the array types)."""
     if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
         return list(value)
     return value

@@ -30,7 +30,7 @@ class LockstepDriver:
         self._timer = None
 
     def ready_to_start(self) -> bool:
-        """The reference generator (on /clock) listens as well."""
+        """Tell whether the reference generator (on /clock) listens as well."""
         return self.p.pub_clock.get_subscription_count() >= 1
 
     def start(self) -> None:
@@ -39,7 +39,7 @@ class LockstepDriver:
         self._timer = self.p.create_timer(0.05, self._check_overdue)
 
     def _matched(self):
-        """The endpoints of the loop (their GIDs): a restarted controller is a new one."""
+        """Return the loop's endpoints (GIDs): a restarted controller is a new one."""
         p = self.p
         pubs = p.get_publishers_info_by_topic(p.sub_cmd.topic_name)
         subs = p.get_subscriptions_info_by_topic(p.pub_state.topic_name)
@@ -75,7 +75,7 @@ class LockstepDriver:
         return lag > 0 and self.p.recorder_lag() > lag
 
     def progress(self) -> None:
-        """A recorder moved on: resume a held loop."""
+        """Resume a held loop when a recorder moved on."""
         if self.holding and not self._recorder_behind():
             self.holding = False
             self._publish()
@@ -110,7 +110,7 @@ class LockstepDriver:
             self.progress()
 
     def summary(self) -> str:
-        """The run's figures as JSON: steps, round trip, resent steps, waits."""
+        """Return the run's figures as JSON: steps, round trip, resent steps, waits."""
         rtts = np.array(self._rtts) * 1e3 if self._rtts else np.zeros(1)
         p50, p99 = np.percentile(rtts, [50, 99])
         out = {'steps': self.p.k, 'round_trip_p50_ms': float(p50),

@@ -136,7 +136,7 @@ class RealtimeDriver:
         """Realtime does not wait for a recorder."""
 
     def parameters_changed(self, names) -> None:
-        """A new stats_period restarts the stats timer."""
+        """Restart the stats timer on a new stats_period."""
         if 'stats_period' in names and self._stats_timer is not None:
             self._stats_timer.cancel()
             self.p.destroy_timer(self._stats_timer)
@@ -144,5 +144,5 @@ class RealtimeDriver:
                                                     self._stats_due)
 
     def summary(self) -> str:
-        """The run's loop statistics as JSON."""
+        """Return the run's loop statistics as JSON."""
         return json.dumps(self.run.summary(self.p.dt))

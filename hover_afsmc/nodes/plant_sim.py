@@ -57,6 +57,10 @@ PLANT_PARAMS = (
               choices=tuple(sorted(PLANT_PRESETS))),
     NodeParam('input_limit', 0.0, 'per-rotor force limit, our reading of (13); 0 = none',
               'N', True, Range(0.0, 1000.0)),
+    NodeParam('input_limit_mode', 'symmetric', 'how the limit (13) bounds each rotor: '
+                                               'symmetric |F| <= input_limit, or one_sided '
+                                               '0 <= F <= input_limit (thrust only)',
+              read_only=True, choices=('symmetric', 'one_sided')),
     NodeParam('signed_drag', False, 'friction -K w|w| instead of the printed -K w^2 of (11)',
               read_only=True),
     NodeParam('dt', 0.001, 'RK4 step and loop period', 's', True, Range(0.0, 0.1, True)),
@@ -106,6 +110,7 @@ class PlantSim(Node):
                 raise StartupError(str(exc)) from None
             sc = self.scenario
             fixed = {'plant': sc.plant_set, 'input_limit': sc.plant.input_limit,
+                     'input_limit_mode': sc.plant.input_limit_mode,
                      'signed_drag': sc.plant.signed_drag, 'dt': sc.sim.dt}
         p = declare_params(self, PLANT_PARAMS[1:], fixed)
         p['scenario'] = scenario
@@ -117,7 +122,8 @@ class PlantSim(Node):
         else:
             faults = ()
             base = PLANT_PRESETS[p['plant']].__dict__.copy()
-            base.update(input_limit=p['input_limit'], signed_drag=p['signed_drag'])
+            base.update(input_limit=p['input_limit'], signed_drag=p['signed_drag'],
+                        input_limit_mode=p['input_limit_mode'])
             try:
                 plant_params = PlantParams(**base)
             except ParameterError as exc:
@@ -319,7 +325,7 @@ class PlantSim(Node):
             self.driver.progress()
 
     def recorder_lag(self) -> int:
-        """Steps a recorder lags the loop (0 without a recorder)."""
+        """Return the steps a recorder lags the loop (0 without a recorder)."""
         if self.sub_progress.get_publisher_count() == 0:
             return 0
         return self.k - 1 - self.recorded_k
@@ -368,6 +374,7 @@ class PlantSim(Node):
                 if value is not None or prm.name not in FAULT_FIELDS:
                     spec[prm.name] = value
             fault = parse_fault(spec, self.plant.params.input_limit, now=now,
+                                limit_mode=self.plant.params.input_limit_mode,
                                 duration=self.duration)
         except FaultSpecError as exc:
             reason = f'refused, nothing changed: {exc}'

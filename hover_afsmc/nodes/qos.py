@@ -35,7 +35,7 @@ _INFINITE_NS = 9223372036854775807
 
 
 def _duration(d) -> Dict[str, int]:
-    """rosbag2's {sec, nsec} of an rclpy Duration; 'infinite' as rmw spells it."""
+    """Return rosbag2's {sec, nsec} of a Duration; 'infinite' as rmw spells it."""
     ns = d.nanoseconds if hasattr(d, 'nanoseconds') else int(d)
     if ns <= 0 or ns >= 0x7FFFFFFF * 1_000_000_000:
         ns = _INFINITE_NS
@@ -44,7 +44,7 @@ def _duration(d) -> Dict[str, int]:
 
 
 def _policy(value) -> str:
-    """rmw's string of a QoS policy enum (``keep_last``, ``transient_local``...)."""
+    """Return rmw's name of a QoS policy (``keep_last``, ``transient_local``...)."""
     name = getattr(value, 'name', str(value)).lower()
     return 'unknown' if name == 'unknown' else name
 

@@ -10,7 +10,7 @@ PRIORITY_PARAMETER = 'realtime_priority'
 
 
 def priority_param(default: int) -> NodeParam:
-    """The ``realtime_priority`` parameter of a node (read-only, 0-99)."""
+    """Return the ``realtime_priority`` parameter of a node (read-only, 0-99)."""
     return NodeParam(PRIORITY_PARAMETER, default,
                      'SCHED_FIFO priority of this process in realtime mode (every thread, '
                      'DDS ones included); 0 = normal scheduling', read_only=True,
@@ -18,7 +18,7 @@ def priority_param(default: int) -> NodeParam:
 
 
 def priority_for(value: int, mode: str) -> int:
-    """The priority to apply: ``value`` in realtime mode, 0 (normal) in lockstep.
+    """Return the priority to apply: ``value`` in realtime mode, 0 (normal) in lockstep.
 
     The lockstep loop runs flat out, and a real-time class process that never sleeps
     would starve the rest of the machine.

@@ -53,7 +53,7 @@ _TYPE_NAME = re.compile(r'^([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)$')
 
 
 def _dependencies(text, pkg):
-    """The non-primitive field types of a .msg text, spelled as the fields spell them."""
+    """Return the non-primitive field types of a .msg text, as the fields spell them."""
     deps = set()
     for m in _FIELD_TYPE.finditer(text):
         name = m.group(1)
