@@ -68,6 +68,9 @@ def build_workspace(tmp):
 class Shell:
     """Run commands in bash after ``source install/setup.bash`` of a workspace."""
 
+    #: Every shell made, so that their ros2 daemons can be stopped at the end.
+    made: list = []
+
     def __init__(self, workspace, cwd, domain_id):
         self.workspace = pathlib.Path(workspace)
         self.cwd = pathlib.Path(cwd)
@@ -80,6 +83,11 @@ class Shell:
         # The venv of the Jazzy wheels plays /opt/ros/jazzy here: its prefix is the
         # underlay that install/setup.bash extends.
         self.env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+        Shell.made.append(self)
+
+    def stop_daemon(self):
+        """Stop the ros2 daemon the CLI started for this shell's domain."""
+        self.run('ros2 daemon stop', timeout=30)
 
     def _script(self, command):
         return f'source {shlex.quote(str(self.workspace / "install" / "setup.bash"))} && ' \

@@ -13,11 +13,8 @@ SKIP = {'.venv', 'build', 'install', 'log', 'runs', '.git', '__pycache__'}
 
 
 def _console_scripts():
-    ns = {}
-    text = (ROOT / 'setup.py').read_text()
-    start = text.index('EXECUTABLES = {')
-    exec(text[start:text.index('}', start) + 1], ns)   # noqa: S102 - our own file
-    return sorted(ns['EXECUTABLES'])
+    from hover_afsmc.executables import EXECUTABLES
+    return sorted(EXECUTABLES)
 
 
 @pytest.fixture(scope='module')

@@ -21,7 +21,7 @@ pytestmark = pytest.mark.graph
     ('plant_sim', {'timing_mode': 'fast'}, 'timing_mode must be one of'),
     ('plant_sim', {'plant': 'moon'}, 'plant must be one of'),
     ('plant_sim', {'scenario': 'nope'}, "unknown scenario 'nope'"),
-    ('plant_sim', {'dt': 'fast'}, "parameter 'dt'"),
+    ('plant_sim', {'dt': 'fast'}, "dt must be a number, got 'fast'"),
     ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
     ('afsmc_controller', {'surface': 'round'}, 'surface must be one of'),
     ('lqr_controller', {'R': [0.01, 0.0, 0.01]}, 'R[1] must be > 0'),
@@ -33,7 +33,8 @@ pytestmark = pytest.mark.graph
     ('afsmc_controller', {'realtime_priority': -1}, 'realtime_priority must be >= 0'),
     ('mcap_recorder', {'output': '/tmp/x', 'chunk_size': 10}, 'chunk_size must be >= 1024'),
     ('mcap_recorder', {'output': '/tmp/x', 'compression': 'gzip'}, 'compression must be one'),
-    ('reference_generator', {'realtime_priority': 'high'}, "parameter 'realtime_priority'"),
+    ('reference_generator', {'realtime_priority': 'high'}, 'realtime_priority must be a number'),
+    ('plant_sim', {'wait_for_subscribers': 1.5}, "parameter 'wait_for_subscribers'"),
 ])
 def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):
     spec = NodeSpec(executable, executable, '/bad', params)
@@ -50,7 +51,8 @@ def test_bad_parameter_on_set_is_refused_with_a_reason(tmp_path):
                        extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
         assert probe.wait_for(lambda: probe.count('/afsmc/state') > 10, 60)
         for node, fields, needle in (
-                ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
+                ('afsmc_controller', {'eta': -1.0}, 'eta out of range Min: 0.0'),
+                ('afsmc_controller', {'eta': 0.0}, 'eta must be > 0'),
                 ('afsmc_controller', {'k': [10.0, 0.0, 10.0]}, 'k[1] must be > 0'),
                 ('reference_generator', {'period': [8.0, -1.0, 8.0]}, 'period[1]'),
                 ('plant_sim', {'watchdog_timeout': 0.0}, 'watchdog_timeout must be > 0'),

@@ -209,4 +209,4 @@ def test_recorder_counts_the_states_it_never_received(tmp_path):
     assert bag_topics(bag)['/afsmc/state'][1] == len(steps)
     assert bag_info(bag)['custom_data']['missing_states'] == '8'
     log = graph.log_text('afsmc/mcap_recorder')
-    assert 'state(s) missing before t = 0.107 s' in log and '8 state(s) missing' in log
+    assert 'state(s) missing before step 107' in log and '8 state(s) missing' in log

@@ -30,7 +30,9 @@ CLEAN = re.compile(r'Traceback|\[FATAL\]|Exception in')
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory):
     require_ros2()
-    return build_workspace(tmp_path_factory.mktemp('ws'))
+    yield build_workspace(tmp_path_factory.mktemp('ws'))
+    for shell in Shell.made:
+        shell.stop_daemon()
 
 
 def _shell(workspace, tmp_path):
@@ -257,37 +259,41 @@ def _literal(value):
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def _dump(shell, node):
+    """Every parameter of a node as ``ros2 param dump`` prints it (YAML)."""
+    import yaml
+    r = shell.run(f'ros2 param dump /afsmc/{node}')
+    assert r.returncode == 0, (node, r.stderr)
+    return yaml.safe_load(r.stdout)[f'/afsmc/{node}']['ros__parameters']
+
+
 def test_param_set_of_every_writable_parameter_takes_effect(loop):
+    """Every writable parameter takes a new value, and the node says it uses it.
+
+    rclpy's own parameters (use_sim_time, ...) are rclpy's; a read-only one is refused
+    (one per node here: describe shows the flag of each).
+    """
     shell, log = loop
     for node, table in _expected_parameters().items():
+        before = _dump(shell, node)
+        expect = {}
         for p in table:
-            get = shell.run(f'ros2 param get /afsmc/{node} {p.name}')
-            assert get.returncode == 0, (node, p.name, get.stderr)
-            current = _parse_get(get.stdout)
-            value = current if p.read_only else _new_value(p, current)
+            if p.read_only:
+                continue
+            value = expect[p.name] = _new_value(p, before[p.name])
             r = shell.run(f'ros2 param set /afsmc/{node} {p.name} '
                           f'{shlex.quote(_literal(value))}')
-            if p.read_only:
-                assert 'read-only' in r.stdout + r.stderr, (node, p.name, r.stdout)
-                continue
             assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
                 (node, p.name, value, r.stdout, r.stderr)
-            after = _parse_get(shell.run(f'ros2 param get /afsmc/{node} {p.name}').stdout)
-            assert after == pytest.approx(value), (node, p.name, after, value)
             # The node says what it took into use (read back from what it runs with).
             assert wait_for_text(log, rf'\[afsmc\.{node}\].*\b{p.name} = ', 10), (node, p.name)
-
-
-def _parse_get(text):
-    m = re.search(r'values? (?:is|are): (.*)$', text.strip(), flags=re.S)
-    assert m, text
-    raw = m.group(1).strip()
-    if raw in ('True', 'False'):
-        return raw == 'True'
-    try:
-        return json.loads(raw.replace("'", '"'))
-    except ValueError:
-        return raw
+        after = _dump(shell, node)
+        for name, value in expect.items():
+            assert after[name] == pytest.approx(value), (node, name, after[name], value)
+        ro = next(p for p in table if p.read_only)
+        r = shell.run(f'ros2 param set /afsmc/{node} {ro.name} '
+                      f'{shlex.quote(_literal(before[ro.name]))}')
+        assert 'read-only' in r.stdout + r.stderr, (node, ro.name, r.stdout)
 
 
 def test_topic_echo_once_of_every_topic(loop):
@@ -337,4 +343,3 @@ def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
     out, n = recover(bags[0])
     assert n > 0
     _assert_foxglove_reads_all([out])
-    os.environ.get('HOME')

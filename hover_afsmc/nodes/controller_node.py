@@ -29,7 +29,7 @@ from hover_afsmc.nodes.cdr import JointStateWriter, step_of_ns, try_read_joint_s
 from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_params
 from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
 from hover_afsmc.nodes.parameters import validating_callback
-from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS
+from hover_afsmc.nodes.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
 from hover_afsmc.nodes.runtime import run_node
 from hover_afsmc.nodes.scheduling import priority_for, priority_param
 
@@ -50,6 +50,8 @@ COMMON_PARAMS = (
 
 class ControllerNode(Node):
     """Turns ``state`` + ``reference`` into ``rotor_command`` through a core controller."""
+
+    NODE_NAME = '{}_controller'
 
     def __init__(self, controller_name):
         super().__init__(f'{controller_name}_controller')
@@ -85,7 +87,7 @@ class ControllerNode(Node):
         self.pub = self.create_publisher(JointState, 'rotor_command', PUB_QOS)
         # Hot path: raw subscriptions and a preallocated CDR buffer (see nodes/cdr.py).
         self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS, raw=True)
-        self.create_subscription(JointState, 'reference', self._on_reference, LOOP_QOS,
+        self.create_subscription(JointState, 'reference', self._on_reference, BATCH_QOS,
                                  raw=True)
         self._cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._last_answer = None

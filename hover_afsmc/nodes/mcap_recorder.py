@@ -78,6 +78,8 @@ RECORDER_PARAMS = (
 class McapRecorder(Node):
     """Write every message of the recorded topics into one bag."""
 
+    NODE_NAME = 'mcap_recorder'
+
     def __init__(self):
         super().__init__('mcap_recorder')
         p = declare_params(self, RECORDER_PARAMS)
@@ -262,8 +264,21 @@ class McapRecorder(Node):
         if now - self._last_message > 0.2 or now - self._signalled > 2.0:
             RUNTIME.stop()
 
+    def _drain(self):
+        """Write what the readers hold now (a composed plant stopped the process)."""
+        for topic, sub in self.subs.items():
+            if sub is None:
+                continue
+            stamped = topic.rsplit('/', 1)[-1] in STAMPED
+            while True:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                self._on_message(topic, stamped, got[0], got[1])
+
     def on_shutdown(self):
-        """Finish the bag: last chunk, summary, footer, metadata.yaml."""
+        """Finish the bag: what the readers hold, last chunk, summary, footer, metadata."""
+        self._drain()
         self.writer.custom_data['missing_states'] = str(self.missing_states)
         self.writer.custom_data['repeated_messages_dropped'] = str(self.repeats)
         self.writer.finish()

@@ -113,9 +113,20 @@ def declare_params(node, params: Iterable[NodeParam], values: Optional[Dict[str,
     of range raises :class:`StartupError` naming the parameter.
     """
     values = values or {}
+    # The overrides (parameter files, -p) are checked first, so that a bad value gets this
+    # package's one line rather than rclpy's range message.  rclpy keeps them here.
+    overrides = getattr(node, '_parameter_overrides', {})
     out = {}
     for p in params:
         fixed = p.name in values
+        override = overrides.get(p.name)
+        if override is not None and not fixed and override.value is not None:
+            try:
+                p.check(python_value(override.value))
+            except ParameterError as exc:
+                raise StartupError(f'parameter {exc}') from None
+            except TypeError:
+                pass                     # a wrong type: rclpy's declaration says so
         try:
             node.declare_parameter(p.name, _ros_value(values[p.name]) if fixed else p.default,
                                    p.descriptor(), ignore_override=fixed)

@@ -98,6 +98,8 @@ PLANT_PARAMS = (
 class PlantSim(Node):
     """The plant node: thin wrapper of :class:`HoverPlant` and :class:`FaultModel`."""
 
+    NODE_NAME = 'plant_sim'
+
     def __init__(self):
         super().__init__('plant_sim')
         scenario = declare_params(self, PLANT_PARAMS[:1])['scenario']

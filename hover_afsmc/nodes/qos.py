@@ -16,6 +16,11 @@ PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: The controller's reference subscription: a batch of samples arrives at once (the
+#: reference generator publishes ahead), and a short queue would drop its first ones.
+BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 #: fault_status: latched, so that a late joiner (a dashboard, a restarted node) gets the
 #: plant's current fault state and its time origin at once.
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,

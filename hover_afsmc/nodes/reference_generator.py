@@ -41,12 +41,17 @@ COMMON_PARAMS = (
     NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 1 in lockstep '
                                 '(off the critical path), 0 in realtime', 'steps', True,
               Range(-1, 1000)),
+    NodeParam('batch_steps', -1, 'samples published at once when the lead runs out; -1: 20 '
+                                 'in lockstep (the controller then wakes once for 20), 1 in '
+                                 'realtime', 'steps', True, Range(-1, 1000)),
     priority_param(70),
 )
 
 
 class ReferenceGenerator(Node):
     """Publishes the reference of every plant step."""
+
+    NODE_NAME = 'reference_generator'
 
     def __init__(self):
         super().__init__('reference_generator')
@@ -67,7 +72,10 @@ class ReferenceGenerator(Node):
                                  'parameters')
         self.wave = SquareWave(params)
         self.mode = p['timing_mode']
-        self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else int(self.mode == 'lockstep')
+        lockstep = self.mode == 'lockstep'
+        self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else int(lockstep)
+        self.batch = p['batch_steps'] if p['batch_steps'] >= 1 else (20 if lockstep else 1)
+        self._last_tick = None
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self._next_k = 0
         self.origin_ns = 0 if self.mode == 'lockstep' else None
@@ -109,6 +117,7 @@ class ReferenceGenerator(Node):
         if origin is not None and origin != self.origin_ns:
             self.origin_ns = origin
             self._next_k = 0
+            self._last_tick = None
 
     def _on_tick(self, data):
         """Publish the reference of this tick's step (and lead_steps ahead)."""
@@ -121,15 +130,26 @@ class ReferenceGenerator(Node):
         k = (stamp - self.origin_ns + self.dt_ns // 2) // self.dt_ns
         if k < 0:
             return
-        if k + self.lead + 1 < self._next_k:       # the plant started again
+        if self._last_tick is not None and k < self._last_tick:    # the plant started again
             self._next_k = k
-        # A repeated tick (the plant published its step again) sends its samples again.
-        first = k if k + self.lead + 1 == self._next_k else max(k, self._next_k)
-        for j in range(first, k + self.lead + 1):
+        if k == self._last_tick:
+            # A repeated tick (the plant published its step again, for a node that missed
+            # it): the samples from this step on go out again.
+            self._publish(k, self._next_k)
+            return
+        self._last_tick = k
+        need = k + self.lead + 1                   # samples up to need - 1 must be out
+        if need > self._next_k:
+            start = max(k, self._next_k)
+            self._next_k = max(need, start + self.batch)
+            self._publish(start, self._next_k)
+
+    def _publish(self, first, end):
+        """Publish the samples of steps first .. end - 1."""
+        for j in range(first, end):
             self.pub.publish(self._cdr.serialize(self.origin_ns + j * self.dt_ns,
                                                  self.wave.position(j * self.dt),
                                                  self._zeros, self._zeros))
-        self._next_k = max(self._next_k, k + self.lead + 1)
 
 
 def main(args=None):

@@ -164,5 +164,7 @@ def run_node(factory: Callable[[], object], args=None, executor=None) -> int:
 
 
 def _name(factory) -> str:
-    return getattr(factory, '__name__', None) or getattr(
-        getattr(factory, 'func', None), '__name__', 'node')
+    """Return the ROS name of the node a factory builds (its ``NODE_NAME``, formatted)."""
+    func = getattr(factory, 'func', factory)
+    name = getattr(func, 'NODE_NAME', None) or getattr(func, '__name__', 'node')
+    return name.format(*getattr(factory, 'args', ()))
