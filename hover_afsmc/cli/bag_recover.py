@@ -4,15 +4,15 @@
 new bag (default ``<BAG>_recovered``) with summary, footer and metadata.yaml.
 """
 
-import argparse
 import sys
 
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.recording.bag import BagError, recover
 
 
 def main(argv=None):
     """Entry point."""
-    p = argparse.ArgumentParser(prog='bag_recover', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='bag_recover', description=__doc__.split('\n')[0])
     p.add_argument('bag', help='bag directory or .mcap file')
     p.add_argument('--out', help='directory of the recovered bag')
     args = p.parse_args(argv)

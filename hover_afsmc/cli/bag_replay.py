@@ -7,19 +7,19 @@ type comes from the bag's schema.  A missing, empty, truncated or foreign file g
 line naming the file and what is wrong, and exit code 2.
 """
 
-import argparse
 import sys
 import time
 
 import numpy as np
 
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.recording.bag import bag_topics, BagError, read_raw
 from hover_afsmc.recording.msgdefs import message_class
 
 
 def build_parser():
     """Command-line parser of ``bag_replay``."""
-    p = argparse.ArgumentParser(prog='bag_replay', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='bag_replay', description=__doc__.split('\n')[0])
     p.add_argument('bag', help='bag directory or .mcap file')
     p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     p.add_argument('--loop', action='store_true', help='start again at the end')

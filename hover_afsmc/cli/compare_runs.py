@@ -7,11 +7,11 @@ analysis and the baselines are computed on the offline simulator (about half a m
 ``--no-offline`` leaves them out).  Exit 2 with one line per bad file.
 """
 
-import argparse
 import pathlib
 import sys
 
 from hover_afsmc.analysis.bags import load_run
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.recording.bag import BagError
 
 
@@ -30,7 +30,7 @@ def expand(paths):
 
 def main(argv=None):
     """Entry point."""
-    p = argparse.ArgumentParser(prog='compare_runs', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='compare_runs', description=__doc__.split('\n')[0])
     p.add_argument('bags', nargs='+', help='bag directories, .mcap files or folders of bags')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--title', default='hover_afsmc: comparison of runs')

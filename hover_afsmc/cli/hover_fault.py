@@ -13,13 +13,14 @@ Exit code 0 if the plant accepted, 1 if it refused (its reason is printed), 2 on
 arguments or no answer.
 """
 
-import argparse
 import sys
+
+from hover_afsmc.cli import OneLineParser
 
 
 def build_parser():
     """Command-line parser of ``hover_fault``."""
-    p = argparse.ArgumentParser(prog='hover_fault', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='hover_fault', description=__doc__.split('\n')[0])
     p.add_argument('--ns', default='/afsmc', help='namespace of the loop (default /afsmc)')
     p.add_argument('--timeout', type=float, default=10.0, help='s to wait for the service')
     sub = p.add_subparsers(dest='command', required=True)

@@ -5,18 +5,18 @@ side, in lockstep, one ``run_experiment`` each; then ``compare_runs`` on the eig
 Prints the metrics table and the claims' verdicts, and says where the report is.
 """
 
-import argparse
 import pathlib
 import sys
 import time
 
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.cli import compare_runs, run_experiment
 
 
 def main(argv=None):
     """Entry point."""
-    p = argparse.ArgumentParser(prog='paper_demo', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='paper_demo', description=__doc__.split('\n')[0])
     p.add_argument('--out', default=None, help='output directory (default runs/demo-<time>)')
     p.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'))
     p.add_argument('--duration', type=float, help='s of plant time per run (default 30)')

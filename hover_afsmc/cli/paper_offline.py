@@ -1,18 +1,18 @@
 """``paper_offline``: the paper's scenarios and yaw_step, offline; metrics and verdicts."""
 
-import argparse
 import pathlib
 import sys
 
 from hover_afsmc.analysis.claims import evaluate
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
 from hover_afsmc.analysis.tables import markdown_table, write_csv
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.controllers import CONTROLLERS
 
 
 def main(argv=None):
     """Print the Markdown metrics table and the verdicts; with --out also write CSVs."""
-    p = argparse.ArgumentParser(prog='paper_offline', description=__doc__)
+    p = OneLineParser(prog='paper_offline', description=__doc__)
     p.add_argument('--out', help='directory for metrics.csv, metrics.md and one CSV per run')
     p.add_argument('--controllers', default='afsmc,lqr,lqi',
                    help=f'comma-separated, from {", ".join(sorted(CONTROLLERS))}')

@@ -7,6 +7,7 @@ the two can never disagree on a default.
 
 import os
 import pathlib
+import re
 
 import yaml
 
@@ -39,6 +40,42 @@ def config_dir():
     raise ConfigError('cannot find the config directory (hover.yaml); set HOVER_AFSMC_CONFIG')
 
 
+class _Loader(yaml.SafeLoader):
+    """safe_load, strict: a key given twice is refused, and numbers read as YAML 1.2 does.
+
+    YAML 1.1 (PyYAML's default) reads ``1e-9`` (no dot) as a string; every user who
+    writes it means a number.
+    """
+
+    def construct_mapping(self, node, deep=False):
+        """Build a mapping, refusing a duplicated key (YAML 1.2 forbids them)."""
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'a key must be a scalar, got {type(key).__name__}',
+                    key_node.start_mark) from None
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r} (first at line {seen[key] + 1})',
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
+
+
 def read_yaml(path):
     """Parse a YAML mapping from ``path``; raise :class:`ConfigError` naming the file."""
     path = pathlib.Path(path)
@@ -49,11 +86,11 @@ def read_yaml(path):
     except OSError as exc:
         raise ConfigError(f'{path}: cannot read: {exc.strerror}') from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        problem = (getattr(exc, 'problem', None) or str(exc)).splitlines()[0]
         raise ConfigError(f'{path}: invalid YAML{where}: {problem}') from None
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected a mapping at the top level, got '

@@ -118,7 +118,7 @@ def from_mapping(cls, mapping, context=''):
     """
     known = {f.name: f for f in fields(cls)}
     where = f' in {context}' if context else ''
-    unknown = sorted(set(mapping) - set(known))
+    unknown = sorted(map(str, set(mapping) - set(known)))
     if unknown:
         raise ParameterError(
             f'unknown key(s) {unknown}{where}; allowed: {sorted(known)}')
@@ -389,19 +389,25 @@ class ReferenceParams:
         check_fields(self)
 
 
+#: The longest run in steps (10,000 s at 1 ms): its trajectory arrays stay in memory.
+MAX_STEPS = 10_000_000
+
+
 @dataclass(frozen=True)
 class SimParams:
     """Timing of a run."""
 
-    dt: float = param(0.001, 'step of RK4 and of the controller (Section 4)', 's', 0.0, 0.1,
-                      True)
+    dt: float = param(0.001, 'step of RK4 and of the controller (Section 4)', 's', 1e-6, 0.1)
     duration: float = param(30.0, 'length of the run (Section 4)', 's', 0.0, 1e6, True)
 
     def __post_init__(self):
-        """Validate: dt and duration in range, duration >= dt."""
+        """Validate: dt and duration in range, duration >= dt, at most MAX_STEPS steps."""
         check_fields(self)
         if self.duration < self.dt:
             raise ParameterError(f'duration ({self.duration}) must be >= dt ({self.dt})')
+        if self.duration / self.dt > MAX_STEPS:
+            raise ParameterError(f'duration / dt must be at most {MAX_STEPS:g} steps, got '
+                                 f'{self.duration / self.dt:.3g}')
 
     @property
     def steps(self):

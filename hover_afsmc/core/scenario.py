@@ -110,7 +110,9 @@ def resolve_scenario_path(name_or_path):
 
 
 def _section(data, key, path):
-    value = data.get(key) or {}
+    value = data.get(key)
+    if value is None:
+        return {}
     if not isinstance(value, dict):
         raise ConfigError(f'{path}: {key} must be a mapping, got {type(value).__name__}')
     return value
@@ -145,7 +147,7 @@ def load_scenario(name_or_path, params_file=None):
     """
     path = resolve_scenario_path(name_or_path)
     data = read_yaml(path)
-    unknown = sorted(set(data) - set(SCENARIO_KEYS))
+    unknown = sorted(map(str, set(data) - set(SCENARIO_KEYS)))
     if unknown:
         raise ConfigError(f'{path}: unknown key {unknown[0]!r}; allowed: '
                           f'{", ".join(SCENARIO_KEYS)}')
@@ -163,7 +165,7 @@ def load_scenario(name_or_path, params_file=None):
         sim = from_mapping(SimParams, {k: data[k] for k in ('dt', 'duration') if k in data},
                            'the scenario')
         plant_set = data.get('plant', plant_set)
-        if plant_set not in PLANT_PRESETS:
+        if not isinstance(plant_set, str) or plant_set not in PLANT_PRESETS:
             raise ConfigError(f'{path}: plant must be one of {sorted(PLANT_PRESETS)}, '
                               f'got {plant_set!r}')
         base = asdict(PLANT_PRESETS[plant_set])
@@ -174,13 +176,15 @@ def load_scenario(name_or_path, params_file=None):
                                  'reference')
         designs = {name: from_mapping(cls, {**defaults[name], **_section(data, name, path)},
                                       name) for name, cls in DESIGNS.items()}
-        raw_faults = data.get('faults') or []
+        raw_faults = data.get('faults')
+        raw_faults = [] if raw_faults is None else raw_faults
         if not isinstance(raw_faults, list):
-            raise ConfigError(f'{path}: faults must be a list')
+            raise ConfigError(f'{path}: faults must be a list, got {type(raw_faults).__name__}')
         faults = []
         for i, spec in enumerate(raw_faults):
             if not isinstance(spec, dict):
-                raise ConfigError(f'{path}: faults[{i}] must be a mapping')
+                raise ConfigError(f'{path}: faults[{i}] must be a mapping, got '
+                                  f'{type(spec).__name__}')
             try:
                 fault = parse_fault(spec, plant.input_limit, duration=sim.duration,
                                     limit_mode=plant.input_limit_mode)

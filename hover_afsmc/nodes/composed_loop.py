@@ -8,10 +8,10 @@ DDS participant is shared, so their samples are delivered inside the process.  E
 ``-p`` override reaches each node; each takes the parameters it declares.
 """
 
-import argparse
 import functools
 import sys
 
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.nodes.runtime import run_nodes
 
@@ -20,7 +20,7 @@ def main(argv=None):
     """Entry point: arguments before ``--ros-args`` are this tool's."""
     argv = list(sys.argv[1:] if argv is None else argv)
     split = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    p = argparse.ArgumentParser(prog='hover_loop', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='hover_loop', description=__doc__.split('\n')[0])
     p.add_argument('--controller', choices=sorted(CONTROLLERS), default='afsmc')
     p.add_argument('--record', action='store_true',
                    help='record the loop with an mcap_recorder node in this process')

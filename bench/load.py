@@ -1,0 +1,85 @@
+"""A synthetic load of the kind a busy machine has, to run beside tests and benchmarks.
+
+``python bench/load.py [--busy 3] [--spawn-rate 20] [--disk-mb 8] [--seconds S]`` starts,
+at normal priority: ``--busy`` processes that spin the CPU, a disk writer that writes
+``--disk-mb`` MB and fsyncs it in a loop, and a steady stream of short-lived processes
+(``--spawn-rate`` per second).  It runs until killed (or ``--seconds``), then stops all
+of them.  ``with_load()`` does the same from Python, as a context manager.
+"""
+
+import argparse
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+BUSY = 'while True:\n    pass\n'
+DISK = '''
+import os, sys, time
+path, size = sys.argv[1], int(sys.argv[2]) * 1024 * 1024
+block = os.urandom(1024 * 1024)
+while True:
+    with open(path, 'wb') as fh:
+        for _ in range(size // len(block)):
+            fh.write(block)
+        fh.flush()
+        os.fsync(fh.fileno())
+    time.sleep(0.05)
+'''
+SPAWN = '''
+import subprocess, sys, time
+period = 1.0 / float(sys.argv[1])
+while True:
+    t0 = time.monotonic()
+    subprocess.run(['/bin/sh', '-c', 'echo spawned > /dev/null'])
+    time.sleep(max(0.0, period - (time.monotonic() - t0)))
+'''
+
+
+@contextlib.contextmanager
+def with_load(busy=3, spawn_rate=20.0, disk_mb=8):
+    """Run the synthetic load while the body runs."""
+    tmp = tempfile.mkdtemp(prefix='hover_load_')
+    procs = [subprocess.Popen([sys.executable, '-c', BUSY]) for _ in range(busy)]
+    if disk_mb > 0:
+        procs.append(subprocess.Popen([sys.executable, '-c', DISK,
+                                       os.path.join(tmp, 'disk.bin'), str(disk_mb)]))
+    if spawn_rate > 0:
+        procs.append(subprocess.Popen([sys.executable, '-c', SPAWN, str(spawn_rate)]))
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
+        with contextlib.suppress(OSError):
+            os.remove(os.path.join(tmp, 'disk.bin'))
+            os.rmdir(tmp)
+
+
+def main(argv=None):
+    """Run the load until killed or for --seconds."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--busy', type=int, default=3, help='CPU-spinning processes')
+    p.add_argument('--spawn-rate', type=float, default=20.0, help='short processes per s')
+    p.add_argument('--disk-mb', type=int, default=8, help='MB written and fsynced per round')
+    p.add_argument('--seconds', type=float, default=0.0, help='0: until killed')
+    args = p.parse_args(argv)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    with with_load(args.busy, args.spawn_rate, args.disk_mb):
+        end = time.monotonic() + args.seconds if args.seconds > 0 else float('inf')
+        try:
+            while not stop and time.monotonic() < end:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
