@@ -356,7 +356,10 @@ class PlantSim(Node):
         RUNTIME.stop(code)
 
     def on_shutdown(self):
-        """Say how many malformed commands were dropped."""
+        """Let every reader have the last samples (after a signal); count bad commands."""
+        if not self._stopping:
+            for pub in (self.pub_state, self.pub_applied, self.pub_clock, self.pub_status):
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         if self.malformed:
             sys.stderr.write(f'[{self.get_name()}] dropped {self.malformed} malformed or '
                              'non-finite rotor_command message(s)\n')
