@@ -104,3 +104,27 @@ def _clock(ns):
     c = Clock()
     c.clock.sec, c.clock.nanosec = divmod(ns, 10 ** 9)
     return c
+
+
+def test_the_layout_fast_path_reads_what_the_general_decoder_reads():
+    from hover_afsmc.nodes import cdr
+    rng = np.random.default_rng(7)
+    writers = [cdr.JointStateWriter(['roll', 'pitch', 'yaw']),
+               cdr.JointStateWriter(['a', 'bb', 'ccc', 'dddd'], with_position=False),
+               cdr.JointStateWriter(['x'], frame_id='base')]
+    for w in writers * 3:
+        n = w.n
+        for _ in range(20):
+            values = rng.normal(size=(3, n))
+            data = w.serialize(int(rng.integers(0, 2**40)), *values)
+            fast = cdr.read_joint_state(data)             # the layout is known by now
+            slow = cdr._read_joint_state(data)
+            assert fast[0] == slow[0]
+            for a, b in zip(fast[1:], slow[1:]):
+                np.testing.assert_array_equal(a, b)
+    # Same length, other names: the general decoder again, not a stale layout.
+    a = cdr.JointStateWriter(['ab', 'cd']).serialize(5, [1, 2], [3, 4], [5, 6])
+    b = cdr.JointStateWriter(['xy', 'zw']).serialize(5, [1, 2], [3, 4], [5, 6])
+    assert len(a) == len(b)
+    cdr.read_joint_state(a)
+    assert [list(x) for x in cdr.read_joint_state(b)[1:]] == [[1, 2], [3, 4], [5, 6]]

@@ -105,6 +105,13 @@ class JointStateWriter:
         return bytes(self._buf)
 
 
+#: Layouts seen, by message length: the bytes between the stamp and the first array (the
+#: frame id, the names, the first count) and the (offset, count) of each array.  The loop's
+#: messages keep one layout, so after the first one a message is checked and sliced.
+_LAYOUTS = {}
+_STAMP = struct.Struct('<iI')
+
+
 def read_joint_state(data):
     """Decode sensor_msgs/JointState bytes: the stamp and the three arrays.
 
@@ -128,6 +135,52 @@ def read_joint_state(data):
     CdrError
         If the bytes are truncated or not plain CDR.
     """
+    layout = _LAYOUTS.get(len(data))
+    if layout is not None and data[:4] == CDR_LE and data[12:layout[0]] == layout[1]:
+        counts_ok = True
+        for count_at, count_bytes, _, _ in layout[2]:
+            if data[count_at:count_at + 4] != count_bytes:
+                counts_ok = False
+                break
+        if counts_ok:
+            sec, nanosec = _STAMP.unpack_from(data, 4)
+            return (sec * 1_000_000_000 + nanosec,) + tuple(
+                np.frombuffer(data, dtype='<f8', count=n, offset=at).copy()
+                for _, _, at, n in layout[2])
+    out = _read_joint_state(data)
+    if data[:4] == CDR_LE:
+        _remember_layout(data)
+    return out
+
+
+def _remember_layout(data):
+    """Note where the arrays of this (little-endian) message lie, for the next one."""
+    size = len(data)
+    off = 4 + 8
+    off += 4 + struct.unpack_from('<I', data, off)[0]          # frame_id
+    off = _align(off - 4, 4) + 4
+    count = struct.unpack_from('<I', data, off)[0]
+    off += 4
+    for _ in range(count):
+        off = _align(off - 4, 4) + 4
+        off += 4 + struct.unpack_from('<I', data, off)[0]
+    header_end = _align(off - 4, 4) + 4
+    arrays = []
+    for _ in range(3):
+        off = _align(off - 4, 4) + 4
+        count_at = off
+        n = struct.unpack_from('<I', data, off)[0]
+        off += 4
+        if n:
+            off = _align(off - 4, 8) + 4
+        arrays.append((count_at, bytes(data[count_at:count_at + 4]), off, n))
+        off += 8 * n
+    if off <= size and len(_LAYOUTS) < 64:
+        _LAYOUTS[size] = (header_end, bytes(data[12:header_end]), tuple(arrays))
+
+
+def _read_joint_state(data):
+    """The general decoder of :func:`read_joint_state` (either byte order, any layout)."""
     end = _byte_order(data, 'message')
     mv = memoryview(data)[4:]
     size = len(mv)

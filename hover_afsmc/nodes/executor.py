@@ -9,6 +9,7 @@ Guard conditions, clients and waitables (QoS event handlers) are not served: the
 this package use none.
 """
 
+import math
 import time
 from typing import Optional
 
@@ -35,10 +36,10 @@ class LoopExecutor:
         self._nodes: list = []
         self._signature = None
         self._ws = None
-        self._subs: list = []
-        self._timers: list = []
         self._services: list = []
         self._by_pointer: dict = {}
+        self._timers_by_pointer: dict = {}
+        self._services_by_pointer: dict = {}
         self._ws_services = None
         self._sub_handles: list = []
         self._timer_handles: list = []
@@ -64,77 +65,76 @@ class LoopExecutor:
 
     def _rebuild(self) -> None:
         """Collect the entities of every node and size the wait sets for them."""
-        self._subs, self._timers, self._services = [], [], []
+        subs, timers, services = [], [], []
         for node in self._nodes:
-            self._subs.extend(node.subscriptions)
-            self._timers.extend(node.timers)
-            self._services.extend(node.services)
+            subs.extend(node.subscriptions)
+            timers.extend(node.timers)
+            services.extend(node.services)
         handle = self._context.handle
-        self._ws = _rclpy.WaitSet(len(self._subs), 0, len(self._timers), 0, 0, 0, handle)
-        self._ws_services = _rclpy.WaitSet(0, 0, 0, 0, len(self._services), 0, handle)
-        self._by_pointer = {}
-        for sub in self._subs:
-            with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
-            self._by_pointer[sub.handle.pointer] = (sub, with_info)
-        for tmr in self._timers:
-            self._by_pointer[tmr.handle.pointer] = tmr
-        for srv in self._services:
-            self._by_pointer[srv.handle.pointer] = srv
-        self._sub_handles = [s.handle for s in self._subs]
-        self._timer_handles = [t.handle for t in self._timers]
+        self._ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, handle)
+        self._ws_services = _rclpy.WaitSet(0, 0, 0, 0, len(services), 0, handle)
+        self._services = services
+        self._sub_handles = [s.handle for s in subs]
+        self._timer_handles = [t.handle for t in timers]
+        # Per subscription, what draining it needs, bound once.
+        self._by_pointer = {
+            s.handle.pointer: (s.handle.take_message, s.msg_type, s.raw, s.callback,
+                               s._callback_type is Subscription.CallbackType.WithMessageInfo)
+            for s in subs}
+        self._timers_by_pointer = {t.handle.pointer: t for t in timers}
+        self._services_by_pointer = {s.handle.pointer: s for s in services}
 
     def _current_signature(self):
         return tuple((len(n._subscriptions), len(n._timers), len(n._services))
                      for n in self._nodes)
 
-    def spin_once(self, timeout_sec: Optional[float] = None) -> None:
-        """Wait for work (up to ``timeout_sec``; None = forever) and do all that is ready.
-
-        Services (parameters, the plant's fault injection) are looked at every
-        ``SERVICE_PERIOD`` s, not on every wake-up: each node has seven, and adding them
-        all to every wait cost more than the loop's own messages.
-        """
+    def _housekeeping(self) -> None:
+        """Pick up new entities and answer the services (every SERVICE_PERIOD s)."""
         signature = self._current_signature()
         if signature != self._signature:
             self._rebuild()
             self._signature = signature
+        self._serve_services()
+
+    def spin_once(self, timeout_sec: Optional[float] = None) -> None:
+        """Wait for work (up to ``timeout_sec``; None = forever) and do all that is ready.
+
+        Services (parameters, the plant's fault injection) and new entities are looked at
+        every ``SERVICE_PERIOD`` s, not on every wake-up: each node has seven services,
+        and adding them all to every wait cost more than the loop's own messages.
+        """
         now = time.monotonic()
         if now >= self._next_services:
             self._next_services = now + SERVICE_PERIOD
-            self._serve_services()
-            if timeout_sec is None or timeout_sec > SERVICE_PERIOD:
-                timeout_sec = SERVICE_PERIOD
+            self._housekeeping()
+        if timeout_sec is None or timeout_sec > SERVICE_PERIOD:
+            timeout_sec = SERVICE_PERIOD
         ws = self._ws
         ws.clear_entities()
         for h in self._sub_handles:
             ws.add_subscription(h)
         for h in self._timer_handles:
             ws.add_timer(h)
-        ws.wait(-1 if timeout_sec is None else int(timeout_sec * 1e9))
-        if not self._context.ok():
-            return
-        by_pointer = self._by_pointer
+        ws.wait(int(timeout_sec * 1e9))
         if self._timer_handles:
             for ptr in ws.get_ready_entities('timer'):
-                tmr = by_pointer.get(ptr)
+                tmr = self._timers_by_pointer.get(ptr)
                 if tmr is not None and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
+        by_pointer = self._by_pointer
         for ptr in ws.get_ready_entities('subscription'):
             entry = by_pointer.get(ptr)
             if entry is None:
                 continue
-            sub, with_info = entry
-            take, msg_type, raw, callback = sub.handle.take_message, sub.msg_type, sub.raw, \
-                sub.callback
-            while True:
-                got = take(msg_type, raw)
-                if got is None:
-                    break
+            take, msg_type, raw, callback, with_info = entry
+            got = take(msg_type, raw)
+            while got is not None:
                 if with_info:
                     callback(got[0], got[1])
                 else:
                     callback(got[0])
+                got = take(msg_type, raw)
 
     def _serve_services(self) -> None:
         """Answer every pending service request (no wait)."""
@@ -146,7 +146,7 @@ class LoopExecutor:
             ws.add_service(srv.handle)
         ws.wait(0)
         for ptr in ws.get_ready_entities('service'):
-            srv = self._by_pointer.get(ptr)
+            srv = self._services_by_pointer.get(ptr)
             if srv is None:
                 continue
             while True:
@@ -157,13 +157,20 @@ class LoopExecutor:
                 srv.send_response(response, header)
 
     def spin_until_future_complete(self, future, timeout_sec: Optional[float] = None) -> None:
-        """Spin until ``future`` is done, the context goes down or ``timeout_sec`` passes."""
-        end = None if timeout_sec is None else time.monotonic() + timeout_sec
-        while self._context.ok() and not future.done():
-            wait = 0.1 if end is None else min(0.1, end - time.monotonic())
-            if wait < 0:
-                return
-            self.spin_once(wait)
+        """Spin until ``future`` is done, the context goes down or ``timeout_sec`` passes.
+
+        The future and the context are looked at every SERVICE_PERIOD s: a stop is noticed
+        within that, and a wake-up for one message costs no more than it must.
+        """
+        end = math.inf if timeout_sec is None else time.monotonic() + timeout_sec
+        check = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= check:
+                if future.done() or not self._context.ok() or now >= end:
+                    return
+                check = now + SERVICE_PERIOD
+            self.spin_once(SERVICE_PERIOD)
 
     def shutdown(self, timeout_sec=None) -> bool:
         """Forget the nodes (rclpy's Executor API)."""

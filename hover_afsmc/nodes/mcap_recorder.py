@@ -15,6 +15,7 @@ readers already hold, then finish the bag.  In realtime mode the recorder runs a
 priority cannot starve it.
 """
 
+import functools
 import json
 import sys
 import time
@@ -142,7 +143,7 @@ class McapRecorder(Node):
         self._last_state_ns = None
         self._reported_ns = None
         self._signalled = None
-        self._last_message = 0.0
+        self._quiet_since = None           # after a signal: (time, messages written then)
         self.missing_states = 0
         self.repeats = 0
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -176,9 +177,9 @@ class McapRecorder(Node):
         self.types[topic] = type_name
         self.counts[topic] = 0
         stamped = topic.rsplit('/', 1)[-1] in STAMPED
-
-        def callback(data, info, t=topic, s=stamped):
-            self._on_message(t, s, data, info)
+        # (data, info) -> _on_message(topic, stamped, data, info); a partial costs less than
+        # a closure on every message.
+        callback = functools.partial(self._on_message, topic, stamped)
         self.subs[topic] = self.create_subscription(cls, topic, callback, RECORD_QOS, raw=True)
         self.get_logger().info(f'recording {topic} ({type_name})')
 
@@ -213,7 +214,6 @@ class McapRecorder(Node):
             log_ns = info['received_timestamp']
         self.writer.write(topic, data, log_ns, info['source_timestamp'] or log_ns,
                           info['publication_sequence_number'] or 0)
-        self._last_message = time.monotonic()
         self.counts[topic] += 1
         if topic == self._state_topic and stamped and stamp is not None:
             self._check_gap(stamp)
@@ -261,7 +261,9 @@ class McapRecorder(Node):
         if self._signalled is None:
             return
         now = time.monotonic()
-        if now - self._last_message > 0.2 or now - self._signalled > 2.0:
+        if self._quiet_since is None or self._quiet_since[1] != self.writer.count:
+            self._quiet_since = (now, self.writer.count)
+        if now - self._quiet_since[0] > 0.2 or now - self._signalled > 2.0:
             RUNTIME.stop()
 
     def _drain(self):

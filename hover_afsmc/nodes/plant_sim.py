@@ -20,6 +20,7 @@ The timing modes live in :mod:`~hover_afsmc.nodes.plant_lockstep` and
 :mod:`~hover_afsmc.nodes.plant_realtime`.
 """
 
+import math
 import sys
 import time
 from typing import Optional, Sequence
@@ -182,6 +183,9 @@ class PlantSim(Node):
         self.recorded_k = -1
         self.sub_progress = self.create_subscription(Clock, 'record_progress',
                                                      self._on_progress, SLOW_QOS)
+        # Whether a recorder reports: looked up every 50 ms, not on every step.
+        self.has_recorder = False
+        self.create_timer(0.05, self._look_for_recorder)
         self._drain_deadline = None
         what = self.scenario.name if self.scenario else f'plant set {p["plant"]}'
         self.get_logger().info(
@@ -217,6 +221,7 @@ class PlantSim(Node):
                  and self.sub_cmd.get_publisher_count() >= 1)
         if not ready:
             return
+        self._look_for_recorder()
         now = time.monotonic()
         if self._first_seen is None:
             self._first_seen = now
@@ -284,7 +289,7 @@ class PlantSim(Node):
         """Decode a rotor_command; None (counted) if malformed or not finite."""
         from hover_afsmc.nodes.cdr import try_read_joint_state
         msg = try_read_joint_state(data)
-        if msg is None or msg[3].size != 4 or not np.all(np.isfinite(msg[3])):
+        if msg is None or msg[3].size != 4 or not math.isfinite(sum(msg[3].tolist())):
             self.malformed += 1
             return None
         return self.step_of(msg[0]), msg[3]
@@ -326,11 +331,12 @@ class PlantSim(Node):
             self.recorded_k = k
             self.driver.progress()
 
+    def _look_for_recorder(self):
+        self.has_recorder = self.sub_progress.get_publisher_count() > 0
+
     def recorder_lag(self) -> int:
         """Return the steps a recorder lags the loop (0 without a recorder)."""
-        if self.sub_progress.get_publisher_count() == 0:
-            return 0
-        return self.k - 1 - self.recorded_k
+        return self.k - 1 - self.recorded_k if self.has_recorder else 0
 
     def _stop_when_recorded(self):
         """Exit once a recorder has the last state published (step k - 1), or after 30 s.

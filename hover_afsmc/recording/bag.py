@@ -97,8 +97,6 @@ class BagWriter:
                                   compression=compression)
         self._schemas = {}
         self.topics = {}          # topic -> dict(type, channel, count, qos)
-        self.first_ns = None
-        self.last_ns = None
         self.count = 0
         self.custom_data = {}
         self._finished = False
@@ -128,10 +126,6 @@ class BagWriter:
                                  log_time_ns if publish_time_ns is None else publish_time_ns,
                                  sequence)
         self.count += 1
-        if self.first_ns is None or log_time_ns < self.first_ns:
-            self.first_ns = log_time_ns
-        if self.last_ns is None or log_time_ns > self.last_ns:
-            self.last_ns = log_time_ns
 
     def flush(self):
         """Close the open chunk if it is old enough (call it periodically)."""
@@ -157,8 +151,8 @@ class BagWriter:
     def bag_info(self):
         """Return the metadata.yaml content for what was written."""
         return make_info([(t, e['type'], e['qos'], e['count']) for t, e in self.topics.items()],
-                         self.path.name, self.first_ns or 0, self.last_ns or 0, self.count,
-                         self.custom_data)
+                         self.path.name, self._writer.start_time or 0,
+                         self._writer.end_time or 0, self.count, self.custom_data)
 
 
 def make_info(topics, file_name, first_ns, last_ns, count, custom_data=None):

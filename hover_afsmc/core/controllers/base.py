@@ -89,8 +89,11 @@ class Controller(abc.ABC):
             raise ValueError(f'state must have 6 entries, got shape {x.shape}')
         y_d = np.asarray(y_d, dtype=float)
         dy_d = np.asarray(dy_d, dtype=float)
-        # One reduction instead of three: any NaN or inf makes the sum non-finite.
-        if not math.isfinite(x.sum() + y_d.sum() + dy_d.sum()):
+        # One reduction for all three (any NaN or inf makes the sum non-finite); one run's
+        # arrays are summed as floats, which is cheaper than NumPy's reductions.
+        total = (sum(x.tolist()) + sum(y_d.tolist()) + sum(dy_d.tolist()) if x.ndim == 1
+                 else x.sum() + y_d.sum() + dy_d.sum())
+        if not math.isfinite(total):
             raise ValueError(f'{self.name}: state or reference is not finite')
         nu = self.virtual_input(x, y_d, dy_d)
         u = self.allocator.forces(nu)
