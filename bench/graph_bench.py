@@ -19,9 +19,20 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def _stamp(text, pattern):
+    """ROS log time (s) of the first line matching ``pattern``, or None."""
+    m = re.search(r'\[(\d+\.\d+)\] \[[\w.]+\]: ' + pattern, text)
+    return float(m.group(1)) if m else None
+
+
 def run_graph(controller, scenario, mode, duration, domain, env_extra=None, record=True,
               composed=False):
-    """Run one experiment; return dict(wall, cpu per process, plant stats, bag counts)."""
+    """Run one experiment; return dict(stepping, whole, cpu per process, stats, bags).
+
+    ``stepping``: s from the plants' first step to their last ('controller found' to 'run
+    complete' in their logs); ``whole``: s from starting the processes to their exit;
+    ``cpu``: cores used by each process over the stepping (whole-run CPU minus start-up).
+    """
     tmp = pathlib.Path(tempfile.mkdtemp(prefix='hover_bench_'))
     specs = plan_graph(controller, scenario, mode, extra={'plant_sim': {'duration': duration}},
                        bag_dir=tmp / 'bags' if record else None, composed=composed)
@@ -29,40 +40,48 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
     env.update(env_extra or {})
     graph = Graph(specs, tmp / 'logs', env)
     plants = [k for k in (s.key for s in specs) if k.endswith('plant_sim')]
-    cpu0 = {}
+    t_begin = time.monotonic()
     with graph:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and not all(
+        while time.monotonic() - t_begin < 120 and not all(
                 'controller found' in graph.log_text(p) for p in plants):
-            time.sleep(0.05)
-        t_start = time.monotonic()
+            time.sleep(0.02)
         cpu0 = {k: cpu_seconds(p.pid) for k, p in graph.procs.items()}
         cpu1 = dict(cpu0)
-        while time.monotonic() - t_start < 20 * duration + 60:
+        while time.monotonic() - t_begin < 20 * duration + 60:
             alive = {k: p for k, p in graph.procs.items() if p.poll() is None}
             for k, p in alive.items():
                 try:
                     cpu1[k] = cpu_seconds(p.pid)
                 except OSError:
                     pass
-            if all(graph.procs[p].poll() is not None for p in plants):
+            if all('run complete' in graph.log_text(p) for p in plants) or all(
+                    graph.procs[p].poll() is not None for p in plants):
                 break
-            time.sleep(0.1)
-        wall = time.monotonic() - t_start
+            time.sleep(0.02)
+        graph.wait(plants, 60)
+        whole = time.monotonic() - t_begin
+    logs = {s.key: graph.log_text(s.key) for s in specs}
+    starts = [_stamp(logs[p], 'controller found') for p in plants]
+    ends = [_stamp(logs[p], 'run complete') for p in plants]
+    stepping = (max(ends) - min(starts)) if None not in starts + ends else float('nan')
     stats = {}
     for p in plants:
-        m = re.search(r'loop statistics: (\{.*\})', graph.log_text(p))
+        m = re.search(r'loop statistics: (\{.*\})', logs[p])
         stats[p] = json.loads(m.group(1)) if m else {}
     compute = {}
     for s in specs:
-        m = re.search(r'core compute p50 ([0-9.]+) us, p99 ([0-9.]+) us', graph.log_text(s.key))
+        m = re.search(r'\[(\w+)_controller\] answered \d+ states; core compute p50 '
+                      r'([0-9.]+) us, p99 ([0-9.]+) us', logs[s.key])
         if m:
-            compute[s.key] = (float(m.group(1)), float(m.group(2)))
+            compute[f'{s.namespace.strip("/")}/{m.group(1)}_controller'] = (
+                float(m.group(2)), float(m.group(3)))
     bags = {}
     if record:
         for d in sorted((tmp / 'bags').iterdir()):
             if (d / 'metadata.yaml').exists():
                 bags[d.name] = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(d).items()}
                 bags[d.name]['_bytes'] = sum(f.stat().st_size for f in d.glob('*.mcap'))
-    return {'wall': wall, 'cpu': {k: (cpu1[k] - cpu0[k]) / wall for k in cpu0},
+    span = stepping if stepping == stepping else whole
+    return {'stepping': stepping, 'whole': whole, 'wall': span,
+            'cpu': {k: (cpu1[k] - cpu0[k]) / span for k in cpu0},
             'stats': stats, 'bags': bags, 'compute': compute, 'dir': tmp}

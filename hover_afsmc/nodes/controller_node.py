@@ -92,7 +92,7 @@ class ControllerNode(Node):
         self._cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._last_answer = None
         self.malformed = 0
-        self._refs = {}               # step -> (position, velocity), a few steps at most
+        self._refs = {}               # step -> (position, velocity), those not yet answered
         self._ref_pos = np.zeros(3)
         self._ref_vel = np.zeros(3)
         self._pending = None
@@ -132,8 +132,9 @@ class ControllerNode(Node):
         if vel.size != 3:
             vel = np.zeros(3)
         self._refs[k] = (pos, vel)
-        if len(self._refs) > 64:
-            for old in sorted(self._refs)[:-32]:
+        if len(self._refs) > 512:             # forget the steps already answered
+            done = (self._last_k if self._last_k is not None else k) - 16
+            for old in [j for j in self._refs if j < done]:
                 del self._refs[old]
         if self.mode == 'realtime':
             self._ref_pos, self._ref_vel = self._refs[max(self._refs)]

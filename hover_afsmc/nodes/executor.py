@@ -28,11 +28,17 @@ class LoopExecutor:
     ----------
     context : rclpy.Context, optional
         The context of the nodes (default: rclpy's default context).
+    min_period : float
+        s between two wake-ups at least: a node off the loop's critical path (the
+        recorder, a reference generator publishing ahead) then takes its messages in
+        batches, and costs the machine one wake-up per batch instead of one per message.
 
     """
 
-    def __init__(self, context=None):
+    def __init__(self, context=None, min_period=0.0):
         self._context = context or rclpy.get_default_context()
+        self.min_period = float(min_period)
+        self._last_wake = 0.0
         self._nodes: list = []
         self._signature = None
         self._ws = None
@@ -104,6 +110,12 @@ class LoopExecutor:
         and adding them all to every wait cost more than the loop's own messages.
         """
         now = time.monotonic()
+        if self.min_period > 0.0:
+            rest = self._last_wake + self.min_period - now
+            if rest > 0.0:
+                time.sleep(rest)
+                now += rest
+            self._last_wake = now
         if now >= self._next_services:
             self._next_services = now + SERVICE_PERIOD
             self._housekeeping()

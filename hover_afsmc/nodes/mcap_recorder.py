@@ -54,6 +54,10 @@ RECORDER_PARAMS = (
                                     'can lose', 's', True, Range(0.0, 10.0, True)),
     NodeParam('compression', 'zstd', 'chunk compression', read_only=True,
               choices=('zstd', 'lz4', 'none')),
+    NodeParam('batch_period', 0.005, 'time between looks at the readers at least: messages '
+                                     'are taken in batches, one wake-up each (0: every '
+                                     'message wakes the recorder)', 's', True,
+              Range(0.0, 0.1)),
     NodeParam('flush_period', 0.1, 'time between record_progress reports (and chunk age '
                                    'checks)', 's', True, Range(0.0, 10.0, True)),
     NodeParam('discovery_period', 0.1, 'time between looks for new topics (topics empty)',
@@ -61,9 +65,10 @@ RECORDER_PARAMS = (
     NodeParam('dt', 0.001, "the loop's step: gaps in the state stamps are counted as "
                            'missing states', 's', True, Range(0.0, 0.1, True)),
     NodeParam('sim_time_topic', '', 'a recorded topic of rosgraph_msgs/Clock (e.g. clock): '
-                                    "log times are then its newest stamp, the plant's sim "
-                                    "time, without a /clock subscription of rclpy's own; "
-                                    'empty: the node clock (use_sim_time works as usual)',
+                                    "log times are then the plant's sim time, the newest "
+                                    'stamp of it or of state, without a /clock subscription '
+                                    "of rclpy's own; empty: the node clock (use_sim_time "
+                                    'works as usual)',
               read_only=True),
     NodeParam('timing_mode', 'lockstep', "the loop's timing mode (realtime_priority applies "
                                          'in realtime)', read_only=True, choices=TIMING_MODES),
@@ -98,6 +103,7 @@ class McapRecorder(Node):
             if p[name]:
                 context[name[4:]] = p[name]
         self.realtime_priority = priority_for(p['realtime_priority'], p['timing_mode'])
+        self.wake_period = p['batch_period']
         ns = p['namespace'] or self.get_namespace()
         self.prefix = '/' + ns.strip('/') + '/' if ns.strip('/') else '/'
         self.wanted = {}
@@ -191,6 +197,7 @@ class McapRecorder(Node):
 
     def _on_message(self, topic, stamped, data, info):
         """Write one serialized message with its receive and source times."""
+        stamp = None
         if stamped:
             try:
                 stamp = read_clock(data)       # the header stamp leads the loop's messages
@@ -205,7 +212,8 @@ class McapRecorder(Node):
         if topic not in self.writer.topics:
             self._add_channel(topic)
         if self._clock_topic is not None:
-            if topic == self._clock_topic and stamp is not None:
+            # Sim time is the plant's: its clock, or the state it has just published.
+            if stamp is not None and (topic == self._clock_topic or topic == self._state_topic):
                 self._sim_now = max(self._sim_now, stamp)
             log_ns = self._sim_now
         elif self.sim_time:

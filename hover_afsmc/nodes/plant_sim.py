@@ -247,17 +247,17 @@ class PlantSim(Node):
         return (stamp_ns - self.origin_ns + self.dt_ns // 2) // self.dt_ns
 
     def publish_step(self):
-        """Publish /clock (if on), then the state of the current step k.
+        """Publish the state of the current step k, then /clock (if on), applied_thrust.
 
-        Clock first, so that a recorder on sim time logs state k at k dt.
+        State first: it is what the controller waits for; the others are off the loop's
+        critical path (a recorder on sim time takes the time of either).
         """
         stamp = self.stamp_ns(self.k)
-        if self.publish_clock:
-            self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         self.pub_state.publish(self._state_cdr.serialize(stamp, self.x[0::2], self.x[1::2],
                                                          self.plant.torques(self.f_prev)))
         self.driver.state_published(self.k)
-        # applied_thrust of the step that led here, after state: off the loop's critical path.
+        if self.publish_clock:
+            self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         self.flush_applied()
 
     def flush_applied(self):

@@ -38,12 +38,15 @@ COMMON_PARAMS = (
     NodeParam('timing_mode', 'lockstep', 'lockstep (clocked by /clock) or realtime '
                                          '(clocked by state)', read_only=True,
               choices=TIMING_MODES),
-    NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 1 in lockstep '
+    NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 50 in lockstep '
                                 '(off the critical path), 0 in realtime', 'steps', True,
               Range(-1, 1000)),
-    NodeParam('batch_steps', -1, 'samples published at once when the lead runs out; -1: 20 '
-                                 'in lockstep (the controller then wakes once for 20), 1 in '
+    NodeParam('batch_steps', -1, 'samples published at once when the lead runs short; -1: '
+                                 '50 in lockstep (the controller wakes once for them), 1 in '
                                  'realtime', 'steps', True, Range(-1, 1000)),
+    NodeParam('batch_period', -1.0, 'time between wake-ups at least, to take the ticks in '
+                                    'batches; -1: 2 ms in lockstep, 0 in realtime', 's', True,
+              Range(-1.0, 0.1)),
     priority_param(70),
 )
 
@@ -73,8 +76,10 @@ class ReferenceGenerator(Node):
         self.wave = SquareWave(params)
         self.mode = p['timing_mode']
         lockstep = self.mode == 'lockstep'
-        self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else int(lockstep)
-        self.batch = p['batch_steps'] if p['batch_steps'] >= 1 else (20 if lockstep else 1)
+        self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else (50 if lockstep else 0)
+        self.batch = p['batch_steps'] if p['batch_steps'] >= 1 else (50 if lockstep else 1)
+        self.wake_period = p['batch_period'] if p['batch_period'] >= 0 else (
+            0.002 if lockstep else 0.0)
         self._last_tick = None
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self._next_k = 0

@@ -32,9 +32,10 @@ class NodeExit(enum.IntEnum):
     DIVERGED = 3
 
 
-#: Executors a node can spin in: rclpy's EventsExecutor (the loop nodes' default), this
-#: package's LoopExecutor (the recorder's: it delivers the message info), rclpy's
-#: SingleThreadedExecutor (for comparison).  ``$HOVER_EXECUTOR`` overrides the default.
+#: Executors a node can spin in: this package's LoopExecutor (the default: it delivers the
+#: message info, and in one process or two it was measured faster than the others,
+#: bench/pingpong.py), rclpy's EventsExecutor and SingleThreadedExecutor (for comparison;
+#: a recorder needs the loop executor).  ``$HOVER_EXECUTOR`` overrides the default.
 EXECUTORS = ('events', 'loop', 'single')
 
 
@@ -61,16 +62,19 @@ class Runtime:
 RUNTIME = Runtime()
 
 
-def make_executor(kind: Optional[str] = None):
-    """Return the executor ``kind`` (None: ``$HOVER_EXECUTOR``, else ``events``)."""
-    kind = kind or os.environ.get('HOVER_EXECUTOR') or 'events'
+def make_executor(kind: Optional[str] = None, min_period: float = 0.0):
+    """Return the executor ``kind`` (None: ``$HOVER_EXECUTOR``, else ``loop``).
+
+    ``min_period`` (s) batches the wake-ups of the loop executor (see LoopExecutor).
+    """
+    kind = kind or os.environ.get('HOVER_EXECUTOR') or 'loop'
     if kind not in EXECUTORS:
         raise StartupError(f'HOVER_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
     if kind == 'single':
         return SingleThreadedExecutor()
     if kind == 'loop':
         from hover_afsmc.nodes.executor import LoopExecutor
-        return LoopExecutor()
+        return LoopExecutor(min_period=min_period)
     from rclpy.experimental import EventsExecutor
     return EventsExecutor()
 
@@ -126,7 +130,9 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
             for factory in factories:
                 current = factory
                 nodes.append(factory())
-            ex = make_executor(executor(nodes[0]) if executor else None)
+            # A process of nodes that all wait for batches wakes up once per batch.
+            period = min(getattr(n, 'wake_period', 0.0) for n in nodes)
+            ex = make_executor(executor(nodes[0]) if executor else None, period)
         except StartupError as exc:
             sys.stderr.write(f'[{_name(current)}] cannot start: {exc}\n')
             return int(NodeExit.BAD_PARAMETER)
