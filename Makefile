@@ -46,11 +46,7 @@ lint: setup
 	$(PY) -m pytest -q -p no:cacheprovider test/test_lint.py
 
 bench: setup
-	$(PY) bench/bench_offline.py
-	$(PY) bench/bench_realtime.py
-	$(PY) bench/bench_realtime.py --composed
-	$(PY) bench/bench_lockstep.py
-	$(PY) bench/bench_sweep.py
+	cd bench && ../$(PY) report.py --out ../docs/performance.md
 
 clean:
 	rm -rf build install log runs .pytest_cache

@@ -1,7 +1,7 @@
 """Offline simulator speed: how many times faster than real time a 30 s scenario runs.
 
 Prints one row per controller, each the best of ``--repeat`` runs, measured side by side
-in this one process.  Target (issue 2): at least 20x real time on a 2-core machine.
+in this one process. Target: at least 20x real time on a 2-core machine.
 """
 
 import argparse

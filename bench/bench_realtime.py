@@ -2,7 +2,7 @@
 
 Reference, plant, one controller and the recorder run for --duration s (default 30) in
 realtime mode, once with AFSMC and once with LQR, then both loops side by side; every
-figure is printed against the targets of issue 5.  ``--executor`` picks the rclpy
+figure is printed against its target.  ``--executor`` picks the rclpy
 executor of every node (events, single), to compare the lever side by side.
 """
 
@@ -33,7 +33,7 @@ def recorder_loss(counts, steps):
 
 def report(label, res, duration):
     """Print one block of figures."""
-    print(f'\n## {label}: {res["wall"]:.1f} s wall')
+    print(f'\n## {label}: {res["whole"]:.1f} s wall')
     for plant, st in res['stats'].items():
         if not st:
             print(f'  {plant}: no loop statistics (did the plant finish?)')
@@ -45,8 +45,8 @@ def report(label, res, duration):
               f'{st["round_trip_p99_ms"]:.3f} (target <= {TARGETS["rtt_p99"]}) / max '
               f'{st["round_trip_max_ms"]:.3f} ms; fresh commands '
               f'{st["fresh_share"] * 100:.2f} % (target >= {TARGETS["fresh"]}); late '
-              f'{st["late_commands"]}, missing {st["missing_commands"]}, watchdog steps '
-              f'{st["watchdog_steps"]}')
+              f'{st["late_ticks"]}, missing {st["missing_ticks"]}, watchdog '
+              f'{st["watchdog_ticks"]} ticks')
     steps = int(round(duration * 1000))
     for bag, counts in res['bags'].items():
         lost = recorder_loss(counts, steps)
@@ -84,7 +84,7 @@ def main():
     """Run the three configurations and print the figures."""
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument('--duration', type=float, default=30.0)
-    p.add_argument('--executor', default='events', choices=('events', 'single'))
+    p.add_argument('--executor', default='loop', choices=('loop', 'events', 'single'))
     p.add_argument('--domain-id', type=int, default=77)
     p.add_argument('--only', choices=('afsmc', 'lqr', 'both'))
     p.add_argument('--repeat', type=int, default=1,
@@ -94,7 +94,7 @@ def main():
     args = p.parse_args()
     print(f'# realtime graph, {args.duration:g} s, executor {args.executor}, '
           f'{"composed loop (1 process + recorder)" if args.composed else "1 process per node"}, '
-          f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
+          f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d")}')
     env = {'HOVER_EXECUTOR': args.executor}
     for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
         runs = []

@@ -3,7 +3,7 @@
 Prints, side by side in one process: runs/s of the batched simulator for batches of 1, 10,
 100 and 1000 runs, against ``simulate`` called once per run; then the wall time of a
 1,000-point sweep of 30 s runs (500 per controller, both controllers) on every core.
-Target (issue 7): the 1,000-point sweep in under 2 minutes on a 2-core machine.
+Target: the 1,000-point sweep in under 2 minutes on a 2-core machine.
 """
 
 import argparse

@@ -21,6 +21,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
 from hover_afsmc.graph.plan import write_context
@@ -61,7 +62,7 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
         raise ValueError(str(exc)) from None
     extra = {}
     if realtime_priority:
-        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in ('afsmc', 'lqr', 'lqi')):
+        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in CONTROLLERS):
             extra[exe] = {'realtime_priority': int(realtime_priority)}
     if duration:
         extra.setdefault('plant_sim', {})['duration'] = float(duration)

@@ -1,5 +1,6 @@
 """Run the paper's scenarios with the registered controllers on the offline simulator."""
 
+from hover_afsmc.core.controllers import PAPER_PAIR
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
@@ -8,7 +9,7 @@ from hover_afsmc.core.simulator import simulate
 PAPER_SCENARIOS = ('normal', 'loe_u2', 'lip_u2', 'loe_u1')
 #: The paper's four scenarios and ``yaw_step``, which makes the yaw claim of Fig. 5 testable.
 DEMO_SCENARIOS = PAPER_SCENARIOS + ('yaw_step',)
-CONTROLLER_NAMES = ('afsmc', 'lqr')
+CONTROLLER_NAMES = PAPER_PAIR
 
 
 def paper_runs(scenarios=PAPER_SCENARIOS, controllers=CONTROLLER_NAMES, progress=None):

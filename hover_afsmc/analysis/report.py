@@ -18,6 +18,7 @@ from hover_afsmc.analysis.linear_table import linear_rows, markdown as linear_ma
 from hover_afsmc.analysis.linear_table import proof_markdown, proof_rows
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
+from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
@@ -59,7 +60,7 @@ def bag_rows(runs, offline=True):
             if sc is not None and normal is not None and sc.plant == normal.plant \
                     and sc.reference == normal.reference:
                 twin = healthy.get(r.controller)
-            elif sc is not None and offline and r.controller in ('afsmc', 'lqr', 'lqi'):
+            elif sc is not None and offline and r.controller in CONTROLLERS:
                 twin = simulate(sc.healthy(), r.controller)
         m = run_metrics(r.trajectory, twin, r.fault_time, edges)
         m['scenario'] = r.scenario

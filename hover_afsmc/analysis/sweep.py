@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 
-from hover_afsmc.core.faults import ActuatorFault, FaultMode
+from hover_afsmc.core.faults import ActuatorFault, FaultMode, SHORT_MODES
 from hover_afsmc.core.metrics import BAND, recovery_from_last, step_windows
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.simulator import build, run_loop, simulate
 
-MODES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE}
+MODES = SHORT_MODES
 
 
 class GridError(ValueError):

@@ -30,8 +30,9 @@ class FaultMode(enum.Enum):
 
 
 _CODES = {FaultMode.NONE: 0, FaultMode.LOSS_OF_EFFECTIVENESS: 1, FaultMode.LOCK_IN_PLACE: 2}
-_ALIASES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE,
-            'normal': FaultMode.NONE}
+#: Short names of the fault modes (the sweep's options, a scenario may use them).
+SHORT_MODES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE}
+_ALIASES = {**SHORT_MODES, 'normal': FaultMode.NONE}
 
 
 class FaultSpecError(ValueError):

@@ -30,10 +30,6 @@ class SquareWave:
             out[i] = self._off[i] + (self._amp[i] if frac < 0.5 else -self._amp[i])
         return out
 
-    def sample(self, t):
-        """Return (y_d, dy_d, ddy_d) at time t, each shape (3,): rad, rad/s, rad/s^2."""
-        return self.position(t), np.zeros(3), np.zeros(3)
-
     def table(self, n, dt):
         """Tabulate the positions at t = k dt for k < n, shape (n, 3), rad (exact same values)."""
         return np.array([self.position(k * dt) for k in range(n)])

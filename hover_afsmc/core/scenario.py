@@ -31,12 +31,12 @@ from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, Parameter
 from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams, from_mapping
 
-SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
-                 'plant_overrides', 'reference', 'afsmc', 'lqr', 'lqi', 'faults')
-
 #: The design dataclass of each controller: its scenario key and its node's section
 #: ``/**/NAME_controller`` in config/hover.yaml.
 DESIGNS = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}
+
+SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
+                 'plant_overrides', 'reference') + tuple(DESIGNS) + ('faults',)
 
 
 @dataclass(frozen=True)

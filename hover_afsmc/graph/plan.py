@@ -12,11 +12,12 @@ import sys
 from typing import Dict, List, Optional, Tuple
 
 from hover_afsmc.core.config import config_dir
+from hover_afsmc.core.controllers import CONTROLLERS, PAPER_PAIR
 from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
 
 #: The closed loops a run can have: one controller, or the paper's two side by side.
-CONTROLLER_CHOICES = ('afsmc', 'lqr', 'lqi', 'both')
+CONTROLLER_CHOICES = tuple(sorted(CONTROLLERS)) + ('both',)
 
 #: The composed executable: several nodes in one process, so no ``__node`` remap.
 COMPOSED = 'hover_loop'
@@ -116,7 +117,7 @@ def loops_of(controller: str) -> Tuple[str, ...]:
     """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR)."""
     if controller not in CONTROLLER_CHOICES:
         raise ValueError(f'controller must be one of {CONTROLLER_CHOICES}, got {controller!r}')
-    return ('afsmc', 'lqr') if controller == 'both' else (controller,)
+    return PAPER_PAIR if controller == 'both' else (controller,)
 
 
 def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_file=None,

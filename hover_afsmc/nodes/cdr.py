@@ -180,7 +180,7 @@ def _remember_layout(data):
 
 
 def _read_joint_state(data):
-    """The general decoder of :func:`read_joint_state` (either byte order, any layout)."""
+    """Decode any JointState (either byte order, any layout): the slow path of the reader."""
     end = _byte_order(data, 'message')
     mv = memoryview(data)[4:]
     size = len(mv)

@@ -9,6 +9,9 @@ from hover_afsmc.core.controllers.lqr import LqrController
 #: key and the ``/**/NAME_controller`` section of config/hover.yaml) and in topics.
 CONTROLLERS = {'afsmc': AfsmcController, 'lqi': LqiController, 'lqr': LqrController}
 
+#: The paper's comparison: AFSMC against its LQR baseline, side by side ("both").
+PAPER_PAIR = ('afsmc', 'lqr')
+
 
 def make_controller(name, plant_params, dt, params=None):
     """Build the controller called ``name`` (a key of :data:`CONTROLLERS`)."""

@@ -1,0 +1,130 @@
+"""package.xml: every dependency resolves with rosdep, and it declares what the code uses.
+
+Checked against the rosdistro files of Jazzy (the released package names and every rosdep
+key), kept beside this repository in ``../shared/data/rosdistro``; without them the checks
+that need them skip.
+"""
+
+import ast
+import pathlib
+import re
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROSDISTRO = ROOT.parent / 'shared' / 'data' / 'rosdistro'
+
+#: Python modules the code imports that are not ROS packages, and their rosdep keys.
+PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+               'matplotlib': 'python3-matplotlib', 'mcap': 'mcap-ros2-support',
+               'mcap_ros2': 'mcap-ros2-support', 'rosbags': 'python3-rosbags-pip',
+               'zstandard': 'mcap-ros2-support', 'lz4': 'mcap-ros2-support',
+               'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
+               'flake8': 'python3-flake8', 'flake8_quotes': 'python3-flake8-quotes',
+               'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy'}
+#: Modules of a ROS package under another name.
+ROS_MODULES = {'rclpy': 'rclpy', 'launch_ros': 'launch_ros', 'launch': 'launch'}
+
+
+def _deps():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    out = {}
+    for tag in ('depend', 'exec_depend', 'build_depend', 'test_depend', 'buildtool_depend'):
+        out[tag] = [e.text.strip() for e in root.findall(tag)]
+    return root, out
+
+
+def _jazzy():
+    if not ROSDISTRO.is_dir():
+        pytest.skip(f'no rosdistro data at {ROSDISTRO}')
+    dist = yaml.safe_load((ROSDISTRO / 'jazzy_distribution.yaml').read_text())
+    packages = set()
+    for repo in dist['repositories'].values():
+        release = repo.get('release') or {}
+        packages.update(release.get('packages') or [])
+        if not release.get('packages') and release:
+            packages.add(next(k for k, v in dist['repositories'].items() if v is repo))
+    keys = set()
+    for name in ('rosdep_base.yaml', 'rosdep_python.yaml'):
+        keys.update(yaml.safe_load((ROSDISTRO / name).read_text()))
+    return packages, keys
+
+
+def _imports(paths):
+    """Top-level modules imported by the Python files under ``paths``."""
+    mods = set()
+    for base in paths:
+        files = [base] if base.is_file() else sorted(base.rglob('*.py'))
+        for f in files:
+            tree = ast.parse(f.read_text())
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Import):
+                    mods.update(a.name.split('.')[0] for a in node.names)
+                elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                    mods.add(node.module.split('.')[0])
+    return mods
+
+
+def _third_party(mods, packages):
+    local = {'hover_afsmc', 'clients', 'ros_probe', 'graph_helpers', 'graph_bench', 'load'}
+    stdlib = set(sys.stdlib_module_names)
+    return {m for m in mods if m not in local and m not in stdlib}
+
+
+def test_every_dependency_is_a_jazzy_package_or_a_rosdep_key():
+    packages, keys = _jazzy()
+    _, deps = _deps()
+    unknown = [d for tag in deps.values() for d in tag if d not in packages and d not in keys]
+    assert not unknown, f'not released into Jazzy and no rosdep key: {unknown}'
+
+
+def _declared_for(mod, packages):
+    """The package.xml name a module needs, or None if it is not a dependency at all."""
+    if mod in PYTHON_KEYS:
+        return PYTHON_KEYS[mod]
+    if mod in ROS_MODULES:
+        return ROS_MODULES[mod]
+    return mod if mod in packages else None
+
+
+def test_what_the_package_imports_is_declared_as_a_run_dependency():
+    packages, _ = _jazzy()
+    _, deps = _deps()
+    run = set(deps['exec_depend'] + deps['depend'])
+    mods = _third_party(_imports([ROOT / 'hover_afsmc', ROOT / 'launch']), packages)
+    missing = {m: _declared_for(m, packages) for m in mods
+               if _declared_for(m, packages) not in run}
+    assert not missing, f'imported but not an exec_depend: {missing}'
+    unknown = [m for m in mods if _declared_for(m, packages) is None]
+    assert not unknown, f'imported, and neither a ROS package nor a known key: {unknown}'
+
+
+def test_what_the_tests_import_is_declared():
+    packages, _ = _jazzy()
+    _, deps = _deps()
+    declared = set(deps['exec_depend'] + deps['depend'] + deps['test_depend'])
+    mods = _third_party(_imports([ROOT / 'test']), packages)
+    missing = {m: _declared_for(m, packages) for m in mods
+               if _declared_for(m, packages) not in declared}
+    assert not missing, f'imported by the tests but not declared: {missing}'
+    # And the test dependencies are used: by an import, or as a program the tests run
+    # (the ros2 clients, Node.js, and the lint tools test_lint.py runs as modules).
+    runs = {'ros2cli', 'ros2run', 'ros2launch', 'ros2param', 'ros2service', 'ros2topic',
+            'nodejs', 'npm', 'python3-flake8', 'python3-flake8-quotes', 'pydocstyle',
+            'python3-mypy'}
+    used = {_declared_for(m, packages) for m in mods} | runs
+    assert not [d for d in deps['test_depend'] if d not in used]
+
+
+def test_license_changelog_and_version_agree():
+    root, _ = _deps()
+    from hover_afsmc import __version__
+    assert root.findtext('version') == __version__
+    assert root.findtext('license') == 'Apache-2.0'
+    assert 'Apache License' in (ROOT / 'LICENSE').read_text()[:200]
+    log = (ROOT / 'CHANGELOG.rst').read_text()
+    assert re.search(rf'^{re.escape(__version__)} \(\d{{4}}-\d\d-\d\d\)\n-+$', log, re.M), \
+        'CHANGELOG.rst lacks a section for the version, in the ROS format'
