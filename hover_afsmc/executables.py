@@ -12,7 +12,7 @@ NODES = {
     'lqi_controller': 'hover_afsmc.nodes.controller_node:lqi_main',
     'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
     'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
-    'hover_loop': 'hover_afsmc.nodes.composed_loop:main',
+    'hover_loop': 'hover_afsmc.nodes.hover_loop:main',
 }
 
 #: Tools (a user's PATH after ``make setup``, ``ros2 run`` too): name -> ``module:function``.

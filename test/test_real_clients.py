@@ -267,13 +267,31 @@ def _dump(shell, node):
     return yaml.safe_load(r.stdout)[f'/afsmc/{node}']['ros__parameters']
 
 
-def test_param_set_of_every_writable_parameter_takes_effect(loop):
+@pytest.fixture(scope='module')
+def idle_nodes(workspace, tmp_path_factory):
+    """All four nodes of a loop in one process, the plant waiting (it never steps).
+
+    Arbitrary new values (a literal sliding surface, other gains) can destabilize a
+    running loop, and a diverged plant ends it; idle nodes take every value.
+    """
+    tmp = tmp_path_factory.mktemp('idle')
+    shell = Shell(workspace, tmp, fresh_domain())
+    log = tmp / 'nodes.log'
+    proc = _started(shell, 'ros2 run hover_afsmc hover_loop --controller afsmc --record '
+                           '--ros-args -r __ns:=/afsmc -p output:=bags/idle '
+                           '-p wait_for_subscribers:=99', log, needle='waiting for a controller')
+    yield shell, log
+    code = ctrl_c(proc, timeout=60)
+    assert code == 0, log.read_text(errors='replace')[-3000:]
+
+
+def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
     """Every writable parameter takes a new value, and the node says it uses it.
 
     rclpy's own parameters (use_sim_time, ...) are rclpy's; a read-only one is refused
     (one per node here: describe shows the flag of each).
     """
-    shell, log = loop
+    shell, log = idle_nodes
     for node, table in _expected_parameters().items():
         before = _dump(shell, node)
         expect = {}
@@ -300,6 +318,14 @@ def test_topic_echo_once_of_every_topic(loop):
     from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
     shell, _ = loop
     topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock'] + ['record_progress']
+    # The ros2 daemon learns the graph by discovery: wait until it lists every topic, as a
+    # user would look before echoing one.
+    end = time.monotonic() + 30
+    while time.monotonic() < end:
+        listed = shell.run('ros2 topic list').stdout.split()
+        if all(f'/afsmc/{t}' in listed for t in topics):
+            break
+        time.sleep(1.0)
     for topic in topics:
         r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
         assert r.returncode == 0, (topic, r.stderr)

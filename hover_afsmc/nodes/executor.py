@@ -17,6 +17,9 @@ import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
+InvalidHandle = _rclpy.InvalidHandle
+RCLError = _rclpy.RCLError
+
 #: s between looks at the services: a parameter call is answered within this.
 SERVICE_PERIOD = 0.02
 
@@ -91,8 +94,9 @@ class LoopExecutor:
         self._services_by_pointer = {s.handle.pointer: s for s in services}
 
     def _current_signature(self):
-        return tuple((len(n._subscriptions), len(n._timers), len(n._services))
-                     for n in self._nodes)
+        """Identify the entities of every node (a timer destroyed and made anew differs)."""
+        return tuple((tuple(map(id, n._subscriptions)), tuple(map(id, n._timers)),
+                      tuple(map(id, n._services))) for n in self._nodes)
 
     def _housekeeping(self) -> None:
         """Pick up new entities and answer the services (every SERVICE_PERIOD s)."""
@@ -122,11 +126,14 @@ class LoopExecutor:
         if timeout_sec is None or timeout_sec > SERVICE_PERIOD:
             timeout_sec = SERVICE_PERIOD
         ws = self._ws
-        ws.clear_entities()
-        for h in self._sub_handles:
-            ws.add_subscription(h)
-        for h in self._timer_handles:
-            ws.add_timer(h)
+        try:
+            self._fill(ws)
+        except (InvalidHandle, RCLError):
+            # An entity was destroyed since the last look (a timer replaced by a new one).
+            self._signature = self._current_signature()
+            self._rebuild()
+            ws = self._ws
+            self._fill(ws)
         ws.wait(int(timeout_sec * 1e9))
         if self._timer_handles:
             for ptr in ws.get_ready_entities('timer'):
@@ -147,6 +154,13 @@ class LoopExecutor:
                 else:
                     callback(got[0])
                 got = take(msg_type, raw)
+
+    def _fill(self, ws) -> None:
+        ws.clear_entities()
+        for h in self._sub_handles:
+            ws.add_subscription(h)
+        for h in self._timer_handles:
+            ws.add_timer(h)
 
     def _serve_services(self) -> None:
         """Answer every pending service request (no wait)."""
