@@ -1,9 +1,12 @@
 """Control allocation: the matrix L of (12) and its usable generalized inverse (19)."""
 
 import numpy as np
+import numpy.typing as npt
+
+from hover_afsmc.core.params import PlantParams
 
 
-def allocation_matrix(params):
+def allocation_matrix(params: PlantParams) -> npt.NDArray[np.float64]:
     """Build the matrix L of (12), mapping rotor forces to virtual inputs.
 
     Parameters
@@ -25,7 +28,7 @@ def allocation_matrix(params):
     ])
 
 
-def right_inverse(L):
+def right_inverse(L: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Compute the generalized inverse used in (19), shape (4, 3).
 
     (19) prints ``(L^T L)^-1 L^T``, which does not exist: L is 3x4, so ``L^T L`` is 4x4
@@ -40,10 +43,10 @@ def right_inverse(L):
 class Allocator:
     """Maps virtual inputs nu = [U_phi, U_theta, U_psi] to rotor forces, (19)."""
 
-    def __init__(self, params):
-        self.L = allocation_matrix(params)
-        self.L_inv = right_inverse(self.L)
+    def __init__(self, params: PlantParams) -> None:
+        self.L: npt.NDArray[np.float64] = allocation_matrix(params)
+        self.L_inv: npt.NDArray[np.float64] = right_inverse(self.L)
 
-    def forces(self, nu):
+    def forces(self, nu: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Map to rotor forces u = L^- nu, (19); nu shape (..., 3) -> (..., 4), N."""
         return np.asarray(nu) @ self.L_inv.T

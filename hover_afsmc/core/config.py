@@ -8,9 +8,11 @@ the two can never disagree on a default.
 import os
 import pathlib
 import re
+from typing import Any, Dict, Optional, Tuple
 
 import yaml
 
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.params import ParameterError
 
 
@@ -18,7 +20,7 @@ class ConfigError(ValueError):
     """A configuration file is missing or wrong; the message names the file and the key."""
 
 
-def config_dir():
+def config_dir() -> pathlib.Path:
     """Find the directory holding ``hover.yaml`` and ``scenarios/``.
 
     Order: ``$HOVER_AFSMC_CONFIG``; the installed share directory (ament index, as on a
@@ -47,9 +49,9 @@ class _Loader(yaml.SafeLoader):
     writes it means a number.
     """
 
-    def construct_mapping(self, node, deep=False):
+    def construct_mapping(self, node: Any, deep: bool = False) -> Dict[Any, Any]:
         """Build a mapping, refusing a duplicated key (YAML 1.2 forbids them)."""
-        seen = {}
+        seen: Dict[Any, int] = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
             try:
@@ -76,7 +78,7 @@ _Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
-def read_yaml(path):
+def read_yaml(path: StrPath) -> Dict[Any, Any]:
     """Parse a YAML mapping from ``path``; raise :class:`ConfigError` naming the file."""
     path = pathlib.Path(path)
     try:
@@ -98,7 +100,7 @@ def read_yaml(path):
     return data
 
 
-def node_parameters(node, path=None):
+def node_parameters(node: str, path: Optional[StrPath] = None) -> Dict[str, Any]:
     """Return the ``ros__parameters`` mapping of ``node`` in the ROS parameter file.
 
     Parameters
@@ -124,7 +126,7 @@ def node_parameters(node, path=None):
     raise ConfigError(f'{path}: no section for node {node!r}')
 
 
-def split_known(mapping, cls):
+def split_known(mapping: Dict[str, Any], cls: type) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """Split ``mapping`` into (fields of dataclass ``cls``, the rest)."""
     names = set(getattr(cls, '__dataclass_fields__'))
     inside = {k: v for k, v in mapping.items() if k in names}

@@ -11,9 +11,10 @@ and the sweep, so that every entry point refuses the same things with the same w
 from dataclasses import dataclass
 import enum
 import math
-from typing import Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+import numpy.typing as npt
 
 
 class FaultMode(enum.Enum):
@@ -24,23 +25,25 @@ class FaultMode(enum.Enum):
     LOCK_IN_PLACE = 'lock_in_place'
 
     @property
-    def code(self):
+    def code(self) -> int:
         """Small integer code used in the vectorized model."""
         return _CODES[self]
 
 
-_CODES = {FaultMode.NONE: 0, FaultMode.LOSS_OF_EFFECTIVENESS: 1, FaultMode.LOCK_IN_PLACE: 2}
+_CODES: Dict[FaultMode, int] = {FaultMode.NONE: 0, FaultMode.LOSS_OF_EFFECTIVENESS: 1,
+                                FaultMode.LOCK_IN_PLACE: 2}
 #: Short names of the fault modes (the sweep's options, a scenario may use them).
-SHORT_MODES = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS, 'lip': FaultMode.LOCK_IN_PLACE}
+SHORT_MODES: Dict[str, FaultMode] = {'loe': FaultMode.LOSS_OF_EFFECTIVENESS,
+                                     'lip': FaultMode.LOCK_IN_PLACE}
 _ALIASES = {**SHORT_MODES, 'normal': FaultMode.NONE}
 
 
 class FaultSpecError(ValueError):
     """A fault request is invalid.  ``field`` names the offending field."""
 
-    def __init__(self, field, message):
+    def __init__(self, field: str, message: str) -> None:
         super().__init__(f'{field}: {message}')
-        self.field = field
+        self.field: str = field
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,7 @@ class ActuatorFault:
     stuck_at: Optional[float] = None
     at: float = 0.0
 
-    def describe(self):
+    def describe(self) -> str:
         """One human line, e.g. ``u2 loss_of_effectiveness lambda=0.5 at 10 s``."""
         extra = ''
         if self.mode is FaultMode.LOSS_OF_EFFECTIVENESS:
@@ -79,10 +82,10 @@ class ActuatorFault:
         return f'u{self.actuator} {self.mode.value}{extra} at {self.at:g} s'
 
 
-FAULT_FIELDS = ('actuator', 'mode', 'effectiveness', 'stuck_at', 'at', 'after')
+FAULT_FIELDS: Tuple[str, ...] = ('actuator', 'mode', 'effectiveness', 'stuck_at', 'at', 'after')
 
 
-def _number(field, value):
+def _number(field: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise FaultSpecError(field, f'must be a number (double), got {value!r}')
     v = float(value)
@@ -91,7 +94,7 @@ def _number(field, value):
     return v
 
 
-def parse_mode(value):
+def parse_mode(value: Any) -> FaultMode:
     """Return the :class:`FaultMode` named by ``value`` (also 'loe', 'lip', 'normal')."""
     if isinstance(value, FaultMode):
         return value
@@ -107,7 +110,9 @@ def parse_mode(value):
         raise FaultSpecError('mode', f'unknown mode {value!r}; allowed: {allowed}') from None
 
 
-def parse_fault(spec, input_limit=0.0, now=None, duration=None, limit_mode='symmetric'):
+def parse_fault(spec: Mapping[str, Any], input_limit: float = 0.0, now: Optional[float] = None,
+                duration: Optional[float] = None, limit_mode: str = 'symmetric'
+                ) -> ActuatorFault:
     """Validate a fault request and return an :class:`ActuatorFault`.
 
     Parameters
@@ -209,9 +214,9 @@ class FaultModel:
 
     """
 
-    def __init__(self, batch_shape=()):
+    def __init__(self, batch_shape: Sequence[int] = ()) -> None:
         shape = tuple(batch_shape) + (4,)
-        self.shape = shape
+        self.shape: Tuple[int, ...] = shape
         self.pending_mode = np.zeros(shape, dtype=np.int8)
         self.pending_lam = np.ones(shape)
         self.pending_stuck = np.full(shape, np.nan)
@@ -225,7 +230,7 @@ class FaultModel:
         #: Incremented on every change of the fault state (for change notifications).
         self.version = getattr(self, 'version', -1) + 1
 
-    def schedule(self, fault, index=()):
+    def schedule(self, fault: ActuatorFault, index: Sequence[int] = ()) -> None:
         """Schedule an :class:`ActuatorFault` (replacing a pending one on that actuator)."""
         j = tuple(index) + (fault.actuator - 1,)
         self.pending_mode[j] = fault.mode.code
@@ -235,7 +240,8 @@ class FaultModel:
         self._any_pending = True
         self.version += 1
 
-    def schedule_arrays(self, actuator, mode, lam, stuck, at):
+    def schedule_arrays(self, actuator: npt.ArrayLike, mode: npt.ArrayLike, lam: npt.ArrayLike,
+                        stuck: npt.ArrayLike, at: npt.ArrayLike) -> None:
         """Schedule one fault per batch member: arrays of shape (B,); actuator 1..4."""
         rows = np.arange(self.shape[0])
         cols = np.asarray(actuator) - 1
@@ -246,11 +252,12 @@ class FaultModel:
         self._any_pending = True
         self.version += 1
 
-    def clear(self):
+    def clear(self) -> None:
         """Return every actuator to normal now and drop pending faults."""
-        self.__init__(self.shape[:-1])
+        self.__init__(self.shape[:-1])  # type: ignore[misc]  # re-initialized in place
 
-    def apply(self, u, t, previous, dt=1e-3):
+    def apply(self, u: npt.NDArray[np.float64], t: float, previous: npt.ArrayLike,
+              dt: float = 1e-3) -> npt.NDArray[np.float64]:
         """Compute the forces the actuators actually produce, (18).
 
         Parameters
@@ -286,9 +293,9 @@ class FaultModel:
         f = np.where(self.mode == 1, self.lam * u, u)
         return np.where(self.mode == 2, self.held, f)
 
-    def status(self, index=()):
+    def status(self, index: Sequence[int] = ()) -> List[Dict[str, Any]]:
         """Per actuator (1..4): dict of mode, effectiveness, stuck force and onset."""
-        out = []
+        out: List[Dict[str, Any]] = []
         modes = list(FaultMode)
         for a in range(4):
             j = tuple(index) + (a,)

@@ -9,22 +9,29 @@ step, and closed with the zero-order-hold discretization of the plant: the loop 
 """
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Any, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.allocation import Allocator
+from hover_afsmc.core.params import PlantParams
 from hover_afsmc.core.plant import HoverPlant
 
+if TYPE_CHECKING:     # the controllers import this module
+    from hover_afsmc.core.controllers.base import Controller
+
+#: Two matrices, e.g. (A, B) of dx/dt = A x + B u.
+_Pair = Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
 #: Rows of x = [phi, dphi, theta, dtheta, psi, dpsi] holding the angular accelerations.
-ACCEL_ROWS = (1, 3, 5)
+ACCEL_ROWS: Tuple[int, ...] = (1, 3, 5)
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: the order of err = [e, de].
-ERR_ORDER = (0, 2, 4, 1, 3, 5)
+ERR_ORDER: Tuple[int, ...] = (0, 2, 4, 1, 3, 5)
 
 
-def effectiveness(fault: Optional[Tuple[int, float]] = None) -> np.ndarray:
+def effectiveness(fault: Optional[Tuple[int, float]] = None) -> npt.NDArray[np.float64]:
     """Return the effectiveness of each rotor, shape (4,), under a fault (actuator, lambda).
 
     ``None`` is healthy (all ones); lambda = 0 is lock-in-place.
@@ -35,7 +42,7 @@ def effectiveness(fault: Optional[Tuple[int, float]] = None) -> np.ndarray:
     return eff
 
 
-def plant_model(plant_params, eff: Optional[npt.ArrayLike] = None):
+def plant_model(plant_params: PlantParams, eff: Optional[npt.ArrayLike] = None) -> _Pair:
     """Linearize the plant (15) at rest under a fault.
 
     Parameters
@@ -55,14 +62,15 @@ def plant_model(plant_params, eff: Optional[npt.ArrayLike] = None):
     return a, g * (np.ones(4) if eff is None else np.asarray(eff, dtype=float))
 
 
-def plant_input_model(plant_params, eff: Optional[npt.ArrayLike] = None):
+def plant_input_model(plant_params: PlantParams, eff: Optional[npt.ArrayLike] = None
+                      ) -> _Pair:
     """Return (A (6, 6), B L^- (6, 3)): the plant at rest seen from the virtual input (12)."""
     a, b = plant_model(plant_params, eff)
     return a, b @ Allocator(plant_params).L_inv
 
 
-def input_gains(plant_params, eff: Optional[npt.ArrayLike] = None,
-                output: Optional[npt.ArrayLike] = None) -> np.ndarray:
+def input_gains(plant_params: PlantParams, eff: Optional[npt.ArrayLike] = None,
+                output: Optional[npt.ArrayLike] = None) -> npt.NDArray[np.float64]:
     """Return G, shape (3, 3): angular accelerations (rad/s^2) per unit controller output.
 
     ``G = g_rows B L^- M`` with M the controller's output map (identity for forces).
@@ -73,7 +81,7 @@ def input_gains(plant_params, eff: Optional[npt.ArrayLike] = None,
     return b[list(ACCEL_ROWS)] @ m
 
 
-def zoh(a: npt.ArrayLike, b: npt.ArrayLike, dt: float):
+def zoh(a: npt.ArrayLike, b: npt.ArrayLike, dt: float) -> _Pair:
     """Discretize dx/dt = A x + B u with the input held over dt: (A_d, B_d)."""
     from scipy.linalg import expm
 
@@ -86,7 +94,8 @@ def zoh(a: npt.ArrayLike, b: npt.ArrayLike, dt: float):
     return e[:n, :n], e[:n, n:]
 
 
-def closed_loop(controller, eff: Optional[npt.ArrayLike] = None, plant_params=None):
+def closed_loop(controller: 'Controller[Any]', eff: Optional[npt.ArrayLike] = None,
+                plant_params: Optional[PlantParams] = None) -> npt.NDArray[np.float64]:
     """Return the state matrix of the sampled closed loop at rest, regulating to 0.
 
     State ``[x_k (6), c_k (n)]``: ``u_k = diag(eff) L^- nu_k`` held over one period,
@@ -123,7 +132,8 @@ def closed_loop(controller, eff: Optional[npt.ArrayLike] = None, plant_params=No
     return out
 
 
-def s_poles(z: npt.ArrayLike, dt: float, deadbeat: float = 1e-9) -> np.ndarray:
+def s_poles(z: npt.ArrayLike, dt: float, deadbeat: float = 1e-9
+            ) -> npt.NDArray[np.complex128]:
     """Map discrete poles to s = ln(z) / dt (1/s), sorted by real part; z ~ 0 dropped.
 
     A pole at z = 0 (a pure delay of the sampled loop) has no s equivalent.  A negative
@@ -132,23 +142,29 @@ def s_poles(z: npt.ArrayLike, dt: float, deadbeat: float = 1e-9) -> np.ndarray:
     z = np.asarray(z, dtype=complex)
     z = z[np.abs(z) > deadbeat]
     s = np.log(z) / dt
-    return s[np.lexsort((s.imag, s.real))]
+    # numpy's stubs lose the dtype of z above and take the quotient for float64.
+    return s[np.lexsort((s.imag, s.real))]  # type: ignore[return-value]
 
 
-def loop_poles(controller, eff: Optional[npt.ArrayLike] = None, plant_params=None):
+def loop_poles(controller: 'Controller[Any]', eff: Optional[npt.ArrayLike] = None,
+               plant_params: Optional[PlantParams] = None
+               ) -> Tuple[npt.NDArray[np.inexact[Any]], float, npt.NDArray[np.complex128]]:
     """Return (z poles, max |z|, s equivalents) of :func:`closed_loop`."""
     z = np.linalg.eigvals(closed_loop(controller, eff, plant_params))
     return z, float(np.abs(z).max()), s_poles(z, controller.dt)
 
 
-def continuous_poles(a: npt.ArrayLike, b: npt.ArrayLike, k: npt.ArrayLike) -> np.ndarray:
+def continuous_poles(a: npt.ArrayLike, b: npt.ArrayLike, k: npt.ArrayLike
+                     ) -> npt.NDArray[np.inexact[Any]]:
     """Poles of dx/dt = (A - B K) x, sorted by real part (1/s)."""
     s = np.linalg.eigvals(np.asarray(a) - np.asarray(b) @ np.asarray(k))
     return s[np.lexsort((s.imag, s.real))]
 
 
 def pid_equivalent(k_e: npt.ArrayLike, k_de: npt.ArrayLike, kg: npt.ArrayLike,
-                   gain: npt.ArrayLike):
+                   gain: npt.ArrayLike
+                   ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                              npt.NDArray[np.float64]]:
     """Return the PID gains (K_p, K_i, K_d), each (3,), of the AFSMC at rest.
 
     With ``w = xi(0) . theta_hat``, (32) gives dw/dt = eta |xi(0)|^2 (ds/dt + kg s) - eta tau w,
@@ -161,7 +177,8 @@ def pid_equivalent(k_e: npt.ArrayLike, k_de: npt.ArrayLike, kg: npt.ArrayLike,
     return g * (k_e + kg * k_de), g * kg * k_e, g * k_de
 
 
-def lqi_weights_for_poles(poles: Sequence[complex], b: float, r: float):
+def lqi_weights_for_poles(poles: Sequence[complex], b: float, r: float
+                          ) -> Tuple[float, float, float]:
     """Return diagonal LQI weights (q_int, q_angle, q_rate) whose optimum has ``poles``.
 
     For one axis y'' = b u with the state [int(y), y, y'] and cost q_int z^2 + q_angle y^2

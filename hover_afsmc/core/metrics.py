@@ -5,22 +5,32 @@ tables convert to degrees.  docs/paper.md ("Metrics") defines each one for users
 """
 
 import math
+from typing import Any, Dict, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:     # for the annotations only: this module stays light
+    from hover_afsmc.core.simulator import Trajectory
 
 #: The one tolerance band (rad) of every metric and claim: "tracks" is a settled RMS
 #: error below it, "recovered" a deviation from the healthy run back inside it.  0.1 deg
 #: is a twentieth of the 2 deg reference, about the encoder resolution of the Hover.
-BAND = math.radians(0.1)
+BAND: float = math.radians(0.1)
 
 #: Settling allowance (s) after a reference step, excluded from the "settled" error and
 #: from the recovery test.
-SETTLE_TIME = 1.0
+SETTLE_TIME: float = 1.0
 
-AXES = ('roll', 'pitch', 'yaw')
+AXES: Tuple[str, str, str] = ('roll', 'pitch', 'yaw')
+
+#: Sample times (s), or any float array over the samples.
+_Times = npt.NDArray[np.floating[Any]]
+#: A mask over the samples.
+_Mask = npt.NDArray[np.bool_]
 
 
-def window_mask(t, t0=None, t1=None):
+def window_mask(t: _Times, t0: Optional[float] = None, t1: Optional[float] = None) -> _Mask:
     """Boolean mask of samples with t0 <= t < t1 (None = open)."""
     m = np.ones(len(t), dtype=bool)
     if t0 is not None:
@@ -30,7 +40,8 @@ def window_mask(t, t0=None, t1=None):
     return m
 
 
-def error_stats(t, err, mask=None, dt=None):
+def error_stats(t: _Times, err: npt.ArrayLike, mask: Optional[_Mask] = None,
+                dt: Optional[float] = None) -> Dict[str, npt.NDArray[np.float64]]:
     """RMS, IAE and peak of an error signal per axis.
 
     Parameters
@@ -60,12 +71,13 @@ def error_stats(t, err, mask=None, dt=None):
             'peak': np.max(np.abs(e), axis=0)}
 
 
-def settled_mask(t, edges, settle=SETTLE_TIME):
+def settled_mask(t: _Times, edges: Sequence[float], settle: float = SETTLE_TIME) -> _Mask:
     """Mask of samples not within ``settle`` s after any reference step in ``edges``."""
     return ~step_windows(t, edges, None, settle)
 
 
-def step_windows(t, edges, t0=None, settle=SETTLE_TIME):
+def step_windows(t: _Times, edges: Sequence[float], t0: Optional[float] = None,
+                 settle: float = SETTLE_TIME) -> _Mask:
     """Mask of samples in [edge, edge + settle) for the edges after ``t0`` (all if None)."""
     m = np.zeros(len(t), dtype=bool)
     for te in edges:
@@ -74,7 +86,8 @@ def step_windows(t, edges, t0=None, settle=SETTLE_TIME):
     return m
 
 
-def recovery_time(t, deviation, t_fault, edges=(), band=BAND, settle=SETTLE_TIME):
+def recovery_time(t: _Times, deviation: _Times, t_fault: float, edges: Sequence[float] = (),
+                  band: float = BAND, settle: float = SETTLE_TIME) -> float:
     """Time after ``t_fault`` until the deviation from the healthy run is back in the band.
 
     The samples in the ``settle`` s after each reference step later than the fault are
@@ -108,7 +121,8 @@ def recovery_time(t, deviation, t_fault, edges=(), band=BAND, settle=SETTLE_TIME
     return recovery_from_last(t, last, t_fault, edges, settle)
 
 
-def recovery_from_last(t, last, t_fault, edges=(), settle=SETTLE_TIME):
+def recovery_from_last(t: _Times, last: int, t_fault: float, edges: Sequence[float] = (),
+                       settle: float = SETTLE_TIME) -> float:
     """:func:`recovery_time` from the index of the last sample out of the band (-1: none).
 
     The index counts only samples after the fault and outside the step windows; a
@@ -125,7 +139,8 @@ def recovery_from_last(t, last, t_fault, edges=(), settle=SETTLE_TIME):
     return t_back - t_fault
 
 
-def run_metrics(traj, healthy=None, t_fault=None, edges=()):
+def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
+                t_fault: Optional[float] = None, edges: Sequence[float] = ()) -> Dict[str, Any]:
     """Every metric of one run, as a flat dict (angles in rad, forces in N).
 
     Parameters
@@ -153,8 +168,9 @@ def run_metrics(traj, healthy=None, t_fault=None, edges=()):
     t = traj.t
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     err = traj.ref - traj.x[:, 0::2]
-    out = {'controller': traj.controller, 'scenario': traj.scenario,
-           'exit_reason': traj.exit_reason.value, 'duration': float(len(t) * dt)}
+    out: Dict[str, Any] = {
+        'controller': traj.controller, 'scenario': traj.scenario,
+        'exit_reason': traj.exit_reason.value, 'duration': float(len(t) * dt)}
     for axis, v in zip(AXES, np.abs(traj.ref).max(axis=0) if len(t) else [math.nan] * 3):
         out[f'ref_peak_{axis}'] = float(v)
     windows = {'all': window_mask(t)}

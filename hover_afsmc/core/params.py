@@ -8,7 +8,13 @@ load as parameters (see :mod:`hover_afsmc.core.config`).
 from dataclasses import dataclass, field, fields
 import enum
 import math
-from typing import Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple, Type, TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+#: A parameter dataclass (:func:`from_mapping`).
+_P = TypeVar('_P', bound='DataclassInstance')
 
 
 class ParameterError(ValueError):
@@ -27,7 +33,7 @@ class Range:
     high: float
     low_open: bool = False
 
-    def check(self, name, value):
+    def check(self, name: str, value: Any) -> float:
         """Return ``float(value)``; raise :class:`ParameterError` naming ``name`` if outside."""
         v = require_finite(name, value)
         if self.low_open and v <= self.low:
@@ -38,13 +44,14 @@ class Range:
             raise ParameterError(f'{name} must be <= {self.high:g}, got {value!r}')
         return v
 
-    def describe(self):
+    def describe(self) -> str:
         """Return the range as text, e.g. ``(0, 1000]``."""
         return f'{"(" if self.low_open else "["}{self.low:g}, {self.high:g}]'
 
 
-def param(default, description, unit='', low=None, high=None, low_open=False,
-          choices=None):
+def param(default: Any, description: str, unit: str = '', low: Optional[float] = None,
+          high: Optional[float] = None, low_open: bool = False,
+          choices: Optional[Tuple[str, ...]] = None) -> Any:
     """Declare a dataclass field with its description, unit and allowed values.
 
     Parameters
@@ -64,16 +71,17 @@ def param(default, description, unit='', low=None, high=None, low_open=False,
 
     """
     meta = {'description': description, 'unit': unit, 'choices': choices,
-            'range': Range(low, high, low_open) if low is not None else None}
+            'range': (Range(low, high, low_open)  # type: ignore[arg-type]  # high comes with low
+                      if low is not None else None)}
     return field(default=default, metadata=meta)
 
 
-def field_info(cls, name):
+def field_info(cls: Any, name: str) -> Mapping[str, Any]:
     """Return the metadata of field ``name`` of dataclass ``cls`` (description, unit, ...)."""
     return {f.name: f for f in fields(cls)}[name].metadata
 
 
-def check_fields(obj):
+def check_fields(obj: Any) -> None:
     """Validate every field of a dataclass instance against its :func:`param` metadata."""
     for f in fields(obj):
         value = getattr(obj, f.name)
@@ -88,7 +96,7 @@ def check_fields(obj):
             raise ParameterError(f'{f.name} must be one of {list(choices)}, got {value!r}')
 
 
-def require_finite(name, value):
+def require_finite(name: str, value: Any) -> float:
     """Return ``float(value)``, or raise :class:`ParameterError` if it is not finite."""
     if isinstance(value, bool):
         raise ParameterError(f'{name} must be a number, got {value!r}')
@@ -101,17 +109,17 @@ def require_finite(name, value):
     return v
 
 
-def require_positive(name, value):
+def require_positive(name: str, value: Any) -> float:
     """Return ``float(value)``, or raise if it is not finite and > 0."""
     return Range(0.0, math.inf, low_open=True).check(name, value)
 
 
-def require_nonnegative(name, value):
+def require_nonnegative(name: str, value: Any) -> float:
     """Return ``float(value)``, or raise if it is not finite and >= 0."""
     return Range(0.0, math.inf).check(name, value)
 
 
-def from_mapping(cls, mapping, context=''):
+def from_mapping(cls: Type[_P], mapping: Mapping[str, Any], context: str = '') -> _P:
     """Build dataclass ``cls`` from a mapping, refusing unknown keys.
 
     Tuple fields accept lists.  Raises :class:`ParameterError` naming the key.
@@ -122,7 +130,7 @@ def from_mapping(cls, mapping, context=''):
     if unknown:
         raise ParameterError(
             f'unknown key(s) {unknown}{where}; allowed: {sorted(known)}')
-    kwargs = {}
+    kwargs: Dict[str, Any] = {}
     for key, value in mapping.items():
         default = getattr(cls, key, None)
         if isinstance(default, tuple):
@@ -180,16 +188,16 @@ class PlantParams:
     signed_drag: bool = param(False, 'friction -K w|w| (always opposes) instead of the '
                                      '-K w^2 printed in (11)')
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate every constant against its range."""
         check_fields(self)
 
     @property
-    def yaw_ratio(self):
+    def yaw_ratio(self) -> float:
         """C_D / K_p, the yaw row of L in (12) (dimensionless: N m per N of lift / m)."""
         return self.C_D / self.K_p
 
-    def coefficients(self):
+    def coefficients(self) -> Dict[str, float]:
         """Return the a_1..a_8, b_1..b_3 of (17) as a dict."""
         return {
             'a1': (self.J_theta - self.J_psi) / self.J_phi,
@@ -212,7 +220,7 @@ class PlantParams:
 #: the thrust-torque constant K_t (N m/V).  The input is then K_f-scaled thrust, so
 #: K_p := K_f, C_D := K_t (yaw ratio K_t/K_f), and the rotor inertia, which Quanser does
 #: not give, is taken as 0 (no gyroscopic term).
-PLANT_PRESETS = {
+PLANT_PRESETS: Dict[str, PlantParams] = {
     'paper': PlantParams(),
     'quanser': PlantParams(J_r=0.0, K_p=0.1188, C_D=0.0036),
 }
@@ -273,7 +281,7 @@ class AfsmcParams:
         (-1.0, -0.67, -0.33, 0.0, 0.33, 0.67, 1.0), 'centres of the Gaussian sets of (45)', '',
         -10.0, 10.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate every value against its range; at least two fuzzy sets."""
         check_fields(self)
         if len(self.centers) < 2:
@@ -282,7 +290,7 @@ class AfsmcParams:
 
 #: The LQR gain of (44), rows [U_phi, U_theta, U_psi], columns in the state order
 #: [psi, theta, phi, dpsi, dtheta, dphi] that (44) is written in.
-PAPER_LQR_GAIN = (
+PAPER_LQR_GAIN: Tuple[Tuple[float, ...], ...] = (
     (0.0, 0.0, 158.1139, 0.0, 0.0, 41.7939),
     (0.0, 158.1139, 0.0, 0.0, 41.7939, 0.0),
     (122.4745, 0.0, 0.0, 86.6881, 0.0, 0.0),
@@ -327,7 +335,7 @@ class LqrParams:
     K_t: float = param(0.0036, "Quanser's thrust-torque constant, for output = volts "
                                '(printed K_p, C_D in (43))', 'N m/V', 0.0, 100.0, True)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate the choices, Q >= 0, R > 0."""
         check_fields(self)
 
@@ -359,7 +367,7 @@ class LqiParams:
                                     'beyond its bound of (13) and the error would push '
                                     'further; no effect without a limit')
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate every weight against its range."""
         check_fields(self)
 
@@ -384,13 +392,13 @@ class ReferenceParams:
     offset: Tuple[float, float, float] = param(
         (0.0, 0.0, 0.0), 'offset added to each wave', 'deg', -45.0, 45.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate every value against its range."""
         check_fields(self)
 
 
 #: The longest run in steps (10,000 s at 1 ms): its trajectory arrays stay in memory.
-MAX_STEPS = 10_000_000
+MAX_STEPS: int = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -400,7 +408,7 @@ class SimParams:
     dt: float = param(0.001, 'step of RK4 and of the controller (Section 4)', 's', 1e-6, 0.1)
     duration: float = param(30.0, 'length of the run (Section 4)', 's', 0.0, 1e6, True)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate: dt and duration in range, duration >= dt, at most MAX_STEPS steps."""
         check_fields(self)
         if self.duration < self.dt:
@@ -410,6 +418,6 @@ class SimParams:
                                  f'{self.duration / self.dt:.3g}')
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         """Number of steps, round(duration / dt)."""
         return int(round(self.duration / self.dt))

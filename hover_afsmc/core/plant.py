@@ -9,17 +9,24 @@ Both paths perform the same IEEE operations in the same order.
 """
 
 import math
+from typing import Any, cast, Dict, Iterable, Mapping, Sequence, Tuple, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.core.params import PlantParams
+
+#: A component of the arithmetic below: a float (one run) or an array (B,) (a batch).  Any:
+#: the two paths share every line, and mypy cannot type arithmetic on such a union.
+_Num = Any
 
 
 class DivergenceError(FloatingPointError):
     """The state became NaN or infinite."""
 
 
-def rotor_speeds(u, params):
+def rotor_speeds(u: npt.ArrayLike, params: Union[PlantParams, 'StackedPlantParams']
+                 ) -> npt.NDArray[np.float64]:
     """Compute rotor speeds from forces, inverting F = K_p w^2 of (5).
 
     Parameters
@@ -42,13 +49,15 @@ def rotor_speeds(u, params):
     return np.sign(u) * np.sqrt(np.abs(u) / params.K_p)
 
 
-def omega_bar(u, params):
+def omega_bar(u: npt.ArrayLike, params: Union[PlantParams, 'StackedPlantParams']
+              ) -> npt.NDArray[np.float64]:
     """Compute the gyroscopic speed sum of (10), w_l + w_r - w_b - w_f (rad/s), shape (...)."""
     w = rotor_speeds(u, params)
     return w[..., 2] + w[..., 0] - w[..., 3] - w[..., 1]
 
 
-def _accel(p, q, r, ob, u1, u2, u3, u4, c, signed):
+def _accel(p: _Num, q: _Num, r: _Num, ob: _Num, u1: _Num, u2: _Num, u3: _Num, u4: _Num,
+           c: Mapping[str, _Num], signed: bool) -> Tuple[_Num, _Num, _Num]:
     """Angular accelerations of (11)/(16) from rates p, q, r (rad/s) and inputs (N)."""
     if signed:
         dp_sq, dq_sq, dr_sq = p * abs(p), q * abs(q), r * abs(r)
@@ -63,7 +72,9 @@ def _accel(p, q, r, ob, u1, u2, u3, u4, c, signed):
     return ddphi, ddtheta, ddpsi
 
 
-def _rk4_components(phi, p, th, q, psi, r, ob, u1, u2, u3, u4, c, signed, dt):
+def _rk4_components(phi: _Num, p: _Num, th: _Num, q: _Num, psi: _Num, r: _Num, ob: _Num,
+                    u1: _Num, u2: _Num, u3: _Num, u4: _Num, c: Mapping[str, _Num],
+                    signed: bool, dt: float) -> Tuple[_Num, ...]:
     """One classical RK4 step of the 6-state model with the input held (ZOH)."""
     h2 = 0.5 * dt
     a1p, a1q, a1r = _accel(p, q, r, ob, u1, u2, u3, u4, c, signed)
@@ -98,7 +109,13 @@ class StackedPlantParams:
 
     """
 
-    def __init__(self, sets):
+    sets: Tuple[PlantParams, ...]
+    signed_drag: bool
+    K_p: npt.NDArray[np.float64]
+    input_limit: npt.NDArray[np.float64]
+    input_limit_mode: npt.NDArray[np.str_]
+
+    def __init__(self, sets: Iterable[PlantParams]) -> None:
         self.sets = tuple(sets)
         drag = {p.signed_drag for p in self.sets}
         if len(drag) != 1:
@@ -108,7 +125,7 @@ class StackedPlantParams:
         self.input_limit = np.array([p.input_limit for p in self.sets])[:, None]
         self.input_limit_mode = np.array([p.input_limit_mode for p in self.sets])[:, None]
 
-    def coefficients(self):
+    def coefficients(self) -> Dict[str, npt.NDArray[np.float64]]:
         """Return the a_1..a_8, b_1..b_3 of (17), each an array (B,)."""
         per = [p.coefficients() for p in self.sets]
         return {k: np.array([c[k] for c in per]) for k in per[0]}
@@ -128,12 +145,18 @@ class InputLimit:
 
     """
 
-    def __init__(self, params):
+    #: The bounds (N): floats, or arrays (B, 1) for a :class:`StackedPlantParams`.
+    high: Union[float, npt.NDArray[np.float64]]
+    low: Union[float, npt.NDArray[np.float64]]
+    one_sided: Union[bool, npt.NDArray[np.bool_]]
+    active: bool
+
+    def __init__(self, params: Union[PlantParams, StackedPlantParams]) -> None:
         if isinstance(params, StackedPlantParams):     # bounds per row, shape (B, 1)
             self.high = np.where(params.input_limit > 0.0, params.input_limit, math.inf)
             self.one_sided = params.input_limit_mode == 'one_sided'
             self.low = np.where(self.one_sided, 0.0, -self.high)
-            self.active = bool(self.one_sided.any() or np.isfinite(self.high).any())
+            self.active = bool(np.any(self.one_sided) or np.isfinite(self.high).any())
             return
         self.high = params.input_limit if params.input_limit > 0.0 else math.inf
         self.one_sided = params.input_limit_mode == 'one_sided'
@@ -141,7 +164,7 @@ class InputLimit:
         #: False when nothing is ever clipped (no limit, symmetric).
         self.active = self.one_sided or math.isfinite(self.high)
 
-    def virtual_bounds(self, yaw_ratio):
+    def virtual_bounds(self, yaw_ratio: float) -> npt.NDArray[np.float64]:
         """Return the bounds (13) on [U_phi, U_theta, U_psi], shape (3,): |nu_i| <= bound_i.
 
         One-sided thrust gives (13) itself: K_p w_max^2 on U_phi and U_theta and
@@ -151,7 +174,7 @@ class InputLimit:
         scale = 1.0 if np.all(self.one_sided) else 2.0
         return np.array([1.0, 1.0, 2.0 * yaw_ratio]) * scale * self.high
 
-    def clip(self, u):
+    def clip(self, u: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Clip rotor forces (..., 4) to [low, high] (N)."""
         if not self.active:
             return np.asarray(u, dtype=float)
@@ -169,19 +192,20 @@ class HoverPlant:
 
     """
 
-    def __init__(self, params=None):
-        self.params = params if params is not None else PlantParams()
-        self._c = self.params.coefficients()
-        self.limit = InputLimit(self.params)
-        self.input_limit = self.limit.high
+    def __init__(self, params: Union[PlantParams, StackedPlantParams, None] = None) -> None:
+        self.params: Union[PlantParams, StackedPlantParams] = (
+            params if params is not None else PlantParams())
+        self._c: Mapping[str, _Num] = self.params.coefficients()
+        self.limit: InputLimit = InputLimit(self.params)
+        self.input_limit: Union[float, npt.NDArray[np.float64]] = self.limit.high
 
-    def torques(self, u):
+    def torques(self, u: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Body torques of the rotor forces, Gamma_f of (8): shape (..., 4) -> (..., 3), N m.
 
         ``[l (F_r - F_l), l (F_f - F_b), C_D/K_p (F_r - F_f + F_l - F_b)]``.
         """
         u = np.asarray(u, dtype=float)
-        p = self.params
+        p = cast(PlantParams, self.params)      # a StackedPlantParams serves step() only
         if u.ndim == 1:     # one run, on floats (the plant node's per-step path)
             u1, u2, u3, u4 = u.tolist()
             return np.array([p.l * (u1 - u3), p.l * (u2 - u4),
@@ -190,11 +214,11 @@ class HoverPlant:
                          p.yaw_ratio * (u[..., 0] - u[..., 1] + u[..., 2] - u[..., 3])],
                         axis=-1)
 
-    def saturate(self, u):
+    def saturate(self, u: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Clip rotor forces to the input limit (13), shape (..., 4), N (:class:`InputLimit`)."""
         return self.limit.clip(u)
 
-    def derivative(self, x, u):
+    def derivative(self, x: npt.ArrayLike, u: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Evaluate the right-hand side f(x) + g(x) u of (15).
 
         Parameters
@@ -217,7 +241,7 @@ class HoverPlant:
                      u[..., 3], self._c, self.params.signed_drag)
         return np.stack([x[..., 1], acc[0], x[..., 3], acc[1], x[..., 5], acc[2]], axis=-1)
 
-    def input_matrix(self):
+    def input_matrix(self) -> npt.NDArray[np.float64]:
         """Return the constant g(x) of (16), shape (6, 4)."""
         c = self._c
         g = np.zeros((6, 4))
@@ -226,7 +250,7 @@ class HoverPlant:
         g[5] = [c['b3'], -c['b3'], c['b3'], -c['b3']]
         return g
 
-    def linearize_at_rest(self):
+    def linearize_at_rest(self) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Return the analytic Jacobians of (15) at x = 0, u = 0.
 
         Returns
@@ -241,7 +265,7 @@ class HoverPlant:
         a[0, 1] = a[2, 3] = a[4, 5] = 1.0
         return a, self.input_matrix()
 
-    def step_list(self, x, u, dt):
+    def step_list(self, x: Sequence[float], u: Sequence[float], dt: float) -> Tuple[float, ...]:
         """:meth:`step` for one run on plain lists: x (6 floats), u (4 floats) -> tuple.
 
         The same operations as the array path, on Python floats (about 10x faster for a
@@ -250,9 +274,12 @@ class HoverPlant:
         kp = self.params.K_p
         w = [math.copysign(math.sqrt(abs(f) / kp), f) for f in u]
         ob = w[2] + w[0] - w[3] - w[1]
-        return _rk4_components(*x, ob, *u, self._c, self.params.signed_drag, dt)
+        # mypy cannot count the components of x and u (6 + 4) below.
+        return _rk4_components(  # type: ignore[call-arg]
+            *x, ob, *u, self._c, self.params.signed_drag, dt)  # type: ignore[arg-type]
 
-    def step(self, x, u, dt, check=True):
+    def step(self, x: npt.ArrayLike, u: npt.ArrayLike, dt: float, check: bool = True
+             ) -> npt.NDArray[np.float64]:
         """One RK4 step of length ``dt`` (s) with ``u`` held constant (ZOH).
 
         Parameters
@@ -279,8 +306,10 @@ class HoverPlant:
             out = np.array(self.step_list(x.tolist(), np.asarray(u, dtype=float).tolist(), dt))
         else:
             u = np.asarray(u, dtype=float)
-            out = np.stack(_rk4_components(*x.T, omega_bar(u, self.params), *u.T, self._c,
-                                           self.params.signed_drag, dt), axis=-1)
+            # mypy cannot count the components of x.T and u.T (6 + 4).
+            out = np.stack(_rk4_components(  # type: ignore[call-arg]
+                *x.T, omega_bar(u, self.params), *u.T, self._c, self.params.signed_drag, dt),
+                axis=-1)
         if check and not np.all(np.isfinite(out)):
             raise DivergenceError('plant state is not finite')
         return out

@@ -22,8 +22,9 @@ the ROS nodes load, so the scenario only states what differs.
 
 from dataclasses import asdict, dataclass, replace
 import pathlib
-from typing import Tuple
+from typing import Any, Dict, List, Optional, Tuple, Type
 
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, config_dir, node_parameters, read_yaml
 from hover_afsmc.core.config import split_known
 from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
@@ -33,7 +34,7 @@ from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams, fro
 
 #: The design dataclass of each controller: its scenario key and its node's section
 #: ``/**/NAME_controller`` in config/hover.yaml.
-DESIGNS = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}
+DESIGNS: Dict[str, Type[Any]] = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}
 
 SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
                  'plant_overrides', 'reference') + tuple(DESIGNS) + ('faults',)
@@ -57,24 +58,24 @@ class Scenario:
     source: str = ''
 
     @property
-    def fault_time(self):
+    def fault_time(self) -> Optional[float]:
         """Return the onset of the first fault (s), or None for a healthy run."""
         return min((f.at for f in self.faults), default=None)
 
-    def healthy(self):
+    def healthy(self) -> 'Scenario':
         """Return the same scenario without faults (for the deviation metrics); self if healthy."""
         if not self.faults:
             return self
         return replace(self, name=f'{self.name}_healthy', faults=())
 
-    def controller_params(self, name):
+    def controller_params(self, name: str) -> Any:
         """Return the design parameters of controller ``name``."""
         if name not in DESIGNS:
             raise KeyError(f'no design parameters for controller {name!r}; '
                            f'known: {", ".join(sorted(DESIGNS))}')
         return getattr(self, name)
 
-    def as_dict(self):
+    def as_dict(self) -> Dict[str, Any]:
         """Return a plain nested dict of every parameter, for metadata and reports."""
         return {
             'name': self.name, 'description': self.description, 'figure': self.figure,
@@ -87,17 +88,17 @@ class Scenario:
         }
 
 
-def scenario_dir():
+def scenario_dir() -> pathlib.Path:
     """Return the directory of the scenario YAML files."""
     return config_dir() / 'scenarios'
 
 
-def list_scenarios():
+def list_scenarios() -> List[str]:
     """List the names of the scenarios shipped in ``config/scenarios``, sorted."""
     return sorted(p.stem for p in scenario_dir().glob('*.yaml'))
 
 
-def resolve_scenario_path(name_or_path):
+def resolve_scenario_path(name_or_path: StrPath) -> pathlib.Path:
     """Resolve a scenario name (``loe_u2``) or a path to a YAML file -> the file's path."""
     p = pathlib.Path(name_or_path)
     if p.suffix in ('.yaml', '.yml') or p.parent != pathlib.Path('.'):
@@ -109,7 +110,7 @@ def resolve_scenario_path(name_or_path):
     return path
 
 
-def _section(data, key, path):
+def _section(data: Dict[str, Any], key: str, path: pathlib.Path) -> Dict[str, Any]:
     value = data.get(key)
     if value is None:
         return {}
@@ -118,7 +119,8 @@ def _section(data, key, path):
     return value
 
 
-def _defaults(params_file):
+def _defaults(params_file: Optional[StrPath]
+              ) -> Tuple[Any, Dict[str, Any], Dict[str, Any], Dict[str, Dict[str, Any]]]:
     """Defaults from the ROS parameter file: plant set and overrides, reference, designs."""
     plant_node = node_parameters('plant_sim', params_file)
     ref, _ = split_known(node_parameters('reference_generator', params_file),
@@ -129,7 +131,7 @@ def _defaults(params_file):
     return plant_node.get('plant', 'paper'), plant_over, ref, designs
 
 
-def load_scenario(name_or_path, params_file=None):
+def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:
     """Load and validate a scenario.
 
     Parameters
@@ -180,7 +182,7 @@ def load_scenario(name_or_path, params_file=None):
         raw_faults = [] if raw_faults is None else raw_faults
         if not isinstance(raw_faults, list):
             raise ConfigError(f'{path}: faults must be a list, got {type(raw_faults).__name__}')
-        faults = []
+        faults: List[ActuatorFault] = []
         for i, spec in enumerate(raw_faults):
             if not isinstance(spec, dict):
                 raise ConfigError(f'{path}: faults[{i}] must be a mapping, got '

@@ -8,21 +8,35 @@ x_{k+1} = RK4(x_k, f_k, dt).  The node graph performs exactly the same sequence.
 from dataclasses import dataclass
 import enum
 import math
+from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
+from typing import Union
 
 import numpy as np
+import numpy.typing as npt
 
-from hover_afsmc.core.controllers import make_controller
+from hover_afsmc.core._types import StrPath
+from hover_afsmc.core.controllers import Controller, make_controller
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
 
+if TYPE_CHECKING:     # for the annotations only
+    from hover_afsmc.core.scenario import Scenario
+
+#: Arrays of floats (shapes in the docstrings).
+_Floats = npt.NDArray[np.float64]
+
+#: ``observer(k, x, u, f)`` of :func:`run_loop`.
+Observer = Callable[[int, _Floats, _Floats, _Floats], None]
+
 #: A state is declared diverged when an angle leaves +-ANGLE_BOUND (rad) or a rate leaves
 #: +-RATE_BOUND (rad/s): far outside the model's small-angle validity (assumption 3).
-ANGLE_BOUND = 1.0
-RATE_BOUND = 20.0
+ANGLE_BOUND: float = 1.0
+RATE_BOUND: float = 20.0
 
-CSV_COLUMNS = ('t', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta',
-               'ref_psi', 'u1', 'u2', 'u3', 'u4', 'f1', 'f2', 'f3', 'f4')
+CSV_COLUMNS: Tuple[str, ...] = (
+    't', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta', 'ref_psi',
+    'u1', 'u2', 'u3', 'u4', 'f1', 'f2', 'f3', 'f4')
 
 
 class ExitReason(enum.Enum):
@@ -32,7 +46,7 @@ class ExitReason(enum.Enum):
     DIVERGED = 'diverged'
 
 
-def out_of_bounds(x):
+def out_of_bounds(x: npt.ArrayLike) -> npt.NDArray[np.bool_]:
     """Flag where a state (..., 6) is non-finite or beyond the divergence bounds."""
     x = np.asarray(x)
     if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
@@ -44,7 +58,7 @@ def out_of_bounds(x):
     return bad
 
 
-def state_out_of_bounds(x):
+def state_out_of_bounds(x: Sequence[float]) -> bool:
     """:func:`out_of_bounds` for one state of 6 floats, without NumPy (a node's per-step check)."""
     for i, v in enumerate(x):
         if not math.isfinite(v) or abs(v) > (RATE_BOUND if i % 2 else ANGLE_BOUND):
@@ -68,16 +82,16 @@ class Trajectory:
 
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    ref: np.ndarray
-    u: np.ndarray
-    f: np.ndarray
+    t: npt.NDArray[np.floating[Any]]
+    x: npt.NDArray[np.float64]
+    ref: npt.NDArray[np.float64]
+    u: npt.NDArray[np.float64]
+    f: npt.NDArray[np.float64]
     exit_reason: ExitReason
     controller: str
     scenario: str
 
-    def to_csv(self, path):
+    def to_csv(self, path: StrPath) -> None:
         """Write the CSV of :data:`CSV_COLUMNS` at full precision (repr round-trips)."""
         data = np.column_stack([self.t, self.x, self.ref, self.u, self.f])
         with open(path, 'w') as fh:
@@ -86,7 +100,7 @@ class Trajectory:
                 fh.write(','.join(map(repr, row)) + '\n')
 
     @classmethod
-    def from_csv(cls, path, controller='', scenario=''):
+    def from_csv(cls, path: StrPath, controller: str = '', scenario: str = '') -> 'Trajectory':
         """Read a CSV written by :meth:`to_csv`."""
         with open(path) as fh:
             header = fh.readline().strip().split(',')
@@ -97,7 +111,10 @@ class Trajectory:
                    ExitReason.COMPLETED, controller, scenario)
 
 
-def run_loop(plant, controller, faults, ref_table, x0, dt, observer=None, single=True):
+def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerStack'],
+             faults: FaultModel, ref_table: _Floats, x0: npt.ArrayLike, dt: float,
+             observer: Optional[Observer] = None, single: bool = True
+             ) -> Tuple[_Floats, int, npt.NDArray[np.int64]]:
     """Run the closed loop for ``len(ref_table)`` steps.
 
     Parameters
@@ -154,7 +171,7 @@ def run_loop(plant, controller, faults, ref_table, x0, dt, observer=None, single
     return x, n, diverged_at
 
 
-def _list_out_of_bounds(x):
+def _list_out_of_bounds(x: Sequence[float]) -> bool:
     """:func:`out_of_bounds` for one state given as 6 floats."""
     for i, v in enumerate(x):
         if not abs(v) <= (RATE_BOUND if i % 2 else ANGLE_BOUND):   # False for NaN
@@ -162,7 +179,8 @@ def _list_out_of_bounds(x):
     return False
 
 
-def build(scenario, controller_name, batch_shape=()):
+def build(scenario: 'Scenario', controller_name: str, batch_shape: Sequence[int] = ()
+          ) -> Tuple[HoverPlant, Controller[Any], FaultModel, _Floats]:
     """Plant, controller, fault model and reference table for ``scenario``."""
     dt = scenario.sim.dt
     plant = HoverPlant(scenario.plant)
@@ -177,7 +195,8 @@ def build(scenario, controller_name, batch_shape=()):
     return plant, controller, faults, ref_table
 
 
-def simulate(scenario, controller_name, x0=None):
+def simulate(scenario: 'Scenario', controller_name: str, x0: Optional[npt.ArrayLike] = None
+             ) -> Trajectory:
     """Simulate one run of ``scenario`` with controller ``controller_name``.
 
     Returns
@@ -190,7 +209,7 @@ def simulate(scenario, controller_name, x0=None):
     n = len(ref_table)
     xs, us, fs = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4))
 
-    def record(k, x, u, f):
+    def record(k: int, x: _Floats, u: _Floats, f: _Floats) -> None:
         xs[k], us[k], fs[k] = x, u, f
 
     x0 = np.zeros(6) if x0 is None else x0
@@ -213,18 +232,18 @@ class ControllerStack:
 
     """
 
-    def __init__(self, controllers):
-        self.slices = []
-        self.controllers = []
+    def __init__(self, controllers: Sequence[Tuple[Controller[Any], int]]) -> None:
+        self.slices: List[slice] = []
+        self.controllers: List[Controller[Any]] = []
         start = 0
         for ctrl, n in controllers:
             ctrl.reset((n,))
             self.controllers.append(ctrl)
             self.slices.append(slice(start, start + n))
             start += n
-        self.size = start
+        self.size: int = start
 
-    def compute(self, x, y_d, dy_d):
+    def compute(self, x: _Floats, y_d: _Floats, dy_d: _Floats) -> _Floats:
         """Rotor forces (B, 4) from states (B, 6) and references (B, 3) or (3,)."""
         out = np.empty(x.shape[:-1] + (4,))
         per_row = np.ndim(y_d) == 2
@@ -234,7 +253,7 @@ class ControllerStack:
         return out
 
 
-def simulate_many(runs):
+def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
     """Simulate many runs at once on the batched path; they must share the timing.
 
     Parameters
@@ -263,14 +282,14 @@ def simulate_many(runs):
             raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing; '
                              'run them in separate batches')
     dt, n = first.sim.dt, first.sim.steps
-    groups = {}
+    groups: Dict[Tuple[str, Any, Any], List[int]] = {}
     for i, (sc, name, design) in enumerate(runs):
         groups.setdefault((name, design, sc.plant), []).append(i)
     order = [i for idx in groups.values() for i in idx]
     stack = ControllerStack([(make_controller(name, plant, dt, design), len(idx))
                              for (name, design, plant), idx in groups.items()])
     b = len(order)
-    tables = {}
+    tables: Dict[Any, _Floats] = {}
     ref = np.empty((n, b, 3))
     faults = FaultModel((b,))
     for row, i in enumerate(order):
@@ -285,16 +304,16 @@ def simulate_many(runs):
                        else StackedPlantParams(plants))
     xs, us, fs = np.empty((n, b, 6)), np.empty((n, b, 4)), np.empty((n, b, 4))
 
-    def record(k, x, u, f):
+    def record(k: int, x: _Floats, u: _Floats, f: _Floats) -> None:
         xs[k], us[k], fs[k] = x, u, f
 
     _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, record,
                          single=False)
-    out = [None] * len(runs)
+    out: List[Optional[Trajectory]] = [None] * len(runs)
     for row, i in enumerate(order):
         sc, name, _ = runs[i]
         steps = n if div[row] < 0 else int(div[row]) + 1
         reason = ExitReason.COMPLETED if div[row] < 0 else ExitReason.DIVERGED
         out[i] = Trajectory(np.arange(steps) * dt, xs[:steps, row], ref[:steps, row],
                             us[:steps, row], fs[:steps, row], reason, name, sc.name)
-    return out
+    return cast(List[Trajectory], out)      # every run has its row in ``order``

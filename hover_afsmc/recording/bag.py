@@ -15,6 +15,7 @@ import os
 import pathlib
 import struct
 import subprocess
+from typing import Any, BinaryIO, Dict, Iterable, Iterator, List, Mapping, Optional, Tuple
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -22,6 +23,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 import yaml
 
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.recording.mcap_writer import McapWriter
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
 
@@ -29,7 +31,7 @@ MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 9
 
 
-def source_revision():
+def source_revision() -> str:
     """Return the git revision of the package source, or '' outside a checkout."""
     try:
         out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
@@ -43,7 +45,7 @@ class BagError(ValueError):
     """A file is not a readable bag; the message names the file and the problem."""
 
 
-def qos_yaml(profiles=None):
+def qos_yaml(profiles: Optional[Iterable[Mapping[str, Any]]] = None) -> str:
     """Return the ``offered_qos_profiles`` YAML text rosbag2 stores per channel.
 
     ``profiles`` is a list of mappings (one per publisher, see
@@ -55,10 +57,11 @@ def qos_yaml(profiles=None):
     return dump_yaml(list(profiles)).strip()
 
 
-def default_profile(reliability='reliable', durability='volatile', depth=1000,
-                    history='keep_last'):
+def default_profile(reliability: str = 'reliable', durability: str = 'volatile', depth: int = 1000,
+                    history: str = 'keep_last') -> Dict[str, Any]:
     """Return one rosbag2 QoS profile mapping with infinite durations."""
-    def infinite():   # a fresh mapping each time: shared ones would become YAML anchors
+    # A fresh mapping each time: shared ones would become YAML anchors.
+    def infinite() -> Dict[str, int]:
         return {'sec': 9223372036, 'nsec': 854775807}
     return {'history': history, 'depth': depth, 'reliability': reliability,
             'durability': durability, 'deadline': infinite(), 'lifespan': infinite(),
@@ -83,25 +86,25 @@ class BagWriter:
 
     """
 
-    def __init__(self, directory, chunk_size=262144, compression='zstd', library='',
-                 max_chunk_age=0.25):
-        self.directory = pathlib.Path(directory)
+    def __init__(self, directory: StrPath, chunk_size: int = 262144, compression: str = 'zstd',
+                 library: str = '', max_chunk_age: float = 0.25) -> None:
+        self.directory: pathlib.Path = pathlib.Path(directory)
         if (self.directory / 'metadata.yaml').exists():
             raise BagError(f'{self.directory}: already holds a bag')
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.name = self.directory.name
-        self.path = self.directory / f'{self.name}_0.mcap'
-        self._file = open(self.path, 'wb')
+        self.name: str = self.directory.name
+        self.path: pathlib.Path = self.directory / f'{self.name}_0.mcap'
+        self._file: BinaryIO = open(self.path, 'wb')
         self._writer = McapWriter(self._file, profile='ros2', library=library or 'hover_afsmc',
                                   chunk_size=chunk_size, max_chunk_age=max_chunk_age,
                                   compression=compression)
-        self._schemas = {}
-        self.topics = {}          # topic -> dict(type, channel, count, qos)
-        self.count = 0
-        self.custom_data = {}
+        self._schemas: Dict[str, int] = {}
+        self.topics: Dict[str, Dict[str, Any]] = {}   # topic -> dict(type, channel, count, qos)
+        self.count: int = 0
+        self.custom_data: Dict[str, str] = {}
         self._finished = False
 
-    def add_topic(self, topic, type_name, qos=None):
+    def add_topic(self, topic: str, type_name: str, qos: Optional[str] = None) -> int:
         """Register a topic of ROS type ``pkg/msg/Type``; return its channel id.
 
         ``qos`` is the ``offered_qos_profiles`` YAML text (:func:`qos_yaml`).
@@ -118,7 +121,8 @@ class BagWriter:
         self.topics[topic] = {'type': type_name, 'channel': channel, 'count': 0, 'qos': qos}
         return channel
 
-    def write(self, topic, data, log_time_ns, publish_time_ns=None, sequence=0):
+    def write(self, topic: str, data: bytes, log_time_ns: int,
+              publish_time_ns: Optional[int] = None, sequence: int = 0) -> None:
         """Append one serialized message (bytes) to ``topic`` at ``log_time_ns``."""
         entry = self.topics[topic]
         entry['count'] += 1
@@ -127,16 +131,16 @@ class BagWriter:
                                  sequence)
         self.count += 1
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the open chunk if it is old enough (call it periodically)."""
         if not self._finished:
             self._writer.tick()
 
-    def add_metadata(self, name, data):
+    def add_metadata(self, name: str, data: Mapping[Any, Any]) -> None:
         """Store a MCAP metadata record (string -> string)."""
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
-    def finish(self):
+    def finish(self) -> None:
         """Write the last chunk, the summary, the footer and metadata.yaml."""
         if self._finished:
             return
@@ -148,14 +152,16 @@ class BagWriter:
         self._file.close()
         write_metadata(self.directory, info)
 
-    def bag_info(self):
+    def bag_info(self) -> Dict[str, Any]:
         """Return the metadata.yaml content for what was written."""
         return make_info([(t, e['type'], e['qos'], e['count']) for t, e in self.topics.items()],
                          self.path.name, self._writer.start_time or 0,
                          self._writer.end_time or 0, self.count, self.custom_data)
 
 
-def make_info(topics, file_name, first_ns, last_ns, count, custom_data=None):
+def make_info(topics: Iterable[Tuple[str, str, str, int]], file_name: str, first_ns: int,
+              last_ns: int, count: int, custom_data: Optional[Mapping[str, str]] = None
+              ) -> Dict[str, Any]:
     """Build the rosbag2 (version 9) metadata for one MCAP file."""
     duration = max(0, last_ns - first_ns)
     return {'rosbag2_bagfile_information': {
@@ -183,17 +189,17 @@ def make_info(topics, file_name, first_ns, last_ns, count, custom_data=None):
 class _NoAliasDumper(yaml.SafeDumper):
     """A YAML dumper that writes repeated mappings out instead of as anchors."""
 
-    def ignore_aliases(self, data):
+    def ignore_aliases(self, data: Any) -> bool:
         """Never alias."""
         return True
 
 
-def dump_yaml(data):
+def dump_yaml(data: Any) -> str:
     """Dump YAML without anchors and aliases, in insertion order."""
     return yaml.dump(data, Dumper=_NoAliasDumper, sort_keys=False, default_flow_style=False)
 
 
-def write_metadata(directory, info):
+def write_metadata(directory: StrPath, info: Mapping[str, Any]) -> None:
     """Write metadata.yaml atomically (a reader never sees half a file)."""
     path = pathlib.Path(directory) / 'metadata.yaml'
     tmp = path.with_suffix('.yaml.tmp')
@@ -203,7 +209,7 @@ def write_metadata(directory, info):
 
 # -- reading ---------------------------------------------------------------------------
 
-def mcap_path(path):
+def mcap_path(path: StrPath) -> pathlib.Path:
     """Return the MCAP file of a bag directory or the path itself; raise BagError if none."""
     p = pathlib.Path(path)
     if not p.exists():
@@ -216,7 +222,7 @@ def mcap_path(path):
     return p
 
 
-def check_mcap(path):
+def check_mcap(path: StrPath) -> pathlib.Path:
     """Raise :class:`BagError` unless ``path`` is a complete MCAP file of profile ros2."""
     path = mcap_path(path)
     size = path.stat().st_size
@@ -246,17 +252,19 @@ def check_mcap(path):
     return path
 
 
-def bag_topics(path):
+def bag_topics(path: StrPath) -> Dict[str, Tuple[str, int]]:
     """Return {topic: (type, message count)} of a complete bag."""
     path = check_mcap(path)
     with open(path, 'rb') as fh:
         summary = make_reader(fh).get_summary()
+    assert summary is not None      # check_mcap refused a bag without one
     counts = summary.statistics.channel_message_counts if summary.statistics else {}
     return {ch.topic: (summary.schemas[ch.schema_id].name, counts.get(cid, 0))
             for cid, ch in summary.channels.items()}
 
 
-def read_raw(path, topics=None):
+def read_raw(path: StrPath, topics: Optional[Iterable[str]] = None
+             ) -> Iterator[Tuple[str, str, int, bytes]]:
     """Yield (topic, type name, log_time_ns, data bytes) in log-time order."""
     path = check_mcap(path)
     with open(path, 'rb') as fh:
@@ -266,20 +274,20 @@ def read_raw(path, topics=None):
             yield channel.topic, schema.name, message.log_time, message.data
 
 
-def bag_info(directory):
+def bag_info(directory: StrPath) -> Dict[str, Any]:
     """Return ``rosbag2_bagfile_information`` of a bag's metadata.yaml (a dict)."""
     text = (pathlib.Path(directory) / 'metadata.yaml').read_text()
     return yaml.safe_load(text)['rosbag2_bagfile_information']
 
 
-def read_metadata(path):
+def read_metadata(path: StrPath) -> Dict[str, Dict[str, str]]:
     """Return the MCAP metadata records of a bag as {name: {key: value}}."""
     path = check_mcap(path)
     with open(path, 'rb') as fh:
         return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
 
 
-def recover(path, out_dir=None):
+def recover(path: StrPath, out_dir: Optional[StrPath] = None) -> Tuple[pathlib.Path, int]:
     """Rebuild a complete bag from the complete chunks of a truncated MCAP.
 
     Parameters
@@ -301,7 +309,10 @@ def recover(path, out_dir=None):
         raise BagError(f'{src}: not an MCAP file (no MCAP magic at the start)')
     out = pathlib.Path(out_dir) if out_dir else src.parent.with_name(
         f'{src.parent.name}_recovered')
-    schemas, channels, messages, metadata = {}, {}, [], []
+    schemas: Dict[int, Schema] = {}
+    channels: Dict[int, Channel] = {}
+    messages: List[Message] = []
+    metadata: List[Any] = []   # mcap.records.Metadata, matched by name below
     stream = StreamReader(io.BytesIO(raw), skip_magic=False, emit_chunks=False)
     try:
         for record in stream.records:
@@ -316,7 +327,7 @@ def recover(path, out_dir=None):
     except Exception:   # noqa: B902 - the cut tail fails to parse in many ways (struct,
         pass            # EOF, zstd): everything read before it is complete and kept.
     writer = BagWriter(out)
-    by_topic = {}
+    by_topic: Dict[int, str] = {}
     for cid, ch in channels.items():
         schema = schemas.get(ch.schema_id)
         if schema is None:

@@ -15,7 +15,7 @@ the file, ahead of the chunks that use them, so a cut file stays readable chunk 
 import struct
 import time
 import zlib
-from typing import BinaryIO, Dict, List, Optional, Tuple
+from typing import BinaryIO, Callable, Dict, List, Optional, Tuple
 
 MAGIC = b'\x89MCAP0\r\n'
 
@@ -63,20 +63,20 @@ class McapWriter:
 
     def __init__(self, stream: BinaryIO, profile: str = 'ros2', library: str = '',
                  chunk_size: int = 262144, max_chunk_age: float = 0.25,
-                 compression: str = 'zstd'):
+                 compression: str = 'zstd') -> None:
         self._out = stream
         self._pos = 0
         self._crc = 0
-        self.chunk_size = int(chunk_size)
-        self.max_chunk_age = float(max_chunk_age)
-        self.compression = '' if compression in ('', 'none') else compression
+        self.chunk_size: int = int(chunk_size)
+        self.max_chunk_age: float = float(max_chunk_age)
+        self.compression: str = '' if compression in ('', 'none') else compression
         self._compress = _compressor(self.compression)
         self._schemas: List[bytes] = []
         self._channels: List[bytes] = []
         self._metadata: List[Tuple[int, int, str]] = []
         self._chunk_indexes: List[bytes] = []
         self._counts: Dict[int, int] = {}
-        self.message_count = 0
+        self.message_count: int = 0
         self.start_time: Optional[int] = None
         self.end_time: Optional[int] = None
         self._next_schema = 1
@@ -164,7 +164,7 @@ class McapWriter:
         chunk_offset = self._pos
         rec = _record(OP_CHUNK, body)
         self._write(rec)
-        index_offsets = []
+        index_offsets: List[Tuple[int, int]] = []
         index_start = self._pos
         for cid, entries in self._index.items():
             index_offsets.append((cid, self._pos))
@@ -196,9 +196,9 @@ class McapWriter:
         self._write(_record(OP_DATA_END, struct.pack('<I', self._crc)))
         summary_start = self._pos
         self._crc = 0
-        groups = []
+        groups: List[Tuple[int, int, int]] = []
 
-        def group(opcode, records):
+        def group(opcode: int, records: List[bytes]) -> None:
             if records:
                 start = self._pos
                 for r in records:
@@ -227,7 +227,7 @@ class McapWriter:
         self._out.flush()
 
 
-def _compressor(name: str):
+def _compressor(name: str) -> Callable[[bytes], bytes]:
     if name == 'zstd':
         import zstandard
         return zstandard.ZstdCompressor(level=1).compress

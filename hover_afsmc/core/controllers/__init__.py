@@ -1,19 +1,24 @@
 """Attitude controllers behind one interface: AFSMC (20)-(32), LQR (44) and LQI."""
 
+from typing import Any, Dict, Tuple, Type
+
 from hover_afsmc.core.controllers.afsmc import AfsmcController
 from hover_afsmc.core.controllers.base import Controller
 from hover_afsmc.core.controllers.lqi import LqiController
 from hover_afsmc.core.controllers.lqr import LqrController
+from hover_afsmc.core.params import PlantParams
 
 #: Controller classes by the name used on the command line, in the YAML (a scenario's
 #: key and the ``/**/NAME_controller`` section of config/hover.yaml) and in topics.
-CONTROLLERS = {'afsmc': AfsmcController, 'lqi': LqiController, 'lqr': LqrController}
+CONTROLLERS: Dict[str, Type[Controller[Any]]] = {
+    'afsmc': AfsmcController, 'lqi': LqiController, 'lqr': LqrController}
 
 #: The paper's comparison: AFSMC against its LQR baseline, side by side ("both").
-PAPER_PAIR = ('afsmc', 'lqr')
+PAPER_PAIR: Tuple[str, str] = ('afsmc', 'lqr')
 
 
-def make_controller(name, plant_params, dt, params=None):
+def make_controller(name: str, plant_params: PlantParams, dt: float,
+                    params: Any = None) -> Controller[Any]:
     """Build the controller called ``name`` (a key of :data:`CONTROLLERS`)."""
     try:
         cls = CONTROLLERS[name]

@@ -1,16 +1,19 @@
 """The adaptive fuzzy sliding-mode controller (AFSMC), (20)-(32) with (45), (46)."""
 
+from typing import Optional, Sequence, Tuple
+
 import numpy as np
 import numpy.typing as npt
 
-from hover_afsmc.core.controllers.base import Controller
-from hover_afsmc.core.params import AfsmcParams, SurfaceForm, UpdateOrder
+from hover_afsmc.core.controllers.base import Controller, SmallSignal
+from hover_afsmc.core.params import AfsmcParams, PlantParams, SurfaceForm, UpdateOrder
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: angles, then rates.
 _ERR_ORDER = np.array([0, 2, 4, 1, 3, 5])
 
 
-def fuzzy_basis(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float) -> np.ndarray:
+def fuzzy_basis(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float
+                ) -> npt.NDArray[np.float64]:
     """Evaluate the normalized fuzzy basis xi(z) of (29) with the Gaussian sets (45).
 
     Parameters
@@ -38,13 +41,15 @@ def fuzzy_basis(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float) -> np.nd
     return mu[..., 0, :, None] * mu[..., 1, None, :]
 
 
-def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float) -> np.ndarray:
+def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float
+               ) -> npt.NDArray[np.float64]:
     """Evaluate the raw memberships mu_F(z) of (45), shape (..., M)."""
     d = (np.asarray(z, dtype=float)[..., None] - centers) / sigma
     return np.exp(-0.5 * d * d)
 
 
-def surface_gains(params: AfsmcParams):
+def surface_gains(params: AfsmcParams
+                  ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Return (k_e, k_de), shape (3,) each, with s = k_e e + k_de de in the form of (23).
 
     ``de_plus_k_e``: s = de + k e, so (k, 1); ``e_plus_k_de`` (literal (23)): (1, k).
@@ -55,7 +60,7 @@ def surface_gains(params: AfsmcParams):
     return np.ones(3), k
 
 
-class AfsmcController(Controller):
+class AfsmcController(Controller[AfsmcParams]):
     """AFSMC: per axis a 7x7-rule fuzzy system v0 = xi(z) theta_hat, (29)-(32).
 
     One step, per axis i (all vectorized):
@@ -77,11 +82,12 @@ class AfsmcController(Controller):
     name = 'afsmc'
 
     @classmethod
-    def default_params(cls):
+    def default_params(cls) -> AfsmcParams:
         """(46) with the project's documented choices for what the paper omits."""
         return AfsmcParams()
 
-    def __init__(self, plant_params, dt, params=None):
+    def __init__(self, plant_params: PlantParams, dt: float,
+                 params: Optional[AfsmcParams] = None) -> None:
         p = params if params is not None else AfsmcParams()
         self._k_e, self._k_de = surface_gains(p)
         self._c = np.array(p.c)
@@ -98,20 +104,22 @@ class AfsmcController(Controller):
         super().__init__(plant_params, dt, p)
         self._anti_windup = p.anti_windup and self.limit.active
 
-    def reset(self, batch_shape=()):
+    def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero theta_hat, forget s and ds/dt."""
         super().reset(batch_shape)
         m = len(self.params.centers)
-        self.theta_hat = np.zeros(self.batch_shape + (3, m, m))
-        self._s_prev = None
+        self.theta_hat: npt.NDArray[np.float64] = np.zeros(self.batch_shape + (3, m, m))
+        self._s_prev: Optional[npt.NDArray[np.float64]] = None
         #: ds/dt of (32) used in the last period, after the optional low-pass, (..., 3).
-        self.sdot = np.zeros(self.batch_shape + (3,))
+        self.sdot: npt.NDArray[np.float64] = np.zeros(self.batch_shape + (3,))
 
-    def sliding_surface(self, e, de):
+    def sliding_surface(self, e: npt.NDArray[np.float64], de: npt.NDArray[np.float64]
+                        ) -> npt.NDArray[np.float64]:
         """Compute s of (23): ``de + k e`` (standard) or ``e + k de`` (paper), shape (..., 3)."""
         return de + self._k_e * e if self._standard else e + self._k_de * de
 
-    def virtual_input(self, x, y_d, dy_d):
+    def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+                      dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Compute nu = c xi theta_hat around the adaptation step (32); shape (..., 3)."""
         # err = [e, de] of (24) for the three axes in one array, shape (..., 6).
         if dy_d.shape != y_d.shape:
@@ -138,12 +146,12 @@ class AfsmcController(Controller):
             nu = self._c * (xi * th).sum(axis=(-2, -1))
         return nu
 
-    def basis_energy(self):
+    def basis_energy(self) -> float:
         """Return |xi(0)|^2, the squared norm of the fuzzy basis at z = 0 (-)."""
         xi0 = fuzzy_basis(np.zeros(2), self._centers, self._sigma)
         return float((xi0 * xi0).sum())
 
-    def small_signal(self):
+    def small_signal(self) -> SmallSignal:
         """Linearize the AFSMC at rest, theta_hat = 0, for :mod:`hover_afsmc.core.linear`.
 
         At theta_hat = 0 the output nu = c xi(z) . theta_hat has the differential

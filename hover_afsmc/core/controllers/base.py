@@ -2,15 +2,25 @@
 
 import abc
 import math
+from typing import ClassVar, Generic, Optional, Sequence, Tuple, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.core.allocation import Allocator
-from hover_afsmc.core.params import require_positive
+from hover_afsmc.core.params import PlantParams, require_positive
 from hover_afsmc.core.plant import InputLimit
 
 
-class Controller(abc.ABC):
+#: The design-parameter dataclass of a controller (AfsmcParams, LqrParams, LqiParams).
+ParamsT = TypeVar('ParamsT')
+
+#: The small-signal model (A, B, C, D) of :meth:`Controller.small_signal`.
+SmallSignal = Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                    npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
+
+class Controller(abc.ABC, Generic[ParamsT]):
     """An attitude controller of the Hover: state and reference in, rotor forces out.
 
     Parameters
@@ -38,30 +48,32 @@ class Controller(abc.ABC):
     """
 
     #: Name used on the command line, in topics and in YAML.
-    name = 'controller'
+    name: ClassVar[str] = 'controller'
 
-    def __init__(self, plant_params, dt, params=None):
-        self.plant_params = plant_params
-        self.dt = require_positive('dt', dt)
-        self.params = params if params is not None else self.default_params()
-        self.allocator = Allocator(plant_params)
-        self.limit = InputLimit(plant_params)
+    def __init__(self, plant_params: PlantParams, dt: float,
+                 params: Optional[ParamsT] = None) -> None:
+        self.plant_params: PlantParams = plant_params
+        self.dt: float = require_positive('dt', dt)
+        self.params: ParamsT = params if params is not None else self.default_params()
+        self.allocator: Allocator = Allocator(plant_params)
+        self.limit: InputLimit = InputLimit(plant_params)
         self._nu_max = self.limit.virtual_bounds(plant_params.yaw_ratio)
-        self.batch_shape = ()
+        self.batch_shape: Tuple[int, ...] = ()
         self.reset()
 
     @classmethod
     @abc.abstractmethod
-    def default_params(cls):
+    def default_params(cls) -> ParamsT:
         """Return the paper's design values."""
 
-    def reset(self, batch_shape=()):
+    def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Forget all internal state (adaptation, filters); set the batch shape."""
         self.batch_shape = tuple(batch_shape)
         #: The part of nu beyond the bounds of (13) in the last period, shape (..., 3).
-        self.excess = np.zeros(self.batch_shape + (3,))
+        self.excess: npt.NDArray[np.float64] = np.zeros(self.batch_shape + (3,))
 
-    def compute(self, x, y_d, dy_d):
+    def compute(self, x: npt.ArrayLike, y_d: npt.ArrayLike, dy_d: npt.ArrayLike
+                ) -> npt.NDArray[np.float64]:
         """Compute the rotor forces for one control period.
 
         Parameters
@@ -104,11 +116,12 @@ class Controller(abc.ABC):
         return u
 
     @abc.abstractmethod
-    def virtual_input(self, x, y_d, dy_d):
+    def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+                      dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Compute the virtual input nu = [U_phi, U_theta, U_psi] of (12), shape (..., 3)."""
 
     @abc.abstractmethod
-    def small_signal(self):
+    def small_signal(self) -> SmallSignal:
         """Return the controller's linearization at rest, one control period per step.
 
         Returns
@@ -124,6 +137,8 @@ class Controller(abc.ABC):
         """
 
     @staticmethod
-    def errors(x, y_d, dy_d):
+    def errors(x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+               dy_d: npt.NDArray[np.float64]
+               ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Compute the tracking errors of (24): (y_d - y, dy_d - dy), each (..., 3)."""
         return y_d - x[..., 0::2], dy_d - x[..., 1::2]

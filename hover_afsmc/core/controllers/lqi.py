@@ -1,14 +1,18 @@
 """LQI: an LQR with integral action, designed on the linearized plant it drives."""
 
-import numpy as np
+from typing import Optional, Sequence, Tuple
 
-from hover_afsmc.core.controllers.base import Controller
+import numpy as np
+import numpy.typing as npt
+
+from hover_afsmc.core.controllers.base import Controller, SmallSignal
 from hover_afsmc.core.controllers.lqr import ERR_ORDER
 from hover_afsmc.core.linear import plant_input_model
-from hover_afsmc.core.params import LqiParams
+from hover_afsmc.core.params import LqiParams, PlantParams
 
 
-def lqi_gain(params, plant_params):
+def lqi_gain(params: LqiParams, plant_params: PlantParams
+             ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Solve the continuous ARE of the plant at rest augmented with error integrals.
 
     Design state ``[z (3), x (6)]`` with ``dz/dt = y - y_d`` per axis [roll, pitch, yaw]
@@ -45,7 +49,7 @@ def lqi_gain(params, plant_params):
     return k[:, 0:3], k[:, 3:]
 
 
-class LqiController(Controller):
+class LqiController(Controller[LqiParams]):
     """State feedback with integral action: nu = K_z int(e) + K_x (x_d - x).
 
     The integral is updated before the output, by the explicit Euler sum
@@ -57,22 +61,24 @@ class LqiController(Controller):
     name = 'lqi'
 
     @classmethod
-    def default_params(cls):
+    def default_params(cls) -> LqiParams:
         """Weights matched to the AFSMC's small-signal closed loop (docs/paper.md)."""
         return LqiParams()
 
-    def __init__(self, plant_params, dt, params=None):
+    def __init__(self, plant_params: PlantParams, dt: float,
+                 params: Optional[LqiParams] = None) -> None:
         super().__init__(plant_params, dt, params)
         self.gain_int, self.gain = lqi_gain(self.params, plant_params)
         self._anti_windup = self.params.anti_windup and self.limit.active
 
-    def reset(self, batch_shape=()):
+    def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero the integrals of the errors."""
         super().reset(batch_shape)
         #: Integral of e = y_d - y per axis (rad s), shape (..., 3).
-        self.integral = np.zeros(self.batch_shape + (3,))
+        self.integral: npt.NDArray[np.float64] = np.zeros(self.batch_shape + (3,))
 
-    def virtual_input(self, x, y_d, dy_d):
+    def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+                      dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Compute nu = K_z I + K_x (x_d - x) after the integral step; shape (..., 3)."""
         x_d = np.empty(np.broadcast_shapes(x.shape[:-1], y_d.shape[:-1]) + (6,))
         x_d[..., 0::2] = y_d
@@ -84,7 +90,7 @@ class LqiController(Controller):
         self.integral = self.integral + step
         return self.integral @ self.gain_int.T + dx @ self.gain.T
 
-    def small_signal(self):
+    def small_signal(self) -> SmallSignal:
         """Return (A, B, C, D) with state I_(k-1): exact, the law is linear."""
         b = np.hstack([self.dt * np.eye(3), np.zeros((3, 3))])
         d = self.gain_int @ b + self.gain[:, list(ERR_ORDER)]

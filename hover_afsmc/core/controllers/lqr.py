@@ -1,20 +1,24 @@
 """The LQR baseline of Section 4, gain (44), and its re-design on the plant it drives."""
 
-import numpy as np
+from typing import Optional, Tuple
 
-from hover_afsmc.core.controllers.base import Controller
+import numpy as np
+import numpy.typing as npt
+
+from hover_afsmc.core.controllers.base import Controller, SmallSignal
 from hover_afsmc.core.linear import plant_input_model
-from hover_afsmc.core.params import LqrParams, PAPER_LQR_GAIN
+from hover_afsmc.core.params import LqrParams, PAPER_LQR_GAIN, PlantParams
 
 #: Index of our state [phi, dphi, theta, dtheta, psi, dpsi] for each column of (44),
 #: whose state order is [psi, theta, phi, dpsi, dtheta, dphi].
-GAIN_ORDER = (4, 2, 0, 5, 3, 1)
+GAIN_ORDER: Tuple[int, ...] = (4, 2, 0, 5, 3, 1)
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: the order of err = [e, de].
-ERR_ORDER = (0, 2, 4, 1, 3, 5)
+ERR_ORDER: Tuple[int, ...] = (0, 2, 4, 1, 3, 5)
 
 
-def design_model(params):
+def design_model(params: LqrParams
+                 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Return the linear model on which (44) is designed: a double integrator per axis.
 
     Quanser's linear voltage model of the Hover, in the state order of (44).
@@ -40,7 +44,7 @@ def design_model(params):
     return a, b
 
 
-def output_map(params):
+def output_map(params: LqrParams) -> npt.NDArray[np.float64]:
     """Return M, shape (3, 3): nu = M v for the LQR output v (``params.output``).
 
     ``force``: the identity.  ``volts``: diag(K_f, K_f, K_t), Quanser's thrust and torque
@@ -51,14 +55,14 @@ def output_map(params):
     return np.eye(3)
 
 
-def paper_order_q(params):
+def paper_order_q(params: LqrParams) -> npt.NDArray[np.float64]:
     """Return diag(Q) of ``params`` with its entries moved to our state order, shape (6, 6)."""
     q = np.zeros(6)
     q[list(GAIN_ORDER)] = params.Q
     return np.diag(q)
 
 
-def design_gain(params):
+def design_gain(params: LqrParams) -> npt.NDArray[np.float64]:
     """Solve the continuous ARE for Q, R of ``params`` on :func:`design_model`.
 
     Returns
@@ -76,7 +80,7 @@ def design_gain(params):
     return np.linalg.solve(r, b.T @ p)
 
 
-def plant_gain(params, plant_params):
+def plant_gain(params: LqrParams, plant_params: PlantParams) -> npt.NDArray[np.float64]:
     """Solve the continuous ARE for Q, R of ``params`` on the plant linearized at rest.
 
     The input is the LQR output v; the plant sees nu = M v (:func:`output_map`) through
@@ -97,7 +101,7 @@ def plant_gain(params, plant_params):
     return np.linalg.solve(r, b.T @ p)
 
 
-class LqrController(Controller):
+class LqrController(Controller[LqrParams]):
     """State feedback nu = M K (x_d - x), (44) with the sign that stabilizes.
 
     The paper prints ``u = K (x - x_d)``; with K > 0 that is positive feedback.  The
@@ -108,32 +112,34 @@ class LqrController(Controller):
     name = 'lqr'
 
     @classmethod
-    def default_params(cls):
+    def default_params(cls) -> LqrParams:
         """(44) as printed."""
         return LqrParams()
 
-    def __init__(self, plant_params, dt, params=None):
+    def __init__(self, plant_params: PlantParams, dt: float,
+                 params: Optional[LqrParams] = None) -> None:
         super().__init__(plant_params, dt, params)
         p = self.params
         if p.gain == 'plant':
             k = plant_gain(p, plant_params)
-            self.gain_paper_order = k[:, list(GAIN_ORDER)]
+            self.gain_paper_order: npt.NDArray[np.float64] = k[:, list(GAIN_ORDER)]
         else:
             k = np.zeros((3, 6))
             self.gain_paper_order = (np.array(PAPER_LQR_GAIN) if p.gain == 'paper'
                                      else design_gain(p))
             k[:, list(GAIN_ORDER)] = self.gain_paper_order
         #: nu = gain (x_d - x): M K with columns in our state order, shape (3, 6).
-        self.gain = output_map(p) @ k
+        self.gain: npt.NDArray[np.float64] = output_map(p) @ k
 
-    def virtual_input(self, x, y_d, dy_d):
+    def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+                      dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Compute nu = M K (x_d - x), x_d = [phi_d, dphi_d, theta_d, dtheta_d, psi_d, dpsi_d]."""
         x_d = np.empty(np.broadcast_shapes(x.shape[:-1], y_d.shape[:-1]) + (6,))
         x_d[..., 0::2] = y_d
         x_d[..., 1::2] = dy_d
         return (x_d - x) @ self.gain.T
 
-    def small_signal(self):
+    def small_signal(self) -> SmallSignal:
         """Return the static gain as (A, B, C, D) with no state: D = gain on err = [e, de]."""
         return (np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0)),
                 self.gain[:, list(ERR_ORDER)].copy())
