@@ -249,6 +249,9 @@ def check_mcap(path: StrPath) -> pathlib.Path:
         raise BagError(f'{path}: MCAP profile is {header.profile!r}, not ros2: not a ROS 2 bag')
     if summary is None:
         raise BagError(f'{path}: MCAP without a summary')
+    for ch in summary.channels.values():
+        if ch.schema_id not in summary.schemas:
+            raise BagError(f'{path}: channel {ch.topic} has no schema: not a ROS 2 bag')
     return path
 
 
@@ -271,6 +274,7 @@ def read_raw(path: StrPath, topics: Optional[Iterable[str]] = None
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(
                 topics=list(topics) if topics else None, log_time_order=True):
+            assert schema is not None   # check_mcap refused a channel without one
             yield channel.topic, schema.name, message.log_time, message.data
 
 
