@@ -4,8 +4,10 @@ Plain data, imported by ``setup.py`` (console scripts), by the graph planner (th
 command of each node process) and by the tests, so the three never disagree.
 """
 
+from typing import Dict
+
 #: ROS nodes (``ros2 run``, the launch file): name -> ``module:function``.
-NODES = {
+NODES: Dict[str, str] = {
     'plant_sim': 'hover_afsmc.nodes.plant_sim:main',
     'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
@@ -16,7 +18,7 @@ NODES = {
 }
 
 #: Tools (a user's PATH after ``make setup``, ``ros2 run`` too): name -> ``module:function``.
-TOOLS = {
+TOOLS: Dict[str, str] = {
     'run_experiment': 'hover_afsmc.cli.run_experiment:main',
     'compare_runs': 'hover_afsmc.cli.compare_runs:main',
     'bag_replay': 'hover_afsmc.cli.bag_replay:main',
@@ -28,4 +30,4 @@ TOOLS = {
     'hover_fault': 'hover_afsmc.cli.hover_fault:main',
 }
 
-EXECUTABLES = {**NODES, **TOOLS}
+EXECUTABLES: Dict[str, str] = {**NODES, **TOOLS}

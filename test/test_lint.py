@@ -1,4 +1,4 @@
-"""Ament-style lint: flake8 (99 columns, single quotes) and pep257 docstrings."""
+"""Ament-style lint: flake8 (99 columns, single quotes), pep257 docstrings, and mypy."""
 
 import pathlib
 import subprocess
@@ -31,4 +31,11 @@ def test_pep257():
     r = subprocess.run([sys.executable, '-m', 'pydocstyle', '--config',
                         str(ROOT / 'setup.cfg'), *TARGETS], capture_output=True, text=True,
                        cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_mypy():
+    _tool('mypy')
+    r = subprocess.run([sys.executable, '-m', 'mypy', '--config-file', str(ROOT / 'setup.cfg')],
+                       capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -9,9 +9,11 @@ as the offline CSV lays them out.
 from dataclasses import dataclass
 import json
 import pathlib
+from typing import Any, Dict, Iterable, Iterator, Optional, Tuple
 
 import numpy as np
 
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.simulator import ExitReason, Trajectory
 from hover_afsmc.interfaces import TIME_ORIGIN_KEY
 from hover_afsmc.recording.bag import BagError, bag_topics, read_metadata, read_raw
@@ -27,23 +29,24 @@ class RecordedRun:
     scenario: str
     controller: str
     mode: str
-    context: dict
+    context: Dict[str, Any]
     trajectory: Trajectory
-    fault_time: float
+    fault_time: Optional[float]
     missing_steps: int
 
     @property
-    def label(self):
+    def label(self) -> str:
         """Return ``scenario/controller``."""
         return f'{self.scenario}/{self.controller}'
 
 
-def _typestore():
+def _typestore() -> Any:
     from rosbags.typesys import get_typestore, Stores
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def messages(path, topics):
+def messages(path: StrPath, topics: Optional[Iterable[str]]
+             ) -> Iterator[Tuple[str, int, Any]]:
     """Decode the messages of ``topics`` in a bag, in log-time order.
 
     Yields
@@ -56,7 +59,7 @@ def messages(path, topics):
         yield topic, log_ns, store.deserialize_cdr(raw, type_name)
 
 
-def time_origin(path, status_topic):
+def time_origin(path: StrPath, status_topic: Optional[str]) -> int:
     """Return the plant's time origin (ns) from the bag's fault_status; 0 if none says.
 
     In lockstep stamps are plant time (origin 0); in realtime they are ROS time and the
@@ -72,7 +75,7 @@ def time_origin(path, status_topic):
     return 0
 
 
-def load_run(path, dt=1e-3):
+def load_run(path: StrPath, dt: float = 1e-3) -> RecordedRun:
     """Read a bag of one closed loop.
 
     Raises
@@ -83,7 +86,7 @@ def load_run(path, dt=1e-3):
     """
     path = pathlib.Path(path)
     topics = bag_topics(path)
-    by_name = {}
+    by_name: Dict[str, str] = {}
     for topic in topics:
         by_name.setdefault(topic.rsplit('/', 1)[-1], topic)
     missing = [t for t in REQUIRED if t not in by_name or topics[by_name[t]][1] == 0]
@@ -91,16 +94,16 @@ def load_run(path, dt=1e-3):
         raise BagError(f'{path}: not a hover_afsmc loop bag: no messages on '
                        f'{", ".join(missing)} (topics: {", ".join(sorted(topics)) or "none"})')
     meta = read_metadata(path).get('hover_afsmc', {})
-    context = {}
-    for k, v in meta.items():
+    context: Dict[str, Any] = {}
+    for key, v in meta.items():
         try:
-            context[k] = json.loads(v)
+            context[key] = json.loads(v)
         except ValueError:
-            context[k] = v
+            context[key] = v
     dt_ns = int(round(dt * 1e9))
     origin = time_origin(path, by_name.get('fault_status'))
     wanted = {by_name[t]: t for t in REQUIRED}
-    data = {t: {} for t in REQUIRED}
+    data: Dict[str, Dict[int, Any]] = {t: {} for t in REQUIRED}
     for topic, _, msg in messages(path, wanted):
         st = msg.header.stamp
         k = (st.sec * 1_000_000_000 + st.nanosec - origin + dt_ns // 2) // dt_ns

@@ -16,7 +16,7 @@ controller's healthy run are reported beside the settled RMS, never folded into 
 
 from dataclasses import dataclass, field
 import math
-from typing import Dict, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hover_afsmc.core.metrics import AXES, BAND
 
@@ -67,32 +67,33 @@ class Verdict:
     source: str = ''
 
     @property
-    def figure(self):
+    def figure(self) -> str:
         """Return the figure of the claim, e.g. ``Fig. 6``."""
         return self.claim.figure
 
 
-def _deg(v):
+def _deg(v: Optional[float]) -> str:
     return '-' if v is None or math.isnan(v) else f'{math.degrees(v):.3f}°'
 
 
-def worst(row, key):
+def worst(row: Mapping[str, Any], key: str) -> Tuple[float, str]:
     """Return (max over axes of ``row[key_axis]``, its axis); NaN and '' if absent."""
     vals = [(row.get(f'{key}_{a}', math.nan), a) for a in AXES]
     vals = [(v, a) for v, a in vals if not math.isnan(v)]
     return max(vals) if vals else (math.nan, '')
 
 
-def _tracks(v):
+def _tracks(v: float) -> bool:
     return v < BAND
 
 
-def _falls(baseline, subject):
+def _falls(baseline: float, subject: float) -> bool:
     return baseline >= BAND and baseline > 2.0 * subject
 
 
-def judge(claim: Claim, subject: Optional[dict], baseline: Optional[dict],
-          names=('AFSMC', 'LQR')) -> Verdict:
+def judge(claim: Claim, subject: Optional[Mapping[str, Any]],
+          baseline: Optional[Mapping[str, Any]],
+          names: Tuple[str, str] = ('AFSMC', 'LQR')) -> Verdict:
     """Test ``claim`` on the metrics rows (:func:`~hover_afsmc.core.metrics.run_metrics`).
 
     Parameters
@@ -154,13 +155,14 @@ def judge(claim: Claim, subject: Optional[dict], baseline: Optional[dict],
                    {'subject': s, 'baseline': b, 'subject_peak': sp, 'baseline_peak': bp})
 
 
-def evaluate(rows, subject='afsmc', baseline='lqr', names=('AFSMC', 'LQR')):
+def evaluate(rows: Sequence[Mapping[str, Any]], subject: str = 'afsmc', baseline: str = 'lqr',
+             names: Tuple[str, str] = ('AFSMC', 'LQR')) -> List[Verdict]:
     """Judge every claim of :data:`CLAIMS` on metrics rows of several runs.
 
     The yaw claim uses ``yaw_step`` when present, else ``normal`` (not testable there).
     """
     by = {(r['scenario'], r['controller']): r for r in rows}
-    out = []
+    out: List[Verdict] = []
     for claim in CLAIMS:
         scen = claim.scenario
         if claim.key == 'fig5_yaw' and (scen, subject) not in by:
@@ -169,7 +171,7 @@ def evaluate(rows, subject='afsmc', baseline='lqr', names=('AFSMC', 'LQR')):
     return out
 
 
-def fmt_recovery(row):
+def fmt_recovery(row: Mapping[str, Any]) -> str:
     """Format a row's recovery time: ``1.23 s``, ``never`` or ``-``."""
     v = row.get('recovery_time')
     if v is None or (isinstance(v, float) and math.isnan(v)):

@@ -10,15 +10,16 @@ its PID equivalent, :func:`~hover_afsmc.core.linear.pid_equivalent`) and the lar
 
 from dataclasses import dataclass
 import math
-from typing import List
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import make_controller
-from hover_afsmc.core.controllers.afsmc import surface_gains
+from hover_afsmc.core.controllers.afsmc import AfsmcController, surface_gains
 from hover_afsmc.core.controllers.lqr import design_model, output_map
-from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, PLANT_PRESETS
+from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, PLANT_PRESETS, PlantParams
 
 DT = 1e-3
 
@@ -36,9 +37,9 @@ class LinearRow:
     max_z: float
 
 
-def fmt_poles(poles, digits=3) -> str:
+def fmt_poles(poles: npt.ArrayLike, digits: int = 3) -> str:
     """Format poles compactly: ``-145 (x2), -3.88, -19.1±16.4j``; conjugates merged."""
-    items = {}
+    items: Dict[Tuple[float, float], int] = {}
     for p in np.asarray(poles, dtype=complex):
         if p.imag < -1e-9 * max(1.0, abs(p)):
             continue
@@ -52,7 +53,9 @@ def fmt_poles(poles, digits=3) -> str:
     return ', '.join(out)
 
 
-def _continuous(plant_params, eff, k_x, k_z=None, output=None):
+def _continuous(plant_params: PlantParams, eff: Optional[npt.ArrayLike],
+                k_x: npt.NDArray[np.float64], k_z: Optional[npt.NDArray[np.float64]] = None,
+                output: Optional[npt.NDArray[np.float64]] = None) -> npt.NDArray[np.inexact[Any]]:
     """Poles of the continuous loop nu = M (K_x (x_d - x) + K_z int(e)) at rest."""
     a, b = linear.plant_input_model(plant_params, eff)
     b = b @ (np.eye(3) if output is None else output)
@@ -66,29 +69,33 @@ def _continuous(plant_params, eff, k_x, k_z=None, output=None):
     return s[np.lexsort((s.imag, s.real))]
 
 
-def _gains(plant_params, eff, output, design_b):
+def _gains(plant_params: PlantParams, eff: Optional[npt.ArrayLike],
+           output: Optional[npt.ArrayLike], design_b: npt.NDArray[np.float64]) -> str:
     g = np.diag(linear.input_gains(plant_params, eff, output))
     return ' / '.join(f'{v:.3g}' for v in g / design_b)
 
 
-def _coupling(plant_params, eff):
+def _coupling(plant_params: PlantParams, eff: Optional[npt.ArrayLike]) -> str:
     """Yaw acceleration per unit of pitch acceleration for a pitch command, (-)."""
     g = linear.input_gains(plant_params, eff)
     return f'{g[2, 1] / g[1, 1]:.3g}'
 
 
-def _pid_gains(ctrl):
+def _pid_gains(ctrl: AfsmcController
+               ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                          npt.NDArray[np.float64]]:
     k_e, k_de = surface_gains(ctrl.params)
     gain = np.array(ctrl.params.c) * ctrl.params.eta * ctrl.basis_energy()
     return linear.pid_equivalent(k_e, k_de, np.array(ctrl.params.k) / ctrl.params.gamma ** 2,
                                  gain)
 
 
-def _row(label, name, params, eff, fault):
+def _row(label: str, name: str, params: Any, eff: npt.NDArray[np.float64], fault: str
+         ) -> List[LinearRow]:
     """Compute one (controller, fault) line for every preset; merged if they agree."""
-    per = {}
+    per: Dict[str, Tuple[str, str, str, float]] = {}
     for preset, pp in PLANT_PRESETS.items():
-        ctrl = make_controller(name, pp, DT, params)
+        ctrl: Any = make_controller(name, pp, DT, params)    # its class follows from name
         if name == 'lqr':
             m = output_map(ctrl.params)
             k = np.linalg.solve(m, ctrl.gain) if ctrl.params.output == 'volts' else ctrl.gain
@@ -111,7 +118,7 @@ def _row(label, name, params, eff, fault):
             poles = _continuous(pp, eff, k_x, np.diag(ki))
         _, max_z, _ = linear.loop_poles(ctrl, eff)
         per[preset] = (gains, _coupling(pp, eff), fmt_poles(poles), round(max_z, 4))
-    groups = {}
+    groups: Dict[Tuple[str, str, str, float], List[str]] = {}
     for preset, v in per.items():
         groups.setdefault(v, []).append(preset)
     return [LinearRow(label, ', '.join(ps), fault, *v) for v, ps in groups.items()]
@@ -165,7 +172,7 @@ def markdown(rows: List[LinearRow]) -> str:
     return '\n'.join(lines)
 
 
-def proof_rows(params=None):
+def proof_rows(params: Optional[AfsmcParams] = None) -> List[Dict[str, Any]]:
     """Check the assumptions of the stability proof (37)-(42) on G of (22), per preset.
 
     For each preset and fault: the asymmetry ||G - G^T|| / ||G|| (the completions of
@@ -195,7 +202,7 @@ def proof_rows(params=None):
     return out
 
 
-def proof_markdown(rows):
+def proof_markdown(rows: List[Dict[str, Any]]) -> str:
     """Format :func:`proof_rows` as a Markdown table."""
     lines = ['| preset | fault | asymmetry of G | eigenvalues of (G + Gᵀ)/2 | G ≤ βI, '
              f'β = {rows[0]["beta"]:g} |', '|---|---|---|---|---|']

@@ -12,15 +12,15 @@ from dataclasses import dataclass, replace
 import functools
 import math
 import time
-from typing import Optional, Tuple
+from typing import Any, Callable, Collection, Dict, List, Optional, Sequence, Tuple, Union
 
-from hover_afsmc.analysis.claims import CLAIMS, judge
+from hover_afsmc.analysis.claims import Claim, CLAIMS, judge, Verdict
 from hover_afsmc.core.faults import FaultMode
 from hover_afsmc.core.metrics import run_metrics
-from hover_afsmc.core.params import PLANT_PRESETS
+from hover_afsmc.core.params import PLANT_PRESETS, PlantParams
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import simulate_many
+from hover_afsmc.core.scenario import load_scenario, Scenario
+from hover_afsmc.core.simulator import simulate_many, Trajectory
 
 #: The ``value`` of a lock-in-place variant that holds the force applied at the fault.
 HELD = math.inf
@@ -34,7 +34,7 @@ class Design:
     controller: str
     overrides: Tuple[Tuple[str, object], ...] = ()
 
-    def params(self, scenario):
+    def params(self, scenario: Scenario) -> Any:
         """Return the design dataclass: the scenario's, with the overrides applied."""
         return replace(scenario.controller_params(self.controller), **dict(self.overrides))
 
@@ -103,7 +103,7 @@ class Variant:
     value: Optional[float] = None
 
     @property
-    def label(self):
+    def label(self) -> str:
         """Return e.g. ``loe_u2 lambda=0.25``, ``lip_u2 u=held``, ``normal``."""
         if self.value is None:
             return self.scenario
@@ -111,7 +111,7 @@ class Variant:
             return f'{self.scenario} u={"held" if self.value == HELD else f"{self.value:g}"}'
         return f'{self.scenario} lambda={self.value:g}'
 
-    def short(self):
+    def short(self) -> str:
         """Return the value alone: ``0.25``, ``held``, ``+0.5``."""
         if self.value is None:
             return ''
@@ -131,7 +131,7 @@ VARIANTS = ((Variant('normal'), Variant('yaw_step'))
 
 
 @functools.lru_cache(maxsize=None)
-def default_variant(scenario_name):
+def default_variant(scenario_name: str) -> Variant:
     """Return the :class:`Variant` of a shipped scenario file with its own fault size."""
     sc = load_scenario(scenario_name)
     if not sc.faults:
@@ -142,7 +142,7 @@ def default_variant(scenario_name):
     return Variant(scenario_name, f.effectiveness)
 
 
-def with_preset(plant_params, current, preset):
+def with_preset(plant_params: PlantParams, current: str, preset: str) -> PlantParams:
     """Move ``plant_params`` from preset ``current`` to preset ``preset``.
 
     The constants in which the two presets differ are taken from ``preset``; overrides
@@ -153,7 +153,8 @@ def with_preset(plant_params, current, preset):
                                     if getattr(a, f) != getattr(b, f)})
 
 
-def variant_scenario(variant, plant='paper', _cache={}):
+def variant_scenario(variant: Variant, plant: str = 'paper',
+                     _cache: Dict[str, Scenario] = {}) -> Scenario:
     """Return the Scenario of ``variant`` on the plant preset ``plant``."""
     if variant.scenario not in _cache:
         _cache[variant.scenario] = load_scenario(variant.scenario)
@@ -174,16 +175,17 @@ def variant_scenario(variant, plant='paper', _cache={}):
 class MatrixResult:
     """Metrics rows by (plant, design label, variant label), and what it took."""
 
-    rows: dict
-    trajectories: dict
+    rows: Dict[Tuple[str, str, str], Dict[str, Any]]
+    trajectories: Dict[Tuple[str, str, str], Trajectory]
     runs: int = 0
     seconds: float = 0.0
 
-    def row(self, plant, design, variant):
+    def row(self, plant: str, design: Design, variant: Variant) -> Optional[Dict[str, Any]]:
         """Return the metrics row of one run, or None."""
         return self.rows.get((plant, design.label, variant.label))
 
-    def verdict(self, claim, reading_or_pair, variant):
+    def verdict(self, claim: Claim, reading_or_pair: Union[Reading, Tuple[str, Design, Design]],
+                variant: Variant) -> Verdict:
         """Judge ``claim`` on ``variant`` under a Reading, or a (plant, subject, baseline)."""
         if isinstance(reading_or_pair, Reading):
             plant, subj, base = (reading_or_pair.plant, reading_or_pair.afsmc,
@@ -194,7 +196,9 @@ class MatrixResult:
                      (subj.label, base.label))
 
 
-def run_designs(pairs, plant='paper', keep=(), result=None):
+def run_designs(pairs: Sequence[Tuple[Any, ...]], plant: str = 'paper',
+                keep: Collection[Tuple[str, str]] = (), result: Optional[MatrixResult] = None
+                ) -> MatrixResult:
     """Simulate (design, scenario) pairs as one batch and add their metrics rows.
 
     A pair may carry its own plant label, (label, design, scenario); else ``plant`` is
@@ -207,10 +211,10 @@ def run_designs(pairs, plant='paper', keep=(), result=None):
     runs = [p if len(p) == 3 else (plant,) + tuple(p) for p in pairs]
     have = {(lab, d.label, sc.name) for lab, d, sc in runs}
     for lab, d, sc in list(runs):
-        healthy = _healthy_twin(sc)
-        if healthy is not None and (lab, d.label, healthy.name) not in have:
-            runs.append((lab, d, healthy))
-            have.add((lab, d.label, healthy.name))
+        twin = _healthy_twin(sc)
+        if twin is not None and (lab, d.label, twin.name) not in have:
+            runs.append((lab, d, twin))
+            have.add((lab, d.label, twin.name))
     trajs = simulate_many([(sc, d.controller, d.params(sc)) for _, d, sc in runs])
     by = {(lab, d.label, sc.name): tr for (lab, d, sc), tr in zip(runs, trajs)}
     for (lab, d, sc), tr in zip(runs, trajs):
@@ -226,7 +230,7 @@ def run_designs(pairs, plant='paper', keep=(), result=None):
     return result
 
 
-def _healthy_twin(sc):
+def _healthy_twin(sc: Scenario) -> Optional[Scenario]:
     """Return the healthy run a faulty variant is compared with."""
     if not sc.faults:
         return None
@@ -237,7 +241,8 @@ def _healthy_twin(sc):
     return replace(sc.healthy(), name=f'{base}_healthy')
 
 
-def run_matrix(progress=None, keep=()):
+def run_matrix(progress: Optional[Callable[[str], None]] = None,
+               keep: Collection[Tuple[str, str]] = ()) -> MatrixResult:
     """Run the matrix: every reading's designs and the baselines, one batch per plant.
 
     The designs of the default reading, the baselines and the LQR readings run on every
@@ -249,14 +254,14 @@ def run_matrix(progress=None, keep=()):
     result = MatrixResult({}, {})
     own = [default_variant(name) for name in ('normal', 'yaw_step', 'loe_u2', 'lip_u2',
                                               'loe_u1')]
-    plan = {}
+    plan: Dict[str, Dict[Design, Sequence[Variant]]] = {}
     for r in READINGS:
         for d in (r.afsmc, r.lqr):
             full = d in (AFSMC,) or d.controller != 'afsmc'
             plan.setdefault(r.plant, {}).setdefault(d, VARIANTS if full else own)
     for d in BASELINES:
         plan['paper'].setdefault(d, VARIANTS)
-    pairs = []
+    pairs: List[Tuple[str, Design, Scenario]] = []
     for plant, designs in plan.items():
         for d, vs in designs.items():
             pairs += [(plant, d, variant_scenario(v, plant)) for v in vs]
@@ -269,7 +274,7 @@ def run_matrix(progress=None, keep=()):
     return result
 
 
-def claim_variants(claim):
+def claim_variants(claim: Claim) -> List[Variant]:
     """Return the variants of :data:`VARIANTS` that test ``claim``."""
     return [v for v in VARIANTS if v.scenario == claim.scenario]
 

@@ -1,10 +1,12 @@
 """Run the paper's scenarios with the registered controllers on the offline simulator."""
 
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
 from hover_afsmc.core.controllers import PAPER_PAIR
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import simulate
+from hover_afsmc.core.simulator import simulate, Trajectory
 
 PAPER_SCENARIOS = ('normal', 'loe_u2', 'lip_u2', 'loe_u1')
 #: The paper's four scenarios and ``yaw_step``, which makes the yaw claim of Fig. 5 testable.
@@ -12,7 +14,10 @@ DEMO_SCENARIOS = PAPER_SCENARIOS + ('yaw_step',)
 CONTROLLER_NAMES = PAPER_PAIR
 
 
-def paper_runs(scenarios=PAPER_SCENARIOS, controllers=CONTROLLER_NAMES, progress=None):
+def paper_runs(scenarios: Sequence[str] = PAPER_SCENARIOS,
+               controllers: Sequence[str] = CONTROLLER_NAMES,
+               progress: Optional[Callable[[str], None]] = None
+               ) -> Tuple[List[Dict[str, Any]], Dict[Tuple[str, str], Trajectory]]:
     """Simulate every (scenario, controller) and compute metrics against the healthy run.
 
     A faulty scenario's healthy run is the same controller's ``normal`` run when the two
@@ -26,7 +31,9 @@ def paper_runs(scenarios=PAPER_SCENARIOS, controllers=CONTROLLER_NAMES, progress
         ``(scenario, controller) -> Trajectory``.
 
     """
-    rows, trajs, healthy = [], {}, {}
+    rows: List[Dict[str, Any]] = []
+    trajs: Dict[Tuple[str, str], Trajectory] = {}
+    healthy: Dict[Tuple[str, str], Trajectory] = {}
     normal = load_scenario('normal')
     for name in scenarios:
         sc = load_scenario(name)

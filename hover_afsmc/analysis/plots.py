@@ -1,10 +1,15 @@
 """Figures in the layout of the paper's Figures 5-8, and rotor-force plots (PNG)."""
 
 import math
+from typing import Mapping, Optional, Tuple, TYPE_CHECKING
 
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
+
+if TYPE_CHECKING:     # for the annotations only
+    from hover_afsmc.core._types import StrPath
+    from hover_afsmc.core.simulator import Trajectory
 
 COLOURS = {'afsmc': '#d62728', 'lqr': '#1f77b4', 'lqi': '#2ca02c', 'LQR re-designed': '#9467bd',
            'LQI': '#2ca02c', 'AFSMC': '#d62728', 'LQR (44)': '#1f77b4'}
@@ -12,7 +17,8 @@ LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR', 'lqi': 'LQI'}
 AXES = ('roll', 'pitch', 'yaw')
 
 
-def attitude_figure(runs, path, title, fault_time=None):
+def attitude_figure(runs: Mapping[str, 'Trajectory'], path: 'StrPath', title: str,
+                    fault_time: Optional[float] = None) -> None:
     """Roll, pitch, yaw against time: reference, then each controller; fault marked.
 
     Parameters
@@ -49,7 +55,8 @@ def attitude_figure(runs, path, title, fault_time=None):
     plt.close(fig)
 
 
-def forces_figure(tr, path, title, fault_time=None):
+def forces_figure(tr: 'Trajectory', path: 'StrPath', title: str,
+                  fault_time: Optional[float] = None) -> None:
     """Rotor forces u1..u4: commanded (before faults) and applied (after), in N."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     names = ('u1 (right)', 'u2 (front)', 'u3 (left)', 'u4 (back)')
@@ -68,7 +75,8 @@ def forces_figure(tr, path, title, fault_time=None):
     plt.close(fig)
 
 
-def peak_forces_figure(groups, path, title):
+def peak_forces_figure(groups: Mapping[str, Mapping[str, Tuple[float, float]]], path: 'StrPath',
+                       title: str) -> None:
     """Draw grouped bars of the largest commanded and applied rotor force per run.
 
     Parameters

@@ -10,19 +10,21 @@ offline simulator, which computes what the lockstep graph computes.
 import math
 import pathlib
 import time
+from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, Union
 
 from hover_afsmc.analysis import matrix as mx
-from hover_afsmc.analysis.claims import CLAIMS, fmt_recovery, judge, NOT_TESTABLE, SUPPORTED
-from hover_afsmc.analysis.claims import worst
+from hover_afsmc.analysis.claims import Claim, CLAIMS, fmt_recovery, judge, NOT_TESTABLE
+from hover_afsmc.analysis.claims import SUPPORTED, Verdict, worst
 from hover_afsmc.analysis.linear_table import linear_rows, markdown as linear_markdown
 from hover_afsmc.analysis.linear_table import proof_markdown, proof_rows
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import simulate
+from hover_afsmc.core.scenario import load_scenario, Scenario
+from hover_afsmc.core.simulator import simulate, Trajectory
 
 FIGURE_OF = {'normal': 5, 'yaw_step': 5, 'loe_u2': 6, 'lip_u2': 7, 'lip_u2_hold': 7,
              'lip_u2_limited': 7, 'loe_u1': 8}
@@ -30,20 +32,32 @@ ORDER = ('normal', 'yaw_step', 'loe_u2', 'lip_u2', 'lip_u2_hold', 'loe_u1', 'lip
 SYMBOL = {SUPPORTED: '✓', 'not supported': '✗', NOT_TESTABLE: '–'}
 SCENARIO_LABELS = {'normal': 'normal', 'yaw_step': 'yaw_step'}
 
+#: A metrics row (:func:`~hover_afsmc.core.metrics.run_metrics`).
+_Row = Dict[str, Any]
 
-def _scenario(name):
+
+class RunLike(Protocol):
+    """What the report needs of a run: a :class:`~hover_afsmc.analysis.bags.RecordedRun`."""
+
+    scenario: str
+    controller: str
+    trajectory: Trajectory
+    fault_time: Optional[float]
+
+
+def _scenario(name: str) -> Optional[Scenario]:
     try:
         return load_scenario(name)
     except Exception:   # noqa: B902 - a user's scenario file may be gone
         return None
 
 
-def _deg(v):
+def _deg(v: Optional[float]) -> str:
     return '-' if v is None or (isinstance(v, float) and math.isnan(v)) \
         else f'{math.degrees(v):.3f}'
 
 
-def bag_rows(runs, offline=True):
+def bag_rows(runs: Sequence[RunLike], offline: bool = True) -> List[_Row]:
     """Metrics rows of recorded runs; a faulty run is compared with its healthy twin.
 
     The twin is the same controller's ``normal`` run when the scenario shares its plant
@@ -51,11 +65,11 @@ def bag_rows(runs, offline=True):
     """
     normal = _scenario('normal')
     healthy = {r.controller: r.trajectory for r in runs if r.scenario == 'normal'}
-    rows = []
+    rows: List[_Row] = []
     for r in runs:
         sc = _scenario(r.scenario)
         edges = SquareWave(sc.reference).edges(float(r.trajectory.t[-1])) if sc else []
-        twin = None
+        twin: Optional[Trajectory] = None
         if r.fault_time is not None:
             if sc is not None and normal is not None and sc.plant == normal.plant \
                     and sc.reference == normal.reference:
@@ -69,14 +83,14 @@ def bag_rows(runs, offline=True):
     return rows
 
 
-def main_verdicts(rows, result):
+def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult]) -> List[Verdict]:
     """Judge each claim on the bags, or offline where the bags lack its scenario.
 
     Full-length bags of both controllers decide; otherwise the offline runs of the
     default reading (R1) at the scenario file's fault size.
     """
     by = {(r['scenario'], r['controller']): r for r in rows if r.get('full')}
-    out = []
+    out: List[Verdict] = []
     r1 = mx.READINGS[0]
     for claim in CLAIMS:
         a, q = by.get((claim.scenario, 'afsmc')), by.get((claim.scenario, 'lqr'))
@@ -92,22 +106,22 @@ def main_verdicts(rows, result):
     return out
 
 
-def flip_conditions(claim, verdict, result):
+def flip_conditions(claim: Claim, verdict: Verdict, result: Optional[mx.MatrixResult]) -> str:
     """Where the verdict differs: fault sizes (R1), other readings, the fair baselines."""
     if result is None:
         return ''
     r1 = mx.READINGS[0]
     own = mx.default_variant(claim.scenario)
-    flips = {}
+    flips: Dict[str, List[str]] = {}
 
-    def add(text, v):
+    def add(text: str, v: Verdict) -> None:
         flips.setdefault(v.verdict, []).append(text)
 
     variants = mx.claim_variants(claim)
     if len(variants) > 1:
         sym = 'ū₂' if claim.scenario.startswith('lip') else 'λ'
         unit = ' N' if sym == 'ū₂' else ''
-        changed = {}
+        changed: Dict[str, List[str]] = {}
         for var in variants:
             v = result.verdict(claim, r1, var)
             if v.verdict != verdict.verdict:
@@ -130,7 +144,7 @@ def flip_conditions(claim, verdict, result):
     return text
 
 
-def verdict_table(verdicts):
+def verdict_table(verdicts: Sequence[Verdict]) -> str:
     """Format the verdicts as the first table of the report."""
     lines = ['| figure | claim | verdict | numbers | flips to | from |',
              '|---|---|---|---|---|---|']
@@ -140,7 +154,8 @@ def verdict_table(verdicts):
     return '\n'.join(lines)
 
 
-def _cell(result, claim, pair, default):
+def _cell(result: mx.MatrixResult, claim: Claim, pair: Tuple[str, mx.Design, mx.Design],
+          default: mx.Variant) -> Tuple[str, bool]:
     """Symbols over the variants of ``claim``, then subject/baseline at the file's size."""
     syms = []
     for var in mx.claim_variants(claim):
@@ -160,7 +175,7 @@ def _cell(result, claim, pair, default):
     return ''.join(syms) + tail, v.verdict == SUPPORTED
 
 
-def matrix_table(result):
+def matrix_table(result: mx.MatrixResult) -> str:
     """Format the interpretation matrix, with the figures each reading reproduces."""
     head = ['reading', 'self-consistent']
     for c in CLAIMS:
@@ -177,7 +192,8 @@ def matrix_table(result):
     pairs += [(f'R1 against the {b.label}', 'yes: designed on the plant it drives',
                ('paper', mx.AFSMC, b)) for b in (mx.LQR_PLANT, mx.LQI)]
     for label, consistent, pair in pairs:
-        cells, ok = [], {}
+        cells: List[str] = []
+        ok: Dict[str, List[bool]] = {}
         for c in CLAIMS:
             text, good = _cell(result, c, pair, mx.default_variant(c.scenario))
             cells.append(text)
@@ -188,7 +204,7 @@ def matrix_table(result):
     return '\n'.join(lines)
 
 
-def baselines_table(result):
+def baselines_table(result: mx.MatrixResult) -> str:
     """AFSMC beside the paper's LQR and the two fair baselines, on the default variants."""
     designs = (mx.AFSMC, mx.LQR, mx.LQR_PLANT, mx.LQI)
     variants = [mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
@@ -209,13 +225,14 @@ def baselines_table(result):
               '(N) | recovery |', '|---|---|---|---|']
     for d in mx.LIMITED_DESIGNS:
         row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
+        assert row is not None      # run_matrix runs every limited design
         rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
         lines.append(f'| {d.label} | {_summary(row, True)} | '
                      f'{row["force_peak_all"]:.2f} | {rec} |')
     return '\n'.join(lines)
 
 
-def _summary(row, faulty):
+def _summary(row: Optional[_Row], faulty: bool) -> str:
     if row is None:
         return '-'
     if row['exit_reason'] != 'completed':
@@ -225,8 +242,10 @@ def _summary(row, faulty):
     return f'{_deg(s)} / {_deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
-def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source='', offline=True,
-            progress=None):
+def compare(runs: Sequence[RunLike], out_dir: StrPath,
+            title: str = 'hover_afsmc: comparison of runs', source: str = '',
+            offline: bool = True, progress: Optional[Callable[[str], None]] = None
+            ) -> Tuple[List[_Row], List[Verdict]]:
     """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
@@ -304,11 +323,12 @@ def compare(runs, out_dir, title='hover_afsmc: comparison of runs', source='', o
     return rows, verdicts
 
 
-def _figures(runs, rows, result, out):
-    images = []
-    groups = {}
-    for r in runs:
-        groups.setdefault(r.scenario, {})[r.controller] = r
+def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.MatrixResult],
+             out: pathlib.Path) -> List[Tuple[str, str]]:
+    images: List[Tuple[str, str]] = []
+    groups: Dict[str, Dict[str, Union[RunLike, '_Run']]] = {}
+    for run in runs:
+        groups.setdefault(run.scenario, {})[run.controller] = run
     if result is not None and 'yaw_step' not in groups:
         for d in (mx.AFSMC, mx.LQR):
             tr = result.trajectories.get(('paper', d.label, 'yaw_step'))
@@ -327,7 +347,7 @@ def _figures(runs, rows, result, out):
             forces_figure(r.trajectory, out / fname, f'{scen} / {c}: rotor forces',
                           r.fault_time)
             images.append((f'{scen} / {c}: rotor forces commanded and applied', fname))
-    peaks = {}
+    peaks: Dict[str, Dict[str, Tuple[float, float]]] = {}
     for row in rows:
         peaks.setdefault(row['scenario'], {})[row['controller']] = (row['force_peak_all'],
                                                                     row['applied_peak_all'])
@@ -335,10 +355,10 @@ def _figures(runs, rows, result, out):
         for var in (mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                     mx.default_variant('lip_u2'), mx.default_variant('loe_u1')):
             for d in (mx.LQR_PLANT, mx.LQI):
-                row = result.row('paper', d, var)
-                if row is not None:
-                    peaks.setdefault(var.scenario, {})[d.label] = (row['force_peak_all'],
-                                                                   row['applied_peak_all'])
+                mrow = result.row('paper', d, var)
+                if mrow is not None:
+                    peaks.setdefault(var.scenario, {})[d.label] = (mrow['force_peak_all'],
+                                                                   mrow['applied_peak_all'])
     peak_forces_figure(peaks, out / 'peak_forces.png', 'largest rotor force per run')
     images.append(('largest commanded and applied rotor force per run', 'peak_forces.png'))
     return images
@@ -347,7 +367,7 @@ def _figures(runs, rows, result, out):
 class _Run:
     """An offline trajectory in the shape of a recorded run, for the figures."""
 
-    def __init__(self, trajectory):
+    def __init__(self, trajectory: Trajectory) -> None:
         self.trajectory = trajectory
-        self.fault_time = None
+        self.fault_time: Optional[float] = None
         self.controller = trajectory.controller

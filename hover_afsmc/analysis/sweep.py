@@ -11,12 +11,15 @@ large sweep needs no trajectory storage.
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 import math
+from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.core.faults import ActuatorFault, FaultMode, SHORT_MODES
 from hover_afsmc.core.metrics import BAND, recovery_from_last, step_windows
 from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.scenario import Scenario
 from hover_afsmc.core.simulator import build, run_loop, simulate
 
 MODES = SHORT_MODES
@@ -37,7 +40,7 @@ class GridPoint:
     onset: float
     amplitude: float
 
-    def fault(self):
+    def fault(self) -> ActuatorFault:
         """Return the :class:`ActuatorFault` of this point."""
         if self.mode == 'loe':
             return ActuatorFault(self.actuator, FaultMode.LOSS_OF_EFFECTIVENESS, self.value,
@@ -46,7 +49,7 @@ class GridPoint:
         return ActuatorFault(self.actuator, FaultMode.LOCK_IN_PLACE, 1.0, stuck, self.onset)
 
 
-def parse_range(text, name):
+def parse_range(text: str, name: str) -> List[float]:
     """Parse ``START:STOP:N`` into N evenly spaced values (N >= 1)."""
     parts = text.split(':')
     try:
@@ -62,8 +65,10 @@ def parse_range(text, name):
     return list(np.linspace(start, stop, n)) if n > 1 else [start]
 
 
-def make_grid(controllers, actuators, modes, effectiveness, stuck, stuck_hold, onsets,
-              amplitudes, duration, input_limit=0.0):
+def make_grid(controllers: Sequence[str], actuators: Sequence[int], modes: Sequence[str],
+              effectiveness: Sequence[float], stuck: Sequence[float], stuck_hold: bool,
+              onsets: Sequence[float], amplitudes: Sequence[float], duration: float,
+              input_limit: float = 0.0) -> List[GridPoint]:
     """Validate the options and return the list of :class:`GridPoint`.
 
     Raises
@@ -92,7 +97,7 @@ def make_grid(controllers, actuators, modes, effectiveness, stuck, stuck_hold, o
     for amp in amplitudes:
         if not math.isfinite(amp):
             raise GridError('--amplitude: must be finite')
-    values = []
+    values: List[Tuple[str, float]] = []
     if 'loe' in modes:
         values += [('loe', v) for v in effectiveness]
     if 'lip' in modes:
@@ -105,18 +110,19 @@ def make_grid(controllers, actuators, modes, effectiveness, stuck, stuck_hold, o
     return points
 
 
-def _scenario(base, amplitude, duration):
+def _scenario(base: Scenario, amplitude: float, duration: float) -> Scenario:
     ref = replace(base.reference, amplitude=(amplitude, amplitude, base.reference.amplitude[2]))
     return replace(base, reference=ref, sim=replace(base.sim, duration=duration), faults=())
 
 
-def scenario_for(base, point, duration):
+def scenario_for(base: Scenario, point: GridPoint, duration: float) -> Scenario:
     """Return the single-run scenario of one grid point (for checks against ``simulate``)."""
     sc = _scenario(base, point.amplitude, duration)
     return replace(sc, name=f'sweep_{point.mode}_u{point.actuator}', faults=(point.fault(),))
 
 
-def run_batch(base, points, duration, record=False):
+def run_batch(base: Scenario, points: Sequence[GridPoint], duration: float, record: bool = False
+              ) -> Dict[str, npt.NDArray[Any]]:
     """Run grid points that share a controller and an amplitude, as one batch.
 
     Returns
@@ -155,7 +161,8 @@ def run_batch(base, points, duration, record=False):
     last_out = np.full(b, -1)
     rec = {k: np.empty((n, b, m)) for k, m in (('x', 6), ('u', 4), ('f', 4))} if record else {}
 
-    def observe(k, x, u, f):
+    def observe(k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64],
+                f: npt.NDArray[np.float64]) -> None:
         if record:
             rec['x'][k], rec['u'][k], rec['f'][k] = x, u, f
         active = k >= onset_k
@@ -184,25 +191,27 @@ def run_batch(base, points, duration, record=False):
     return out
 
 
-def _job(args):
+def _job(args: Tuple[Scenario, Sequence[GridPoint], float]) -> Dict[str, npt.NDArray[Any]]:
     base, points, duration = args
     return run_batch(base, points, duration)
 
 
-def run_sweep(base, points, duration, jobs=1, batch_size=500, progress=None):
+def run_sweep(base: Scenario, points: Sequence[GridPoint], duration: float, jobs: int = 1,
+              batch_size: int = 500, progress: Optional[Callable[[int, int], None]] = None
+              ) -> List[Dict[str, Any]]:
     """Run every point; returns a list of dicts (point fields + metrics), grid order."""
-    groups = {}
+    groups: Dict[Tuple[str, float], List[int]] = {}
     for i, p in enumerate(points):
         groups.setdefault((p.controller, p.amplitude), []).append(i)
-    tasks = []
+    tasks: List[List[int]] = []
     for idx in groups.values():
         per = max(1, min(batch_size, math.ceil(len(idx) / max(jobs, 1))))
         for s in range(0, len(idx), per):
             tasks.append(idx[s:s + per])
-    results = [None] * len(points)
+    results: List[Optional[Dict[str, Any]]] = [None] * len(points)
     done = 0
 
-    def collect(task, out):
+    def collect(task: List[int], out: Dict[str, npt.NDArray[Any]]) -> None:
         nonlocal done
         for j, i in enumerate(task):
             results[i] = {**points[i].__dict__,
@@ -220,4 +229,4 @@ def run_sweep(base, points, duration, jobs=1, batch_size=500, progress=None):
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             for task, out in zip(tasks, pool.map(_job, payload)):
                 collect(task, out)
-    return results
+    return cast(List[Dict[str, Any]], results)     # every point is in one task

@@ -3,11 +3,19 @@
 import csv
 import math
 import pathlib
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+import numpy.typing as npt
 
 from hover_afsmc.analysis.plots import plt
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.metrics import BAND
+
+#: A row of the sweep: a grid point's fields and its metrics (:func:`.sweep.run_sweep`).
+_Row = Mapping[str, Any]
+#: One map: actuators, fault values, deviation RMS (deg) (actuator, value), diverged.
+_Map = Tuple[List[int], List[float], npt.NDArray[np.float64], npt.NDArray[np.bool_]]
 
 FIELDS = ('controller', 'actuator', 'mode', 'value', 'onset', 'amplitude', 'bounded',
           'diverged_at', 'dev_rms', 'dev_peak', 'peak_error', 'recovery')
@@ -15,7 +23,7 @@ MODE_TITLES = {'loe': ('loss of effectiveness', 'lambda (-)'),
                'lip': ('lock-in-place', 'stuck force (N); "hold": the force held at the fault')}
 
 
-def write_csv(rows, path):
+def write_csv(rows: Sequence[_Row], path: StrPath) -> None:
     """One row per grid point; angles in rad, times in s."""
     with open(path, 'w', newline='') as fh:
         w = csv.DictWriter(fh, fieldnames=FIELDS)
@@ -24,7 +32,8 @@ def write_csv(rows, path):
             w.writerow({k: r[k] for k in FIELDS})
 
 
-def _matrix(rows, controller, mode, onset, amplitude):
+def _matrix(rows: Sequence[_Row], controller: str, mode: str, onset: float, amplitude: float
+            ) -> Optional[_Map]:
     sel = [r for r in rows if r['controller'] == controller and r['mode'] == mode
            and r['onset'] == onset and r['amplitude'] == amplitude]
     if not sel:
@@ -42,18 +51,18 @@ def _matrix(rows, controller, mode, onset, amplitude):
     return acts, values, z, div
 
 
-def _ticks(values):
+def _ticks(values: Sequence[float]) -> List[str]:
     return ['hold' if math.isnan(v) else f'{v:.3g}' for v in values]
 
 
-def _label(ax, values, acts, mode):
+def _label(ax: Any, values: Sequence[float], acts: Sequence[int], mode: str) -> None:
     """Tick and label a map's axes: fault values across, actuators up."""
     ax.set_xticks(range(len(values)), _ticks(values), rotation=60, fontsize=7)
     ax.set_yticks(range(len(acts)), [f'u{a}' for a in acts])
     ax.set_xlabel(MODE_TITLES[mode][1])
 
 
-def _save(fig, path):
+def _save(fig: Any, path: pathlib.Path) -> str:
     """Lay out, write and close a figure; return the file name."""
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -61,13 +70,14 @@ def _save(fig, path):
     return path.name
 
 
-def heatmaps(rows, out_dir):
+def heatmaps(rows: Sequence[_Row], out_dir: StrPath) -> List[str]:
     """Write one heatmap per controller, mode, onset and amplitude; returns file names."""
     out = pathlib.Path(out_dir)
     names = []
     keys = sorted({(r['controller'], r['mode'], r['onset'], r['amplitude']) for r in rows})
     for ctrl, mode, onset, amp in keys:
-        acts, values, z, div = _matrix(rows, ctrl, mode, onset, amp)
+        # Never None: the keys come from the rows.
+        acts, values, z, div = _matrix(rows, ctrl, mode, onset, amp)  # type: ignore[misc]
         fig, ax = plt.subplots(figsize=(max(5, 0.5 * len(values) + 2), 0.6 * len(acts) + 2))
         im = ax.imshow(z, aspect='auto', cmap='viridis', origin='lower')
         fig.colorbar(im, ax=ax, label='deviation from healthy run, RMS (deg)')
@@ -80,7 +90,7 @@ def heatmaps(rows, out_dir):
     return names
 
 
-def difference_maps(rows, out_dir):
+def difference_maps(rows: Sequence[_Row], out_dir: StrPath) -> List[str]:
     """AFSMC minus LQR deviation (deg); negative: AFSMC holds closer to healthy."""
     out = pathlib.Path(out_dir)
     names = []
@@ -112,7 +122,7 @@ def difference_maps(rows, out_dir):
     return names
 
 
-def summary(rows, images, options):
+def summary(rows: Sequence[_Row], images: Sequence[str], options: str) -> str:
     """Markdown: the fault region each controller survives, and where one beats the other."""
     band = math.degrees(BAND)
     lines = ['# Fault sweep', '', f'Grid: {options}', '',
@@ -143,14 +153,14 @@ def summary(rows, images, options):
                 text = ', '.join('hold' if math.isnan(v) else f'{v:.3g}' for v in sorted(
                     ok, key=lambda v: (not math.isnan(v), v))) or 'none'
                 lines.append(f'- {ctrl} {mode} u{a}: holds at {len(ok)}/{len(sel)}: {text}')
-    pairs = {}
+    pairs: Dict[Tuple[Any, ...], Dict[str, _Row]] = {}
     for r in rows:
         key = (r['actuator'], r['mode'], r['value'] if not math.isnan(r['value']) else 'hold',
                r['onset'], r['amplitude'])
         pairs.setdefault(key, {})[r['controller']] = r
     both = [p for p in pairs.values() if 'afsmc' in p and 'lqr' in p]
     if both:
-        def score(r):
+        def score(r: _Row) -> float:
             return r['dev_rms'] if r['bounded'] else math.inf
         a_better = sum(score(p['afsmc']) < score(p['lqr']) for p in both)
         q_better = sum(score(p['lqr']) < score(p['afsmc']) for p in both)

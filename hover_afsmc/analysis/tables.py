@@ -2,11 +2,13 @@
 
 import csv
 import math
+from typing import Any, Callable, List, Mapping, Optional, Sequence, Tuple
 
+from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.metrics import AXES
 
 
-def _first(row, *keys):
+def _first(row: Mapping[str, Any], *keys: str) -> Optional[float]:
     """Return the first of ``keys`` whose value in ``row`` is a number other than NaN."""
     for k in keys:
         v = row.get(k)
@@ -15,19 +17,22 @@ def _first(row, *keys):
     return None
 
 
-def _worst(row, stem):
-    vals = [row.get(f'{stem}_{a}') for a in AXES]
+def _worst(row: Mapping[str, Any], stem: str) -> Optional[float]:
+    vals: List[Any] = [row.get(f'{stem}_{a}') for a in AXES]
     vals = [v for v in vals if isinstance(v, float) and not math.isnan(v)]
     return max(vals) if vals else None
 
 
 #: Columns of the summary table: (header, function of a metrics row, unit).  The settled
 #: errors are after the fault for a faulty run, over the whole run for a healthy one.
-def _settled(stat, axis):
+def _settled(stat: str, axis: str) -> Callable[[Mapping[str, Any]], Optional[float]]:
     return lambda r: _first(r, f'settled_{stat}_post_{axis}', f'settled_{stat}_all_{axis}')
 
 
-SUMMARY_COLUMNS = tuple(
+#: A column: (header, the value of a metrics row, unit).
+Column = Tuple[str, Callable[[Mapping[str, Any]], Any], str]
+
+SUMMARY_COLUMNS: Tuple[Column, ...] = tuple(
     [(f'settled RMS {a}', _settled('rms', a), 'deg') for a in AXES]
     + [(f'settled peak {a}', _settled('peak', a), 'deg') for a in AXES]
     + [(f'dev RMS {a}', (lambda r, a=a: r.get(f'dev_rms_{a}')), 'deg') for a in AXES]
@@ -40,7 +45,7 @@ SUMMARY_COLUMNS = tuple(
        ('peak applied', lambda r: r.get('applied_peak_all'), 'N')])
 
 
-def _fmt(value, unit):
+def _fmt(value: Any, unit: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return '-'
     if isinstance(value, float) and math.isinf(value):
@@ -50,7 +55,8 @@ def _fmt(value, unit):
     return f'{value:.3f}'
 
 
-def markdown_table(rows, columns=SUMMARY_COLUMNS):
+def markdown_table(rows: Sequence[Mapping[str, Any]],
+                   columns: Sequence[Column] = SUMMARY_COLUMNS) -> str:
     """Format a Markdown table, one row per run: scenario, controller, then ``columns``."""
     head = ['scenario', 'controller'] + [f'{h} ({u})' for h, _, u in columns]
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
@@ -61,9 +67,9 @@ def markdown_table(rows, columns=SUMMARY_COLUMNS):
     return '\n'.join(lines)
 
 
-def write_csv(rows, path):
+def write_csv(rows: Sequence[Mapping[str, Any]], path: StrPath) -> None:
     """Every metric of every run, one row each; angles in rad as computed."""
-    keys = []
+    keys: List[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
     with open(path, 'w', newline='') as fh:

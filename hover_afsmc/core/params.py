@@ -8,13 +8,17 @@ load as parameters (see :mod:`hover_afsmc.core.config`).
 from dataclasses import dataclass, field, fields
 import enum
 import math
-from typing import Any, Dict, Mapping, Optional, Tuple, Type, TYPE_CHECKING, TypeVar
+from typing import Any, ClassVar, Dict, Mapping, Optional, Protocol, Tuple, Type, TypeVar
 
-if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
+
+class _Dataclass(Protocol):
+    """Any dataclass (what :func:`dataclasses.fields` takes)."""
+
+    __dataclass_fields__: ClassVar[Dict[str, Any]]
+
 
 #: A parameter dataclass (:func:`from_mapping`).
-_P = TypeVar('_P', bound='DataclassInstance')
+_P = TypeVar('_P', bound=_Dataclass)
 
 
 class ParameterError(ValueError):
