@@ -214,9 +214,22 @@ class FaultModel:
 
     """
 
+    shape: Tuple[int, ...]
+    #: Per actuator (``batch_shape + (4,)``): the pending fault's mode code, lambda, stuck
+    #: force (NaN: hold) and onset (inf: none); the active mode, lambda, held force, onset.
+    pending_mode: npt.NDArray[np.int8]
+    pending_lam: npt.NDArray[np.float64]
+    pending_stuck: npt.NDArray[np.float64]
+    pending_at: npt.NDArray[np.float64]
+    mode: npt.NDArray[np.int8]
+    lam: npt.NDArray[np.float64]
+    held: npt.NDArray[np.float64]
+    since: npt.NDArray[np.float64]
+    version: int
+
     def __init__(self, batch_shape: Sequence[int] = ()) -> None:
         shape = tuple(batch_shape) + (4,)
-        self.shape: Tuple[int, ...] = shape
+        self.shape = shape
         self.pending_mode = np.zeros(shape, dtype=np.int8)
         self.pending_lam = np.ones(shape)
         self.pending_stuck = np.full(shape, np.nan)
