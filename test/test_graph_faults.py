@@ -39,12 +39,17 @@ def _inject(probe, **fields):
     return resp
 
 
+def _newest(probe):
+    """The newest step this probe has on both topics it pairs (each may lag the other)."""
+    return min(max((_k(m) for _, m in probe.take(f'{NS}/{t}')), default=-1)
+               for t in ('applied_thrust', 'rotor_command'))
+
+
 def _advance(probe, steps, from_step=None):
-    """Wait until the probe has the applied thrust of ``steps`` steps past ``from_step``."""
+    """Wait until the probe has command and thrust of ``steps`` steps past ``from_step``."""
     if from_step is None:
-        from_step = max(_k(m) for _, m in probe.take(f'{NS}/applied_thrust'))
-    assert probe.wait_for(lambda: max(_k(m) for _, m in probe.take(f'{NS}/applied_thrust'))
-                          >= from_step + steps, 30)
+        from_step = _newest(probe)
+    assert probe.wait_for(lambda: _newest(probe) >= from_step + steps, 30)
 
 
 def _onset(resp):

@@ -210,3 +210,31 @@ def test_recorder_counts_the_states_it_never_received(tmp_path):
     assert bag_info(bag)['custom_data']['missing_states'] == '8'
     log = graph.log_text('afsmc/mcap_recorder')
     assert 'state(s) missing before step 107' in log and '8 state(s) missing' in log
+
+
+def test_a_restarted_controller_gets_its_step_again_without_a_duplicate(tmp_path):
+    """Lockstep: the plant publishes its step again for a new controller, once.
+
+    The controller is killed mid-run and started again; the plant sees the graph change
+    and publishes the step it waits on again; the recorder writes no state twice, and the
+    run ends by itself.
+    """
+    bag_dir = tmp_path / 'bags'
+    with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'lockstep',
+                       extra={'plant_sim': {'duration': 6.0}}, bag_dir=bag_dir) as (g, p):
+        assert p.wait_for(lambda: p.count(f'{NS}/state') > 500, 60)
+        key = 'afsmc/afsmc_controller'
+        g.procs[key].kill()
+        g.procs[key].wait()
+        time.sleep(0.5)
+        g.start(next(s for s in g.specs if s.key == key))
+        assert g.wait(['afsmc/plant_sim'], 120), g.log_text('afsmc/plant_sim')
+        assert g.poll()['afsmc/plant_sim'] == 0, g.log_text('afsmc/plant_sim')
+        plant_log = g.log_text('afsmc/plant_sim')
+    assert 'publishing the step again' in plant_log, plant_log
+    assert re.search(r'"resent_steps": [1-9]', plant_log), plant_log
+    bag = bag_dir / 'normal_afsmc'
+    check_mcap(bag)
+    stamps = [plant_step(m.header.stamp) for _, _, m in messages(bag, [f'{NS}/state'])]
+    assert stamps == list(range(6000)), 'a state missing or written twice'
+    assert int(bag_info(bag)['custom_data']['repeated_messages_dropped']) > 0

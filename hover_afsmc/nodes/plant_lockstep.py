@@ -3,9 +3,10 @@
 Deterministic: the graph computes exactly what the offline simulator computes.  Flow
 control keeps a recorder within ``max_record_lag`` steps (a reliable writer drops samples
 that leave its 1000-deep history, so a fast loop would otherwise outrun the recorder).
-A command overdue by ``resend_timeout`` makes the plant publish its step again only if the
-graph changed since (a controller restarted and never saw the step); a slow controller
-is waited for, not sent duplicates.
+A command overdue by ``resend_timeout`` makes the plant publish its step again if the
+graph changed since (a controller restarted and never saw the step), and a command
+overdue by a second (or five resend timeouts) makes it anyway; the recorder writes a
+step's messages once.
 """
 
 import collections
@@ -13,6 +14,10 @@ import json
 import time
 
 import numpy as np
+
+#: s a command may be overdue before its step goes out again even if the graph looks
+#: the same.
+RESEND_AGAIN = 1.0
 
 
 class LockstepDriver:
@@ -81,7 +86,7 @@ class LockstepDriver:
             self._publish()
 
     def _check_overdue(self) -> None:
-        """Publish the step again if its command is overdue and the graph changed."""
+        """Publish the step again if its command is overdue and the graph changed, or long."""
         p = self.p
         if p.finished or self.holding or not p.started:
             return
@@ -91,10 +96,15 @@ class LockstepDriver:
             if self._endpoints is None:
                 self._endpoints = self._matched()
             return
-        if self._endpoints is not None and self._matched() != self._endpoints:
+        changed = self._endpoints is not None and self._matched() != self._endpoints
+        # A new reader can match after the step went out again, so a step overdue for long
+        # goes out again anyway (a slow controller gets the same step twice and answers
+        # it with its cached command; the recorder writes it once).
+        if changed or late > max(RESEND_AGAIN, 5 * p.params['resend_timeout']):
             self.counts['resent_steps'] += 1
-            p.get_logger().info(f'step {p.k}: the graph changed and no command came for '
-                                f'{late:.2f} s; publishing the step again')
+            p.get_logger().info(f'step {p.k}: no command came for {late:.2f} s'
+                                + (' and the graph changed' if changed else '')
+                                + '; publishing the step again')
             self._publish()
         elif now - self._warned > 5.0:
             self._warned = now
