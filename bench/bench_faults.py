@@ -7,8 +7,8 @@ loop (AFSMC, one process per node, recorded) and, each repeat:
   states lost: those the plant had published (its own step, from a service answer right
   after the kill) but the recovered bag lacks, in states and in seconds;
 - stops the recorder with SIGINT and counts the states its finished bag lacks;
-- kills the controller and measures, in plant time, how long after the last commanded
-  step the safe input is applied (the watchdog is 50 ms).
+- kills the controller and measures, in plant time, how long the plant held the last
+  command before it applied the safe input (the watchdog is 50 ms).
 
 ``--load`` runs ``bench/load.py``'s synthetic load beside it.  The figures depend on the
 machine; the tests assert only what holds whatever its speed.
@@ -124,8 +124,15 @@ def watchdog_delay(tmp):
         graph.stop()
         probe.close()
     k_safe = min(safe())
-    k_last = max(k for k, eff in applied if k < k_safe and eff != [0.0] * 4)
-    return (k_safe - k_last) * 1e-3
+    # The last command came where the applied forces stopped changing: from there the
+    # plant held it (zero-order hold) until the watchdog gave up on it.
+    before = [(k, eff) for k, eff in applied if k < k_safe]
+    k_held = before[-1][0]
+    for (k, eff), (_, nxt) in zip(reversed(before[:-1]), reversed(before[1:])):
+        if eff != nxt:
+            break
+        k_held = k
+    return (k_safe - k_held) * 1e-3
 
 
 def main(argv=None):
@@ -153,8 +160,8 @@ def main(argv=None):
             print(f'SIGINT {i + 1}: {ints[-1]} states lost', flush=True)
             with tempfile.TemporaryDirectory() as d:
                 delays.append(watchdog_delay(pathlib.Path(d)))
-            print(f'watchdog {i + 1}: safe input {delays[-1] * 1e3:.0f} ms of plant time '
-                  'after the last command', flush=True)
+            print(f'watchdog {i + 1}: the last command held {delays[-1] * 1e3:.0f} ms of plant '
+                  'time, then the safe input', flush=True)
     print(f'SIGKILL: worst {max(kills)} states ({max(kills) * 1e-3:.3f} s), median '
           f'{int(np.median(kills))}; SIGINT: worst {max(ints)}; watchdog: worst '
           f'{max(delays) * 1e3:.0f} ms (timeout 50 ms)')

@@ -4,7 +4,8 @@
 
 1. The wall time of a paper scenario (loe_u2) through the graph, one loop with its
    recorder, as a multiple of real time (stepping: from the first step to the last; whole:
-   from the start of the processes to their exit), one process per node and composed,
+   from the start of the processes to their exit; tail: from the last step to the plant's
+   exit), one process per node and composed,
    against the offline simulator in the same run.  Every run's bag is checked complete.
 2. The CPU per step of each process (us), so that the next lever is visible.
 3. The floor: a raw ping-pong of ~150 B messages between two processes and inside one
@@ -69,7 +70,7 @@ def main():
               f'{rate:8.0f}/s  = {rate / 1000:5.2f}x real time at 1 ms per step')
     sc = load_scenario('loe_u2')
     print(f'\n{"run":34s} {"stepping":>9s} {"x real":>7s} {"whole":>7s} {"x real":>7s} '
-          f'{"x floor":>8s} {"CPU":>6s}  bag')
+          f'{"x floor":>8s} {"tail":>6s} {"CPU":>6s}  bag')
     results = {}
     for ctrl in args.controllers.split(','):
         t0 = time.perf_counter()
@@ -87,7 +88,8 @@ def main():
                 label = f'graph, {ctrl}, {"composed" if composed else "process per node"}'
                 print(f'{label:34s} {res["stepping"]:9.2f} {args.duration / res["stepping"]:7.2f}'
                       f' {res["whole"]:7.2f} {args.duration / res["whole"]:7.2f} '
-                      f'{steps / res["stepping"] / fl:8.2f} {sum(res["cpu"].values()):6.2f}'
+                      f'{steps / res["stepping"] / fl:8.2f} {res["tail"]:6.2f} '
+                      f'{sum(res["cpu"].values()):6.2f}'
                       f'  {"complete" if complete else "INCOMPLETE " + str(bag)}')
     print('\nCPU per step of each process (us), first repeat:')
     for (ctrl, composed, rep), res in results.items():

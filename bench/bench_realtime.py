@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from graph_bench import run_graph
+from load import with_load
 
 TARGETS = {'fresh': 99.5, 'period_p99': 1.2, 'rtt_p99': 1.0, 'cpu': 1.5}
 
@@ -84,28 +85,43 @@ def main():
     """Run the three configurations and print the figures."""
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument('--duration', type=float, default=30.0)
-    p.add_argument('--executor', default='loop', choices=('loop', 'events', 'single'))
+    p.add_argument('--executor', default='', choices=('', 'loop', 'events', 'single'),
+                   help="the loop nodes' executor (default: their own choice)")
     p.add_argument('--domain-id', type=int, default=77)
     p.add_argument('--only', choices=('afsmc', 'lqr', 'both'))
     p.add_argument('--repeat', type=int, default=1,
                    help='runs of each configuration, then their median and range')
     p.add_argument('--composed', action='store_true',
                    help='reference, controller and plant of a loop in one process')
+    p.add_argument('--recorder-priorities', default='',
+                   help='e.g. 60,0: run each configuration with the recorder at each '
+                        'SCHED_FIFO priority in turn (0 = normal), side by side')
+    p.add_argument('--load', action='store_true', help="bench/load.py's load beside")
     args = p.parse_args()
-    print(f'# realtime graph, {args.duration:g} s, executor {args.executor}, '
+    print(f'# realtime graph, {args.duration:g} s, executor {args.executor or "default"}, '
           f'{"composed loop (1 process + recorder)" if args.composed else "1 process per node"}, '
           f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d")}')
-    env = {'HOVER_EXECUTOR': args.executor}
-    for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
-        runs = []
-        for i in range(args.repeat):
-            res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id, env,
-                            composed=args.composed)
-            label = f'{c} loop(s) + recorder(s)' + (f', run {i + 1}' if args.repeat > 1 else '')
-            report(label, res, args.duration)
-            runs.append(res)
-        if args.repeat > 1:
-            summarize(c, runs, args.duration)
+    env = {'HOVER_EXECUTOR': args.executor} if args.executor else {}
+    priorities = [int(v) for v in args.recorder_priorities.split(',') if v] or [None]
+    if args.load:
+        print('# with the synthetic load of bench/load.py beside')
+    with (with_load() if args.load else with_load(busy=0, spawn_rate=0, disk_mb=0)):
+        for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
+            runs = {pr: [] for pr in priorities}
+            for i in range(args.repeat):
+                for pr in priorities:
+                    extra = {} if pr is None else {'mcap_recorder': {'realtime_priority': pr}}
+                    res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id,
+                                    env, composed=args.composed, extra=extra)
+                    label = (f'{c} loop(s) + recorder(s)'
+                             + ('' if pr is None else f', recorder priority {pr}')
+                             + (f', run {i + 1}' if args.repeat > 1 else ''))
+                    report(label, res, args.duration)
+                    runs[pr].append(res)
+            if args.repeat > 1:
+                for pr, rs in runs.items():
+                    summarize(c + ('' if pr is None else f', recorder priority {pr}'), rs,
+                              args.duration)
 
 
 if __name__ == '__main__':

@@ -26,15 +26,18 @@ def _stamp(text, pattern):
 
 
 def run_graph(controller, scenario, mode, duration, domain, env_extra=None, record=True,
-              composed=False):
+              composed=False, extra=None):
     """Run one experiment; return dict(stepping, whole, cpu per process, stats, bags).
 
     ``stepping``: s from the plants' first step to their last ('controller found' to 'run
     complete' in their logs); ``whole``: s from starting the processes to their exit;
-    ``cpu``: cores used by each process over the stepping (whole-run CPU minus start-up).
+    ``cpu``: cores used by each process over the stepping (whole-run CPU minus start-up);
+    ``tail``: s from the plants' last step to their exit (within the 20 ms of polling).
     """
     tmp = pathlib.Path(tempfile.mkdtemp(prefix='hover_bench_'))
-    specs = plan_graph(controller, scenario, mode, extra={'plant_sim': {'duration': duration}},
+    extra = {k: dict(v) for k, v in (extra or {}).items()}
+    extra.setdefault('plant_sim', {})['duration'] = duration
+    specs = plan_graph(controller, scenario, mode, extra=extra,
                        bag_dir=tmp / 'bags' if record else None, composed=composed)
     env = ros_env(domain_id=domain)
     env.update(env_extra or {})
@@ -47,6 +50,7 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
             time.sleep(0.02)
         cpu0 = {k: cpu_seconds(p.pid) for k, p in graph.procs.items()}
         cpu1 = dict(cpu0)
+        t_complete = None
         while time.monotonic() - t_begin < 20 * duration + 60:
             alive = {k: p for k, p in graph.procs.items() if p.poll() is None}
             for k, p in alive.items():
@@ -56,10 +60,12 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
                     pass
             if all('run complete' in graph.log_text(p) for p in plants) or all(
                     graph.procs[p].poll() is not None for p in plants):
+                t_complete = time.monotonic()
                 break
             time.sleep(0.02)
         graph.wait(plants, 60)
-        whole = time.monotonic() - t_begin
+        t_exit = time.monotonic()
+        whole = t_exit - t_begin
     logs = {s.key: graph.log_text(s.key) for s in specs}
     starts = [_stamp(logs[p], 'controller found') for p in plants]
     ends = [_stamp(logs[p], 'run complete') for p in plants]
@@ -82,6 +88,7 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
                 bags[d.name] = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(d).items()}
                 bags[d.name]['_bytes'] = sum(f.stat().st_size for f in d.glob('*.mcap'))
     span = stepping if stepping == stepping else whole
-    return {'stepping': stepping, 'whole': whole, 'wall': span,
+    tail = t_exit - t_complete if t_complete is not None else float('nan')
+    return {'stepping': stepping, 'whole': whole, 'wall': span, 'tail': tail,
             'cpu': {k: (cpu1[k] - cpu0[k]) / span for k in cpu0},
             'stats': stats, 'bags': bags, 'compute': compute, 'dir': tmp}

@@ -29,6 +29,11 @@ BENCHES = (
      ['bench_realtime.py', '--only', 'afsmc', '--repeat', '3']),
     ('realtime-both', 'Both realtime loops side by side on the same two cores.',
      ['bench_realtime.py', '--only', 'both']),
+    ('realtime-load', 'One realtime loop under the synthetic load of bench/load.py, the '
+                      'recorder in SCHED_FIFO 60 (the default) and at normal priority, '
+                      "alternately: its loss, and the loop's own figures.",
+     ['bench_realtime.py', '--only', 'afsmc', '--repeat', '3', '--load', '--duration', '20',
+      '--recorder-priorities', '60,0']),
     ('faults', 'Process faults under the synthetic load of bench/load.py: what a killed or '
                'stopped recorder loses, and the watchdog delay.',
      ['bench_faults.py', '--repeat', '5', '--load']),

@@ -6,6 +6,7 @@ user would type it after ``colcon build``.  A test that needs ``ros2`` or ``node
 saying why, only where it is absent.
 """
 
+import json
 import os
 import pathlib
 import re
@@ -174,3 +175,27 @@ def readme_commands(prefixes, readme=ROOT / 'README.md'):
             if text.startswith(tuple(prefixes)):
                 commands.append(text)
     return commands
+
+
+def foxglove(paths):
+    """Decode every message of every bag with Foxglove's readers; {file: {topic: count}}."""
+    require_node()
+    r = subprocess.run(['node', str(FOXGLOVE / 'decode.mjs'), *map(str, paths)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = {}
+    for line in r.stdout.splitlines():
+        doc = json.loads(line)
+        out[doc['file']] = {t: v['count'] for t, v in doc['topics'].items()}
+    return out
+
+
+def assert_foxglove_reads_all(bags):
+    """Foxglove's decoders read every message of every topic of each bag, as ours count."""
+    decoded = foxglove(bags)
+    assert len(decoded) == len(bags)
+    for bag in bags:
+        from hover_afsmc.recording.bag import bag_topics
+        ours = {t: n for t, (_, n) in bag_topics(bag).items()}
+        theirs = next(v for k, v in decoded.items() if k.startswith(str(bag)))
+        assert theirs == ours, (bag, theirs, ours)

@@ -14,8 +14,7 @@ def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode=
     domain = fresh_domain()
     probe = Probe(domain, topics)
     extra = dict(extra or {})
-    # 2 s after matching (the default is 0.5 s): this probe shares a loaded 2-core machine
-    # and must have matched the plant before step 0.
+    # 2 s after matching (the default is 0.5 s): the probe must have matched before step 0.
     extra['plant_sim'] = {'start_delay': 2.0, **extra.get('plant_sim', {})}
     specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir)
     for spec in specs:

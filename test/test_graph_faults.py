@@ -92,8 +92,7 @@ def loop(tmp_path_factory):
                         'plant_overrides: {input_limit: 20.0}\nfaults: []\n')
     with running_graph(tmp, TOPICS, 'afsmc', str(scenario), 'lockstep',
                        extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
-        # Both topics the checks pair up: a subscription of this probe can match later than
-        # the others (seen once: no rotor_command at all when applied_thrust had 200).
+        # Both topics the checks pair up: each subscription of this probe matches on its own.
         assert probe.wait_for(lambda: min(probe.count(f'{NS}/applied_thrust'),
                                           probe.count(f'{NS}/rotor_command')) > 200, 60), \
             (probe.count(f'{NS}/rotor_command'), graph.log_text('afsmc/plant_sim'))

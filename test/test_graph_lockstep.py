@@ -48,7 +48,8 @@ def _stamped(bag):
     return out
 
 
-@pytest.mark.parametrize('controller, composed', [('afsmc', False), ('lqr', True)])
+@pytest.mark.parametrize('controller, composed', [('afsmc', False), ('lqr', True),
+                                                  ('lqi', True)])
 def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
     duration = 10.5                      # across the fault at 10 s
     x, u, f, _ = _run(tmp_path, controller, 'loe_u2', duration, composed)

@@ -7,17 +7,16 @@ what works.  Foxglove's own decoders (``@mcap/core``, ``@foxglove/rosmsg``,
 ``@foxglove/rosmsg2-serialization`` on Node.js) open every kind of bag the package writes.
 """
 
-import json
 import os
 import re
 import shlex
-import subprocess
 import time
 
 import pytest
 
-from clients import build_workspace, ctrl_c, FOXGLOVE, group_alive, kill_group
-from clients import readme_commands, require_node, require_ros2, Shell, wait_for_text
+from clients import assert_foxglove_reads_all as _assert_foxglove_reads_all
+from clients import build_workspace, ctrl_c, group_alive, kill_group
+from clients import readme_commands, require_ros2, Shell, wait_for_text
 from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
 from ros_probe import fresh_domain
 
@@ -41,28 +40,6 @@ def _shell(workspace, tmp_path):
 
 def _bags(root):
     return sorted(p.parent for p in root.glob('**/metadata.yaml'))
-
-
-def _foxglove(paths):
-    """Decode every message of every bag with Foxglove's readers; {file: {topic: count}}."""
-    require_node()
-    r = subprocess.run(['node', str(FOXGLOVE / 'decode.mjs'), *map(str, paths)],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    out = {}
-    for line in r.stdout.splitlines():
-        doc = json.loads(line)
-        out[doc['file']] = {t: v['count'] for t, v in doc['topics'].items()}
-    return out
-
-
-def _assert_foxglove_reads_all(bags):
-    decoded = _foxglove(bags)
-    assert len(decoded) == len(bags)
-    for bag in bags:
-        ours = {t: n for t, (_, n) in bag_topics(bag).items()}
-        theirs = next(v for k, v in decoded.items() if k.startswith(str(bag)))
-        assert theirs == ours, (bag, theirs, ours)
 
 
 def test_launch_show_args(workspace, tmp_path):

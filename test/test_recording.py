@@ -70,6 +70,11 @@ def test_bag_layout_and_metadata(bags):
         assert 'source_revision' in ctx and '"effectiveness": 0.5' in ctx['scenario_parameters']
 
 
+def test_foxglove_reads_every_message_of_the_composed_bags(bags):
+    from clients import assert_foxglove_reads_all
+    assert_foxglove_reads_all(list(bags.values()))
+
+
 def test_rosbags_and_mcap_ros2_read_every_message(bags):
     from mcap_ros2.reader import read_ros2_messages
     from rosbags.highlevel import AnyReader
@@ -123,8 +128,8 @@ def test_replay_republishes_every_message_in_order(bags):
     # Every message, in order, reaches a subscriber ...
     ks = [(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000 for _, m in got]
     assert len(ks) == len(expect) and ks == sorted(ks)
-    # ... and the replayer reports its own timing (how close to the recorded spacing is a
-    # figure of bench/bench_replay.py: it depends on the machine).
+    # ... and the replayer reports its own timing (how close to the schedule depends on the
+    # machine: a figure, not a test).
     m = re.search(r'published (\d+) messages .* p50 ([0-9.]+) ms, p90 ([0-9.]+) ms, max '
                   r'[0-9.]+ ms; span ([0-9.]+) s', r.stderr)
     assert m, r.stderr

@@ -145,9 +145,7 @@ def run(args):
     print(f'run_experiment: {scenario.name}, {args.controller}, {args.mode}, {duration:g} s '
           f'of plant time, domain {domain} -> {out}', flush=True)
     if args.mode == 'realtime' and len(loops) > 1 and (os.cpu_count() or 1) <= 2:
-        # Measured (bench/bench_realtime.py): one realtime loop with its recorder takes
-        # about 1.4 cores, so two overcommit a 2-core machine; the real-time loops win and
-        # the recorders lose states (they count them in the bag, see README).
+        # One realtime loop with its recorder takes over a core (docs/performance.md).
         sys.stderr.write(f'run_experiment: warning: two realtime loops need about 2.8 '
                          f'cores, this machine has {os.cpu_count()}: expect late commands '
                          'and missing states in the bags; run one loop at a time, or '

@@ -73,6 +73,7 @@ class ControllerNode(Node):
         self.plant_params = sc.plant if scenario else PLANT_PRESETS[self.plant_set]
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
+        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
         self.dt = p['dt']
         self.dt_ns = int(round(self.dt * 1e9))
         self._restart_gap = max(int(round(1.0 / self.dt)), 2)
@@ -95,6 +96,7 @@ class ControllerNode(Node):
         self._refs = {}               # step -> (position, velocity), those not yet answered
         self._ref_pos = np.zeros(3)
         self._ref_vel = np.zeros(3)
+        self._newest_ref = -1 << 62          # realtime: the step of the reference in use
         self._pending = None
         self._last_k = None
         self.answered = 0
@@ -131,13 +133,16 @@ class ControllerNode(Node):
         k = step_of_ns(stamp, self.dt_ns)
         if vel.size != 3:
             vel = np.zeros(3)
+        if self.mode == 'realtime':            # the newest reference is the one in use
+            if k >= self._newest_ref:
+                self._newest_ref = k
+                self._ref_pos, self._ref_vel = pos, vel
+            return
         self._refs[k] = (pos, vel)
         if len(self._refs) > 512:             # forget the steps already answered
             done = (self._last_k if self._last_k is not None else k) - 16
             for old in [j for j in self._refs if j < done]:
                 del self._refs[old]
-        if self.mode == 'realtime':
-            self._ref_pos, self._ref_vel = self._refs[max(self._refs)]
         if self._pending is not None and self._pending[0] in self._refs:
             k, x, stamp = self._pending
             self._pending = None
@@ -169,6 +174,7 @@ class ControllerNode(Node):
         """Start from the controller's initial state: the plant began a new run."""
         self.controller.reset()
         self._refs = {j: r for j, r in self._refs.items() if abs(j - k) < 64}
+        self._newest_ref = -1 << 62
         self._pending = None
         self.get_logger().info(f'the plant started again (step {last} -> {k}): '
                                'controller reset')

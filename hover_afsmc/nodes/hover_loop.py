@@ -33,10 +33,7 @@ def main(argv=None):
                  PlantSim]
     if args.record:
         factories.insert(0, McapRecorder)
-    # The recorder needs the message info (source times), which only the loop executor
-    # delivers; without it the process keeps the default.
-    return run_nodes(factories, ['hover_loop'] + argv[split:],
-                     executor=(lambda node: 'loop') if args.record else None)
+    return run_nodes(factories, ['hover_loop'] + argv[split:])
 
 
 if __name__ == '__main__':

@@ -104,6 +104,8 @@ class McapRecorder(Node):
                 context[name[4:]] = p[name]
         self.realtime_priority = priority_for(p['realtime_priority'], p['timing_mode'])
         self.wake_period = p['batch_period']
+        self.executor_kind = 'loop'           # the only one that gives the message info
+        self.needs_info = True
         ns = p['namespace'] or self.get_namespace()
         self.prefix = '/' + ns.strip('/') + '/' if ns.strip('/') else '/'
         self.wanted = {}
@@ -300,7 +302,7 @@ class McapRecorder(Node):
 
 def main(args=None):
     """Run the mcap_recorder node (on the lean executor: it gives the source times)."""
-    return run_node(McapRecorder, args, executor=lambda node: 'loop')
+    return run_node(McapRecorder, args)
 
 
 if __name__ == '__main__':

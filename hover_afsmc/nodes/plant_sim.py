@@ -134,6 +134,7 @@ class PlantSim(Node):
         self.params = p
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
+        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
         self.dt = p['dt']
         self.dt_ns = int(round(self.dt * 1e9))
         self.steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else 0

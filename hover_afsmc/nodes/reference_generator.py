@@ -82,6 +82,7 @@ class ReferenceGenerator(Node):
             0.002 if lockstep else 0.0)
         self._last_tick = None
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
+        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
         self._next_k = 0
         self.origin_ns = 0 if self.mode == 'lockstep' else None
         self.add_on_set_parameters_callback(

@@ -32,10 +32,11 @@ class NodeExit(enum.IntEnum):
     DIVERGED = 3
 
 
-#: Executors a node can spin in: this package's LoopExecutor (the default: it delivers the
-#: message info, and in one process or two it was measured faster than the others,
-#: bench/pingpong.py), rclpy's EventsExecutor and SingleThreadedExecutor (for comparison;
-#: a recorder needs the loop executor).  ``$HOVER_EXECUTOR`` overrides the default.
+#: Executors a node can spin in: this package's LoopExecutor (lockstep and the recorder: it
+#: delivers the message info, and is the fastest in lockstep, docs/design.md), rclpy's
+#: EventsExecutor (the realtime loop nodes: its timers kept the 1 ms tick fresher) and
+#: SingleThreadedExecutor (for comparison).  A node says which it wants
+#: (``executor_kind``); ``$HOVER_EXECUTOR`` overrides that for the loop nodes.
 EXECUTORS = ('events', 'loop', 'single')
 
 
@@ -63,11 +64,11 @@ RUNTIME = Runtime()
 
 
 def make_executor(kind: Optional[str] = None, min_period: float = 0.0):
-    """Return the executor ``kind`` (None: ``$HOVER_EXECUTOR``, else ``loop``).
+    """Return the executor ``kind`` (default ``loop``).
 
     ``min_period`` (s) batches the wake-ups of the loop executor (see LoopExecutor).
     """
-    kind = kind or os.environ.get('HOVER_EXECUTOR') or 'loop'
+    kind = kind or 'loop'
     if kind not in EXECUTORS:
         raise StartupError(f'HOVER_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
     if kind == 'single':
@@ -132,7 +133,7 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
                 nodes.append(factory())
             # A process of nodes that all wait for batches wakes up once per batch.
             period = min(getattr(n, 'wake_period', 0.0) for n in nodes)
-            ex = make_executor(executor(nodes[0]) if executor else None, period)
+            ex = make_executor(executor(nodes[0]) if executor else _kind(nodes), period)
         except StartupError as exc:
             sys.stderr.write(f'[{_name(current)}] cannot start: {exc}\n')
             return int(NodeExit.BAD_PARAMETER)
@@ -162,6 +163,19 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _kind(nodes) -> str:
+    """Choose the executor of these nodes.
+
+    The loop executor where one needs the message info (a recorder), else
+    ``$HOVER_EXECUTOR``, else what the nodes ask for (``executor_kind``).
+    """
+    if any(getattr(n, 'executor_kind', None) == 'loop' and getattr(n, 'needs_info', False)
+           for n in nodes):
+        return 'loop'
+    kinds = {getattr(n, 'executor_kind', None) for n in nodes} - {None}
+    return os.environ.get('HOVER_EXECUTOR') or (kinds.pop() if len(kinds) == 1 else 'loop')
 
 
 def run_node(factory: Callable[[], object], args=None, executor=None) -> int:
