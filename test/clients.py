@@ -99,6 +99,21 @@ class Shell:
         return subprocess.run(['bash', '-c', self._script(command)], cwd=self.cwd,
                               env=self.env, capture_output=True, text=True, timeout=timeout)
 
+    def wait_for_nodes(self, names, timeout=60):
+        """Wait until ``ros2 node list`` shows every node of ``names``, as a user looks.
+
+        The CLI learns the graph by discovery (through its daemon), which lags a node's
+        own "started" log line, the more so on a busy machine.
+        """
+        names, listed = list(names), []
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            listed = self.run('ros2 node list', timeout=60).stdout.split()
+            if all(n in listed for n in names):
+                return
+            time.sleep(0.5)
+        pytest.fail(f'ros2 node list shows {listed}, not all of {names}')
+
     def start(self, command, log):
         """Start ``command`` in its own process group (a terminal's foreground job)."""
         return subprocess.Popen(['bash', '-c', self._script(command)],

@@ -119,6 +119,7 @@ def loop(workspace, tmp_path_factory):
     log = tmp / 'launch.log'
     proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
                            'duration:=-1 realtime_priority:=0 bag_dir:=bags', log)
+    shell.wait_for_nodes(f'/afsmc/{n}' for n in _expected_parameters())
     yield shell, log
     code = ctrl_c(proc, timeout=60)
     assert code == 0, log.read_text(errors='replace')[-3000:]
@@ -257,6 +258,7 @@ def idle_nodes(workspace, tmp_path_factory):
     proc = _started(shell, 'ros2 run hover_afsmc hover_loop --controller afsmc --record '
                            '--ros-args -r __ns:=/afsmc -p output:=bags/idle '
                            '-p wait_for_subscribers:=99', log, needle='waiting for a controller')
+    shell.wait_for_nodes(f'/afsmc/{n}' for n in _expected_parameters())
     yield shell, log
     code = ctrl_c(proc, timeout=60)
     assert code == 0, log.read_text(errors='replace')[-3000:]
