@@ -161,3 +161,18 @@ def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
     driver._tick()
     assert plant.watchdog_active and 'no command for 50 ms' in plant.warnings[0]
     assert list(plant.applied[-1]) == [0.0] * 4
+
+
+def test_the_package_dds_profile_is_used_only_where_the_user_names_none():
+    from hover_afsmc.nodes.runtime import use_package_dds_profile
+    env = {}
+    path = use_package_dds_profile(env)
+    assert path and path.endswith('fastdds.xml') and env['FASTRTPS_DEFAULT_PROFILES_FILE'] == path
+    assert 'heartbeatPeriod' in open(path).read()
+    for own in ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+                {'FASTDDS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+                {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}):
+        env = dict(own)
+        assert use_package_dds_profile(env) is None and env == own
+    env = {'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}
+    assert use_package_dds_profile(env) == path

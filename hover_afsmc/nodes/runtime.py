@@ -19,6 +19,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from hover_afsmc.core.config import ConfigError, config_dir
 from hover_afsmc.nodes.parameters import StartupError
 from hover_afsmc.nodes.scheduling import apply_priority
 
@@ -112,6 +113,30 @@ def _install_signal_handlers(runtime: Runtime, nodes) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+#: Environment variables naming a Fast DDS profile file (Fast DDS 2 and 3 spellings).
+DDS_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def use_package_dds_profile(environ=os.environ) -> Optional[str]:
+    """Point Fast DDS at the package's ``config/fastdds.xml``, unless a profile is set.
+
+    Only for Fast DDS (the Jazzy default) and only where the user names no profile file
+    of their own; return the file used, or None.  Its 100 ms heartbeat bounds the wait of
+    a plant ending a run for its readers' acknowledgments (3 s by default).
+    """
+    rmw = environ.get('RMW_IMPLEMENTATION', '')
+    if any(environ.get(v) for v in DDS_PROFILE_VARS) or (rmw and 'fastrtps' not in rmw):
+        return None
+    try:
+        path = config_dir() / 'fastdds.xml'
+    except ConfigError:
+        return None
+    if not path.is_file():
+        return None
+    environ[DDS_PROFILE_VARS[0]] = str(path)
+    return str(path)
+
+
 def run_nodes(factories: List[Callable[[], object]], args=None,
               executor: Optional[Callable[[object], str]] = None) -> int:
     """Init, build every node (one process, one executor), spin, shut down; exit code.
@@ -122,6 +147,7 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
     polled between spins.  ``node.before_spin()`` and ``node.on_shutdown()`` run around
     the spin loop.
     """
+    use_package_dds_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     runtime = RUNTIME
     nodes: list = []
