@@ -9,6 +9,7 @@ of them.  ``with_load()`` does the same from Python, as a context manager.
 
 import argparse
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
@@ -39,16 +40,25 @@ while True:
 '''
 
 
+def _die_with_parent():
+    """Ask the kernel to kill this child when its parent dies (a killed benchmark)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+
+
+def _start(*args):
+    return subprocess.Popen([sys.executable, '-c', *args], preexec_fn=_die_with_parent)
+
+
 @contextlib.contextmanager
 def with_load(busy=3, spawn_rate=20.0, disk_mb=8):
     """Run the synthetic load while the body runs."""
     tmp = tempfile.mkdtemp(prefix='hover_load_')
-    procs = [subprocess.Popen([sys.executable, '-c', BUSY]) for _ in range(busy)]
+    procs = [_start(BUSY) for _ in range(busy)]
     if disk_mb > 0:
-        procs.append(subprocess.Popen([sys.executable, '-c', DISK,
-                                       os.path.join(tmp, 'disk.bin'), str(disk_mb)]))
+        procs.append(_start(DISK, os.path.join(tmp, 'disk.bin'), str(disk_mb)))
     if spawn_rate > 0:
-        procs.append(subprocess.Popen([sys.executable, '-c', SPAWN, str(spawn_rate)]))
+        procs.append(_start(SPAWN, str(spawn_rate)))
     try:
         yield procs
     finally:

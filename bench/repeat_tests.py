@@ -3,12 +3,14 @@
 ``python bench/repeat_tests.py --runs 10 [--no-load] [-- PYTEST ARGS]`` runs
 ``pytest -q test`` (what ``make test`` runs) in this checkout, one run after the other,
 with ``bench/load.py``'s load beside it, and prints one line per run (outcome, duration,
-the failed tests) and a summary.  Exit code 0 only if every run passed.
+the failed tests) and a summary; each run's whole output goes to ``--log-dir``.  Exit
+code 0 only if every run passed.
 """
 
 import argparse
 import pathlib
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -27,7 +29,12 @@ def main(argv=None):
     p.add_argument('--runs', type=int, default=10)
     p.add_argument('--no-load', action='store_true')
     p.add_argument('--busy', type=int, default=3)
+    p.add_argument('--log-dir', type=pathlib.Path, default=ROOT / 'runs' / 'repeat_tests',
+                   help="each run's whole output goes to run-N.log here")
     args = p.parse_args(argv)
+    args.log_dir.mkdir(parents=True, exist_ok=True)
+    # A SIGTERM unwinds as an exception: the running suite and the load are stopped.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     cmd = [sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', 'test'] + extra
     results = []
     load = with_load(busy=0, spawn_rate=0, disk_mb=0) if args.no_load else \
@@ -40,6 +47,7 @@ def main(argv=None):
             t0 = time.monotonic()
             r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
             wall = time.monotonic() - t0
+            (args.log_dir / f'run-{i + 1}.log').write_text(r.stdout + r.stderr)
             failed = re.findall(r'^(?:FAILED|ERROR) (\S+)', r.stdout, flags=re.M)
             summary = (r.stdout.strip().splitlines() or [''])[-1]
             results.append((r.returncode == 0, wall))

@@ -3,10 +3,13 @@
 import collections
 import itertools
 import os
+import struct
 import threading
 import time
 
 import rclpy
+from builtin_interfaces.msg import Time
+from rosgraph_msgs.msg import Clock
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rclpy.node import Node
@@ -36,7 +39,14 @@ class Probe:
     at real-time priority.
     """
 
-    def __init__(self, domain_id, topics, name='probe'):
+    def __init__(self, domain_id, topics, name='probe', pace=None):
+        """Listen to ``topics`` ({name: type}); ``pace``: (state topic, progress topic).
+
+        With ``pace``, the probe reports the newest state it holds on the progress topic,
+        as a recorder does, so that a lockstep plant never runs more than its
+        ``max_record_lag`` ahead of it: on a busy machine an endless lockstep loop outran
+        the probe until the plant's writers dropped what the probe had not yet taken.
+        """
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
@@ -48,6 +58,10 @@ class Probe:
         for topic, msg_type in topics.items():
             self.node.create_subscription(msg_type, topic,
                                           lambda m, t=topic: self._keep(t, m), qos, raw=True)
+        self._pace_topic, self._newest_state, self._reported = None, None, None
+        if pace is not None:
+            self._pace_topic = pace[0]
+            self._progress = self.node.create_publisher(Clock, pace[1], 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
@@ -58,10 +72,16 @@ class Probe:
     def _keep(self, topic, msg):
         with self._lock:
             self.messages[topic].append((time.monotonic(), msg))
+        if topic == self._pace_topic:
+            self._newest_state = msg[4:12]          # header.stamp (sec, nanosec), CDR LE
 
     def _spin(self):
         while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=0.02)
+            if self._pace_topic is not None and self._newest_state != self._reported:
+                self._reported = self._newest_state
+                sec, nanosec = struct.unpack('<iI', self._reported)
+                self._progress.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
 
     def count(self, topic):
         """Count the messages received on ``topic`` so far."""
@@ -98,8 +118,24 @@ class Probe:
             v = predicate()
             if v:
                 return v
-            time.sleep(0.02)
+            time.sleep(0.1)
         return predicate()
+
+    def wait_for_count(self, topic, predicate, count, timeout):
+        """Wait until ``count`` messages of ``topic`` satisfy ``predicate(t, msg)``.
+
+        Only the messages new since the last poll are looked at: a predicate over every
+        message so far, polled while thousands arrive, starved this probe's own thread.
+        """
+        seen, hits = 0, 0
+        end = time.monotonic() + timeout
+        while True:
+            messages = self.take(topic)
+            hits += sum(1 for t, m in messages[seen:] if predicate(t, m))
+            seen = len(messages)
+            if hits >= count or time.monotonic() > end:
+                return hits >= count
+            time.sleep(0.1)
 
     def call(self, srv_type, name, request, timeout=10.0, keep=False):
         """Call a service and wait for the response (None on timeout).

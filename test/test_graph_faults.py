@@ -91,7 +91,7 @@ def loop(tmp_path_factory):
     scenario.write_text('name: limited\nduration: 30.0\nplant: paper\n'
                         'plant_overrides: {input_limit: 20.0}\nfaults: []\n')
     with running_graph(tmp, TOPICS, 'afsmc', str(scenario), 'lockstep',
-                       extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
+                       extra={'plant_sim': {'duration': -1.0}}, pace=NS) as (graph, probe):
         # Both topics the checks pair up: each subscription of this probe matches on its own.
         assert probe.wait_for(lambda: min(probe.count(f'{NS}/applied_thrust'),
                                           probe.count(f'{NS}/rotor_command')) > 200, 60), \

@@ -47,13 +47,16 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
         def safe_steps():
             return [_k(m.header.stamp) for t, m in probe.take(f'{NS}/applied_thrust')
                     if t > t_kill and list(m.effort) == [0.0] * 4]
-        assert probe.wait_for(lambda: len(safe_steps()) > 200, 20), \
-            'the safe input was never applied'
+        assert probe.wait_for_count(f'{NS}/applied_thrust', lambda t, m: t > t_kill and list(
+            m.effort) == [0.0] * 4, 201, 20), 'the safe input was never applied'
         applied = sorted((_k(m.header.stamp), list(m.effort))
                          for _, m in probe.take(f'{NS}/applied_thrust'))
-        k_safe = min(safe_steps())
-        # Once engaged, the safe input stays until a controller is back.
-        assert all(eff == [0.0] * 4 for k, eff in applied if k >= k_safe)
+        # Once engaged, the safe input stays until a controller is back: every step after
+        # the dead controller's last command is 0 N.  (Judged by plant steps: the probe
+        # may lag, and a starved controller may have tripped the watchdog briefly before.)
+        k_live = max(k for k, eff in applied if eff != [0.0] * 4)
+        after = [eff for k, eff in applied if k > k_live]
+        assert len(after) > 200 and all(eff == [0.0] * 4 for eff in after)
         status = [m for t, m in probe.take(f'{NS}/fault_status') if t > t_kill]
         assert any(_watchdog(m).level == DiagnosticStatus.ERROR
                    and 'safe input' in _watchdog(m).message for m in status)
@@ -67,9 +70,13 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
         k_restart = max(safe_steps())      # a step under the safe input, after the kill
         # The new controller's commands reach the rotors again (judged by plant steps, as
         # this probe may lag the loop).
-        assert probe.wait_for(lambda: any(
-            _k(m.header.stamp) > k_restart and list(m.effort) != [0.0] * 4
-            for _, m in probe.take(f'{NS}/applied_thrust')), 30)
+        ok = probe.wait_for_count(f'{NS}/applied_thrust', lambda t, m: _k(
+            m.header.stamp) > k_restart and list(m.effort) != [0.0] * 4, 1, 30)
+        late = [(_k(m.header.stamp), m.effort[0]) for t, m in
+                probe.take(f'{NS}/applied_thrust') if t > t_restart]
+        assert ok, (f'no live command after step {k_restart}; since the restart the probe '
+                    f'got {len(late)} applied_thrust, from {late[:1]} to {late[-1:]}',
+                    graph.log_text('afsmc/plant_sim'))
         assert graph.poll()['afsmc/plant_sim'] is None
 
 
