@@ -9,13 +9,14 @@ from ros_probe import fresh_domain, Probe
 
 @contextlib.contextmanager
 def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode='lockstep',
-                  extra=None, start=True, bag_dir=None, pace=None):
+                  extra=None, start=True, bag_dir=None, pace=None, reliable=True):
     """Yield (graph, probe): the probe listens before the graph starts.
 
-    ``pace``: a namespace whose lockstep plant the probe paces (see :class:`Probe`).
+    ``pace``: a namespace whose lockstep plant the probe paces; ``reliable``: the probe's
+    reliability (see :class:`Probe`).
     """
     domain = fresh_domain()
-    probe = Probe(domain, topics,
+    probe = Probe(domain, topics, reliable=reliable,
                   pace=None if pace is None else (f'{pace}/state', f'{pace}/record_progress'))
     extra = dict(extra or {})
     # 2 s after matching (the default is 0.5 s): the probe must have matched before step 0.

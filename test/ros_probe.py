@@ -39,8 +39,13 @@ class Probe:
     at real-time priority.
     """
 
-    def __init__(self, domain_id, topics, name='probe', pace=None):
+    def __init__(self, domain_id, topics, name='probe', pace=None, reliable=True):
         """Listen to ``topics`` ({name: type}); ``pace``: (state topic, progress topic).
+
+        ``reliable=False`` makes the probe a best-effort observer, as a dashboard is: one
+        that falls behind a realtime loop skips samples instead of waiting for the
+        reliable protocol to repair them (a lagging reliable reader slowed to a few tens
+        of messages per second on a busy machine).
 
         With ``pace``, the probe reports the newest state it holds on the progress topic,
         as a recorder does, so that a lockstep plant never runs more than its
@@ -54,7 +59,8 @@ class Probe:
         self.types = dict(topics)
         self._clients = {}
         self._decoded = collections.defaultdict(list)    # by topic, for take(): its caller only
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
         for topic, msg_type in topics.items():
             self.node.create_subscription(msg_type, topic,
                                           lambda m, t=topic: self._keep(t, m), qos, raw=True)

@@ -32,7 +32,8 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
     """The watchdog engages and releases (how soon is a figure of bench_faults.py)."""
     topics = {f'{NS}/applied_thrust': JointState, f'{NS}/fault_status': DiagnosticArray,
               f'{NS}/state': JointState}
-    with running_graph(tmp_path, topics, 'afsmc', 'normal', 'realtime',
+    # A best-effort probe: the checks are by plant step and need no sample but the newest.
+    with running_graph(tmp_path, topics, 'afsmc', 'normal', 'realtime', reliable=False,
                        extra={'plant_sim': {'duration': -1.0}}) as (graph, probe):
         assert probe.wait_for(lambda: probe.count(f'{NS}/state') > 500, 60)
         origin = probe.time_origin(f'{NS}/fault_status')
