@@ -207,10 +207,10 @@ def foxglove(paths):
 
 def assert_foxglove_reads_all(bags):
     """Foxglove's decoders read every message of every topic of each bag, as ours count."""
+    from hover_afsmc.recording.bag import bag_topics
     decoded = foxglove(bags)
     assert len(decoded) == len(bags)
     for bag in bags:
-        from hover_afsmc.recording.bag import bag_topics
         ours = {t: n for t, (_, n) in bag_topics(bag).items()}
         theirs = next(v for k, v in decoded.items() if k.startswith(str(bag)))
         assert theirs == ours, (bag, theirs, ours)

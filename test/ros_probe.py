@@ -3,7 +3,6 @@
 import collections
 import itertools
 import os
-import struct
 import threading
 import time
 
@@ -15,6 +14,9 @@ from rclpy.serialization import deserialize_message
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from hover_afsmc.nodes.cdr import read_clock
+from hover_afsmc.nodes.qos import SLOW_QOS
 
 _DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
 
@@ -67,7 +69,7 @@ class Probe:
         self._pace_topic, self._newest_state, self._reported = None, None, None
         if pace is not None:
             self._pace_topic = pace[0]
-            self._progress = self.node.create_publisher(Clock, pace[1], 10)
+            self._progress = self.node.create_publisher(Clock, pace[1], SLOW_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
@@ -79,14 +81,14 @@ class Probe:
         with self._lock:
             self.messages[topic].append((time.monotonic(), msg))
         if topic == self._pace_topic:
-            self._newest_state = msg[4:12]          # header.stamp (sec, nanosec), CDR LE
+            self._newest_state = read_clock(msg)    # header.stamp, ns
 
     def _spin(self):
         while not self._stop and self.context.ok():
             self.executor.spin_once(timeout_sec=0.02)
             if self._pace_topic is not None and self._newest_state != self._reported:
                 self._reported = self._newest_state
-                sec, nanosec = struct.unpack('<iI', self._reported)
+                sec, nanosec = divmod(self._reported, 1_000_000_000)
                 self._progress.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
 
     def count(self, topic):

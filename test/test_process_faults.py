@@ -45,11 +45,14 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
         graph.procs[key].wait()
         t_kill = time.monotonic()
 
+        def safe(t, m):
+            return t > t_kill and list(m.effort) == [0.0] * 4
+
         def safe_steps():
             return [_k(m.header.stamp) for t, m in probe.take(f'{NS}/applied_thrust')
-                    if t > t_kill and list(m.effort) == [0.0] * 4]
-        assert probe.wait_for_count(f'{NS}/applied_thrust', lambda t, m: t > t_kill and list(
-            m.effort) == [0.0] * 4, 201, 20), 'the safe input was never applied'
+                    if safe(t, m)]
+        assert probe.wait_for_count(f'{NS}/applied_thrust', safe, 201, 20), \
+            'the safe input was never applied'
         applied = sorted((_k(m.header.stamp), list(m.effort))
                          for _, m in probe.take(f'{NS}/applied_thrust'))
         # Once engaged, the safe input stays until a controller is back: every step after
@@ -69,15 +72,17 @@ def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_pa
             t > t_restart and _watchdog(m).level == DiagnosticStatus.OK
             for t, m in probe.take(f'{NS}/fault_status')), 30)
         k_restart = max(safe_steps())      # a step under the safe input, after the kill
+
+        def since_restart():
+            late = [(_k(m.header.stamp), m.effort[0]) for t, m in
+                    probe.take(f'{NS}/applied_thrust') if t > t_restart]
+            return f'{len(late)} applied_thrust, from {late[:1]} to {late[-1:]}'
         # The new controller's commands reach the rotors again (judged by plant steps, as
         # this probe may lag the loop).
-        ok = probe.wait_for_count(f'{NS}/applied_thrust', lambda t, m: _k(
-            m.header.stamp) > k_restart and list(m.effort) != [0.0] * 4, 1, 30)
-        late = [(_k(m.header.stamp), m.effort[0]) for t, m in
-                probe.take(f'{NS}/applied_thrust') if t > t_restart]
-        assert ok, (f'no live command after step {k_restart}; since the restart the probe '
-                    f'got {len(late)} applied_thrust, from {late[:1]} to {late[-1:]}',
-                    graph.log_text('afsmc/plant_sim'))
+        assert probe.wait_for_count(f'{NS}/applied_thrust', lambda t, m: _k(
+            m.header.stamp) > k_restart and list(m.effort) != [0.0] * 4, 1, 30), \
+            (f'no live command after step {k_restart}; since the restart the probe got '
+             f'{since_restart()}', graph.log_text('afsmc/plant_sim'))
         assert graph.poll()['afsmc/plant_sim'] is None
 
 

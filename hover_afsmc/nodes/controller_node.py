@@ -30,7 +30,7 @@ from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_par
 from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
 from hover_afsmc.nodes.parameters import validating_callback
 from hover_afsmc.nodes.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
-from hover_afsmc.nodes.runtime import run_node
+from hover_afsmc.nodes.runtime import executor_for_mode, run_node
 from hover_afsmc.nodes.scheduling import priority_for, priority_param
 
 #: The parameters every controller node has besides its design (the dataclass fields).
@@ -73,7 +73,7 @@ class ControllerNode(Node):
         self.plant_params = sc.plant if scenario else PLANT_PRESETS[self.plant_set]
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
-        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
+        self.executor_kind = executor_for_mode(self.mode)
         self.dt = p['dt']
         self.dt_ns = int(round(self.dt * 1e9))
         self._restart_gap = max(int(round(1.0 / self.dt)), 2)

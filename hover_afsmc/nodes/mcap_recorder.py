@@ -104,8 +104,7 @@ class McapRecorder(Node):
                 context[name[4:]] = p[name]
         self.realtime_priority = priority_for(p['realtime_priority'], p['timing_mode'])
         self.wake_period = p['batch_period']
-        self.executor_kind = 'loop'           # the only one that gives the message info
-        self.needs_info = True
+        self.needs_info = True                # the loop executor: it gives the message info
         ns = p['namespace'] or self.get_namespace()
         self.prefix = '/' + ns.strip('/') + '/' if ns.strip('/') else '/'
         self.wanted = {}

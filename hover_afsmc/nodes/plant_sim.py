@@ -43,11 +43,11 @@ from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import state_out_of_bounds
 from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES, TIMING_MODES
 from hover_afsmc.nodes import diagnostics
-from hover_afsmc.nodes.cdr import ClockWriter, JointStateWriter
+from hover_afsmc.nodes.cdr import ClockWriter, JointStateWriter, try_read_joint_state
 from hover_afsmc.nodes.parameters import declare_params, NodeParam, parameter_to_python
 from hover_afsmc.nodes.parameters import StartupError, validating_callback
 from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
-from hover_afsmc.nodes.runtime import NodeExit, run_node, RUNTIME
+from hover_afsmc.nodes.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
 from hover_afsmc.nodes.scheduling import priority_for, priority_param
 
 #: The plant's ROS parameters.  The scenario (if any) sets plant, dt, duration and faults.
@@ -134,7 +134,7 @@ class PlantSim(Node):
         self.params = p
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
-        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
+        self.executor_kind = executor_for_mode(self.mode)
         self.dt = p['dt']
         self.dt_ns = int(round(self.dt * 1e9))
         self.steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else 0
@@ -288,7 +288,6 @@ class PlantSim(Node):
 
     def read_command(self, data: bytes) -> Optional[tuple]:
         """Decode a rotor_command; None (counted) if malformed or not finite."""
-        from hover_afsmc.nodes.cdr import try_read_joint_state
         msg = try_read_joint_state(data)
         if msg is None or msg[3].size != 4 or not math.isfinite(sum(msg[3].tolist())):
             self.malformed += 1
@@ -358,15 +357,18 @@ class PlantSim(Node):
         if self._stopping:
             return
         self._stopping = True
-        for pub in (self.pub_state, self.pub_applied, self.pub_clock, self.pub_status):
-            pub.wait_for_all_acked(Duration(seconds=5.0))
+        self._wait_for_readers(5.0)
         RUNTIME.stop(code)
+
+    def _wait_for_readers(self, timeout):
+        """Wait until every reader acknowledged this plant's samples (``timeout`` s each)."""
+        for pub in (self.pub_state, self.pub_applied, self.pub_clock, self.pub_status):
+            pub.wait_for_all_acked(Duration(seconds=timeout))
 
     def on_shutdown(self):
         """Let every reader have the last samples (after a signal); count bad commands."""
         if not self._stopping:
-            for pub in (self.pub_state, self.pub_applied, self.pub_clock, self.pub_status):
-                pub.wait_for_all_acked(Duration(seconds=1.0))
+            self._wait_for_readers(1.0)
         if self.malformed:
             sys.stderr.write(f'[{self.get_name()}] dropped {self.malformed} malformed or '
                              'non-finite rotor_command message(s)\n')

@@ -27,7 +27,7 @@ from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_par
 from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
 from hover_afsmc.nodes.parameters import validating_callback
 from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
-from hover_afsmc.nodes.runtime import run_node
+from hover_afsmc.nodes.runtime import executor_for_mode, run_node
 from hover_afsmc.nodes.scheduling import priority_for, priority_param
 
 COMMON_PARAMS = (
@@ -82,7 +82,7 @@ class ReferenceGenerator(Node):
             0.002 if lockstep else 0.0)
         self._last_tick = None
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
-        self.executor_kind = 'events' if self.mode == 'realtime' else 'loop'
+        self.executor_kind = executor_for_mode(self.mode)
         self._next_k = 0
         self.origin_ns = 0 if self.mode == 'lockstep' else None
         self.add_on_set_parameters_callback(

@@ -64,6 +64,11 @@ class Runtime:
 RUNTIME = Runtime()
 
 
+def executor_for_mode(mode: str) -> str:
+    """Return the executor a loop node asks for in timing ``mode`` (see EXECUTORS)."""
+    return 'events' if mode == 'realtime' else 'loop'
+
+
 def make_executor(kind: Optional[str] = None, min_period: float = 0.0):
     """Return the executor ``kind`` (default ``loop``).
 
@@ -197,8 +202,7 @@ def _kind(nodes) -> str:
     The loop executor where one needs the message info (a recorder), else
     ``$HOVER_EXECUTOR``, else what the nodes ask for (``executor_kind``).
     """
-    if any(getattr(n, 'executor_kind', None) == 'loop' and getattr(n, 'needs_info', False)
-           for n in nodes):
+    if any(getattr(n, 'needs_info', False) for n in nodes):
         return 'loop'
     kinds = {getattr(n, 'executor_kind', None) for n in nodes} - {None}
     return os.environ.get('HOVER_EXECUTOR') or (kinds.pop() if len(kinds) == 1 else 'loop')
