@@ -16,11 +16,9 @@ import sys
 import tempfile
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
-
-from clients import build_workspace, ctrl_c, ros2_path, Shell, wait_for_text  # noqa: E402
-from ros_probe import fresh_domain  # noqa: E402
+from hover_afsmc.testing.workspace import build_workspace, ctrl_c, ros2_path, Shell
+from hover_afsmc.testing.workspace import wait_for_text
+from hover_afsmc.testing.probe import fresh_domain
 
 COMMANDS = ('ros2 topic list', 'ros2 param get /afsmc/plant_sim dt')
 

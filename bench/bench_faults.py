@@ -24,19 +24,16 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from hover_afsmc.analysis.bags import messages  # noqa: E402
-from hover_afsmc.graph.plan import plan_graph  # noqa: E402
-from hover_afsmc.graph.processes import Graph, ros_env  # noqa: E402
-from hover_afsmc.recording.bag import recover  # noqa: E402
-from load import with_load  # noqa: E402
-from ros_probe import fresh_domain, plant_step, Probe  # noqa: E402
+from hover_afsmc.analysis.bags import messages
+from hover_afsmc.graph.plan import plan_graph
+from hover_afsmc.graph.processes import Graph, ros_env
+from hover_afsmc.recording.bag import recover
+from load import with_load
+from hover_afsmc.testing.probe import fresh_domain, plant_step, Probe
 
 NS = '/afsmc'
 

@@ -25,7 +25,7 @@ def _executor(kind, context=None):
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
-    from hover_afsmc.nodes.executor import LoopExecutor
+    from hover_afsmc.ros.executor import LoopExecutor
     return LoopExecutor(context)
 
 

@@ -4,7 +4,7 @@ import contextlib
 
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
-from ros_probe import fresh_domain, Probe
+from hover_afsmc.testing.probe import fresh_domain, Probe
 
 
 @contextlib.contextmanager

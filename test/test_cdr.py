@@ -7,8 +7,8 @@ from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from hover_afsmc.nodes.cdr import CdrError, ClockWriter, JointStateWriter
-from hover_afsmc.nodes.cdr import read_clock, read_joint_state, step_of_ns
+from hover_afsmc.recording.cdr import CdrError, ClockWriter, JointStateWriter
+from hover_afsmc.recording.cdr import read_clock, read_joint_state, step_of_ns
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 NAMES = {3: ['roll', 'pitch', 'yaw'], 4: ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b'],
@@ -107,7 +107,7 @@ def _clock(ns):
 
 
 def test_the_layout_fast_path_reads_what_the_general_decoder_reads():
-    from hover_afsmc.nodes import cdr
+    from hover_afsmc.recording import cdr
     rng = np.random.default_rng(7)
     writers = [cdr.JointStateWriter(['roll', 'pitch', 'yaw']),
                cdr.JointStateWriter(['a', 'bb', 'ccc', 'dddd'], with_position=False),

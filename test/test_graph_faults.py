@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from graph_helpers import running_graph
-from ros_probe import parameters, plant_step
+from hover_afsmc.testing.probe import parameters, plant_step
 
 pytestmark = pytest.mark.graph
 

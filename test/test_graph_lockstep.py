@@ -15,7 +15,7 @@ from hover_afsmc.core.simulator import simulate
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import read_raw
-from ros_probe import fresh_domain
+from hover_afsmc.testing.probe import fresh_domain
 
 
 pytestmark = pytest.mark.graph

@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
 from graph_helpers import running_graph
-from ros_probe import plant_step
+from hover_afsmc.testing.probe import plant_step
 
 pytestmark = pytest.mark.graph
 

@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 from graph_helpers import running_graph
 from hover_afsmc.graph.plan import NodeSpec
 from hover_afsmc.graph.processes import ros_env
-from ros_probe import fresh_domain, parameters
+from hover_afsmc.testing.probe import fresh_domain, parameters
 
 pytestmark = pytest.mark.graph
 

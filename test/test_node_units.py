@@ -7,9 +7,9 @@ import pytest
 
 from hover_afsmc.core.faults import FaultModel, parse_fault
 from hover_afsmc.core.params import AfsmcParams, Range, ReferenceParams
-from hover_afsmc.nodes import diagnostics
-from hover_afsmc.nodes.loop_stats import LoopSamples, sorted_percentiles
-from hover_afsmc.nodes.parameters import dataclass_params, NodeParam
+from hover_afsmc.ros import diagnostics
+from hover_afsmc.ros.loop_stats import LoopSamples, sorted_percentiles
+from hover_afsmc.ros.parameters import dataclass_params, NodeParam
 from hover_afsmc.nodes.plant_realtime import RealtimeDriver
 
 
@@ -164,7 +164,7 @@ def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
 
 
 def test_the_package_dds_profile_is_used_only_where_the_user_names_none():
-    from hover_afsmc.nodes.runtime import use_package_dds_profile
+    from hover_afsmc.ros.runtime import use_package_dds_profile
     env = {}
     path = use_package_dds_profile(env)
     assert path and path.endswith('fastdds.xml') and env['FASTRTPS_DEFAULT_PROFILES_FILE'] == path

@@ -69,7 +69,7 @@ def _imports(paths):
 
 
 def _third_party(mods, packages):
-    local = {'hover_afsmc', 'clients', 'ros_probe', 'graph_helpers', 'graph_bench', 'load'}
+    local = {'hover_afsmc', 'clients', 'graph_helpers', 'graph_bench', 'load'}
     stdlib = set(sys.stdlib_module_names)
     return {m for m in mods if m not in local and m not in stdlib}
 

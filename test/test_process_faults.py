@@ -16,7 +16,7 @@ from graph_helpers import running_graph
 from hover_afsmc.analysis.bags import messages
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_info, BagError, check_mcap, read_raw, recover
-from ros_probe import fresh_domain, plant_step, Probe
+from hover_afsmc.testing.probe import fresh_domain, plant_step, Probe
 
 NS = '/afsmc'
 
@@ -198,7 +198,7 @@ def test_run_experiment_interrupted_stops_every_child_and_finishes_bags(tmp_path
 
 def test_recorder_counts_the_states_it_never_received(tmp_path):
     from hover_afsmc.graph.plan import NodeSpec
-    from hover_afsmc.nodes.cdr import JointStateWriter
+    from hover_afsmc.recording.cdr import JointStateWriter
     from hover_afsmc.recording.bag import bag_topics
     domain = fresh_domain()
     bag = tmp_path / 'bag'

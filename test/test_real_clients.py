@@ -18,7 +18,7 @@ from clients import assert_foxglove_reads_all as _assert_foxglove_reads_all
 from clients import build_workspace, ctrl_c, group_alive, kill_group
 from clients import readme_commands, require_ros2, Shell, wait_for_text
 from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
-from ros_probe import fresh_domain
+from hover_afsmc.testing.probe import fresh_domain
 
 pytestmark = pytest.mark.clients
 
@@ -154,7 +154,7 @@ def _expected_parameters():
     from hover_afsmc.core.controllers import CONTROLLERS
     from hover_afsmc.nodes.controller_node import COMMON_PARAMS as CONTROLLER
     from hover_afsmc.nodes.mcap_recorder import RECORDER_PARAMS
-    from hover_afsmc.nodes.parameters import dataclass_params
+    from hover_afsmc.ros.parameters import dataclass_params
     from hover_afsmc.nodes.plant_sim import PLANT_PARAMS
     from hover_afsmc.nodes.reference_generator import COMMON_PARAMS as REFERENCE
     from hover_afsmc.core.params import ReferenceParams

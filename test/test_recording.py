@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
-from ros_probe import fresh_domain
+from hover_afsmc.testing.probe import fresh_domain
 
 pytestmark = pytest.mark.graph
 
@@ -110,7 +110,7 @@ def test_recorded_lockstep_run_equals_the_offline_simulator(bags, controller):
 def test_replay_republishes_every_message_in_order(bags):
     from sensor_msgs.msg import JointState
     from hover_afsmc.recording.bag import read_raw
-    from ros_probe import Probe
+    from hover_afsmc.testing.probe import Probe
     recorded = [t for _, _, t, _ in read_raw(bags['afsmc'], ['/afsmc/state'])]
     start = recorded[0] + int((DURATION - 1.0) * 1e9)
     expect = [t for t in recorded if t >= start]

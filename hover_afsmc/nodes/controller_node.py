@@ -25,13 +25,13 @@ from hover_afsmc.core.params import PLANT_PRESETS, Range
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.interfaces import ROTOR_NAMES, TIMING_MODES
-from hover_afsmc.nodes.cdr import JointStateWriter, step_of_ns, try_read_joint_state
-from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_params
-from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
-from hover_afsmc.nodes.parameters import validating_callback
-from hover_afsmc.nodes.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
-from hover_afsmc.nodes.runtime import executor_for_mode, run_node
-from hover_afsmc.nodes.scheduling import priority_for, priority_param
+from hover_afsmc.recording.cdr import JointStateWriter, step_of_ns, try_read_joint_state
+from hover_afsmc.ros.parameters import build_dataclass, current, dataclass_params
+from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.ros.parameters import validating_callback
+from hover_afsmc.ros.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
+from hover_afsmc.ros.runtime import executor_for_mode, run_node
+from hover_afsmc.ros.scheduling import priority_for, priority_param
 
 #: The parameters every controller node has besides its design (the dataclass fields).
 COMMON_PARAMS = (
@@ -86,7 +86,7 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._rebuild)
 
         self.pub = self.create_publisher(JointState, 'rotor_command', PUB_QOS)
-        # Hot path: raw subscriptions and a preallocated CDR buffer (see nodes/cdr.py).
+        # Hot path: raw subscriptions and a preallocated CDR buffer (see recording/cdr.py).
         self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS, raw=True)
         self.create_subscription(JointState, 'reference', self._on_reference, BATCH_QOS,
                                  raw=True)

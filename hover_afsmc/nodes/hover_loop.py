@@ -13,7 +13,7 @@ import sys
 
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.nodes.runtime import run_nodes
+from hover_afsmc.ros.runtime import run_nodes
 
 
 def main(argv=None):

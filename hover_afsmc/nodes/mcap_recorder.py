@@ -27,11 +27,11 @@ from rosgraph_msgs.msg import Clock
 from hover_afsmc import __version__
 from hover_afsmc.core.params import Range
 from hover_afsmc.interfaces import LOOP_TOPIC_TYPES, TIMING_MODES
-from hover_afsmc.nodes.cdr import CdrError, read_clock
-from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
-from hover_afsmc.nodes.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
-from hover_afsmc.nodes.runtime import run_node, RUNTIME
-from hover_afsmc.nodes.scheduling import priority_for, priority_param
+from hover_afsmc.recording.cdr import CdrError, read_clock
+from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.ros.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
+from hover_afsmc.ros.runtime import run_node, RUNTIME
+from hover_afsmc.ros.scheduling import priority_for, priority_param
 from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml, source_revision
 from hover_afsmc.recording.msgdefs import message_class
 

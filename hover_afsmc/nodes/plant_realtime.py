@@ -14,9 +14,9 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 
-from hover_afsmc.nodes import diagnostics
-from hover_afsmc.nodes.loop_stats import LoopSamples
-from hover_afsmc.nodes.qos import SLOW_QOS
+from hover_afsmc.ros import diagnostics
+from hover_afsmc.ros.loop_stats import LoopSamples
+from hover_afsmc.ros.qos import SLOW_QOS
 
 #: The documented safe input of the command watchdog (N per rotor).
 SAFE_INPUT = np.zeros(4)

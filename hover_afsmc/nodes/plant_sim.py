@@ -9,7 +9,7 @@ Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` (realt
 effort = the body torques (N m) of the forces applied over the step that led to it.
 ``applied_thrust`` ([rotor_r, rotor_f, rotor_l, rotor_b]): effort = forces applied over
 the step (N) after the fault model, velocity = the matching signed rotor speeds (rad/s).
-Both are published as bytes from :mod:`hover_afsmc.nodes.cdr`.
+Both are published as bytes from :mod:`hover_afsmc.recording.cdr`.
 
 Stamps: step k is stamped ``origin + k dt``.  In lockstep the origin is 0, so stamps are
 plant time (and ``/clock`` carries it).  In realtime the origin is the ROS time of the
@@ -42,13 +42,13 @@ from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import state_out_of_bounds
 from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES, TIMING_MODES
-from hover_afsmc.nodes import diagnostics
-from hover_afsmc.nodes.cdr import ClockWriter, JointStateWriter, try_read_joint_state
-from hover_afsmc.nodes.parameters import declare_params, NodeParam, parameter_to_python
-from hover_afsmc.nodes.parameters import StartupError, validating_callback
-from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
-from hover_afsmc.nodes.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
-from hover_afsmc.nodes.scheduling import priority_for, priority_param
+from hover_afsmc.ros import diagnostics
+from hover_afsmc.recording.cdr import ClockWriter, JointStateWriter, try_read_joint_state
+from hover_afsmc.ros.parameters import declare_params, NodeParam, parameter_to_python
+from hover_afsmc.ros.parameters import StartupError, validating_callback
+from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
+from hover_afsmc.ros.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
+from hover_afsmc.ros.scheduling import priority_for, priority_param
 
 #: The plant's ROS parameters.  The scenario (if any) sets plant, dt, duration and faults.
 PLANT_PARAMS = (
@@ -167,7 +167,7 @@ class PlantSim(Node):
         self.create_service(Trigger, '~/clear_faults', self._on_clear)
         self.add_on_set_parameters_callback(validating_callback(self, PLANT_PARAMS))
         self.add_post_set_parameters_callback(self._apply_runtime)
-        # Hot path: preallocated CDR buffers, published as bytes (see nodes/cdr.py).
+        # Hot path: preallocated CDR buffers, published as bytes (see recording/cdr.py).
         self._state_cdr = JointStateWriter(AXIS_NAMES)
         self._applied_cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._clock_cdr = ClockWriter()

@@ -21,14 +21,14 @@ from hover_afsmc.core.params import Range, ReferenceParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.interfaces import AXIS_NAMES, TIMING_MODES
-from hover_afsmc.nodes.cdr import CdrError, JointStateWriter, read_clock
-from hover_afsmc.nodes.diagnostics import time_origin
-from hover_afsmc.nodes.parameters import build_dataclass, current, dataclass_params
-from hover_afsmc.nodes.parameters import declare_params, NodeParam, StartupError
-from hover_afsmc.nodes.parameters import validating_callback
-from hover_afsmc.nodes.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
-from hover_afsmc.nodes.runtime import executor_for_mode, run_node
-from hover_afsmc.nodes.scheduling import priority_for, priority_param
+from hover_afsmc.recording.cdr import CdrError, JointStateWriter, read_clock
+from hover_afsmc.ros.diagnostics import time_origin
+from hover_afsmc.ros.parameters import build_dataclass, current, dataclass_params
+from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.ros.parameters import validating_callback
+from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
+from hover_afsmc.ros.runtime import executor_for_mode, run_node
+from hover_afsmc.ros.scheduling import priority_for, priority_param
 
 COMMON_PARAMS = (
     NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets dt and '

@@ -49,7 +49,7 @@ def qos_yaml(profiles: Optional[Iterable[Mapping[str, Any]]] = None) -> str:
     """Return the ``offered_qos_profiles`` YAML text rosbag2 stores per channel.
 
     ``profiles`` is a list of mappings (one per publisher, see
-    :func:`hover_afsmc.nodes.qos.rosbag2_profile`); by default the one profile of this
+    :func:`hover_afsmc.ros.qos.rosbag2_profile`); by default the one profile of this
     package's loop publishers (reliable, volatile, keep last 1000).
     """
     if profiles is None:

@@ -20,8 +20,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from hover_afsmc.core.config import ConfigError, config_dir
-from hover_afsmc.nodes.parameters import StartupError
-from hover_afsmc.nodes.scheduling import apply_priority
+from hover_afsmc.ros.parameters import StartupError
+from hover_afsmc.ros.scheduling import apply_priority
 
 
 class NodeExit(enum.IntEnum):
@@ -80,7 +80,7 @@ def make_executor(kind: Optional[str] = None, min_period: float = 0.0):
     if kind == 'single':
         return SingleThreadedExecutor()
     if kind == 'loop':
-        from hover_afsmc.nodes.executor import LoopExecutor
+        from hover_afsmc.ros.executor import LoopExecutor
         return LoopExecutor(min_period=min_period)
     from rclpy.experimental import EventsExecutor
     return EventsExecutor()

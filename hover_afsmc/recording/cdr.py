@@ -15,8 +15,16 @@ NumPy.
 """
 
 import struct
+from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
+import numpy.typing as npt
+
+#: Message bytes as rclpy hands them over (bytes) or as a buffer holds them.
+BytesLike = Union[bytes, bytearray, memoryview]
+#: A decoded JointState: stamp (ns), position, velocity, effort (float64 arrays).
+JointStateTuple = Tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64],
+                        npt.NDArray[np.float64]]
 
 #: Plain CDR, little-endian: the encapsulation header this module writes.
 CDR_LE = b'\x00\x01\x00\x00'
@@ -27,18 +35,18 @@ class CdrError(ValueError):
     """Bytes that are not the expected message (truncated, wrong encapsulation)."""
 
 
-def _byte_order(data, what):
+def _byte_order(data: BytesLike, what: str) -> str:
     """Struct byte order of plain-CDR ``data``; CdrError if it is not (or too short)."""
     if len(data) < 12 or data[0] != 0 or data[1] not in _ENDIAN:
         raise CdrError(f'not a plain-CDR {what} (bad encapsulation header or too short)')
     return _ENDIAN[data[1]]
 
 
-def _align(off, n):
+def _align(off: int, n: int) -> int:
     return (off + n - 1) // n * n
 
 
-def _string(text):
+def _string(text: str) -> bytes:
     raw = text.encode('utf-8') + b'\x00'
     return struct.pack('<I', len(raw)) + raw
 
@@ -59,7 +67,8 @@ class JointStateWriter:
         False: ``position`` is empty (rotor topics carry velocity and effort only).
     """
 
-    def __init__(self, names, frame_id='', with_position=True):
+    def __init__(self, names: Sequence[str], frame_id: str = '',
+                 with_position: bool = True) -> None:
         self.n = n = len(names)
         body = bytearray(struct.pack('<iI', 0, 0) + _string(frame_id))
         body += b'\x00' * (_align(len(body), 4) - len(body))
@@ -67,7 +76,7 @@ class JointStateWriter:
         for name in names:
             body += b'\x00' * (_align(len(body), 4) - len(body))
             body += _string(name)
-        self._layout = []                        # (offset, count) of each array
+        self._layout: list = []                  # (offset, count) of each array
         for i in range(3):                       # position, velocity, effort
             count = n if i or with_position else 0
             body += b'\x00' * (_align(len(body), 4) - len(body))
@@ -81,7 +90,8 @@ class JointStateWriter:
                         for o, c in self._layout]
         self._stamp = struct.Struct('<iI')
 
-    def serialize(self, stamp_ns, position, velocity, effort):
+    def serialize(self, stamp_ns: int, position: Optional[npt.ArrayLike],
+                  velocity: npt.ArrayLike, effort: npt.ArrayLike) -> bytes:
         """Return the message bytes.
 
         Parameters
@@ -108,11 +118,11 @@ class JointStateWriter:
 #: Layouts seen, by message length: the bytes between the stamp and the first array (the
 #: frame id, the names, the first count) and the (offset, count) of each array.  The loop's
 #: messages keep one layout, so after the first one a message is checked and sliced.
-_LAYOUTS = {}
+_LAYOUTS: Dict[int, Tuple[int, bytes, Tuple[Tuple[int, bytes, int, int], ...]]] = {}
 _STAMP = struct.Struct('<iI')
 
 
-def read_joint_state(data):
+def read_joint_state(data: BytesLike) -> JointStateTuple:
     """Decode sensor_msgs/JointState bytes: the stamp and the three arrays.
 
     Accepts either byte order, any frame_id and names, and trailing padding (Fast CDR
@@ -153,7 +163,7 @@ def read_joint_state(data):
     return out
 
 
-def _remember_layout(data):
+def _remember_layout(data: BytesLike) -> None:
     """Note where the arrays of this (little-endian) message lie, for the next one."""
     size = len(data)
     off = 4 + 8
@@ -179,7 +189,7 @@ def _remember_layout(data):
         _LAYOUTS[size] = (header_end, bytes(data[12:header_end]), tuple(arrays))
 
 
-def _read_joint_state(data):
+def _read_joint_state(data: BytesLike) -> JointStateTuple:
     """Decode any JointState (either byte order, any layout): the slow path of the reader."""
     end = _byte_order(data, 'message')
     mv = memoryview(data)[4:]
@@ -217,7 +227,7 @@ def _read_joint_state(data):
     return sec * 1_000_000_000 + nanosec, arrays[0], arrays[1], arrays[2]
 
 
-def try_read_joint_state(data):
+def try_read_joint_state(data: BytesLike) -> Optional[JointStateTuple]:
     """:func:`read_joint_state`, or None for bytes it refuses (a node counts and drops them)."""
     try:
         return read_joint_state(data)
@@ -228,17 +238,17 @@ def try_read_joint_state(data):
 class ClockWriter:
     """Serialize rosgraph_msgs/Clock into a preallocated buffer."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._buf = bytearray(CDR_LE + b'\x00' * 8)
         self._stamp = struct.Struct('<iI')
 
-    def serialize(self, stamp_ns):
+    def serialize(self, stamp_ns: int) -> bytes:
         """Return the bytes of a Clock at ``stamp_ns`` (int ns >= 0)."""
         self._stamp.pack_into(self._buf, 4, *divmod(int(stamp_ns), 1_000_000_000))
         return bytes(self._buf)
 
 
-def read_clock(data):
+def read_clock(data: BytesLike) -> int:
     """Decode rosgraph_msgs/Clock (or any message that starts with a Time) to ns.
 
     Raises
@@ -250,6 +260,6 @@ def read_clock(data):
     return sec * 1_000_000_000 + nanosec
 
 
-def step_of_ns(stamp_ns, dt_ns):
+def step_of_ns(stamp_ns: int, dt_ns: int) -> int:
     """Step k of a stamp in ns for a period of dt_ns ns (rounded to the nearest step)."""
     return (stamp_ns + dt_ns // 2) // dt_ns

@@ -15,8 +15,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from hover_afsmc.nodes.cdr import read_clock
-from hover_afsmc.nodes.qos import SLOW_QOS
+from hover_afsmc.recording.cdr import read_clock
+from hover_afsmc.ros.qos import SLOW_QOS
 
 _DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
 
@@ -107,7 +107,7 @@ class Probe:
 
     def time_origin(self, topic, timeout=10.0):
         """Return the plant's time origin (ns) from the latest fault_status message."""
-        from hover_afsmc.nodes.diagnostics import time_origin
+        from hover_afsmc.ros.diagnostics import time_origin
 
         def origin():
             for _, msg in reversed(self.take(topic)):

@@ -3,7 +3,7 @@
 import os
 
 from hover_afsmc.core.params import Range
-from hover_afsmc.nodes.parameters import NodeParam
+from hover_afsmc.ros.parameters import NodeParam
 
 #: The ROS parameter every loop node declares for its scheduling in realtime mode.
 PRIORITY_PARAMETER = 'realtime_priority'
