@@ -1,9 +1,13 @@
-# ROS 2 parameters of every hover_afsmc node, and the defaults of the offline simulator.
-# Pass it to a node with: --ros-args --params-file config/hover.yaml
-# Units and equation numbers: hover_afsmc/core/params.py.  Interpretations: docs/paper.md.
+# ROS 2 parameters of every hover_afsmc node, and the defaults of the offline simulator:
+# the lowest layer of every run's configuration.  A parameter file of yours goes over it,
+# a scenario over that, -p overrides over everything (hover_params resolves them into one
+# file for every node; docs/configuration.md).
+# Units, ranges and equation numbers: ros2 param describe, or hover_afsmc/core/params.py.
+# Interpretations: docs/paper.md.
 /**/plant_sim:
   ros__parameters:
-    plant: paper              # parameter set: paper ((43) as printed) or quanser
+    plant: paper              # parameter set: paper ((43) as printed) or quanser; every
+                              # constant (J_phi, ..., K_faz) not given takes its value
     input_limit: 0.0          # N, per-rotor force limit, our reading of (13); 0 = none
     input_limit_mode: symmetric   # |F| <= limit, or one_sided: 0 <= F <= limit
     signed_drag: false        # friction -K w|w| instead of the printed -K w^2
@@ -13,14 +17,16 @@
     watchdog_timeout: 0.05    # s without a command before the safe input (realtime)
     status_period: 1.0        # s between steady fault_status messages
     duration: 0.0             # s of plant time, then exit 0; 0 = run until stopped
+    faults: ['']              # scheduled at start: "{actuator: 2, mode: lock_in_place, at: 10.0}"
     start_delay: 0.5          # s after the subscribers match, before the first step
     wait_for_subscribers: 1   # matched state subscribers to wait for (controller, recorder)
     realtime_clock: false     # realtime: also publish /clock (one more message per step)
     realtime_priority: 80     # realtime: SCHED_FIFO priority of the process; 0 = normal
 
+# A controller's model of the plant (plant, J_phi, ..., input_limit: what it designs and
+# allocates with) is the plant's own unless its section gives other values.
 /**/afsmc_controller:
   ros__parameters:
-    plant: paper              # the allocation L of (12) needs C_D/K_p of this set
     dt: 0.001                 # s, control period
     k: [10.0, 10.0, 10.0]     # sliding-surface gain of (23), (46)
     gamma: 1.0                # (27)-(32), (46)
@@ -39,7 +45,6 @@
 
 /**/lqr_controller:
   ros__parameters:
-    plant: paper
     dt: 0.001
     gain: paper               # paper = (44) as printed; design = CARE on Q, R below on
                               # Quanser's model; plant = CARE on the plant it drives
@@ -55,8 +60,7 @@
 
 /**/lqi_controller:
   ros__parameters:
-    plant: paper              # designed on the linearization at rest of this plant set
-    dt: 0.001
+    dt: 0.001                 # designed on the linearization at rest of its model
     # Weights on [roll, pitch, yaw]; the defaults give the AFSMC's small-signal poles
     # (docs/paper.md, "A fair baseline").
     Q_int: [16153.0, 16153.0, 16153.0]   # on the integral of the angle error

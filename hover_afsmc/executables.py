@@ -28,6 +28,7 @@ TOOLS: Dict[str, str] = {
     'paper_offline': 'hover_afsmc.cli.paper_offline:main',
     'simulate': 'hover_afsmc.cli.simulate:main',
     'hover_fault': 'hover_afsmc.cli.hover_fault:main',
+    'hover_params': 'hover_afsmc.cli.hover_params:main',
 }
 
 EXECUTABLES: Dict[str, str] = {**NODES, **TOOLS}

@@ -2,7 +2,7 @@
 
 ``ros2 launch hover_afsmc hover.launch.py controller:=both scenario:=loe_u2 mode:=lockstep``
 
-A thin reading of :func:`hover_afsmc.graph.plan.plan_graph`, the plan the project's own
+A thin reading of :func:`hover_afsmc.graph.plan.plan_run`, the plan the project's own
 runner (``run_experiment``) starts, so both start the same processes with the same
 arguments.  Each loop is recorded into ``bag_dir/<scenario>_<controller>`` unless
 ``record:=false``.  When every plant has run its duration, the launch shuts down: the
@@ -22,9 +22,7 @@ from launch_ros.actions import Node
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_CHOICES, plan_graph, TIMING_MODES
-from hover_afsmc.graph.plan import write_context
+from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_CHOICES, plan_run, TIMING_MODES
 
 ARGUMENTS = (
     ('controller', 'afsmc', f'closed loops to start: {", ".join(CONTROLLER_CHOICES)}'),
@@ -40,6 +38,9 @@ ARGUMENTS = (
     ('realtime_priority', '', 'SCHED_FIFO priority of every node in realtime mode; default '
                               'config/hover.yaml (loop 80, recorder 60); 0 = normal '
                               'scheduling'),
+    ('params_file', '', 'a ROS parameter file of yours, over the package defaults and under '
+                        'the scenario; the resolved file of every node is written beside '
+                        'the bags'),
 )
 
 #: The executables whose realtime_priority the launch argument sets.
@@ -54,30 +55,23 @@ def _flag(name, text):
 
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
-              composed='false', realtime_priority=''):
+              composed='false', realtime_priority='', params_file=''):
     """Return the launch_ros Node actions of the planned graph, and the plants among them."""
-    try:
-        sc = load_scenario(scenario)
-    except ConfigError as exc:
-        raise ValueError(str(exc)) from None
     extra = {}
     if realtime_priority:
         for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in CONTROLLERS):
             extra[exe] = {'realtime_priority': int(realtime_priority)}
-    if duration:
-        extra.setdefault('plant_sim', {})['duration'] = float(duration)
-    run_time = float(duration) if duration else sc.sim.duration
-    bags = None
-    context = None
-    if _flag('record', record):
-        stem = pathlib.Path(scenario).stem
-        bags = pathlib.Path(bag_dir or f'runs/{stem}-{time.strftime("%Y%m%d-%H%M%S")}')
-        context = write_context(bags / 'logs' / f'{stem}_context.json', sc,
-                                run_time if run_time > 0 else None)
-    specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bags,
-                       context_file=context, composed=_flag('composed', composed))
+    stem = pathlib.Path(scenario).stem
+    run = pathlib.Path(bag_dir or f'runs/{stem}-{time.strftime("%Y%m%d-%H%M%S")}')
+    try:
+        plan = plan_run(controller, scenario, mode, [params_file] if params_file else [],
+                        extra=extra, bag_dir=run if _flag('record', record) else None,
+                        run_dir=run / 'logs' / stem, composed=_flag('composed', composed),
+                        duration=float(duration) if duration else None)
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
     nodes, plants = [], []
-    for spec in specs:
+    for spec in plan.specs:
         node = Node(package='hover_afsmc', executable=spec.executable,
                     name=None if spec.executable == COMPOSED else spec.name,
                     namespace=spec.namespace, remappings=spec.remaps,

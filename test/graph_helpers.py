@@ -21,11 +21,9 @@ def running_graph(tmp_path, topics, controller='afsmc', scenario='normal', mode=
     extra = dict(extra or {})
     # 2 s after matching (the default is 0.5 s): the probe must have matched before step 0.
     extra['plant_sim'] = {'start_delay': 2.0, **extra.get('plant_sim', {})}
-    specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir)
-    for spec in specs:
-        # The plant waits for its planned state readers and this probe.
-        if spec.name == 'plant_sim' and 'wait_for_subscribers' not in extra['plant_sim']:
-            spec.parameters['wait_for_subscribers'] += 1
+    # The plant waits for its planned state readers and this probe.
+    specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bag_dir,
+                       run_dir=tmp_path / 'run', observers=1)
     graph = Graph(specs, tmp_path / 'logs', ros_env(domain_id=domain))
     try:
         if start:

@@ -8,7 +8,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from hover_afsmc.recording.cdr import CdrError, ClockWriter, JointStateWriter
-from hover_afsmc.recording.cdr import read_clock, read_joint_state, step_of_ns
+from hover_afsmc.core.stepper import StepClock
+from hover_afsmc.recording.cdr import read_clock, read_joint_state
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 NAMES = {3: ['roll', 'pitch', 'yaw'], 4: ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b'],
@@ -96,8 +97,10 @@ def test_clock_round_trip_and_step_rounding():
         msg = deserialize_message(data, Clock)
         assert msg.clock.sec * 10 ** 9 + msg.clock.nanosec == ns
         assert read_clock(data) == ns
-    assert step_of_ns(2_999_999, 1_000_000) == 3
-    assert step_of_ns(2_499_999, 1_000_000) == 2
+    clock = StepClock(0.001)
+    assert clock.step_of(2_999_999) == 3 and clock.step_of(2_499_999) == 2
+    late = StepClock(0.001, origin_ns=1_000_000_000)
+    assert late.step_of(late.stamp_ns(7) + 499_999) == 7 and late.stamp_ns(0) == 10 ** 9
 
 
 def _clock(ns):

@@ -9,22 +9,19 @@ from hover_afsmc.core.faults import FaultModel, parse_fault
 from hover_afsmc.core.params import AfsmcParams, Range, ReferenceParams
 from hover_afsmc.ros import diagnostics
 from hover_afsmc.ros.loop_stats import LoopSamples, sorted_percentiles
-from hover_afsmc.ros.parameters import dataclass_params, NodeParam
+from hover_afsmc.ros.parameters import dataclass_params, descriptor, NodeParam
 from hover_afsmc.nodes.plant_realtime import RealtimeDriver
 
 
 def test_every_node_parameter_has_a_description_and_numbers_a_range():
-    from hover_afsmc.nodes.controller_node import COMMON_PARAMS as CONTROLLER
-    from hover_afsmc.nodes.mcap_recorder import RECORDER_PARAMS
-    from hover_afsmc.nodes.plant_sim import PLANT_PARAMS
-    from hover_afsmc.nodes.reference_generator import COMMON_PARAMS as REFERENCE
-    tables = [PLANT_PARAMS, CONTROLLER, REFERENCE, RECORDER_PARAMS,
-              dataclass_params(AfsmcParams), dataclass_params(ReferenceParams)]
+    from hover_afsmc.core.node_params import NODE_TABLES
+    tables = list(NODE_TABLES.values()) + [dataclass_params(AfsmcParams),
+                                           dataclass_params(ReferenceParams)]
     for table in tables:
         names = [p.name for p in table]
         assert len(names) == len(set(names))
         for p in table:
-            d = p.descriptor()
+            d = descriptor(p)
             assert d.description and not d.description.startswith(('AfsmcParams', 'Lqr'))
             number = isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
             if number or (isinstance(p.default, list) and isinstance(p.default[0], float)):
@@ -37,14 +34,14 @@ def test_every_node_parameter_has_a_description_and_numbers_a_range():
 def test_each_parameter_gets_its_own_descriptor():
     a = NodeParam('a', 1.0, 'first', 's', True, Range(0.0, 2.0, True))
     b = NodeParam('b', 'x', 'second', read_only=False, choices=('x', 'y'))
-    da, db = a.descriptor(), b.descriptor()
-    assert da is not a.descriptor()
+    da, db = descriptor(a), descriptor(b)
+    assert da is not descriptor(a)
     assert da.description == 'first [s]' and da.read_only and not db.read_only
     assert da.floating_point_range[0].from_value == 0.0
     assert da.floating_point_range[0].to_value == 2.0
     assert 'must be > 0' in da.additional_constraints
     assert db.additional_constraints == 'one of: x, y' and not db.floating_point_range
-    n = NodeParam('n', 5, 'count', range=Range(0, 9)).descriptor()
+    n = descriptor(NodeParam('n', 5, 'count', range=Range(0, 9)))
     assert n.integer_range[0].from_value == 0 and n.integer_range[0].to_value == 9
 
 
@@ -100,53 +97,70 @@ def test_loop_stats_summary_counts_ticks_by_kind():
     assert out['achieved_rate_hz'] == pytest.approx(1000.0)
 
 
-class _FakePlant:
-    """Just what the realtime driver uses of the plant node."""
+class _FakePort:
+    """A plant port (nodes/plant_port.py) without DDS: the stepper of the core, a log."""
 
     def __init__(self):
-        self.params = {'watchdog_timeout': 0.05, 'stats_period': 1.0}
-        self.k, self.dt, self.started, self.finished = 0, 0.001, True, False
-        self.watchdog_active = False
-        self.applied = []
-        self.warnings = []
-
-    def create_publisher(self, *a):
-        return None
-
-    def create_timer(self, *a):
-        return None
-
-    def publish_step(self):
-        pass
-
-    def publish_status(self):
-        pass
-
-    def get_logger(self):
-        plant = self
+        from hover_afsmc.core.plant import HoverPlant
+        from hover_afsmc.core.stepper import LoopStepper
+        self.loop = LoopStepper(HoverPlant(), FaultModel(), 0.001)
+        self.settings = {'watchdog_timeout': 0.05, 'stats_period': 1.0}
+        self.running, self.watchdog_active = True, False
+        self.applied, self.warnings = [], []
+        outer = self
 
         class Log:
             def warning(self, text):
-                plant.warnings.append(text)
+                outer.warnings.append(text)
 
             def info(self, text):
                 pass
-        return Log()
+        self.log = Log()
 
-    def apply_and_step(self, command):
+    def setting(self, name):
+        return self.settings[name]
+
+    def timer(self, period, callback):
+        return None
+
+    def cancel_timer(self, timer):
+        pass
+
+    def step(self, command):
         self.applied.append(np.array(command))
-        self.k += 1
+        self.loop.step(command)
         return True
 
-    def finish_if_done(self):
-        return False
+    def publish_state(self):
+        pass
+
+    def recorder_lag(self):
+        return 0
+
+    def endpoints(self):
+        return frozenset()
+
+    def set_watchdog(self, active):
+        if active and not self.watchdog_active:
+            self.warnings.append('no command for 50 ms')
+        self.watchdog_active = active
+
+    def publish_stats(self, stats):
+        pass
+
+
+def test_the_fake_port_is_the_whole_protocol():
+    from hover_afsmc.nodes.plant_port import PlantPort
+    members = {n for n in vars(PlantPort) if not n.startswith('_')} | \
+        set(PlantPort.__annotations__)
+    assert members <= set(dir(_FakePort())), members - set(dir(_FakePort()))
 
 
 def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
     import hover_afsmc.nodes.plant_realtime as rt
     now = [100.0]
     monkeypatch.setattr(rt.time, 'monotonic', lambda: now[0])
-    plant = _FakePlant()
+    plant = _FakePort()
     driver = RealtimeDriver(plant)
     driver.start()
     now[0] += 0.002                      # the first ticks, before any command

@@ -18,6 +18,7 @@ from clients import assert_foxglove_reads_all as _assert_foxglove_reads_all
 from clients import build_workspace, ctrl_c, group_alive, kill_group
 from clients import readme_commands, require_ros2, Shell, wait_for_text
 from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
+from hover_afsmc.ros.parameters import descriptor
 from hover_afsmc.testing.probe import fresh_domain
 
 pytestmark = pytest.mark.clients
@@ -151,18 +152,9 @@ def test_a_refused_service_call_says_so_in_every_result(loop):
 
 def _expected_parameters():
     """Node name -> its parameter table, from the nodes' own declarations."""
-    from hover_afsmc.core.controllers import CONTROLLERS
-    from hover_afsmc.nodes.controller_node import COMMON_PARAMS as CONTROLLER
-    from hover_afsmc.nodes.mcap_recorder import RECORDER_PARAMS
-    from hover_afsmc.ros.parameters import dataclass_params
-    from hover_afsmc.nodes.plant_sim import PLANT_PARAMS
-    from hover_afsmc.nodes.reference_generator import COMMON_PARAMS as REFERENCE
-    from hover_afsmc.core.params import ReferenceParams
-    design = type(CONTROLLERS['afsmc'].default_params())
-    return {'plant_sim': PLANT_PARAMS,
-            'afsmc_controller': CONTROLLER + tuple(dataclass_params(design)),
-            'reference_generator': REFERENCE + tuple(dataclass_params(ReferenceParams)),
-            'mcap_recorder': RECORDER_PARAMS}
+    from hover_afsmc.core.node_params import NODE_TABLES
+    return {n: NODE_TABLES[n] for n in ('plant_sim', 'afsmc_controller',
+                                        'reference_generator', 'mcap_recorder')}
 
 
 def _type_name(default):
@@ -198,7 +190,7 @@ def test_param_describe_of_every_parameter_of_every_node(loop):
         assert list(got) == names, (node, list(got))
         for p in table:
             d = got[p.name]
-            desc = p.descriptor()
+            desc = descriptor(p)
             assert d['Type'] == _type_name(p.default), (node, p.name, d)
             assert d['Description'] == desc.description and desc.description, (node, p.name)
             assert d['read_only'] == p.read_only, (node, p.name)

@@ -19,9 +19,9 @@ import yaml
 
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, loops_of, plan_graph
-from hover_afsmc.graph.plan import TIMING_MODES, write_context
+from hover_afsmc.core.runconfig import parse_override
+from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, loops_of, plan_run
+from hover_afsmc.graph.plan import TIMING_MODES
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_info
 
@@ -31,13 +31,19 @@ def build_parser():
     p = OneLineParser(prog='run_experiment', description=__doc__.split('\n')[0])
     p.add_argument('--scenario', required=True, help='scenario name or YAML file')
     p.add_argument('--controller', choices=CONTROLLER_CHOICES, default='both')
-    p.add_argument('--mode', choices=TIMING_MODES, default='lockstep')
+    p.add_argument('--mode', choices=TIMING_MODES, default=None,
+                   help="timing mode (default: the parameter files', else lockstep)")
     p.add_argument('--out', required=True, help='directory for the bags and logs')
     p.add_argument('--duration', type=float, help='s of plant time (default: the scenario)')
     p.add_argument('--domain-id', type=int, default=None,
                    help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0); discovery is '
                         'localhost-only unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise')
-    p.add_argument('--params-file', help='ROS parameter file (default config/hover.yaml)')
+    p.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                   help='a ROS parameter file of yours, over the package defaults and under '
+                        'the scenario (repeatable; later files win)')
+    p.add_argument('-p', '--param', action='append', default=[], metavar='[NODE:]NAME:=VALUE',
+                   help='set a parameter over the scenario, for one node or for every node '
+                        'that has it (repeatable)')
     p.add_argument('--timeout', type=float, help='wall s before giving up (default: '
                                                  '20 x duration + 60)')
     p.add_argument('--quiet', action='store_true', help='no progress line')
@@ -107,15 +113,6 @@ class _Progress:
 
 def run(args):
     """Run one experiment; return the exit code."""
-    try:
-        scenario = load_scenario(args.scenario, args.params_file)
-    except ConfigError as exc:
-        sys.stderr.write(f'run_experiment: error: {exc}\n')
-        return 2
-    duration = args.duration if args.duration is not None else scenario.sim.duration
-    if not duration > 0:
-        sys.stderr.write('run_experiment: error: --duration must be > 0\n')
-        return 2
     out = pathlib.Path(args.out)
     loops = loops_of(args.controller)
     for c in loops:
@@ -124,15 +121,28 @@ def run(args):
             sys.stderr.write(f'run_experiment: error: {bag} exists; choose another --out '
                              'or remove it\n')
             return 2
+    if args.duration is not None and not args.duration > 0:
+        sys.stderr.write('run_experiment: error: --duration must be > 0\n')
+        return 2
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID', '0') or 0)
-    composed = args.composed if args.composed is not None else args.mode == 'lockstep'
     log_dir = out / 'logs' / pathlib.Path(args.scenario).stem
-    log_dir.mkdir(parents=True, exist_ok=True)
-    context_file = write_context(log_dir / 'context.json', scenario, duration)
-    specs = plan_graph(args.controller, args.scenario, args.mode, args.params_file,
-                       extra={'plant_sim': {'duration': duration}}, bag_dir=out,
-                       context_file=context_file, composed=composed)
+    try:
+        overrides = [parse_override(t) for t in args.param]
+        plan = plan_run(args.controller, args.scenario, args.mode, args.params_file,
+                        overrides, bag_dir=out, run_dir=log_dir, composed=args.composed,
+                        duration=args.duration)
+    except (ConfigError, OSError) as exc:
+        sys.stderr.write(f'run_experiment: error: {exc}\n')
+        return 2
+    scenario = plan.config.scenario
+    duration = plan.config.parameters['plant_sim']['duration']
+    if not duration > 0:
+        sys.stderr.write('run_experiment: error: the run has no end (duration '
+                         f'{duration:g}): give --duration\n')
+        return 2
+    specs = plan.specs
+    mode = plan.config.parameters['plant_sim']['timing_mode']
     graph = Graph(specs, log_dir, ros_env(domain_id=domain))
     progress = _Progress(loops, domain, duration, args.quiet)
     timeout = args.timeout or 20 * duration + 60
@@ -142,9 +152,10 @@ def run(args):
     signal.signal(signal.SIGTERM, lambda *a: interrupted.append(True))
     code = 0
     t0 = time.monotonic()
-    print(f'run_experiment: {scenario.name}, {args.controller}, {args.mode}, {duration:g} s '
+    print(f'run_experiment: {scenario.name}, {args.controller}, {mode}, {duration:g} s '
           f'of plant time, domain {domain} -> {out}', flush=True)
-    if args.mode == 'realtime' and len(loops) > 1 and (os.cpu_count() or 1) <= 2:
+    print(f'  parameters: {plan.params_path}', flush=True)
+    if mode == 'realtime' and len(loops) > 1 and (os.cpu_count() or 1) <= 2:
         # One realtime loop with its recorder takes over a core (docs/performance.md).
         sys.stderr.write(f'run_experiment: warning: two realtime loops need about 2.8 '
                          f'cores, this machine has {os.cpu_count()}: expect late commands '

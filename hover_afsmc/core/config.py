@@ -100,6 +100,18 @@ def read_yaml(path: StrPath) -> Dict[Any, Any]:
     return data
 
 
+def parse_yaml_value(text: str) -> Any:
+    """Parse one YAML value (a ``-p name:=value`` or an entry of a list parameter) strictly.
+
+    Raises
+    ------
+    yaml.YAMLError
+        If the text is not YAML.
+
+    """
+    return yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
+
+
 def node_parameters(node: str, path: Optional[StrPath] = None) -> Dict[str, Any]:
     """Return the ``ros__parameters`` mapping of ``node`` in the ROS parameter file.
 
@@ -134,5 +146,5 @@ def split_known(mapping: Dict[str, Any], cls: type) -> Tuple[Dict[str, Any], Dic
     return inside, rest
 
 
-__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'node_parameters', 'read_yaml',
-           'split_known']
+__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'node_parameters',
+           'parse_yaml_value', 'read_yaml', 'split_known']

@@ -9,6 +9,7 @@ A scenario file (``config/scenarios/NAME.yaml``) holds::
     dt: 0.001                    # s
     plant: paper                 # a preset of PLANT_PRESETS
     plant_overrides: {}          # PlantParams fields to change
+    model_overrides: {}          # the controllers' model of the plant, where it differs
     reference: {}                # ReferenceParams fields to change
     afsmc: {}                    # AfsmcParams fields to change
     lqr: {}                      # LqrParams fields to change
@@ -16,33 +17,33 @@ A scenario file (``config/scenarios/NAME.yaml``) holds::
     faults:                      # at most one per actuator, validated by parse_fault
       - {actuator: 2, mode: loss_of_effectiveness, effectiveness: 0.5, at: 10.0}
 
-Defaults for plant, reference and controllers come from ``config/hover.yaml``, the file
-the ROS nodes load, so the scenario only states what differs.
+A scenario states what differs from the parameter files; the run configuration
+(:mod:`hover_afsmc.core.runconfig`) resolves the two, with ``-p`` overrides, once for every
+node.  :func:`load_scenario` is that resolution with the package's defaults.
 """
 
 from dataclasses import asdict, dataclass, replace
 import pathlib
-from typing import Any, Dict, List, Optional, Tuple, Type
+from typing import Any, Dict, List, Optional, Tuple
 
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.config import ConfigError, config_dir, node_parameters, read_yaml
-from hover_afsmc.core.config import split_known
-from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
-from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, ParameterError
-from hover_afsmc.core.params import PLANT_PRESETS
-from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams, from_mapping
-
-#: The design dataclass of each controller: its scenario key and its node's section
-#: ``/**/NAME_controller`` in config/hover.yaml.
-DESIGNS: Dict[str, Type[Any]] = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}
+from hover_afsmc.core.config import ConfigError, config_dir, read_yaml
+from hover_afsmc.core.faults import ActuatorFault
+from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PlantParams
+from hover_afsmc.core.params import ReferenceParams, SimParams
 
 SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
-                 'plant_overrides', 'reference') + tuple(DESIGNS) + ('faults',)
+                 'plant_overrides', 'model_overrides', 'reference') + tuple(DESIGNS) + (
+                     'faults',)
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A fully resolved run: timing, plant, reference, controller designs and faults."""
+    """A fully resolved run: timing, plant, reference, controller designs and faults.
+
+    ``models`` holds a controller's model of the plant where it differs from ``plant``
+    (:meth:`model`).
+    """
 
     name: str
     description: str
@@ -56,6 +57,7 @@ class Scenario:
     lqi: LqiParams = LqiParams()
     figure: int = 0
     source: str = ''
+    models: Tuple[Tuple[str, PlantParams], ...] = ()
 
     @property
     def fault_time(self) -> Optional[float]:
@@ -75,6 +77,10 @@ class Scenario:
                            f'known: {", ".join(sorted(DESIGNS))}')
         return getattr(self, name)
 
+    def model(self, name: str) -> PlantParams:
+        """Return controller ``name``'s model of the plant (the plant's own by default)."""
+        return dict(self.models).get(name, self.plant)
+
     def as_dict(self) -> Dict[str, Any]:
         """Return a plain nested dict of every parameter, for metadata and reports."""
         return {
@@ -82,10 +88,46 @@ class Scenario:
             'duration': self.sim.duration, 'dt': self.sim.dt, 'plant_set': self.plant_set,
             'plant': asdict(self.plant), 'reference': asdict(self.reference),
             'afsmc': asdict(self.afsmc), 'lqr': asdict(self.lqr), 'lqi': asdict(self.lqi),
+            'models': {c: asdict(m) for c, m in self.models},
             'faults': [{'actuator': f.actuator, 'mode': f.mode.value,
                         'effectiveness': f.effectiveness, 'stuck_at': f.stuck_at,
                         'at': f.at} for f in self.faults],
         }
+
+
+@dataclass(frozen=True)
+class ScenarioFile:
+    """A scenario file as written, its structure checked (its values are checked on use).
+
+    Attributes
+    ----------
+    path : Path
+    name, description : str
+    figure : int
+    dt, duration : float or None
+        Given or not.
+    plant : str or None
+        The plant set, if given.
+    plant_overrides, model_overrides, reference : dict
+    designs : dict
+        Controller name -> its section.
+    faults : list of dict, or None
+        The fault specs as written (None: not given).
+
+    """
+
+    path: pathlib.Path
+    name: str
+    description: str
+    figure: int
+    dt: Optional[float]
+    duration: Optional[float]
+    plant: Optional[str]
+    plant_overrides: Dict[str, Any]
+    model_overrides: Dict[str, Any]
+    reference: Dict[str, Any]
+    designs: Dict[str, Dict[str, Any]]
+    faults: Optional[List[Dict[str, Any]]]
 
 
 def scenario_dir() -> pathlib.Path:
@@ -119,27 +161,8 @@ def _section(data: Dict[str, Any], key: str, path: pathlib.Path) -> Dict[str, An
     return value
 
 
-def _defaults(params_file: Optional[StrPath]
-              ) -> Tuple[Any, Dict[str, Any], Dict[str, Any], Dict[str, Dict[str, Any]]]:
-    """Defaults from the ROS parameter file: plant set and overrides, reference, designs."""
-    plant_node = node_parameters('plant_sim', params_file)
-    ref, _ = split_known(node_parameters('reference_generator', params_file),
-                         ReferenceParams)
-    designs = {name: split_known(node_parameters(f'{name}_controller', params_file), cls)[0]
-               for name, cls in DESIGNS.items()}
-    plant_over, _ = split_known(plant_node, PlantParams)
-    return plant_node.get('plant', 'paper'), plant_over, ref, designs
-
-
-def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:
-    """Load and validate a scenario.
-
-    Parameters
-    ----------
-    name_or_path : str or path
-        A shipped scenario's name or a YAML file.
-    params_file : path, optional
-        The ROS parameter file holding the defaults (``config/hover.yaml``).
+def read_scenario(name_or_path: StrPath) -> ScenarioFile:
+    """Read a scenario file and check its structure (keys, types of the sections).
 
     Raises
     ------
@@ -153,51 +176,55 @@ def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) 
     if unknown:
         raise ConfigError(f'{path}: unknown key {unknown[0]!r}; allowed: '
                           f'{", ".join(SCENARIO_KEYS)}')
-    try:
-        plant_set, plant_over, ref, defaults = _defaults(params_file)
-        name = data.get('name', path.stem)
-        if not isinstance(name, str):
-            raise ConfigError(f'{path}: name must be a string, got {name!r}')
-        description = data.get('description', '')
-        if not isinstance(description, str):
-            raise ConfigError(f'{path}: description must be a string')
-        figure = data.get('figure', 0)
-        if isinstance(figure, bool) or not isinstance(figure, int):
-            raise ConfigError(f'{path}: figure must be an integer, got {figure!r}')
-        sim = from_mapping(SimParams, {k: data[k] for k in ('dt', 'duration') if k in data},
-                           'the scenario')
-        plant_set = data.get('plant', plant_set)
-        if not isinstance(plant_set, str) or plant_set not in PLANT_PRESETS:
-            raise ConfigError(f'{path}: plant must be one of {sorted(PLANT_PRESETS)}, '
-                              f'got {plant_set!r}')
-        base = asdict(PLANT_PRESETS[plant_set])
-        base.update(plant_over)
-        base.update(_section(data, 'plant_overrides', path))
-        plant = from_mapping(PlantParams, base, 'plant_overrides')
-        reference = from_mapping(ReferenceParams, {**ref, **_section(data, 'reference', path)},
-                                 'reference')
-        designs = {name: from_mapping(cls, {**defaults[name], **_section(data, name, path)},
-                                      name) for name, cls in DESIGNS.items()}
-        raw_faults = data.get('faults')
-        raw_faults = [] if raw_faults is None else raw_faults
-        if not isinstance(raw_faults, list):
-            raise ConfigError(f'{path}: faults must be a list, got {type(raw_faults).__name__}')
-        faults: List[ActuatorFault] = []
-        for i, spec in enumerate(raw_faults):
+    name = data.get('name', path.stem)
+    if not isinstance(name, str):
+        raise ConfigError(f'{path}: name must be a string, got {name!r}')
+    description = data.get('description', '')
+    if not isinstance(description, str):
+        raise ConfigError(f'{path}: description must be a string')
+    figure = data.get('figure', 0)
+    if isinstance(figure, bool) or not isinstance(figure, int):
+        raise ConfigError(f'{path}: figure must be an integer, got {figure!r}')
+    plant = data.get('plant')
+    if plant is not None and not isinstance(plant, str):
+        from hover_afsmc.core.params import PLANT_PRESETS
+        raise ConfigError(f'{path}: plant must be one of {sorted(PLANT_PRESETS)}, '
+                          f'got {plant!r}')
+    raw_faults = data.get('faults')
+    faults: Optional[List[Dict[str, Any]]] = None
+    if 'faults' in data:
+        raw = [] if raw_faults is None else raw_faults
+        if not isinstance(raw, list):
+            raise ConfigError(f'{path}: faults must be a list, got {type(raw).__name__}')
+        for i, spec in enumerate(raw):
             if not isinstance(spec, dict):
                 raise ConfigError(f'{path}: faults[{i}] must be a mapping, got '
                                   f'{type(spec).__name__}')
-            try:
-                fault = parse_fault(spec, plant.input_limit, duration=sim.duration,
-                                    limit_mode=plant.input_limit_mode)
-            except FaultSpecError as exc:
-                raise ConfigError(f'{path}: faults[{i}].{exc}') from None
-            if any(f.actuator == fault.actuator for f in faults):
-                raise ConfigError(f'{path}: faults[{i}].actuator: u{fault.actuator} already '
-                                  f'has a fault; at most one per actuator')
-            faults.append(fault)
-    except ParameterError as exc:
-        raise ConfigError(f'{path}: {exc}') from None
-    return Scenario(name=name, description=description, sim=sim, plant_set=plant_set,
-                    plant=plant, reference=reference, faults=tuple(faults), figure=figure,
-                    source=str(path), **designs)
+        faults = list(raw)
+    return ScenarioFile(
+        path=path, name=name, description=description, figure=figure,
+        dt=data.get('dt'), duration=data.get('duration'), plant=plant,
+        plant_overrides=_section(data, 'plant_overrides', path),
+        model_overrides=_section(data, 'model_overrides', path),
+        reference=_section(data, 'reference', path),
+        designs={c: _section(data, c, path) for c in DESIGNS}, faults=faults)
+
+
+def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:
+    """Load and validate a scenario over the package's defaults (and a parameter file).
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A shipped scenario's name or a YAML file.
+    params_file : path, optional
+        A ROS parameter file of the user's, below the scenario in precedence.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key that is wrong.
+
+    """
+    from hover_afsmc.core.runconfig import resolve
+    return resolve(name_or_path, [params_file] if params_file else []).scenario

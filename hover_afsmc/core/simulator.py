@@ -7,7 +7,6 @@ x_{k+1} = RK4(x_k, f_k, dt).  The node graph performs exactly the same sequence.
 
 from dataclasses import dataclass
 import enum
-import math
 from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
 from typing import Union
 
@@ -19,6 +18,7 @@ from hover_afsmc.core.controllers import Controller, make_controller
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.stepper import LoopStepper
 
 if TYPE_CHECKING:     # for the annotations only
     from hover_afsmc.core.scenario import Scenario
@@ -28,11 +28,6 @@ _Floats = npt.NDArray[np.float64]
 
 #: ``observer(k, x, u, f)`` of :func:`run_loop`.
 Observer = Callable[[int, _Floats, _Floats, _Floats], None]
-
-#: A state is declared diverged when an angle leaves +-ANGLE_BOUND (rad) or a rate leaves
-#: +-RATE_BOUND (rad/s): far outside the model's small-angle validity (assumption 3).
-ANGLE_BOUND: float = 1.0
-RATE_BOUND: float = 20.0
 
 CSV_COLUMNS: Tuple[str, ...] = (
     't', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta', 'ref_psi',
@@ -44,26 +39,6 @@ class ExitReason(enum.Enum):
 
     COMPLETED = 'completed'
     DIVERGED = 'diverged'
-
-
-def out_of_bounds(x: npt.ArrayLike) -> npt.NDArray[np.bool_]:
-    """Flag where a state (..., 6) is non-finite or beyond the divergence bounds."""
-    x = np.asarray(x)
-    if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
-        return np.zeros(x.shape[:-1], dtype=bool)
-    bad = ~np.isfinite(x).all(axis=-1)
-    with np.errstate(invalid='ignore'):
-        bad |= (np.abs(x[..., 0::2]) > ANGLE_BOUND).any(axis=-1)
-        bad |= (np.abs(x[..., 1::2]) > RATE_BOUND).any(axis=-1)
-    return bad
-
-
-def state_out_of_bounds(x: Sequence[float]) -> bool:
-    """:func:`out_of_bounds` for one state of 6 floats, without NumPy (a node's per-step check)."""
-    for i, v in enumerate(x):
-        if not math.isfinite(v) or abs(v) > (RATE_BOUND if i % 2 else ANGLE_BOUND):
-            return True
-    return False
 
 
 @dataclass
@@ -143,40 +118,21 @@ def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerSt
         First step whose new state was out of bounds, -1 if none.
 
     """
-    x = np.array(x0, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    batch = () if single else x0.shape[:-1]
+    loop = LoopStepper(plant, faults, dt, x0, batch)
     zero3 = np.zeros(np.shape(ref_table)[1:])
-    f_prev = np.zeros(x.shape[:-1] + (4,))
-    diverged_at = np.full(x.shape[:-1], -1, dtype=np.int64)
     n = len(ref_table)
     for k in range(n):
+        x = loop.state_array() if single else loop.x
         u = controller.compute(x, ref_table[k], zero3)
-        f = faults.apply(plant.saturate(u), k * dt, f_prev, dt)
+        f = loop.step(u)
         if observer is not None:
             observer(k, x, u, f)
-        if single:
-            nxt = plant.step_list(x.tolist(), f.tolist(), dt)
-            if _list_out_of_bounds(nxt):
-                diverged_at[()] = k
-                return np.array(nxt), k + 1, diverged_at
-            x = np.array(nxt)
-        else:
-            with np.errstate(all='ignore'):
-                x = plant.step(x, f, dt, check=False)
-            bad = out_of_bounds(x)
-            if bad.any():
-                fresh = bad & (diverged_at < 0)
-                diverged_at[fresh] = k
-                x[bad] = 0.0
-        f_prev = f
-    return x, n, diverged_at
-
-
-def _list_out_of_bounds(x: Sequence[float]) -> bool:
-    """:func:`out_of_bounds` for one state given as 6 floats."""
-    for i, v in enumerate(x):
-        if not abs(v) <= (RATE_BOUND if i % 2 else ANGLE_BOUND):   # False for NaN
-            return True
-    return False
+        if loop.diverged:
+            loop.diverged_at[()] = k
+            return np.array(loop.x_bad), k + 1, loop.diverged_at
+    return loop.state_array(), n, loop.diverged_at
 
 
 def build(scenario: 'Scenario', controller_name: str, batch_shape: Sequence[int] = ()

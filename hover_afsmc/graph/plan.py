@@ -1,6 +1,8 @@
 """The graph of one experiment, planned once for both the project's runner and launch.
 
-:func:`plan_graph` returns one :class:`NodeSpec` per process.  ``run_experiment`` and the
+:func:`plan_run` resolves the run's configuration once
+(:func:`hover_afsmc.core.runconfig.resolve`), writes it as the one parameter file every
+node reads, and returns one :class:`NodeSpec` per process.  ``run_experiment`` and the
 tests start them with :mod:`hover_afsmc.graph.processes`; ``launch/hover.launch.py``
 turns the same specs into ``launch_ros`` Node actions, so both start the same processes
 with the same command-line arguments.
@@ -9,10 +11,11 @@ with the same command-line arguments.
 from dataclasses import dataclass, field
 import pathlib
 import sys
-from typing import Dict, List, Optional, Tuple
+import tempfile
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from hover_afsmc.core.config import config_dir
 from hover_afsmc.core.controllers import CONTROLLERS, PAPER_PAIR
+from hover_afsmc.core.runconfig import Override, resolve, RunConfig
 from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
 
@@ -38,8 +41,8 @@ def ros_literal(value) -> str:
 class NodeSpec:
     """One node process: executable, name, namespace, parameters and remappings.
 
-    In a composed process every ``-p`` override reaches every node; each node takes only
-    the parameters it declares.
+    ``parameters`` are ``-p`` overrides after the parameter files; a key ``node:name``
+    reaches that node only (a composed process runs several).
     """
 
     executable: str
@@ -87,15 +90,53 @@ def bag_name(scenario: str, controller: str) -> str:
     return f'{stem}_{controller}'
 
 
-def write_context(path, scenario, duration) -> pathlib.Path:
+def loops_of(controller: str) -> Tuple[str, ...]:
+    """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR)."""
+    if controller not in CONTROLLER_CHOICES:
+        raise ValueError(f'controller must be one of {CONTROLLER_CHOICES}, got {controller!r}')
+    return PAPER_PAIR if controller == 'both' else (controller,)
+
+
+def run_overrides(mode: Optional[str] = None, duration: Optional[float] = None,
+                  extra: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                  overrides: Sequence[Override] = ()) -> List[Override]:
+    """Return the overrides of a run, lowest first: mode, duration, ``extra``, the user's.
+
+    ``extra`` is ``node -> {parameter: value}``.
+    """
+    out: List[Override] = []
+    if mode is not None:
+        if mode not in TIMING_MODES:
+            raise ValueError(f'mode must be one of {TIMING_MODES}, got {mode!r}')
+        out.append(Override('timing_mode', mode))
+    if duration is not None:
+        out.append(Override('duration', float(duration), 'plant_sim'))
+    for node, values in (extra or {}).items():
+        out += [Override(k, v, node) for k, v in values.items()]
+    return out + list(overrides)
+
+
+@dataclass
+class Plan:
+    """A planned experiment: its resolved configuration, the file the nodes read, the specs."""
+
+    config: RunConfig
+    params_path: pathlib.Path
+    specs: List[NodeSpec]
+    context_path: Optional[pathlib.Path] = None
+
+
+def write_context(path, config: RunConfig, controller: str, duration) -> pathlib.Path:
     """Write the run context the recorders put into each bag's metadata; return the path.
 
     Parameters
     ----------
     path : path
         The JSON file to write (its directory is created).
-    scenario : Scenario
-        The resolved scenario: every parameter of the run.
+    config : RunConfig
+        The resolved configuration: every parameter of every node, and its sources.
+    controller : str
+        The loops of the run.
     duration : float
         s of plant time, or None (until stopped).
 
@@ -107,91 +148,123 @@ def write_context(path, scenario, duration) -> pathlib.Path:
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({
-        'scenario_parameters': scenario.as_dict(), 'package_version': __version__,
+        **config.as_dict(), 'package_version': __version__, 'loops': controller,
         'source_revision': source_revision(), 'duration': duration,
         'started_at': time.strftime('%Y-%m-%dT%H:%M:%S%z')}, indent=1, sort_keys=True))
     return path
 
 
-def loops_of(controller: str) -> Tuple[str, ...]:
-    """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR)."""
-    if controller not in CONTROLLER_CHOICES:
-        raise ValueError(f'controller must be one of {CONTROLLER_CHOICES}, got {controller!r}')
-    return PAPER_PAIR if controller == 'both' else (controller,)
+def _write_loop_file(path: pathlib.Path, values: Dict[str, Dict[str, Any]]) -> pathlib.Path:
+    """Write one loop's own parameters (``/**/NODE`` sections); return the absolute path."""
+    import yaml
+    path.write_text("# This loop's own parameters, over the run's parameters.yaml.\n"
+                    + yaml.safe_dump({f'/**/{n}': {'ros__parameters': v}
+                                      for n, v in values.items()}, sort_keys=False))
+    return path.resolve()
 
 
-def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_file=None,
-               extra=None, bag_dir=None, context_file=None, composed=False):
-    """Plan the processes of one experiment.
+def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
+             overrides=(), extra=None, bag_dir=None, run_dir=None, composed=None,
+             duration=None, observers=0) -> Plan:
+    """Resolve an experiment's configuration once, write it, and plan its processes.
 
     Parameters
     ----------
     controller : {'afsmc', 'lqr', 'lqi', 'both'}
         One closed loop per controller, each in its own namespace ``/afsmc``, ``/lqr``.
     scenario : str
-        Scenario name or YAML path, given to every node.
-    mode : {'lockstep', 'realtime'}
-    params_file : path, optional
-        The ROS parameter file (default ``config/hover.yaml``).
+        Scenario name or YAML path.
+    mode : {'lockstep', 'realtime'}, optional
+        The timing mode over the configuration's (default: the parameter files', else
+        lockstep).
+    params_files : sequence of path
+        The user's ROS parameter files (the package's defaults lie under them).
+    overrides : sequence of Override
+        The user's ``-p`` overrides.
     extra : dict, optional
-        ``executable -> {parameter: value}`` overrides.
+        ``node -> {parameter: value}``, resolved as overrides below the user's.
     bag_dir : path, optional
         Record each loop with an ``mcap_recorder`` into ``bag_dir/<scenario>_<loop>``.
-    context_file : path, optional
-        JSON file of run context for the bags' metadata (scenario, controller and mode
-        are added per loop).
-    composed : bool
+    run_dir : path, optional
+        Where ``parameters.yaml`` (and, with a bag_dir, ``context.json``) go; default
+        ``bag_dir/logs/<scenario>``, or a new temporary directory.
+    composed : bool or None
         Run each loop's nodes, its recorder included, as separate nodes in one process
-        (``hover_loop``) instead of one process each.
+        (``hover_loop``) instead of one process each; None: composed in lockstep only.
+    duration : float, optional
+        s of plant time (default: the scenario's).
+    observers : int
+        State readers the plant waits for beyond the planned ones (a test's probe).
 
     Returns
     -------
-    list of NodeSpec
-        Per loop: the recorder (if any), reference_generator, the controller, plant_sim
-        (started last; it waits for the controller and the recorder to listen).  Each
-        loop's clock is remapped to ``<namespace>/clock`` so that two loops never share one.
+    Plan
+        The specs per loop: the recorder (if any), reference_generator, the controller,
+        plant_sim (started last; it waits for the controller and the recorder to listen).
+        Each loop's clock is remapped to ``<namespace>/clock`` so that two loops never
+        share one.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file, scenario or override and the parameter.
 
     """
     loops = loops_of(controller)
-    if mode not in TIMING_MODES:
-        raise ValueError(f'mode must be one of {TIMING_MODES}, got {mode!r}')
-    params_file = str(params_file or pathlib.Path(config_dir()) / 'hover.yaml')
-    extra = extra or {}
+    config = resolve(scenario, list(params_files),
+                     run_overrides(mode, duration, extra, overrides))
+    mode = config.parameters['plant_sim']['timing_mode']
+    if composed is None:          # lockstep composed: the same bags, faster
+        composed = mode == 'lockstep'
+    stem = pathlib.Path(scenario).stem
+    if run_dir is None:
+        run_dir = (pathlib.Path(bag_dir) / 'logs' / stem if bag_dir is not None
+                   else pathlib.Path(tempfile.mkdtemp(prefix='hover_afsmc_run_')))
+    run_dir = pathlib.Path(run_dir)
+    params_path = config.write(run_dir / 'parameters.yaml').resolve()
+    context = None
+    if bag_dir is not None:
+        d = config.parameters['plant_sim']['duration']
+        context = write_context(run_dir / 'context.json', config, controller,
+                                d if d > 0 else None)
     specs = []
     for c in loops:
         ns = f'/{c}'
         remaps = [('/clock', f'{ns}/clock')]
-        common = {'scenario': scenario, 'timing_mode': mode}
-        rec = None
-        if bag_dir is not None:
-            rec = {'output': str(pathlib.Path(bag_dir) / bag_name(scenario, c)),
-                   'topics': list(RECORDED_TOPICS), 'context_file': str(context_file or ''),
-                   'run_scenario': scenario, 'run_controller': c, 'run_mode': mode,
-                   'timing_mode': mode, 'sim_time_topic': 'clock' if mode == 'lockstep' else ''}
-            rec.update(extra.get('mcap_recorder', {}))
-        # The plant's state readers: the controller, the recorder, and in realtime the
-        # reference generator (clocked by state there).
-        readers = 1 + (rec is not None) + (mode == 'realtime')
-        plant = {**common, 'wait_for_subscribers': readers, **extra.get('plant_sim', {})}
+        # What differs between the loops of a run: where each records, and how many state
+        # readers its plant waits for.  A file of its own (a composed process runs several
+        # nodes, and a bare -p would reach each of them).
+        loop: Dict[str, Dict[str, Any]] = {}
+        rec = bag_dir is not None
+        if rec:
+            loop['mcap_recorder'] = {
+                'output': str(pathlib.Path(bag_dir).resolve() / bag_name(scenario, c)),
+                'topics': list(RECORDED_TOPICS), 'context_file': str(context or ''),
+                'run_scenario': scenario, 'run_controller': c, 'run_mode': mode,
+                'sim_time_topic': 'clock' if mode == 'lockstep' else ''}
+        if not config.is_given('plant_sim', 'wait_for_subscribers'):
+            # The controller, the recorder, in realtime the reference generator (clocked
+            # by state there), and any observer the caller adds.
+            loop['plant_sim'] = {'wait_for_subscribers': 1 + rec + (mode == 'realtime')
+                                 + observers}
+        files = [str(params_path)]
+        if loop:
+            files.append(str(_write_loop_file(run_dir / f'{c}_loop.yaml', loop)))
         if composed:
-            # One process: the overrides apply to each node that declares them (only the
-            # recorder declares its own).
-            params = {**common, 'wait_for_subscribers': readers, **(rec or {})}
-            for exe in ('reference_generator', f'{c}_controller', 'plant_sim'):
-                params.update(extra.get(exe, {}))
-            specs.append(NodeSpec(COMPOSED, 'plant_sim', ns, params, [params_file],
-                                  list(remaps), ['--controller', c]
-                                  + (['--record'] if rec is not None else [])))
+            specs.append(NodeSpec(COMPOSED, 'plant_sim', ns, {}, files, list(remaps),
+                                  ['--controller', c] + (['--record'] if rec else [])))
             continue
-        if rec is not None:
-            specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, rec, [params_file],
+        if rec:
+            specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, {}, files,
                                   list(remaps)))
-        # Only the recorder logs sim time (from the recorded clock topic).  The controller
-        # and the reference generator work from message stamps alone.
-        for exe, params in (('reference_generator', dict(common)),
-                            (f'{c}_controller', dict(common)),
-                            ('plant_sim', plant)):
-            if exe != 'plant_sim':
-                params.update(extra.get(exe, {}))
-            specs.append(NodeSpec(exe, exe, ns, params, [params_file], list(remaps)))
-    return specs
+        for exe in ('reference_generator', f'{c}_controller', 'plant_sim'):
+            specs.append(NodeSpec(exe, exe, ns, {}, files, list(remaps)))
+    return Plan(config, params_path, specs, context)
+
+
+def plan_graph(controller='afsmc', scenario='normal', mode='lockstep', params_file=None,
+               extra=None, bag_dir=None, composed=False, overrides=(), run_dir=None,
+               duration=None, observers=0) -> List[NodeSpec]:
+    """Return the specs of :func:`plan_run` (``params_file``: one file of the user's)."""
+    return plan_run(controller, scenario, mode, [params_file] if params_file else [],
+                    overrides, extra, bag_dir, run_dir, composed, duration, observers).specs

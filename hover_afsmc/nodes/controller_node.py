@@ -10,7 +10,6 @@ plant that starts again (its stamps go back, or jump ahead by more than a second
 controller reset to its initial state.
 """
 
-from dataclasses import asdict
 import functools
 import sys
 import time
@@ -19,33 +18,19 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS, make_controller
-from hover_afsmc.core.params import PLANT_PRESETS, Range
+from hover_afsmc.core.node_params import controller_params, DESIGNS, PLANT_FIELDS
+from hover_afsmc.core.params import ParameterError
 from hover_afsmc.core.plant import rotor_speeds
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.interfaces import ROTOR_NAMES, TIMING_MODES
-from hover_afsmc.recording.cdr import JointStateWriter, step_of_ns, try_read_joint_state
-from hover_afsmc.ros.parameters import build_dataclass, current, dataclass_params
-from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
-from hover_afsmc.ros.parameters import validating_callback
+from hover_afsmc.core.runconfig import plant_from_values
+from hover_afsmc.core.stepper import StepClock
+from hover_afsmc.interfaces import ROTOR_NAMES
+from hover_afsmc.recording.cdr import JointStateWriter, try_read_joint_state
+from hover_afsmc.ros.parameters import build_dataclass, current, declare_params, given_names
+from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, run_node
-from hover_afsmc.ros.scheduling import priority_for, priority_param
-
-#: The parameters every controller node has besides its design (the dataclass fields).
-COMMON_PARAMS = (
-    NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets the '
-                              'plant set, dt and the design', read_only=True),
-    NodeParam('plant', 'paper', 'plant parameter set of (43); the allocation L of (12) needs '
-                                'its C_D/K_p', read_only=True,
-              choices=tuple(sorted(PLANT_PRESETS))),
-    NodeParam('dt', 0.001, 'control period', 's', True, Range(0.0, 0.1, True)),
-    NodeParam('timing_mode', 'lockstep', 'lockstep (answer state k with reference k) or '
-                                         'realtime (answer at once, newest reference)',
-              read_only=True, choices=TIMING_MODES),
-    priority_param(80),
-)
+from hover_afsmc.ros.scheduling import priority_for
 
 
 class ControllerNode(Node):
@@ -56,33 +41,29 @@ class ControllerNode(Node):
     def __init__(self, controller_name):
         super().__init__(f'{controller_name}_controller')
         self.controller_name = controller_name
-        self.params_cls = type(CONTROLLERS[controller_name].default_params())
-        design_params = dataclass_params(self.params_cls)
-        self.field_names = [p.name for p in design_params]
-        scenario = declare_params(self, COMMON_PARAMS[:1])['scenario']
-        fixed = {}
-        if scenario:
-            try:
-                sc = load_scenario(scenario)
-            except ConfigError as exc:
-                raise StartupError(str(exc)) from None
-            fixed = {'plant': sc.plant_set, 'dt': sc.sim.dt,
-                     **asdict(sc.controller_params(controller_name))}
-        p = declare_params(self, COMMON_PARAMS[1:] + tuple(design_params), fixed)
+        self.params_cls = DESIGNS[controller_name]
+        table = controller_params(controller_name)
+        self.field_names = [f for f in self.params_cls.__dataclass_fields__]
+        p = declare_params(self, table)
+        try:
+            # Its model of the plant: the set named by ``plant``, with the constants given.
+            self.plant_params = plant_from_values(p, given_names(self) & set(PLANT_FIELDS))
+        except ParameterError as exc:
+            raise StartupError(f'parameter {exc}') from None
         self.plant_set = p['plant']
-        self.plant_params = sc.plant if scenario else PLANT_PRESETS[self.plant_set]
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self.executor_kind = executor_for_mode(self.mode)
         self.dt = p['dt']
-        self.dt_ns = int(round(self.dt * 1e9))
+        self.clock = StepClock(self.dt)          # stamps of lockstep are plant time
         self._restart_gap = max(int(round(1.0 / self.dt)), 2)
         self.design = build_dataclass(self.params_cls, current(self, self.field_names),
                                       'parameters')
         self.controller = make_controller(controller_name, self.plant_params, self.dt,
                                           self.design)
+        design_table = [q for q in table if q.name in self.field_names]
         self.add_on_set_parameters_callback(
-            validating_callback(self, design_params, self._check))
+            validating_callback(self, design_table, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
 
         self.pub = self.create_publisher(JointState, 'rotor_command', PUB_QOS)
@@ -102,7 +83,8 @@ class ControllerNode(Node):
         self.answered = 0
         self.errors = 0
         self._compute_s = []         # time in the core controller, per step (s)
-        self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, dt '
+        what = f'scenario {p["scenario"]}, ' if p['scenario'] else ''
+        self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, {what}dt '
                                f'{self.dt * 1e3:g} ms, {self.mode} mode')
 
     def _check(self, changes):
@@ -130,7 +112,7 @@ class ControllerNode(Node):
             self.malformed += 1
             return
         stamp, pos, vel, _ = msg
-        k = step_of_ns(stamp, self.dt_ns)
+        k = self.clock.step_of(stamp)
         if vel.size != 3:
             vel = np.zeros(3)
         if self.mode == 'realtime':            # the newest reference is the one in use
@@ -155,7 +137,7 @@ class ControllerNode(Node):
             self.malformed += 1
             return
         stamp, pos, vel, _ = msg
-        k = step_of_ns(stamp, self.dt_ns)
+        k = self.clock.step_of(stamp)
         last = self._last_k
         if k == last:                    # the plant published step k again: same answer
             self.pub.publish(self._last_answer)

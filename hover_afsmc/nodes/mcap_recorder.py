@@ -25,13 +25,14 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from hover_afsmc import __version__
-from hover_afsmc.core.params import Range
-from hover_afsmc.interfaces import LOOP_TOPIC_TYPES, TIMING_MODES
+from hover_afsmc.core.node_params import RECORDER_PARAMS
+from hover_afsmc.core.stepper import StepClock
+from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
 from hover_afsmc.recording.cdr import CdrError, read_clock
-from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.ros.parameters import declare_params, StartupError
 from hover_afsmc.ros.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
 from hover_afsmc.ros.runtime import run_node, RUNTIME
-from hover_afsmc.ros.scheduling import priority_for, priority_param
+from hover_afsmc.ros.scheduling import priority_for
 from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml, source_revision
 from hover_afsmc.recording.msgdefs import message_class
 
@@ -39,46 +40,6 @@ from hover_afsmc.recording.msgdefs import message_class
 STAMPED = ('state', 'reference', 'rotor_command', 'applied_thrust', 'clock')
 #: A message repeating one of the last REPEAT_WINDOW steps counts as a repeat.
 REPEAT_WINDOW = 64
-
-RECORDER_PARAMS = (
-    NodeParam('output', '', 'bag directory to write (created; must not hold a bag)',
-              read_only=True),
-    NodeParam('topics', [''], "topics to record: a loop topic's name (state, ...) or "
-                              "'name:pkg/msg/Type'; empty: every topic of the namespace",
-              read_only=True),
-    NodeParam('namespace', '', 'namespace whose topics are recorded when topics is empty '
-                               "(default: this node's)", read_only=True),
-    NodeParam('chunk_size', 262144, 'bytes of messages per chunk before compression',
-              'bytes', True, Range(1024, 64 * 1024 * 1024)),
-    NodeParam('chunk_period', 0.25, 'a chunk is closed at least this often: what a SIGKILL '
-                                    'can lose', 's', True, Range(0.0, 10.0, True)),
-    NodeParam('compression', 'zstd', 'chunk compression', read_only=True,
-              choices=('zstd', 'lz4', 'none')),
-    NodeParam('batch_period', 0.005, 'time between looks at the readers at least: messages '
-                                     'are taken in batches, one wake-up each (0: every '
-                                     'message wakes the recorder)', 's', True,
-              Range(0.0, 0.1)),
-    NodeParam('flush_period', 0.1, 'time between record_progress reports (and chunk age '
-                                   'checks)', 's', True, Range(0.0, 10.0, True)),
-    NodeParam('discovery_period', 0.1, 'time between looks for new topics (topics empty)',
-              's', True, Range(0.0, 60.0, True)),
-    NodeParam('dt', 0.001, "the loop's step: gaps in the state stamps are counted as "
-                           'missing states', 's', True, Range(0.0, 0.1, True)),
-    NodeParam('sim_time_topic', '', 'a recorded topic of rosgraph_msgs/Clock (e.g. clock): '
-                                    "log times are then the plant's sim time, the newest "
-                                    'stamp of it or of state, without a /clock subscription '
-                                    "of rclpy's own; empty: the node clock (use_sim_time "
-                                    'works as usual)',
-              read_only=True),
-    NodeParam('timing_mode', 'lockstep', "the loop's timing mode (realtime_priority applies "
-                                         'in realtime)', read_only=True, choices=TIMING_MODES),
-    NodeParam('context_file', '', 'JSON file of run context for the bag metadata',
-              read_only=True),
-    NodeParam('run_scenario', '', 'scenario of the run (bag metadata)', read_only=True),
-    NodeParam('run_controller', '', 'controller of the run (bag metadata)', read_only=True),
-    NodeParam('run_mode', '', 'timing mode of the run (bag metadata)', read_only=True),
-    priority_param(60),
-)
 
 
 class McapRecorder(Node):
@@ -146,7 +107,8 @@ class McapRecorder(Node):
         self._progress = Clock()
         self._state_topic = self.resolve_topic_name('state')
         self._status_topic = self.resolve_topic_name('fault_status')
-        self._dt_ns = int(round(p['dt'] * 1e9))
+        self._clock_steps = StepClock(p['dt'])
+        self._dt_ns = self._clock_steps.dt_ns
         self._last_state_ns = None
         self._reported_ns = None
         self._signalled = None
@@ -248,7 +210,7 @@ class McapRecorder(Node):
         last, self._last_state_ns = self._last_state_ns, stamp_ns
         if last is None or stamp_ns <= last + self._dt_ns * 3 // 2:
             return
-        gap = (stamp_ns - last + self._dt_ns // 2) // self._dt_ns - 1
+        gap = self._clock_steps.steps_between(last, stamp_ns) - 1
         self.missing_states += gap
         self.get_logger().warning(
             f'{gap} state(s) missing before step {stamp_ns // self._dt_ns}: the recorder '

@@ -12,11 +12,9 @@ import json
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 
-from hover_afsmc.ros import diagnostics
+from hover_afsmc.nodes.plant_port import PlantPort
 from hover_afsmc.ros.loop_stats import LoopSamples
-from hover_afsmc.ros.qos import SLOW_QOS
 
 #: The documented safe input of the command watchdog (N per rotor).
 SAFE_INPUT = np.zeros(4)
@@ -25,7 +23,7 @@ SAFE_INPUT = np.zeros(4)
 class RealtimeDriver:
     """Steps the plant on a wall-clock timer; see the module docstring."""
 
-    def __init__(self, plant):
+    def __init__(self, plant: PlantPort):
         self.p = plant
         self.run = LoopSamples(100000)          # the whole run (its last 100 s)
         self.window = LoopSamples()             # the current loop_stats window
@@ -37,20 +35,15 @@ class RealtimeDriver:
         self._sent = np.zeros(1024)             # perf_counter when state k went out, k % 1024
         self._last_tick = None
         self._stats_timer = None
-        self.pub_stats = plant.create_publisher(DiagnosticArray, 'loop_stats', SLOW_QOS)
-
-    def ready_to_start(self) -> bool:
-        """Nothing beyond the plant's own conditions."""
-        return True
 
     def start(self) -> None:
         """Publish step 0, then tick every dt."""
         p = self.p
         self._started_wall = time.monotonic()
-        p.publish_step()
+        p.publish_state()
         self._last_tick = time.perf_counter()
-        p.create_timer(p.dt, self._tick)
-        self._stats_timer = p.create_timer(p.params['stats_period'], self._stats_due)
+        p.timer(p.loop.dt, self._tick)
+        self._stats_timer = p.timer(p.setting('stats_period'), self._stats_due)
 
     def state_published(self, k: int) -> None:
         """Note when state k went out (for the round trip)."""
@@ -60,7 +53,7 @@ class RealtimeDriver:
         """Hold the newest command; time its round trip."""
         p = self.p
         self._last_cmd_wall = time.monotonic()
-        if 0 <= p.k - j < 1024:
+        if 0 <= p.loop.k - j < 1024:
             self._sample('rtts', time.perf_counter() - self._sent[j % 1024])
         if j >= self.last_cmd_k:
             self.last_cmd, self.last_cmd_k = command, j
@@ -68,23 +61,15 @@ class RealtimeDriver:
     def _tick(self) -> None:
         """One step on the wall clock with the latest command held."""
         p = self.p
-        if p.finished:
+        if not p.running:
             return
         now = time.perf_counter()
         self._sample('periods', now - self._last_tick)
         self._last_tick = now
         # No command yet counts from the start: the controller cannot answer before it.
         since = self._last_cmd_wall if self._last_cmd_wall is not None else self._started_wall
-        stale = time.monotonic() - since > p.params['watchdog_timeout']
-        if stale != p.watchdog_active:
-            p.watchdog_active = stale
-            if stale:
-                p.get_logger().warning(
-                    f'no command for {p.params["watchdog_timeout"] * 1e3:g} ms: applying the '
-                    'safe input (0 N on every rotor)')
-            else:
-                p.get_logger().info('commands are back; watchdog released')
-            p.publish_status()
+        stale = time.monotonic() - since > p.setting('watchdog_timeout')
+        p.set_watchdog(stale)
         if stale:
             command = SAFE_INPUT
             self._tally('watchdog')
@@ -93,11 +78,11 @@ class RealtimeDriver:
             self._tally('missing')
         else:
             command = self.last_cmd
-            age = p.k - self.last_cmd_k
+            age = p.loop.k - self.last_cmd_k
             self._tally('fresh' if age == 0 else 'late')
             self._sample('ages', age)
-        if p.apply_and_step(command) and not p.finish_if_done():
-            p.publish_step()
+        if p.step(command):
+            p.publish_state()
             if self._deferred:
                 jobs, self._deferred = self._deferred, {}
                 for job in jobs.values():
@@ -113,8 +98,7 @@ class RealtimeDriver:
 
     def defer(self, job) -> None:
         """Run ``job`` right after the next tick's state (at once if not stepping)."""
-        p = self.p
-        if p.started and not p.finished:
+        if self.p.running:
             self._deferred[job.__name__] = job
         else:
             job()
@@ -124,13 +108,12 @@ class RealtimeDriver:
 
     def publish_stats(self) -> None:
         """Publish loop_stats over the window since the last one."""
-        stats = self.window.summary(self.p.dt)
+        stats = self.window.summary(self.p.loop.dt)
         stats['fresh_share_run'] = self.run.counts['fresh'] / max(self.run.ticks, 1)
         stats['window_s'] = float(sum(self.window.periods))
-        stats['step'] = self.p.k
+        stats['step'] = self.p.loop.k
         self.window = LoopSamples()
-        self.pub_stats.publish(diagnostics.loop_stats(self.p.get_clock().now().nanoseconds,
-                                                      stats))
+        self.p.publish_stats(stats)
 
     def progress(self) -> None:
         """Realtime does not wait for a recorder."""
@@ -138,11 +121,9 @@ class RealtimeDriver:
     def parameters_changed(self, names) -> None:
         """Restart the stats timer on a new stats_period."""
         if 'stats_period' in names and self._stats_timer is not None:
-            self._stats_timer.cancel()
-            self.p.destroy_timer(self._stats_timer)
-            self._stats_timer = self.p.create_timer(self.p.params['stats_period'],
-                                                    self._stats_due)
+            self.p.cancel_timer(self._stats_timer)
+            self._stats_timer = self.p.timer(self.p.setting('stats_period'), self._stats_due)
 
     def summary(self) -> str:
         """Return the run's loop statistics as JSON."""
-        return json.dumps(self.run.summary(self.p.dt))
+        return json.dumps(self.run.summary(self.p.loop.dt))

@@ -23,7 +23,7 @@ The timing modes live in :mod:`~hover_afsmc.nodes.plant_lockstep` and
 import math
 import sys
 import time
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 from rclpy.duration import Duration
@@ -35,121 +35,66 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.faults import FAULT_FIELDS, FaultModel, FaultSpecError, parse_fault
-from hover_afsmc.core.params import ParameterError, PLANT_PRESETS, PlantParams, Range
+from hover_afsmc.core.node_params import PLANT_PARAMS
+from hover_afsmc.core.params import ParameterError
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import state_out_of_bounds
-from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES, TIMING_MODES
-from hover_afsmc.ros import diagnostics
+from hover_afsmc.core.runconfig import parse_fault_entries, plant_from_values
+from hover_afsmc.core.stepper import LoopStepper
+from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES
 from hover_afsmc.recording.cdr import ClockWriter, JointStateWriter, try_read_joint_state
-from hover_afsmc.ros.parameters import declare_params, NodeParam, parameter_to_python
+from hover_afsmc.ros import diagnostics
+from hover_afsmc.ros.parameters import declare_params, given_names, parameter_to_python
 from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
-from hover_afsmc.ros.scheduling import priority_for, priority_param
-
-#: The plant's ROS parameters.  The scenario (if any) sets plant, dt, duration and faults.
-PLANT_PARAMS = (
-    NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets the '
-                              'plant set, dt, duration and the faults', read_only=True),
-    NodeParam('plant', 'paper', 'plant parameter set of (43)', read_only=True,
-              choices=tuple(sorted(PLANT_PRESETS))),
-    NodeParam('input_limit', 0.0, 'per-rotor force limit, our reading of (13); 0 = none',
-              'N', True, Range(0.0, 1000.0)),
-    NodeParam('input_limit_mode', 'symmetric', 'how the limit (13) bounds each rotor: '
-                                               'symmetric |F| <= input_limit, or one_sided '
-                                               '0 <= F <= input_limit (thrust only)',
-              read_only=True, choices=('symmetric', 'one_sided')),
-    NodeParam('signed_drag', False, 'friction -K w|w| instead of the printed -K w^2 of (11)',
-              read_only=True),
-    NodeParam('dt', 0.001, 'RK4 step and loop period', 's', True, Range(0.0, 0.1, True)),
-    NodeParam('timing_mode', 'lockstep', 'lockstep (deterministic, steps on each command) '
-                                         'or realtime (wall-clock timer)', read_only=True,
-              choices=TIMING_MODES),
-    NodeParam('duration', 0.0, 'plant time to run, then exit 0; 0 = the scenario duration '
-                               '(no scenario: until stopped); -1 = until stopped', 's', True,
-              Range(-1.0, 1e6)),
-    NodeParam('watchdog_timeout', 0.05, 'realtime: without a command for this long, the '
-                                        'safe input (0 N) is applied', 's', False,
-              Range(0.0, 10.0, True)),
-    NodeParam('status_period', 1.0, 'time between steady fault_status messages', 's', False,
-              Range(0.0, 3600.0, True)),
-    NodeParam('stats_period', 1.0, 'realtime: time between loop_stats messages (and the '
-                                   'window they cover)', 's', False, Range(0.0, 3600.0, True)),
-    NodeParam('start_delay', 0.5, 'time to wait after the subscribers are matched (both '
-                                  'sides of DDS discovery) before the first step', 's', True,
-              Range(0.0, 60.0)),
-    NodeParam('wait_for_subscribers', 1, 'matched state subscribers (controller, recorder, '
-                                         '...) to wait for before the first step', '', True,
-              Range(0, 100)),
-    NodeParam('resend_timeout', 0.2, 'lockstep: a command overdue this long after a '
-                                     'controller restarted makes the plant publish its step '
-                                     'again', 's', False, Range(0.0, 60.0, True)),
-    NodeParam('max_record_lag', 500, 'lockstep: steps a recorder may lag (its '
-                                     'record_progress) before the plant waits; 0 = never '
-                                     'wait', 'steps', False, Range(0, 100000)),
-    NodeParam('realtime_clock', False, 'realtime: publish /clock as well (lockstep always '
-                                       'does)', read_only=True),
-    priority_param(80),
-)
+from hover_afsmc.ros.scheduling import priority_for
 
 
 class PlantSim(Node):
-    """The plant node: thin wrapper of :class:`HoverPlant` and :class:`FaultModel`."""
+    """The plant node: the core's :class:`LoopStepper` behind topics and services.
+
+    The timing drivers (:mod:`~hover_afsmc.nodes.plant_lockstep`,
+    :mod:`~hover_afsmc.nodes.plant_realtime`) use it through the few members of
+    :class:`~hover_afsmc.nodes.plant_port.PlantPort` only.
+    """
 
     NODE_NAME = 'plant_sim'
 
     def __init__(self):
         super().__init__('plant_sim')
-        scenario = declare_params(self, PLANT_PARAMS[:1])['scenario']
-        self.scenario = None
-        fixed = {}
-        if scenario:
-            try:
-                self.scenario = load_scenario(scenario)
-            except ConfigError as exc:
-                raise StartupError(str(exc)) from None
-            sc = self.scenario
-            fixed = {'plant': sc.plant_set, 'input_limit': sc.plant.input_limit,
-                     'input_limit_mode': sc.plant.input_limit_mode,
-                     'signed_drag': sc.plant.signed_drag, 'dt': sc.sim.dt}
-        p = declare_params(self, PLANT_PARAMS[1:], fixed)
-        p['scenario'] = scenario
-        if self.scenario is not None:
-            plant_params = self.scenario.plant
-            if p['duration'] == 0.0:
-                p['duration'] = self.scenario.sim.duration
-            faults = self.scenario.faults
-        else:
-            faults = ()
-            base = PLANT_PRESETS[p['plant']].__dict__.copy()
-            base.update(input_limit=p['input_limit'], signed_drag=p['signed_drag'],
-                        input_limit_mode=p['input_limit_mode'])
-            try:
-                plant_params = PlantParams(**base)
-            except ParameterError as exc:
-                raise StartupError(f'parameter {exc}') from None
+        p = declare_params(self, PLANT_PARAMS)
+        given = given_names(self)
+        if p['scenario'] and 'faults' not in given:
+            raise StartupError(
+                f"parameter 'scenario' ({p['scenario']!r}) is a label and loads nothing: "
+                f"write the scenario's parameter file with `hover_params --scenario "
+                f"{p['scenario']} --out FILE` and pass --params-file FILE to every node")
+        self.duration = p['duration'] if p['duration'] > 0 else None
+        try:
+            plant_params = plant_from_values(p, given)
+            faults = parse_fault_entries(p['faults'], plant_params, None)
+        except (ParameterError, FaultSpecError) as exc:
+            raise StartupError(f'parameter {exc}') from None
+        for fault in faults:
+            if self.duration and fault.at > self.duration:
+                self.get_logger().warning(f'{fault.describe()} lies beyond the end of the run '
+                                          f'({self.duration:g} s): it will not happen')
         self.params = p
         self.mode = p['timing_mode']
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self.executor_kind = executor_for_mode(self.mode)
         self.dt = p['dt']
-        self.dt_ns = int(round(self.dt * 1e9))
-        self.steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else 0
-        self.duration = p['duration'] if p['duration'] > 0 else None
+        self.steps = int(round(self.duration / self.dt)) if self.duration else 0
         self.publish_clock = self.mode == 'lockstep' or p['realtime_clock']
         self.plant = HoverPlant(plant_params)
-        self.faults = FaultModel()
+        #: The plant side of the loop (state, step, clock): the core's, as offline.
+        self.loop = LoopStepper(self.plant, FaultModel(), self.dt)
+        self.faults = self.loop.faults
         for fault in faults:
             self.faults.schedule(fault)
 
-        self.k = 0
-        self.x = (0.0,) * 6             # floats: the per-step path avoids small-array NumPy
-        self.f_prev = np.zeros(4)
-        self._applied = None            # (k, forces) of the last step, published after state
-        self.origin_ns = 0              # stamp of step 0; set at the start in realtime
+        self._applied: Optional[Tuple[int, np.ndarray]] = None   # published after state
         self.started = False
         self.finished = False
         self.watchdog_active = False
@@ -161,6 +106,8 @@ class PlantSim(Node):
         self.pub_applied = self.create_publisher(JointState, 'applied_thrust', PUB_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, 'fault_status', STATUS_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
+        self.pub_stats = (self.create_publisher(DiagnosticArray, 'loop_stats', SLOW_QOS)
+                          if self.mode == 'realtime' else None)
         self.sub_cmd = self.create_subscription(JointState, 'rotor_command', self._on_command,
                                                 LOOP_QOS, raw=True)
         self.create_service(SetParameters, '~/inject_fault', self._on_inject)
@@ -188,12 +135,60 @@ class PlantSim(Node):
         self.has_recorder = False
         self.create_timer(0.05, self._look_for_recorder)
         self._drain_deadline = None
-        what = self.scenario.name if self.scenario else f'plant set {p["plant"]}'
+        what = f'scenario {p["scenario"]}' if p['scenario'] else f'plant set {p["plant"]}'
         self.get_logger().info(
             f'{what}, {self.mode} mode, dt {self.dt * 1e3:g} ms, '
             f'{"duration %g s" % self.duration if self.duration else "no end"}, '
             f'{len(faults)} scheduled fault(s); waiting for a controller')
         self.publish_status()
+
+    # -- what the timing drivers use (PlantPort) ----------------------------------------
+    @property
+    def log(self):
+        """The node's logger."""
+        return self.get_logger()
+
+    @property
+    def running(self) -> bool:
+        """Tell whether the loop is stepping (started, not finished)."""
+        return self.started and not self.finished
+
+    def setting(self, name: str) -> Any:
+        """Return the current value of a parameter (runtime ones change while running)."""
+        return self.params[name]
+
+    def timer(self, period: float, callback: Callable[[], None]):
+        """Create a ROS timer of ``period`` s."""
+        return self.create_timer(period, callback)
+
+    def cancel_timer(self, timer) -> None:
+        """Cancel and destroy a timer made by :meth:`timer`."""
+        timer.cancel()
+        self.destroy_timer(timer)
+
+    def endpoints(self) -> frozenset:
+        """Return the GIDs of the loop's matched readers and writers (a restart is new)."""
+        pubs = self.get_publishers_info_by_topic(self.sub_cmd.topic_name)
+        subs = self.get_subscriptions_info_by_topic(self.pub_state.topic_name)
+        return frozenset(bytes(e.endpoint_gid) for e in list(pubs) + list(subs))
+
+    def set_watchdog(self, active: bool) -> None:
+        """Note the watchdog's state, say so in the log and in fault_status."""
+        if active == self.watchdog_active:
+            return
+        self.watchdog_active = active
+        if active:
+            self.get_logger().warning(
+                f'no command for {self.params["watchdog_timeout"] * 1e3:g} ms: applying the '
+                'safe input (0 N on every rotor)')
+        else:
+            self.get_logger().info('commands are back; watchdog released')
+        self.publish_status()
+
+    def publish_stats(self, stats: dict) -> None:
+        """Publish loop_stats."""
+        self.pub_stats.publish(diagnostics.loop_stats(self.get_clock().now().nanoseconds,
+                                                      stats))
 
     # -- parameters -------------------------------------------------------------------
     def _apply_runtime(self, params):
@@ -216,9 +211,10 @@ class PlantSim(Node):
         """Start stepping once a controller subscribes to state and publishes commands."""
         if self.started:
             return
-        # Matched DDS endpoints, not graph entries: a matched reader gets step 0.
+        # Matched DDS endpoints, not graph entries: a matched reader gets step 0.  In
+        # lockstep the reference generator, clocked by /clock, must listen as well.
         ready = (self.pub_state.get_subscription_count() >= self.params['wait_for_subscribers']
-                 and self.driver.ready_to_start()
+                 and (self.mode != 'lockstep' or self.pub_clock.get_subscription_count() >= 1)
                  and self.sub_cmd.get_publisher_count() >= 1)
         if not ready:
             return
@@ -233,30 +229,25 @@ class PlantSim(Node):
         if self.mode == 'realtime':
             # Step 0 at the next multiple of dt of ROS time: stamps stay on the dt grid.
             now_ns = self.get_clock().now().nanoseconds
-            self.origin_ns = -(-now_ns // self.dt_ns) * self.dt_ns
+            dt_ns = self.loop.clock.dt_ns
+            self.loop.clock.origin_ns = -(-now_ns // dt_ns) * dt_ns
         self.get_logger().info('controller found; stepping')
         self.publish_status()
         self.driver.start()
 
     # -- one step ---------------------------------------------------------------------
-    def stamp_ns(self, k: int) -> int:
-        """Return the stamp of step k (ns)."""
-        return self.origin_ns + k * self.dt_ns
-
-    def step_of(self, stamp_ns: int) -> int:
-        """Return the step of a stamp (ns), rounded to the nearest step."""
-        return (stamp_ns - self.origin_ns + self.dt_ns // 2) // self.dt_ns
-
-    def publish_step(self):
+    def publish_state(self):
         """Publish the state of the current step k, then /clock (if on), applied_thrust.
 
         State first: it is what the controller waits for; the others are off the loop's
         critical path (a recorder on sim time takes the time of either).
         """
-        stamp = self.stamp_ns(self.k)
-        self.pub_state.publish(self._state_cdr.serialize(stamp, self.x[0::2], self.x[1::2],
-                                                         self.plant.torques(self.f_prev)))
-        self.driver.state_published(self.k)
+        loop = self.loop
+        stamp = loop.clock.stamp_ns(loop.k)
+        x = loop.x
+        self.pub_state.publish(self._state_cdr.serialize(stamp, x[0::2], x[1::2],
+                                                         self.plant.torques(loop.f_prev)))
+        self.driver.state_published(loop.k)
         if self.publish_clock:
             self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         self.flush_applied()
@@ -267,24 +258,23 @@ class PlantSim(Node):
             k, f = self._applied
             self._applied = None
             self.pub_applied.publish(self._applied_cdr.serialize(
-                self.stamp_ns(k), None, rotor_speeds(f, self.plant.params), f))
+                self.loop.clock.stamp_ns(k), None, rotor_speeds(f, self.plant.params), f))
 
-    def apply_and_step(self, command: Sequence[float]) -> bool:
-        """Fault model, RK4 step; return False if the plant diverged (and stop)."""
-        f = self.faults.apply(self.plant.saturate(command), self.k * self.dt, self.f_prev,
-                              self.dt)
-        self._applied = (self.k, f)
-        x = self.plant.step_list(self.x, f.tolist(), self.dt)
-        self.f_prev = f
+    def step(self, command) -> bool:
+        """Step the loop on the command of step k; True if it goes on (publish the next).
+
+        False when it diverged (the node stops) or reached its duration.
+        """
+        loop = self.loop
+        k = loop.k
+        self._applied = (k, loop.step(command))
         if self.faults.version != self._status_version:
             self.status_due()
-        if state_out_of_bounds(x):
+        if loop.diverged:
             self.flush_applied()
-            self._diverged(x)
+            self._diverged()
             return False
-        self.x = x
-        self.k += 1
-        return True
+        return not self.finish_if_done()
 
     def read_command(self, data: bytes) -> Optional[tuple]:
         """Decode a rotor_command; None (counted) if malformed or not finite."""
@@ -292,7 +282,7 @@ class PlantSim(Node):
         if msg is None or msg[3].size != 4 or not math.isfinite(sum(msg[3].tolist())):
             self.malformed += 1
             return None
-        return self.step_of(msg[0]), msg[3]
+        return self.loop.clock.step_of(msg[0]), msg[3]
 
     def _on_command(self, data):
         """Take a rotor command (raw CDR) and hand it to the timing mode."""
@@ -301,23 +291,22 @@ class PlantSim(Node):
             self.driver.on_command(*cmd)
 
     # -- the end ----------------------------------------------------------------------
-    def _diverged(self, x):
+    def _diverged(self):
         """Stop stepping, publish why, and exit with the distinct code."""
         self.finished = True
-        why = (f'state diverged at t = {self.k * self.dt:.3f} s: '
-               f'{np.array2string(np.asarray(x), precision=3)} beyond the bounds '
-               '(|angle| <= 1 rad, |rate| <= 20 rad/s) or not finite')
+        why = self.loop.why_diverged()
         self.get_logger().error(why)
         self.publish_status(error=why)
         self.stop(NodeExit.DIVERGED)
 
     def finish_if_done(self) -> bool:
         """At the end of the configured duration: log, and stop once recorded."""
-        if not (self.steps and self.k >= self.steps) or self.finished:
+        if not (self.steps and self.loop.k >= self.steps) or self.finished:
             return False
         self.finished = True
         self.flush_applied()
-        self.get_logger().info(f'run complete: {self.k} steps, t = {self.k * self.dt:g} s')
+        self.get_logger().info(f'run complete: {self.loop.k} steps, '
+                               f't = {self.loop.clock.time(self.loop.k):g} s')
         self.get_logger().info('loop statistics: ' + self.driver.summary())
         self.publish_status()
         self._drain_deadline = time.monotonic() + 30.0
@@ -326,7 +315,7 @@ class PlantSim(Node):
 
     def _on_progress(self, msg):
         """Note how far a recorder has written (record_progress: the last state's stamp)."""
-        k = self.step_of(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+        k = self.loop.clock.step_of(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
         if k > self.recorded_k:
             self.recorded_k = k
             self.driver.progress()
@@ -336,7 +325,7 @@ class PlantSim(Node):
 
     def recorder_lag(self) -> int:
         """Return the steps a recorder lags the loop (0 without a recorder)."""
-        return self.k - 1 - self.recorded_k if self.has_recorder else 0
+        return self.loop.k - 1 - self.recorded_k if self.has_recorder else 0
 
     def _stop_when_recorded(self):
         """Exit once a recorder has the last state published (step k - 1), or after 30 s.
@@ -378,7 +367,7 @@ class PlantSim(Node):
         """Service ~/inject_fault: validate all fields, then schedule, or change nothing."""
         names = [prm.name for prm in request.parameters]
         spec = {}
-        now = self.k * self.dt
+        now = self.loop.clock.time(self.loop.k)
         try:
             dup = sorted({n for n in names if names.count(n) > 1})
             if dup:
@@ -409,7 +398,8 @@ class PlantSim(Node):
         """Service ~/clear_faults: every actuator back to normal, pending faults dropped."""
         self.faults.clear()
         response.success = True
-        response.message = f'all actuators normal from t = {self.k * self.dt:.3f} s'
+        now = self.loop.clock.time(self.loop.k)
+        response.message = f'all actuators normal from t = {now:.3f} s'
         self.get_logger().info(response.message)
         self.publish_status()
         return response
@@ -422,11 +412,12 @@ class PlantSim(Node):
         """Publish fault_status: the actuators, the watchdog, the plant's clock."""
         self._status_version = self.faults.version
         self.pub_status.publish(diagnostics.fault_status(
-            self.stamp_ns(self.k), self.faults.status(), started=self.started,
+            self.loop.clock.stamp_ns(self.loop.k), self.faults.status(), started=self.started,
             watchdog_active=self.watchdog_active,
-            watchdog_timeout=self.params['watchdog_timeout'], step=self.k, dt=self.dt,
+            watchdog_timeout=self.params['watchdog_timeout'], step=self.loop.k, dt=self.dt,
             mode=self.mode, error=error,
-            time_origin_ns=self.origin_ns if self.started or self.mode == 'lockstep' else None))
+            time_origin_ns=self.loop.clock.origin_ns
+            if self.started or self.mode == 'lockstep' else None))
 
 
 def main(args=None):

@@ -16,39 +16,18 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.params import Range, ReferenceParams
+from hover_afsmc.core.node_params import reference_params
+from hover_afsmc.core.params import ReferenceParams
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.interfaces import AXIS_NAMES, TIMING_MODES
+from hover_afsmc.core.stepper import StepClock
+from hover_afsmc.interfaces import AXIS_NAMES
 from hover_afsmc.recording.cdr import CdrError, JointStateWriter, read_clock
 from hover_afsmc.ros.diagnostics import time_origin
-from hover_afsmc.ros.parameters import build_dataclass, current, dataclass_params
-from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
+from hover_afsmc.ros.parameters import build_dataclass, current, declare_params
 from hover_afsmc.ros.parameters import validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, run_node
-from hover_afsmc.ros.scheduling import priority_for, priority_param
-
-COMMON_PARAMS = (
-    NodeParam('scenario', '', 'scenario name (config/scenarios) or YAML file; sets dt and '
-                              'the reference', read_only=True),
-    NodeParam('dt', 0.001, 'publishing period (one sample per plant step)', 's', True,
-              Range(0.0, 0.1, True)),
-    NodeParam('timing_mode', 'lockstep', 'lockstep (clocked by /clock) or realtime '
-                                         '(clocked by state)', read_only=True,
-              choices=TIMING_MODES),
-    NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 50 in lockstep '
-                                '(off the critical path), 0 in realtime', 'steps', True,
-              Range(-1, 1000)),
-    NodeParam('batch_steps', -1, 'samples published at once when the lead runs short; -1: '
-                                 '50 in lockstep (the controller wakes once for them), 1 in '
-                                 'realtime', 'steps', True, Range(-1, 1000)),
-    NodeParam('batch_period', -1.0, 'time between wake-ups at least, to take the ticks in '
-                                    'batches; -1: 2 ms in lockstep, 0 in realtime', 's', True,
-              Range(-1.0, 0.1)),
-    priority_param(70),
-)
+from hover_afsmc.ros.scheduling import priority_for
 
 
 class ReferenceGenerator(Node):
@@ -58,19 +37,10 @@ class ReferenceGenerator(Node):
 
     def __init__(self):
         super().__init__('reference_generator')
-        design_params = dataclass_params(ReferenceParams)
-        self.field_names = [p.name for p in design_params]
-        scenario = declare_params(self, COMMON_PARAMS[:1])['scenario']
-        fixed = {}
-        if scenario:
-            try:
-                sc = load_scenario(scenario)
-            except ConfigError as exc:
-                raise StartupError(str(exc)) from None
-            fixed = {'dt': sc.sim.dt, **{k: list(v) for k, v in sc.reference.__dict__.items()}}
-        p = declare_params(self, COMMON_PARAMS[1:] + tuple(design_params), fixed)
+        table = reference_params()
+        self.field_names = list(ReferenceParams.__dataclass_fields__)
+        p = declare_params(self, table)
         self.dt = p['dt']
-        self.dt_ns = int(round(self.dt * 1e9))
         params = build_dataclass(ReferenceParams, current(self, self.field_names),
                                  'parameters')
         self.wave = SquareWave(params)
@@ -84,9 +54,11 @@ class ReferenceGenerator(Node):
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self.executor_kind = executor_for_mode(self.mode)
         self._next_k = 0
-        self.origin_ns = 0 if self.mode == 'lockstep' else None
+        # Lockstep stamps are plant time; in realtime the origin is the plant's (its status).
+        self.clock = StepClock(self.dt) if lockstep else None
+        design_table = [q for q in table if q.name in self.field_names]
         self.add_on_set_parameters_callback(
-            validating_callback(self, design_params, self._check))
+            validating_callback(self, design_table, self._check))
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
         # Hot path: raw ticks (only their leading stamp is read) and a preallocated buffer.
@@ -120,8 +92,8 @@ class ReferenceGenerator(Node):
     def _on_status(self, msg):
         """Realtime: take the plant's time origin (a new run of the plant moves it)."""
         origin = time_origin(msg)
-        if origin is not None and origin != self.origin_ns:
-            self.origin_ns = origin
+        if origin is not None and (self.clock is None or origin != self.clock.origin_ns):
+            self.clock = StepClock(self.dt, origin)
             self._next_k = 0
             self._last_tick = None
 
@@ -131,9 +103,9 @@ class ReferenceGenerator(Node):
             stamp = read_clock(data)
         except CdrError:
             return
-        if self.origin_ns is None:        # realtime, before the plant's status: step 0
-            self.origin_ns = stamp
-        k = (stamp - self.origin_ns + self.dt_ns // 2) // self.dt_ns
+        if self.clock is None:        # realtime, before the plant's status: step 0
+            self.clock = StepClock(self.dt, stamp)
+        k = self.clock.step_of(stamp)
         if k < 0:
             return
         if self._last_tick is not None and k < self._last_tick:    # the plant started again
@@ -153,8 +125,8 @@ class ReferenceGenerator(Node):
     def _publish(self, first, end):
         """Publish the samples of steps first .. end - 1."""
         for j in range(first, end):
-            self.pub.publish(self._cdr.serialize(self.origin_ns + j * self.dt_ns,
-                                                 self.wave.position(j * self.dt),
+            self.pub.publish(self._cdr.serialize(self.clock.stamp_ns(j),
+                                                 self.wave.position(self.clock.time(j)),
                                                  self._zeros, self._zeros))
 
 

@@ -258,8 +258,3 @@ def read_clock(data: BytesLike) -> int:
     """
     sec, nanosec = struct.unpack_from(_byte_order(data, 'Clock') + 'iI', data, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-def step_of_ns(stamp_ns: int, dt_ns: int) -> int:
-    """Step k of a stamp in ns for a period of dt_ns ns (rounded to the nearest step)."""
-    return (stamp_ns + dt_ns // 2) // dt_ns

@@ -8,119 +8,61 @@ that validates the value).  The design dataclasses of the core give their fields
 their parameters from the same source as the offline simulator validates them.
 """
 
-from dataclasses import dataclass, fields
-from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, Optional, Set
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.params import from_mapping, ParameterError, Range
+from hover_afsmc.core.node_params import dataclass_params, NodeParam  # noqa: F401 - API
+from hover_afsmc.core.params import from_mapping, ParameterError
 
 
 class StartupError(Exception):
     """A node cannot start; the message says why (a parameter, a file)."""
 
 
-@dataclass(frozen=True)
-class NodeParam:
-    """One ROS parameter of a node.
-
-    Attributes
-    ----------
-    name : str
-    default : bool, int, float, str or a list of them
-        Its type is the parameter's type.
-    description : str
-        One line; the unit is appended in brackets.
-    unit : str
-    read_only : bool
-        True for what is fixed at start (dt, the timing mode, the plant set...).
-    range : Range, optional
-        Allowed values of a number (of each element of a list).
-    choices : tuple of str, optional
-        Allowed values of a string.
-
-    """
-
-    name: str
-    default: Any
-    description: str
-    unit: str = ''
-    read_only: bool = False
-    range: Optional[Range] = None
-    choices: Optional[Tuple[str, ...]] = None
-
-    def descriptor(self) -> ParameterDescriptor:
-        """Build a new ParameterDescriptor (rclpy writes into the one it is given)."""
-        text = self.description + (f' [{self.unit}]' if self.unit else '')
-        desc = ParameterDescriptor(description=text, read_only=self.read_only)
-        if self.choices:
-            desc.additional_constraints = 'one of: ' + ', '.join(self.choices)
-        rng = self.range
-        if rng is not None:
-            sample = self.default[0] if isinstance(self.default, (list, tuple)) \
-                and self.default else self.default
-            if isinstance(sample, int) and not isinstance(sample, bool):
-                desc.integer_range = [IntegerRange(from_value=int(rng.low),
-                                                   to_value=int(rng.high), step=1)]
-            else:
-                desc.floating_point_range = [FloatingPointRange(
-                    from_value=float(rng.low), to_value=float(rng.high), step=0.0)]
-            if rng.low_open:
-                extra = f'must be > {rng.low:g}'
-                desc.additional_constraints = ', '.join(
-                    t for t in (desc.additional_constraints, extra) if t)
-        return desc
-
-    def check(self, value: Any) -> Any:
-        """Validate ``value``; raise :class:`ParameterError` naming the parameter."""
-        if self.range is not None:
-            if isinstance(value, (list, tuple)):
-                for i, v in enumerate(value):
-                    self.range.check(f'{self.name}[{i}]', v)
-            else:
-                self.range.check(self.name, value)
-        if self.choices and value not in self.choices:
-            raise ParameterError(f'{self.name} must be one of {list(self.choices)}, '
-                                 f'got {value!r}')
-        return value
+def descriptor(p: NodeParam) -> ParameterDescriptor:
+    """Build a new ParameterDescriptor of ``p`` (rclpy writes into the one it is given)."""
+    text = p.description + (f' [{p.unit}]' if p.unit else '')
+    desc = ParameterDescriptor(description=text, read_only=p.read_only)
+    if p.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(p.choices)
+    rng = p.range
+    if rng is not None:
+        sample = p.default[0] if isinstance(p.default, (list, tuple)) and p.default \
+            else p.default
+        if isinstance(sample, int) and not isinstance(sample, bool):
+            desc.integer_range = [IntegerRange(from_value=int(rng.low),
+                                               to_value=int(rng.high), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(rng.low), to_value=float(rng.high), step=0.0)]
+        if rng.low_open:
+            extra = f'must be > {rng.low:g}'
+            desc.additional_constraints = ', '.join(
+                t for t in (desc.additional_constraints, extra) if t)
+    return desc
 
 
-def _ros_value(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
+def given_names(node) -> Set[str]:
+    """Return the names of the parameters given to ``node`` (parameter files and ``-p``)."""
+    return set(getattr(node, '_parameter_overrides', {}))
 
 
-def dataclass_params(cls, read_only: Iterable[str] = ()) -> List[NodeParam]:
-    """One :class:`NodeParam` per field of the design dataclass ``cls``."""
-    out = []
-    ro = set(read_only)
-    for f in fields(cls):
-        meta = f.metadata
-        out.append(NodeParam(f.name, _ros_value(f.default), meta.get('description', f.name),
-                             meta.get('unit', ''), f.name in ro, meta.get('range'),
-                             meta.get('choices')))
-    return out
-
-
-def declare_params(node, params: Iterable[NodeParam], values: Optional[Dict[str, Any]] = None
-                   ) -> Dict[str, Any]:
+def declare_params(node, params: Iterable[NodeParam]) -> Dict[str, Any]:
     """Declare every parameter; return their values (overrides applied), validated.
 
-    ``values`` fixes some parameters to the given values whatever the overrides say (a
-    scenario's plant set and dt): they are declared with them and overrides are ignored,
-    so that ``ros2 param get`` shows what the node uses.  A type mismatch or a value out
-    of range raises :class:`StartupError` naming the parameter.
+    A type mismatch or a value out of range raises :class:`StartupError` naming the
+    parameter.
     """
-    values = values or {}
     # The overrides (parameter files, -p) are checked first, so that a bad value gets this
     # package's one line rather than rclpy's range message.  rclpy keeps them here.
     overrides = getattr(node, '_parameter_overrides', {})
     out = {}
     for p in params:
-        fixed = p.name in values
         override = overrides.get(p.name)
-        if override is not None and not fixed and override.value is not None:
+        if override is not None and override.value is not None:
             try:
                 p.check(python_value(override.value))
             except ParameterError as exc:
@@ -128,8 +70,7 @@ def declare_params(node, params: Iterable[NodeParam], values: Optional[Dict[str,
             except TypeError:
                 pass                     # a wrong type: rclpy's declaration says so
         try:
-            node.declare_parameter(p.name, _ros_value(values[p.name]) if fixed else p.default,
-                                   p.descriptor(), ignore_override=fixed)
+            node.declare_parameter(p.name, p.default, descriptor(p))
             value = python_value(node.get_parameter(p.name).value)
             p.check(value)
         except ParameterError as exc:

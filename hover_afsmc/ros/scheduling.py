@@ -2,20 +2,6 @@
 
 import os
 
-from hover_afsmc.core.params import Range
-from hover_afsmc.ros.parameters import NodeParam
-
-#: The ROS parameter every loop node declares for its scheduling in realtime mode.
-PRIORITY_PARAMETER = 'realtime_priority'
-
-
-def priority_param(default: int) -> NodeParam:
-    """Return the ``realtime_priority`` parameter of a node (read-only, 0-99)."""
-    return NodeParam(PRIORITY_PARAMETER, default,
-                     'SCHED_FIFO priority of this process in realtime mode (every thread, '
-                     'DDS ones included); 0 = normal scheduling', read_only=True,
-                     range=Range(0, 99))
-
 
 def priority_for(value: int, mode: str) -> int:
     """Return the priority to apply: ``value`` in realtime mode, 0 (normal) in lockstep.

@@ -1,0 +1,206 @@
+"""The plant side of the closed loop, one control period at a time: written once.
+
+Step k (t_k = k dt): the command u_k is clipped to the input limit (13), passed through the
+fault model (18) to give the applied forces f_k, and the state moves on by one RK4 step,
+x_(k+1) = RK4(x_k, f_k, dt); a state beyond the divergence bounds ends the run.  The offline
+simulator (one run or a batch) and the ``plant_sim`` node run this class, so the lockstep
+graph computes what the simulator computes, to the last bit.
+
+:class:`StepClock` is the one conversion between steps and stamps (ns) that every node, the
+bag reader and the tests use: step k is stamped ``origin + k dt``.
+"""
+
+from typing import Any, Optional, overload, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from hover_afsmc.core.faults import FaultModel
+from hover_afsmc.core.plant import HoverPlant
+
+#: Arrays of floats (shapes in the docstrings).
+_Floats = npt.NDArray[np.float64]
+
+#: A state is declared diverged when an angle leaves +-ANGLE_BOUND (rad) or a rate leaves
+#: +-RATE_BOUND (rad/s): far outside the model's small-angle validity (assumption 3).
+ANGLE_BOUND: float = 1.0
+RATE_BOUND: float = 20.0
+
+
+@overload
+def out_of_bounds(x: Tuple[float, ...]) -> bool: ...   # noqa: E704
+
+
+@overload
+def out_of_bounds(x: npt.ArrayLike) -> Any: ...   # noqa: E704
+
+
+def out_of_bounds(x: Union[Tuple[float, ...], npt.ArrayLike]) -> Any:
+    """Flag a state that is non-finite or beyond the divergence bounds.
+
+    Parameters
+    ----------
+    x : tuple of 6 floats, or ndarray (..., 6)
+        ``[phi, dphi, theta, dtheta, psi, dpsi]`` (rad, rad/s).  A tuple is one run's state
+        on the node's per-step path, checked without NumPy.
+
+    Returns
+    -------
+    bool for a tuple; ndarray of bool, shape (...), for an array.
+
+    """
+    if isinstance(x, tuple):
+        for i, v in enumerate(x):
+            if not abs(v) <= (RATE_BOUND if i % 2 else ANGLE_BOUND):   # False for NaN
+                return True
+        return False
+    x = np.asarray(x)
+    if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
+        return np.zeros(x.shape[:-1], dtype=bool)
+    bad = ~np.isfinite(x).all(axis=-1)
+    with np.errstate(invalid='ignore'):
+        bad |= (np.abs(x[..., 0::2]) > ANGLE_BOUND).any(axis=-1)
+        bad |= (np.abs(x[..., 1::2]) > RATE_BOUND).any(axis=-1)
+    return bad
+
+
+class StepClock:
+    """Steps and stamps of a loop: step k is stamped ``origin_ns + k dt_ns``.
+
+    Parameters
+    ----------
+    dt : float
+        The step (s).
+    origin_ns : int
+        The stamp of step 0 (ns): 0 in lockstep (stamps are plant time), the ROS time of
+        the first step in realtime.
+
+    """
+
+    def __init__(self, dt: float, origin_ns: int = 0) -> None:
+        self.dt: float = float(dt)
+        self.dt_ns: int = int(round(self.dt * 1e9))
+        self.origin_ns: int = int(origin_ns)
+
+    def stamp_ns(self, k: int) -> int:
+        """Return the stamp of step k (ns)."""
+        return self.origin_ns + k * self.dt_ns
+
+    def step_of(self, stamp_ns: int) -> int:
+        """Return the step of a stamp (ns), rounded to the nearest step."""
+        return (stamp_ns - self.origin_ns + self.dt_ns // 2) // self.dt_ns
+
+    def steps_between(self, earlier_ns: int, later_ns: int) -> int:
+        """Return the whole steps from one stamp to another (ns), rounded."""
+        return (later_ns - earlier_ns + self.dt_ns // 2) // self.dt_ns
+
+    def time(self, k: int) -> float:
+        """Return the plant time of step k (s), as the fault model and the wave take it."""
+        return k * self.dt
+
+
+class LoopStepper:
+    """The plant of one run, or of a batch of runs, stepped one control period at a time.
+
+    Parameters
+    ----------
+    plant : HoverPlant
+    faults : FaultModel
+        Of the same batch shape.
+    dt : float
+        The step (s).
+    x0 : array_like, shape (6,) or (B, 6), optional
+        Initial state (rad, rad/s); zero by default.
+    batch_shape : tuple
+        ``()`` for one run (its state kept as a tuple of floats, the fast path of a node),
+        ``(B,)`` for a batch: a member that diverges is frozen at rest and reported in
+        :attr:`diverged_at`; the others go on.
+    origin_ns : int
+        The stamp of step 0 (:class:`StepClock`).
+
+    Attributes
+    ----------
+    k : int
+        The current step: the state is x_k.
+    x : tuple of 6 floats, or ndarray (B, 6)
+        The state at step k.
+    f_prev : ndarray, shape (4,) or (B, 4)
+        The forces applied over the step that led to k (N).
+    diverged : bool
+        One run: the last step left the bounds; :attr:`x` is then still x_k and
+        :attr:`x_bad` the state that left them.
+    diverged_at : ndarray of int, shape (B,)
+        A batch: the first step whose new state was out of bounds, -1 if none.
+
+    """
+
+    def __init__(self, plant: HoverPlant, faults: FaultModel, dt: float,
+                 x0: Optional[npt.ArrayLike] = None, batch_shape: Sequence[int] = (),
+                 origin_ns: int = 0) -> None:
+        self.plant = plant
+        self.faults = faults
+        self.dt = float(dt)
+        self.clock = StepClock(dt, origin_ns)
+        self.batch_shape: Tuple[int, ...] = tuple(batch_shape)
+        self.k = 0
+        self.diverged = False
+        self.x_bad: Optional[Tuple[float, ...]] = None
+        start = np.zeros(self.batch_shape + (6,)) if x0 is None else np.array(x0, dtype=float)
+        if self.batch_shape:
+            self.x: Any = start
+        else:
+            self.x = tuple(start.tolist())
+        self.f_prev: _Floats = np.zeros(self.batch_shape + (4,))
+        self.diverged_at = np.full(self.batch_shape, -1, dtype=np.int64)
+
+    def applied(self, u: npt.ArrayLike) -> _Floats:
+        """Return the forces applied over step k for the command u_k (N): (13), then (18)."""
+        return self.faults.apply(self.plant.saturate(u), self.clock.time(self.k), self.f_prev,
+                                 self.dt)
+
+    def step(self, u: npt.ArrayLike) -> _Floats:
+        """Apply the command of step k and move on to k + 1; return the applied forces.
+
+        Parameters
+        ----------
+        u : ndarray, shape (4,) or (B, 4)
+            Commanded rotor forces (N), before the limit and the faults.
+
+        Returns
+        -------
+        ndarray, shape (4,) or (B, 4)
+            The forces applied over the step (N).  One run that left the bounds stays at
+            step k with :attr:`diverged` set.
+
+        """
+        f = self.applied(u)
+        if self.batch_shape:
+            with np.errstate(all='ignore'):
+                x = self.plant.step(self.x, f, self.dt, check=False)
+            bad = out_of_bounds(x)
+            if bad.any():
+                self.diverged_at[bad & (self.diverged_at < 0)] = self.k
+                x[bad] = 0.0
+            self.x = x
+        else:
+            nxt = self.plant.step_list(self.x, f.tolist(), self.dt)
+            if out_of_bounds(nxt):
+                self.f_prev = f
+                self.diverged, self.x_bad = True, nxt
+                return f
+            self.x = nxt
+        self.f_prev = f
+        self.k += 1
+        return f
+
+    def state_array(self) -> _Floats:
+        """Return the state at step k as an array, shape (6,) or (B, 6)."""
+        return np.array(self.x, dtype=float)
+
+    def why_diverged(self) -> str:
+        """Return one line on a run that left the bounds (after :attr:`diverged`)."""
+        x = self.x_bad if self.x_bad is not None else self.x
+        return (f'state diverged at t = {self.clock.time(self.k):.3f} s: '
+                f'{np.array2string(np.asarray(x), precision=3)} beyond the bounds '
+                f'(|angle| <= {ANGLE_BOUND:g} rad, |rate| <= {RATE_BOUND:g} rad/s) or not '
+                'finite')

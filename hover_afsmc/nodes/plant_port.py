@@ -1,0 +1,52 @@
+"""What the plant's timing drivers may use of the plant node: a few members, no more.
+
+:class:`PlantPort` is the whole surface; the node implements it, and a unit test can
+implement it without DDS.  The state, the step and the stamps are the core's
+:class:`~hover_afsmc.core.stepper.LoopStepper`, reached as ``port.loop``.
+"""
+
+from typing import Any, Callable, Protocol
+
+from hover_afsmc.core.stepper import LoopStepper
+
+
+class PlantPort(Protocol):
+    """The plant node as its timing drivers see it."""
+
+    #: The plant side of the loop: ``loop.k`` is the current step, ``loop.clock`` the stamps.
+    loop: LoopStepper
+
+    @property
+    def log(self) -> Any:
+        """The node's logger (``info``, ``warning``, ``error``)."""
+
+    @property
+    def running(self) -> bool:
+        """Tell whether the loop is stepping (started, not finished)."""
+
+    def setting(self, name: str) -> Any:
+        """Return the current value of one of the plant's parameters."""
+
+    def timer(self, period: float, callback: Callable[[], None]) -> Any:
+        """Create a timer of ``period`` s; :meth:`cancel_timer` ends it."""
+
+    def cancel_timer(self, timer: Any) -> None:
+        """End a timer made by :meth:`timer`."""
+
+    def step(self, command: Any) -> bool:
+        """Apply the command of step k and move on; True if the loop goes on."""
+
+    def publish_state(self) -> None:
+        """Publish the state of step k (and the forces applied over the step before)."""
+
+    def recorder_lag(self) -> int:
+        """Return the steps a recorder lags the loop (0 without one)."""
+
+    def endpoints(self) -> frozenset:
+        """Return the GIDs of the loop's matched readers and writers (a restart is new)."""
+
+    def set_watchdog(self, active: bool) -> None:
+        """Note whether the watchdog applies the safe input (log and fault_status)."""
+
+    def publish_stats(self, stats: dict) -> None:
+        """Publish loop_stats with these figures."""
