@@ -17,7 +17,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 export MPLBACKEND := Agg
 
-.PHONY: setup demo demo-offline test lint bench clean
+.PHONY: setup demo demo-offline test test-fast lint bench clean
 
 setup: $(STAMP)
 
@@ -41,6 +41,10 @@ demo-offline: setup
 
 test: setup
 	$(PY) -m pytest -q -p no:cacheprovider test
+
+# The pure tier: no ROS graph, no real client, no subprocess or build (under a minute).
+test-fast: setup
+	$(PY) -m pytest -q -p no:cacheprovider -m 'not graph and not clients and not slow' test
 
 lint: setup
 	$(PY) -m pytest -q -p no:cacheprovider test/test_lint.py

@@ -9,7 +9,6 @@ import argparse
 import os
 import pathlib
 import platform
-import re
 import subprocess
 import sys
 import time
@@ -79,6 +78,25 @@ def machine():
             f'Python {platform.python_version()}; rclpy {rclpy} with Fast DDS.')
 
 
+def split_sections(text, names):
+    """Return {name: body} of the document's sections named in ``names``.
+
+    Only a ``## NAME`` line outside a code fence, with a known name, starts a section: the
+    benchmarks' own outputs print ``## ...`` lines, inside their fences.
+    """
+    sections, current, fenced = {}, None, False
+    for line in text.splitlines(keepends=True):
+        if line.startswith('```'):
+            fenced = not fenced
+        heading = line[3:].strip() if line.startswith('## ') and not fenced else None
+        if heading in names:
+            current = heading
+            sections[current] = ''
+        elif current is not None:
+            sections[current] += line
+    return sections
+
+
 def run(args):
     """Run one benchmark; return its output (stdout, and stderr if it failed)."""
     r = subprocess.run([sys.executable, str(HERE / args[0])] + args[1:], cwd=HERE,
@@ -98,8 +116,7 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     sections = {}
     if args.only and out.exists():
-        for m in re.finditer(r'^## (\S+)\n(.*?)(?=^## |\Z)', out.read_text(), re.M | re.S):
-            sections[m.group(1)] = m.group(2)
+        sections = split_sections(out.read_text(), [b[0] for b in BENCHES])
     for name, what, cmd in BENCHES:
         if args.only and name != args.only:
             continue

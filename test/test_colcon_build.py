@@ -8,6 +8,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SKIP = {'.venv', 'build', 'install', 'log', 'runs', '.git', '__pycache__'}
 

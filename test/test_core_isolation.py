@@ -4,6 +4,8 @@ import pathlib
 import subprocess
 import sys
 
+import pytest
+
 CORE = pathlib.Path(__file__).resolve().parents[1] / 'hover_afsmc' / 'core'
 
 
@@ -13,6 +15,7 @@ def test_no_core_file_mentions_rclpy():
     assert offenders == []
 
 
+@pytest.mark.slow
 def test_core_imports_and_simulates_without_rclpy():
     code = (
         'import sys\n'

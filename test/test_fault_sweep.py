@@ -30,6 +30,7 @@ def test_batched_runs_equal_single_runs(controller):
         assert np.abs(out['f'][:, j] - single.f).max() <= 1e-12
 
 
+@pytest.mark.slow
 def test_quick_sweep_writes_csv_images_and_summary(tmp_path):
     r = _sweep('--quick', '--controller', 'both', '--out', tmp_path, '--duration', 11,
                '--jobs', 2)
@@ -56,6 +57,7 @@ def test_quick_sweep_writes_csv_images_and_summary(tmp_path):
     assert row['bounded'] == 'True'
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('args, needle', [
     (['--effectiveness', '0:0.5:3'], 'lambda must satisfy 0 < lambda < 1'),
     (['--effectiveness', '0.5:1.2:3'], 'lambda must satisfy'),

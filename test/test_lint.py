@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TARGETS = [str(ROOT / p) for p in ('hover_afsmc', 'test', 'bench', 'launch', 'setup.py')
            if (ROOT / p).exists()]

@@ -133,6 +133,7 @@ def test_dt_written_1e_minus_9_is_a_number_and_out_of_range(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('tool, args', [
     ('simulate', ['--scenario', 'normal', '--controller', 'afsmc', '--out']),
     ('simulate', ['--controller', 'pid']),

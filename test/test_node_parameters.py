@@ -20,7 +20,11 @@ pytestmark = pytest.mark.graph
     ('plant_sim', {'dt': float('nan')}, 'dt must be a finite number'),
     ('plant_sim', {'timing_mode': 'fast'}, 'timing_mode must be one of'),
     ('plant_sim', {'plant': 'moon'}, 'plant must be one of'),
-    ('plant_sim', {'scenario': 'nope'}, "unknown scenario 'nope'"),
+    ('plant_sim', {'scenario': 'nope'}, "'scenario' ('nope') is a label and loads nothing"),
+    ('plant_sim', {'faults': ['{actuator: 9, mode: lip}']}, 'faults[0].actuator: must be 1-4'),
+    ('plant_sim', {'faults': ['[2, lip]']}, 'faults[0]: must be a mapping'),
+    ('plant_sim', {'J_phi': -1.0}, 'J_phi must be > 0'),
+    ('afsmc_controller', {'input_limit': -1.0}, 'input_limit must be >= 0'),
     ('plant_sim', {'dt': 'fast'}, "dt must be a number, got 'fast'"),
     ('afsmc_controller', {'eta': -1.0}, 'eta must be > 0'),
     ('afsmc_controller', {'surface': 'round'}, 'surface must be one of'),
@@ -33,8 +37,10 @@ pytestmark = pytest.mark.graph
     ('afsmc_controller', {'realtime_priority': -1}, 'realtime_priority must be >= 0'),
     ('mcap_recorder', {'output': '/tmp/x', 'chunk_size': 10}, 'chunk_size must be >= 1024'),
     ('mcap_recorder', {'output': '/tmp/x', 'compression': 'gzip'}, 'compression must be one'),
-    ('reference_generator', {'realtime_priority': 'high'}, 'realtime_priority must be a number'),
-    ('plant_sim', {'wait_for_subscribers': 1.5}, "parameter 'wait_for_subscribers'"),
+    ('reference_generator', {'realtime_priority': 'high'},
+     "realtime_priority must be an integer, got 'high'"),
+    ('plant_sim', {'wait_for_subscribers': 1.5},
+     'wait_for_subscribers must be an integer, got 1.5'),
 ])
 def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):
     spec = NodeSpec(executable, executable, '/bad', params)

@@ -6,6 +6,9 @@ import sys
 import numpy as np
 
 from hover_afsmc.core.simulator import CSV_COLUMNS, Trajectory
+import pytest
+
+pytestmark = pytest.mark.slow
 
 
 def _run(*args, cwd=None):

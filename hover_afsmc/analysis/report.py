@@ -83,11 +83,13 @@ def bag_rows(runs: Sequence[RunLike], offline: bool = True) -> List[_Row]:
     return rows
 
 
-def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult]) -> List[Verdict]:
-    """Judge each claim on the bags, or offline where the bags lack its scenario.
+def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult],
+                  label: str = 'bags') -> List[Verdict]:
+    """Judge each claim on the runs given, or on the matrix where they lack its scenario.
 
-    Full-length bags of both controllers decide; otherwise the offline runs of the
-    default reading (R1) at the scenario file's fault size.
+    Full-length runs of both controllers decide (their source is ``label``: ``bags``, or
+    ``offline runs``); otherwise the matrix's runs of the default reading (R1) at the
+    scenario file's fault size.
     """
     by = {(r['scenario'], r['controller']): r for r in rows if r.get('full')}
     out: List[Verdict] = []
@@ -96,7 +98,7 @@ def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult]) -> Li
         a, q = by.get((claim.scenario, 'afsmc')), by.get((claim.scenario, 'lqr'))
         if a and q:
             v = judge(claim, a, q)
-            v.source = 'bags'
+            v.source = label
         elif result is not None:
             v = result.verdict(claim, r1, mx.default_variant(claim.scenario))
             v.source = 'offline'
@@ -244,8 +246,8 @@ def _summary(row: Optional[_Row], faulty: bool) -> str:
 
 def compare(runs: Sequence[RunLike], out_dir: StrPath,
             title: str = 'hover_afsmc: comparison of runs', source: str = '',
-            offline: bool = True, progress: Optional[Callable[[str], None]] = None
-            ) -> Tuple[List[_Row], List[Verdict]]:
+            offline: bool = True, progress: Optional[Callable[[str], None]] = None,
+            label: str = 'bags') -> Tuple[List[_Row], List[Verdict]]:
     """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
@@ -256,6 +258,8 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     offline : bool
         Also compute the offline parts: the matrix, the flip conditions, the baselines
         and the linear analysis (about half a minute).
+    label : str
+        What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
 
     """
     out = pathlib.Path(out_dir)
@@ -270,7 +274,7 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     if offline:
         keep = {(d.label, 'yaw_step') for d in (mx.AFSMC, mx.LQR)}
         result = mx.run_matrix(progress, keep)
-    verdicts = main_verdicts(rows, result)
+    verdicts = main_verdicts(rows, result, label)
     for v in verdicts:
         v.conditions = flip_conditions(v.claim, v, result)
     lines = [f'# {title}', '']
@@ -317,7 +321,7 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     lines += ['## 5. Figures', '']
     for caption, name in _figures(runs, rows, result, out):
         lines += [f'### {caption}', '', f'![{caption}]({name})', '']
-    lines += ['## 6. Metrics of the recorded runs', '', table, '',
+    lines += [f'## 6. Metrics of the {"recorded " if label == "bags" else ""}runs', '', table, '',
               'Definitions: docs/paper.md ("Metrics").', '']
     (out / 'report.md').write_text('\n'.join(lines))
     return rows, verdicts
@@ -326,14 +330,14 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
 def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.MatrixResult],
              out: pathlib.Path) -> List[Tuple[str, str]]:
     images: List[Tuple[str, str]] = []
-    groups: Dict[str, Dict[str, Union[RunLike, '_Run']]] = {}
+    groups: Dict[str, Dict[str, Union[RunLike, OfflineRun]]] = {}
     for run in runs:
         groups.setdefault(run.scenario, {})[run.controller] = run
     if result is not None and 'yaw_step' not in groups:
         for d in (mx.AFSMC, mx.LQR):
             tr = result.trajectories.get(('paper', d.label, 'yaw_step'))
             if tr is not None:
-                groups.setdefault('yaw_step (offline)', {})[d.controller] = _Run(tr)
+                groups.setdefault('yaw_step (offline)', {})[d.controller] = OfflineRun(tr)
     for scen, group in groups.items():
         fault = next((r.fault_time for r in group.values()), None)
         fig = FIGURE_OF.get(scen.split(' ')[0])
@@ -364,10 +368,17 @@ def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.
     return images
 
 
-class _Run:
-    """An offline trajectory in the shape of a recorded run, for the figures."""
+class OfflineRun:
+    """An offline trajectory in the shape of a recorded run (:class:`RunLike`)."""
 
-    def __init__(self, trajectory: Trajectory) -> None:
+    def __init__(self, trajectory: Trajectory, scenario: Optional[str] = None,
+                 fault_time: Optional[float] = None) -> None:
         self.trajectory = trajectory
-        self.fault_time: Optional[float] = None
+        self.scenario = scenario if scenario is not None else trajectory.scenario
+        self.fault_time = fault_time
         self.controller = trajectory.controller
+
+    @property
+    def label(self) -> str:
+        """Return ``scenario/controller``."""
+        return f'{self.scenario}/{self.controller}'

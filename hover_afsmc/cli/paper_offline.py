@@ -1,42 +1,57 @@
-"""``paper_offline``: the paper's scenarios and yaw_step, offline; metrics and verdicts."""
+"""``paper_offline``: the paper's experiment on the offline simulator, with the graph's report.
+
+Runs the paper's scenarios and yaw_step with each controller on the offline simulator (what
+the lockstep graph computes, bit for bit) and writes the same report as ``paper_demo`` and
+``compare_runs``, through the same analysis code: ``report/report.md`` (verdicts, matrix,
+linear analysis, baselines, figures), ``metrics.md``, ``metrics.csv``, and one CSV per run.
+"""
 
 import pathlib
 import sys
+import time
 
 from hover_afsmc.analysis.claims import evaluate
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
-from hover_afsmc.analysis.tables import markdown_table, write_csv
+from hover_afsmc.analysis.report import compare, OfflineRun
+from hover_afsmc.analysis.tables import markdown_table
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.core.scenario import load_scenario
 
 
 def main(argv=None):
-    """Print the Markdown metrics table and the verdicts; with --out also write CSVs."""
-    p = OneLineParser(prog='paper_offline', description=__doc__)
-    p.add_argument('--out', help='directory for metrics.csv, metrics.md and one CSV per run')
+    """Print the metrics and the verdicts; write the report, the CSVs and the figures."""
+    p = OneLineParser(prog='paper_offline', description=__doc__.split('\n')[0])
+    p.add_argument('--out', default=None, help='output directory (default '
+                                               'runs/demo-offline-<time>)')
     p.add_argument('--controllers', default='afsmc,lqr,lqi',
                    help=f'comma-separated, from {", ".join(sorted(CONTROLLERS))}')
+    p.add_argument('--no-offline', action='store_true',
+                   help='leave out the matrix, the linear analysis and the baselines')
     args = p.parse_args(argv)
     names = tuple(args.controllers.split(','))
     unknown = [n for n in names if n not in CONTROLLERS]
     if unknown:
         p.error(f'--controllers: unknown {", ".join(unknown)}')
-    rows, trajs = paper_runs(DEMO_SCENARIOS, names,
-                             progress=lambda m: print(m, file=sys.stderr, flush=True))
-    table = markdown_table(rows)
-    print(table)
+    out = pathlib.Path(args.out or f'runs/demo-offline-{time.strftime("%Y%m%d-%H%M%S")}')
+    t0 = time.monotonic()
+    log = lambda m: print(m, file=sys.stderr, flush=True)   # noqa: E731 - a one-liner
+    rows, trajs = paper_runs(DEMO_SCENARIOS, names, progress=log)
+    print(markdown_table(rows))
     if 'afsmc' in names and 'lqr' in names:
-        print("\nThe paper's claims (AFSMC against the LQR of (44)):")
+        print("\nThe paper's claims on these runs (AFSMC against the LQR of (44)):")
         for v in evaluate(rows):
             print(f'  [{v.verdict}] {v.figure} {v.claim.text}\n      {v.evidence}')
-    if args.out:
-        out = pathlib.Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        write_csv(rows, out / 'metrics.csv')
-        (out / 'metrics.md').write_text(table + '\n')
-        for (sc, c), tr in trajs.items():
-            tr.to_csv(out / f'{sc}_{c}.csv')
-        print(f'wrote {out}/metrics.md, metrics.csv and {len(trajs)} run CSVs')
+    runs = [OfflineRun(tr, sc, load_scenario(sc).fault_time) for (sc, _), tr in trajs.items()]
+    csv_dir = out / 'runs'
+    csv_dir.mkdir(parents=True, exist_ok=True)
+    for (sc, c), tr in trajs.items():
+        tr.to_csv(csv_dir / f'{sc}_{c}.csv')
+    compare(runs, out / 'report', "The paper's experiment on the offline simulator",
+            f'{len(runs)} offline runs: ' + ', '.join(r.label for r in runs),
+            offline=not args.no_offline, progress=log, label='offline runs')
+    print(f'paper_offline: {time.monotonic() - t0:.0f} s; report in {out / "report"}'
+          f'/report.md, one CSV per run in {csv_dir}')
     return 0
 
 
