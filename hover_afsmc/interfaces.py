@@ -5,6 +5,7 @@ from typing import Dict, Tuple
 #: Types of the loop's topics, by their name relative to the loop's namespace.
 LOOP_TOPIC_TYPES: Dict[str, str] = {
     'state': 'sensor_msgs/msg/JointState',
+    'true_state': 'sensor_msgs/msg/JointState',
     'reference': 'sensor_msgs/msg/JointState',
     'rotor_command': 'sensor_msgs/msg/JointState',
     'applied_thrust': 'sensor_msgs/msg/JointState',

@@ -12,6 +12,7 @@ import pytest
 from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
+from hover_afsmc.core.runconfig import Override, resolve
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import read_raw
@@ -23,10 +24,10 @@ pytestmark = pytest.mark.graph
 STAMPED = ('state', 'reference', 'rotor_command', 'applied_thrust', 'clock')
 
 
-def _run(tmp_path, controller, scenario, duration, composed=False):
+def _run(tmp_path, controller, scenario, duration, composed=False, plant=None):
     specs = plan_graph(controller, scenario, 'lockstep',
-                       extra={'plant_sim': {'duration': duration}}, bag_dir=tmp_path / 'bags',
-                       composed=composed)
+                       extra={'plant_sim': {'duration': duration, **(plant or {})}},
+                       bag_dir=tmp_path / 'bags', composed=composed)
     with Graph(specs, tmp_path / 'logs', ros_env(domain_id=fresh_domain())) as graph:
         plant = f'{controller}/plant_sim'
         assert graph.wait([plant], 180), graph.log_text(plant)
@@ -35,7 +36,7 @@ def _run(tmp_path, controller, scenario, duration, composed=False):
     run = load_run(bag)
     assert run.missing_steps == 0
     tr = run.trajectory
-    return tr.x, tr.u, tr.f, bag
+    return tr.x, tr.u, tr.f, bag, tr.y
 
 
 def _stamped(bag):
@@ -52,7 +53,7 @@ def _stamped(bag):
                                                   ('lqi', True)])
 def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
     duration = 10.5                      # across the fault at 10 s
-    x, u, f, _ = _run(tmp_path, controller, 'loe_u2', duration, composed)
+    x, u, f, _, _ = _run(tmp_path, controller, 'loe_u2', duration, composed)
     sc = load_scenario('loe_u2')
     off = simulate(replace(sc, sim=replace(sc.sim, duration=duration)), controller)
     assert len(off.t) == len(x)
@@ -62,6 +63,26 @@ def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
     np.testing.assert_array_equal(u, off.u)
     np.testing.assert_array_equal(f, off.f)
     assert np.all(f[10000:, 1] == 0.5 * u[10000:, 1])
+
+
+HARDWARE = {'rig': 'hardware', 'motor_tau': 0.02, 'sensor_noise': 0.0003, 'noise_seed': 11,
+            'compute_delay': True}
+
+
+@pytest.mark.parametrize('controller, composed', [('afsmc', True), ('lqr', False)])
+def test_lockstep_equals_the_offline_simulator_on_the_hardware_rig(tmp_path, controller,
+                                                                   composed):
+    """Volts, amplifier, lag, encoders, filtered rates, noise and delay: still bit for bit."""
+    duration = 10.5
+    x, u, f, _, y = _run(tmp_path, controller, 'loe_u2', duration, composed, HARDWARE)
+    over = [Override(k, v, 'plant_sim') for k, v in {'duration': duration, **HARDWARE}.items()]
+    off = simulate(resolve('loe_u2', overrides=over).scenario, controller)
+    assert y is not None and off.y is not None and len(off.t) == len(x)
+    np.testing.assert_array_equal(x, off.x)          # the truth, from true_state
+    np.testing.assert_array_equal(y, off.y)          # what the sensors gave, from state
+    np.testing.assert_array_equal(u, off.u)          # motor volts
+    np.testing.assert_array_equal(f, off.f)
+    assert np.abs(f).max() <= 24.0 * 0.1188 + 1e-12 and np.abs(u).max() > 24.0
 
 
 def test_per_node_and_composed_runs_record_the_same_messages(tmp_path):

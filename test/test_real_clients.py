@@ -306,11 +306,18 @@ def test_topic_echo_once_of_every_topic(loop):
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
     shell = _shell(workspace, tmp_path)
     commands = readme_commands(['ros2 run'])
-    assert commands
-    for i, command in enumerate(commands):
+    here = f'cd {shlex.quote(str(shell.workspace))} && '
+    # The tool lines (hover_params) run to their end and write the files the nodes read.
+    tools = [c for c in commands if c.startswith('ros2 run hover_afsmc hover_params')]
+    nodes = [c for c in commands if c not in tools]
+    assert tools and nodes
+    for command in tools:
+        r = shell.run(here + command)
+        assert r.returncode == 0 and 'wrote' in r.stderr, (command, r.stdout, r.stderr)
+    for i, command in enumerate(nodes):
         log = tmp_path / f'run{i}.log'
         # From the workspace root, as the README says (relative paths there).
-        proc = shell.start(f'cd {shlex.quote(str(shell.workspace))} && {command}', log)
+        proc = shell.start(here + command, log)
         assert wait_for_text(log, r'\[INFO\]', 60), log.read_text(errors='replace')
         time.sleep(1.0)
         code = ctrl_c(proc)

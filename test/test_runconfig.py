@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import numpy as np
 import pytest
 import yaml
 
@@ -147,3 +148,17 @@ def test_the_record_says_where_each_value_came_from(tmp_path):
     assert d['parameters']['afsmc_controller']['eta'] == 40.0
     assert c.is_given('plant_sim', 'input_limit') and c.is_given('plant_sim', 'dt')
     assert not c.is_given('plant_sim', 'watchdog_timeout')      # the package's default
+
+
+def test_the_simulators_allocate_with_the_controllers_model(tmp_path):
+    from hover_afsmc.core.simulator import simulate, simulate_many
+    sc = tmp_path / 'mis.yaml'
+    sc.write_text('name: mis\nduration: 2.0\nmodel_overrides: {C_D: 0.0045}\n'   # L of (12)
+                  'reference: {amplitude: [2.0, 2.0, 2.0]}\n')
+    mis = resolve(sc).scenario
+    exact = dataclasses.replace(mis, models=())
+    for c in ('afsmc', 'lqr'):
+        a, b = simulate(mis, c), simulate(exact, c)
+        assert not np.array_equal(a.u, b.u)       # the model reached the controller
+        (m,) = simulate_many([(mis, c)])
+        np.testing.assert_allclose(m.x, a.x, rtol=0, atol=1e-12)

@@ -15,6 +15,7 @@ import numpy as np
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.simulator import ExitReason, Trajectory
+from hover_afsmc.core.stepper import StepClock
 from hover_afsmc.interfaces import TIME_ORIGIN_KEY
 from hover_afsmc.recording.bag import BagError, bag_topics, read_metadata, read_raw
 
@@ -75,8 +76,12 @@ def time_origin(path: StrPath, status_topic: Optional[str]) -> int:
     return 0
 
 
-def load_run(path: StrPath, dt: float = 1e-3) -> RecordedRun:
+def load_run(path: StrPath, dt: Optional[float] = None) -> RecordedRun:
     """Read a bag of one closed loop.
+
+    On the hardware rig the trajectory's state is ``true_state`` (the report's errors are
+    the truth's) and ``y`` what the sensors gave (``state``).  ``dt`` defaults to the
+    plant's, from the bag's run context (1 ms without one).
 
     Raises
     ------
@@ -100,15 +105,18 @@ def load_run(path: StrPath, dt: float = 1e-3) -> RecordedRun:
             context[key] = json.loads(v)
         except ValueError:
             context[key] = v
-    dt_ns = int(round(dt * 1e9))
-    origin = time_origin(path, by_name.get('fault_status'))
-    wanted = {by_name[t]: t for t in REQUIRED}
-    data: Dict[str, Dict[int, Any]] = {t: {} for t in REQUIRED}
+    if dt is None:
+        dt = float(((context.get('parameters') or {}).get('plant_sim') or {}).get('dt', 1e-3))
+    clock = StepClock(dt, time_origin(path, by_name.get('fault_status')))
+    kinds = REQUIRED + (('true_state',) if topics.get(by_name.get('true_state', ''),
+                                                      (None, 0))[1] else ())
+    wanted = {by_name[t]: t for t in kinds}
+    data: Dict[str, Dict[int, Any]] = {t: {} for t in kinds}
     for topic, _, msg in messages(path, wanted):
         st = msg.header.stamp
-        k = (st.sec * 1_000_000_000 + st.nanosec - origin + dt_ns // 2) // dt_ns
+        k = clock.step_of(st.sec * 1_000_000_000 + st.nanosec)
         kind = wanted[topic]
-        if kind in ('state', 'reference'):
+        if kind in ('state', 'reference', 'true_state'):
             data[kind].setdefault(k, (np.asarray(msg.position, float),
                                       np.asarray(msg.velocity, float)))
         else:
@@ -120,10 +128,16 @@ def load_run(path: StrPath, dt: float = 1e-3) -> RecordedRun:
     n = steps[-1] + 1
     complete = [k for k in range(n) if k in data['state'] and k in data['rotor_command']
                 and k in data['applied_thrust'] and k in data['reference']]
+    truth = 'true_state' in data
+    if truth:
+        complete = [k for k in complete if k in data['true_state']]
     ks = np.array(complete)
     x = np.empty((len(ks), 6))
+    y = np.empty((len(ks), 6)) if truth else None
     for i, k in enumerate(complete):
-        x[i, 0::2], x[i, 1::2] = data['state'][k]
+        x[i, 0::2], x[i, 1::2] = data['true_state' if truth else 'state'][k]
+        if y is not None:
+            y[i, 0::2], y[i, 1::2] = data['state'][k]
     ref = np.array([data['reference'][k][0] for k in complete])
     u = np.array([data['rotor_command'][k] for k in complete])
     f = np.array([data['applied_thrust'][k] for k in complete])
@@ -133,6 +147,6 @@ def load_run(path: StrPath, dt: float = 1e-3) -> RecordedRun:
     faults = params.get('faults') or []
     fault_time = min((fl['at'] for fl in faults), default=None)
     traj = Trajectory(ks * dt, x, ref, u, f, ExitReason.COMPLETED, controller,
-                      params.get('name', scenario))
+                      params.get('name', scenario), y)
     return RecordedRun(path, scenario, controller, context.get('mode', ''), context, traj,
                        fault_time, n - len(ks))

@@ -162,7 +162,7 @@ def run_batch(base: Scenario, points: Sequence[GridPoint], duration: float, reco
     rec = {k: np.empty((n, b, m)) for k, m in (('x', 6), ('u', 4), ('f', 4))} if record else {}
 
     def observe(k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64],
-                f: npt.NDArray[np.float64]) -> None:
+                f: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> None:
         if record:
             rec['x'][k], rec['u'][k], rec['f'][k] = x, u, f
         active = k >= onset_k
@@ -177,7 +177,7 @@ def run_batch(base: Scenario, points: Sequence[GridPoint], duration: float, reco
         last_out[active & (mag > BAND) & ~windows[k]] = k
 
     _, _, div = run_loop(plant, controller, faults, ref, np.zeros((b, 6)), dt, observe,
-                         single=False)
+                         single=False, rig=sc.rig)
     counted = np.maximum(n - onset_k, 1)
     bounded = div < 0
     recovery = np.array([recovery_from_last(t, int(last), p.onset, edges)

@@ -14,6 +14,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple
 
 from hover_afsmc.core.params import DESIGNS, ParameterError, PLANT_PRESETS, PlantParams
 from hover_afsmc.core.params import Range, ReferenceParams
+from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.interfaces import TIMING_MODES
 
 
@@ -140,10 +141,17 @@ PLANT_SET = NodeParam('plant', 'paper', 'plant parameter set of (43): every cons
 PLANT_CONSTANTS: Tuple[NodeParam, ...] = tuple(dataclass_params(
     PlantParams, read_only=[f.name for f in fields(PlantParams)]))
 PLANT_FIELDS: Tuple[str, ...] = tuple(p.name for p in PLANT_CONSTANTS)
+#: The rig's stages (core/rig.py): the plant declares them all, a controller the ones of its
+#: output stage (its model of the rig: by default the plant's).
+RIG_STAGES: Tuple[NodeParam, ...] = tuple(dataclass_params(
+    RigParams, read_only=[f.name for f in fields(RigParams)]))
+RIG_FIELDS: Tuple[str, ...] = tuple(p.name for p in RIG_STAGES)
+CONTROLLER_RIG: Tuple[NodeParam, ...] = tuple(p for p in RIG_STAGES
+                                              if p.name in CONTROLLER_RIG_FIELDS)
 
 #: The plant's ROS parameters.
 PLANT_PARAMS: Tuple[NodeParam, ...] = (
-    SCENARIO_LABEL, PLANT_SET) + PLANT_CONSTANTS + (
+    SCENARIO_LABEL, PLANT_SET) + PLANT_CONSTANTS + RIG_STAGES + (
     DT,
     timing_mode_param('lockstep (deterministic, steps on each command) or realtime '
                       '(wall-clock timer)'),
@@ -185,7 +193,7 @@ CONTROLLER_COMMON: Tuple[NodeParam, ...] = (
                                 '(the allocation L of (12), the limit (13), an LQR designed on '
                                 "the plant); every constant not given takes this set's value",
               read_only=True, choices=tuple(sorted(PLANT_PRESETS))),
-) + PLANT_CONSTANTS + (
+) + PLANT_CONSTANTS + CONTROLLER_RIG + (
     DT,
     timing_mode_param('lockstep (answer state k with reference k) or realtime (answer at '
                       'once, newest reference)'),
@@ -267,7 +275,7 @@ NODE_TABLES: Dict[str, Tuple[NodeParam, ...]] = {
 }
 
 #: The values a whole loop shares: the plant's, which every other node must agree with.
-LOOP_WIDE: Tuple[str, ...] = ('dt', 'timing_mode', 'scenario')
+LOOP_WIDE: Tuple[str, ...] = ('dt', 'timing_mode', 'scenario', 'rig')
 
 
 def table(node: str) -> Dict[str, NodeParam]:

@@ -34,6 +34,7 @@ from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import config_dir, ConfigError, parse_yaml_value, read_yaml
 from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
 from hover_afsmc.core.node_params import LOOP_WIDE, NODE_TABLES, NodeParam, PLANT_FIELDS
+from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.params import DESIGNS, from_mapping, ParameterError, PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams
 from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile
@@ -393,6 +394,14 @@ def _apply_scenario(layers: _Layers, sc: ScenarioFile) -> None:
             layers.set(PLANT, name, getattr(plant, name), src)
         from_mapping(PlantParams, {**asdict(plant), **sc.model_overrides}, 'model_overrides')
         layers.model, layers.model_source = dict(sc.model_overrides), src
+        if sc.rig is not None:
+            layers.set_loop('rig', sc.rig, src)
+        rig = from_mapping(RigParams, {**_fields_of(layers, PLANT, RigParams),
+                                       **sc.rig_overrides}, 'rig_overrides')
+        for name in sc.rig_overrides:
+            if name == 'rig':
+                raise ParameterError("rig_overrides: give the rig itself as 'rig: hardware'")
+            layers.set(PLANT, name, getattr(rig, name), src)
         ref = from_mapping(ReferenceParams, {**_fields_of(layers, REFERENCE, ReferenceParams),
                                              **sc.reference}, 'reference')
         for name in sc.reference:
@@ -451,6 +460,11 @@ def _tie_the_loop(layers: _Layers) -> None:
     for name in PLANT_FIELDS:
         layers.values[PLANT][name] = _plain(getattr(plant, name))
     for node in CONTROLLER_NODES.values():
+        # Its model of the rig: the plant's stages unless its section says otherwise.
+        for name in CONTROLLER_RIG_FIELDS:
+            if (node, name) not in layers.given and name not in LOOP_WIDE:
+                layers.values[node][name] = layers.get(PLANT, name)
+                layers.source[node][name] = layers.source[PLANT].get(name, 'default')
         own = {n for (nd, n) in layers.given if nd == node and n in PLANT_FIELDS}
         if (node, 'plant') in layers.given:      # a set of its own: its model starts there
             base = asdict(PLANT_PRESETS[layers.get(node, 'plant')])
@@ -500,10 +514,18 @@ def _typed(layers: _Layers, sc: Optional[ScenarioFile]) -> Scenario:
         raise ConfigError(f'{layers.source[PLANT].get("faults", "faults")}: {exc}') from None
     designs = {c: build(CONTROLLER_NODES[c], cls) for c, cls in DESIGNS.items()}
     models = tuple((c, build(CONTROLLER_NODES[c], PlantParams)) for c in DESIGNS)
+    rig = build(PLANT, RigParams)
+    rig_models = []
+    for c in DESIGNS:
+        own = {n: layers.get(CONTROLLER_NODES[c], n) for n in CONTROLLER_RIG_FIELDS}
+        model = from_mapping(RigParams, {**asdict(rig), **own}, CONTROLLER_NODES[c])
+        if model != rig:
+            rig_models.append((c, model))
     return Scenario(
         name=sc.name if sc else str(layers.get(PLANT, 'scenario')),
         description=sc.description if sc else '', sim=sim,
         plant_set=str(layers.get(PLANT, 'plant')), plant=plant,
         reference=build(REFERENCE, ReferenceParams), faults=faults,
         figure=sc.figure if sc else 0, source=str(sc.path) if sc else '',
-        models=tuple((c, m) for c, m in models if m != plant), **designs)
+        models=tuple((c, m) for c, m in models if m != plant), rig=rig,
+        rig_models=tuple(rig_models), **designs)

@@ -10,6 +10,8 @@ A scenario file (``config/scenarios/NAME.yaml``) holds::
     plant: paper                 # a preset of PLANT_PRESETS
     plant_overrides: {}          # PlantParams fields to change
     model_overrides: {}          # the controllers' model of the plant, where it differs
+    rig: ideal                   # ideal (the paper's equations) or hardware (the bench)
+    rig_overrides: {}            # RigParams fields to change (core/rig.py)
     reference: {}                # ReferenceParams fields to change
     afsmc: {}                    # AfsmcParams fields to change
     lqr: {}                      # LqrParams fields to change
@@ -31,10 +33,11 @@ from hover_afsmc.core.config import ConfigError, config_dir, read_yaml
 from hover_afsmc.core.faults import ActuatorFault
 from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PlantParams
 from hover_afsmc.core.params import ReferenceParams, SimParams
+from hover_afsmc.core.rig import RigParams
 
 SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
-                 'plant_overrides', 'model_overrides', 'reference') + tuple(DESIGNS) + (
-                     'faults',)
+                 'plant_overrides', 'model_overrides', 'rig', 'rig_overrides',
+                 'reference') + tuple(DESIGNS) + ('faults',)
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,8 @@ class Scenario:
     """A fully resolved run: timing, plant, reference, controller designs and faults.
 
     ``models`` holds a controller's model of the plant where it differs from ``plant``
-    (:meth:`model`).
+    (:meth:`model`); ``rig`` the stages between controllers and plant, ``rig_models`` a
+    controller's model of them where it differs (:meth:`rig_model`).
     """
 
     name: str
@@ -58,6 +62,8 @@ class Scenario:
     figure: int = 0
     source: str = ''
     models: Tuple[Tuple[str, PlantParams], ...] = ()
+    rig: RigParams = RigParams()
+    rig_models: Tuple[Tuple[str, RigParams], ...] = ()
 
     @property
     def fault_time(self) -> Optional[float]:
@@ -81,6 +87,10 @@ class Scenario:
         """Return controller ``name``'s model of the plant (the plant's own by default)."""
         return dict(self.models).get(name, self.plant)
 
+    def rig_model(self, name: str) -> RigParams:
+        """Return controller ``name``'s model of the rig (the plant's own by default)."""
+        return dict(self.rig_models).get(name, self.rig)
+
     def as_dict(self) -> Dict[str, Any]:
         """Return a plain nested dict of every parameter, for metadata and reports."""
         return {
@@ -89,6 +99,7 @@ class Scenario:
             'plant': asdict(self.plant), 'reference': asdict(self.reference),
             'afsmc': asdict(self.afsmc), 'lqr': asdict(self.lqr), 'lqi': asdict(self.lqi),
             'models': {c: asdict(m) for c, m in self.models},
+            'rig': asdict(self.rig), 'rig_models': {c: asdict(m) for c, m in self.rig_models},
             'faults': [{'actuator': f.actuator, 'mode': f.mode.value,
                         'effectiveness': f.effectiveness, 'stuck_at': f.stuck_at,
                         'at': f.at} for f in self.faults],
@@ -108,7 +119,9 @@ class ScenarioFile:
         Given or not.
     plant : str or None
         The plant set, if given.
-    plant_overrides, model_overrides, reference : dict
+    plant_overrides, model_overrides, rig_overrides, reference : dict
+    rig : str or None
+        The rig, if given.
     designs : dict
         Controller name -> its section.
     faults : list of dict, or None
@@ -125,6 +138,8 @@ class ScenarioFile:
     plant: Optional[str]
     plant_overrides: Dict[str, Any]
     model_overrides: Dict[str, Any]
+    rig: Optional[str]
+    rig_overrides: Dict[str, Any]
     reference: Dict[str, Any]
     designs: Dict[str, Dict[str, Any]]
     faults: Optional[List[Dict[str, Any]]]
@@ -206,6 +221,7 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
         dt=data.get('dt'), duration=data.get('duration'), plant=plant,
         plant_overrides=_section(data, 'plant_overrides', path),
         model_overrides=_section(data, 'model_overrides', path),
+        rig=data.get('rig'), rig_overrides=_section(data, 'rig_overrides', path),
         reference=_section(data, 'reference', path),
         designs={c: _section(data, c, path) for c in DESIGNS}, faults=faults)
 

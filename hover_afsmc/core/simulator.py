@@ -1,8 +1,9 @@
 """The offline closed-loop simulator: one run, or a batch of runs at once.
 
-Step k (t_k = k dt): read the reference, let the controller compute u_k from x_k, clip to
-the input limit, pass through the fault model to get the applied f_k, then
-x_{k+1} = RK4(x_k, f_k, dt).  The node graph performs exactly the same sequence.
+Step k (t_k = k dt): the sensors read x_k (the state itself on the ideal rig), the
+controller computes the command u_k from that and the reference of step k, and the
+plant side (:class:`~hover_afsmc.core.stepper.LoopStepper`: actuators, input limit,
+faults, RK4) moves on to x_(k+1).  The node graph performs exactly the same sequence.
 """
 
 from dataclasses import dataclass
@@ -14,10 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.controllers import Controller, make_controller
+from hover_afsmc.core.controllers import LoopController, make_loop_controller
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.rig import RigParams
 from hover_afsmc.core.stepper import LoopStepper
 
 if TYPE_CHECKING:     # for the annotations only
@@ -26,8 +28,8 @@ if TYPE_CHECKING:     # for the annotations only
 #: Arrays of floats (shapes in the docstrings).
 _Floats = npt.NDArray[np.float64]
 
-#: ``observer(k, x, u, f)`` of :func:`run_loop`.
-Observer = Callable[[int, _Floats, _Floats, _Floats], None]
+#: ``observer(k, x, u, f, y)`` of :func:`run_loop`.
+Observer = Callable[[int, _Floats, _Floats, _Floats, _Floats], None]
 
 CSV_COLUMNS: Tuple[str, ...] = (
     't', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta', 'ref_psi',
@@ -48,12 +50,14 @@ class Trajectory:
     Attributes
     ----------
     t : ndarray (N,), s
-    x : ndarray (N, 6), state at t_k (rad, rad/s)
+    x : ndarray (N, 6), the true state at t_k (rad, rad/s)
     ref : ndarray (N, 3), y_d at t_k (rad)
-    u : ndarray (N, 4), commanded forces at step k (N)
+    u : ndarray (N, 4), the command of step k: rotor forces (N), motor volts (V) on the
+        hardware rig
     f : ndarray (N, 4), applied forces over step k (N)
     exit_reason : ExitReason
     controller, scenario : str
+    y : ndarray (N, 6) or None, what the sensors gave the controller (the hardware rig)
 
     """
 
@@ -65,6 +69,7 @@ class Trajectory:
     exit_reason: ExitReason
     controller: str
     scenario: str
+    y: Optional[npt.NDArray[np.float64]] = None
 
     def to_csv(self, path: StrPath) -> None:
         """Write the CSV of :data:`CSV_COLUMNS` at full precision (repr round-trips)."""
@@ -86,9 +91,10 @@ class Trajectory:
                    ExitReason.COMPLETED, controller, scenario)
 
 
-def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerStack'],
+def run_loop(plant: HoverPlant, controller: Union[LoopController, 'ControllerStack'],
              faults: FaultModel, ref_table: _Floats, x0: npt.ArrayLike, dt: float,
-             observer: Optional[Observer] = None, single: bool = True
+             observer: Optional[Observer] = None, single: bool = True,
+             rig: Optional[RigParams] = None, seeds: Optional[Sequence[int]] = None
              ) -> Tuple[_Floats, int, npt.NDArray[np.int64]]:
     """Run the closed loop for ``len(ref_table)`` steps.
 
@@ -96,17 +102,23 @@ def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerSt
     ----------
     plant : HoverPlant
     controller : Controller
-        Already reset for the batch shape of ``x0``.
+        Already reset for the batch shape of ``x0``; on the hardware rig, behind its
+        output stage (:func:`~hover_afsmc.core.controllers.make_loop_controller`).
     faults : FaultModel
     ref_table : ndarray, shape (N, 3) or (N, B, 3)
         y_d per step (rad), shared or per batch member; the rates are zero (square waves).
     x0 : ndarray, shape (6,) or (B, 6)
     dt : float
     observer : callable, optional
-        ``observer(k, x, u, f)`` after each step's forces are known.
+        ``observer(k, x, u, f, y)`` after each step's forces are known: the true state,
+        the command, the applied forces, what the sensors gave.
     single : bool
         One run: stop at divergence.  Batch: diverged members are frozen at rest and
         reported; the others go on.
+    rig : RigParams, optional
+        The stages between the controller and the plant (default: the ideal rig).
+    seeds : sequence of int, optional
+        A batch's sensor noise seed per row.
 
     Returns
     -------
@@ -120,15 +132,17 @@ def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerSt
     """
     x0 = np.asarray(x0, dtype=float)
     batch = () if single else x0.shape[:-1]
-    loop = LoopStepper(plant, faults, dt, x0, batch)
+    loop = LoopStepper(plant, faults, dt, x0, batch, rig=rig, seeds=seeds)
     zero3 = np.zeros(np.shape(ref_table)[1:])
     n = len(ref_table)
     for k in range(n):
         x = loop.state_array() if single else loop.x
-        u = controller.compute(x, ref_table[k], zero3)
+        y = loop.measure()
+        y = np.asarray(y, dtype=float) if single else y
+        u = controller.compute(y, ref_table[k], zero3)
         f = loop.step(u)
         if observer is not None:
-            observer(k, x, u, f)
+            observer(k, x, u, f, y)
         if loop.diverged:
             loop.diverged_at[()] = k
             return np.array(loop.x_bad), k + 1, loop.diverged_at
@@ -136,12 +150,13 @@ def run_loop(plant: HoverPlant, controller: Union[Controller[Any], 'ControllerSt
 
 
 def build(scenario: 'Scenario', controller_name: str, batch_shape: Sequence[int] = ()
-          ) -> Tuple[HoverPlant, Controller[Any], FaultModel, _Floats]:
-    """Plant, controller, fault model and reference table for ``scenario``."""
+          ) -> Tuple[HoverPlant, LoopController, FaultModel, _Floats]:
+    """Plant, controller (as the loop runs it), fault model and reference table."""
     dt = scenario.sim.dt
     plant = HoverPlant(scenario.plant)
-    controller = make_controller(controller_name, scenario.plant, dt,
-                                 scenario.controller_params(controller_name))
+    controller = make_loop_controller(controller_name, scenario.model(controller_name),
+                                      scenario.rig_model(controller_name), dt,
+                                      scenario.controller_params(controller_name))
     controller.reset(batch_shape)
     faults = FaultModel(batch_shape)
     if not batch_shape:
@@ -163,18 +178,19 @@ def simulate(scenario: 'Scenario', controller_name: str, x0: Optional[npt.ArrayL
     """
     plant, controller, faults, ref_table = build(scenario, controller_name)
     n = len(ref_table)
-    xs, us, fs = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4))
+    xs, us, fs, ys = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 6))
 
-    def record(k: int, x: _Floats, u: _Floats, f: _Floats) -> None:
-        xs[k], us[k], fs[k] = x, u, f
+    def record(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
+        xs[k], us[k], fs[k], ys[k] = x, u, f, y
 
     x0 = np.zeros(6) if x0 is None else x0
     _, steps, div = run_loop(plant, controller, faults, ref_table, x0, scenario.sim.dt,
-                             record)
+                             record, rig=scenario.rig)
     reason = ExitReason.DIVERGED if div >= 0 else ExitReason.COMPLETED
     t = np.arange(steps) * scenario.sim.dt
     return Trajectory(t, xs[:steps], ref_table[:steps], us[:steps], fs[:steps], reason,
-                      controller_name, scenario.name)
+                      controller_name, scenario.name,
+                      ys[:steps] if scenario.rig.hardware else None)
 
 
 class ControllerStack:
@@ -188,9 +204,9 @@ class ControllerStack:
 
     """
 
-    def __init__(self, controllers: Sequence[Tuple[Controller[Any], int]]) -> None:
+    def __init__(self, controllers: Sequence[Tuple[LoopController, int]]) -> None:
         self.slices: List[slice] = []
-        self.controllers: List[Controller[Any]] = []
+        self.controllers: List[LoopController] = []
         start = 0
         for ctrl, n in controllers:
             ctrl.reset((n,))
@@ -216,8 +232,9 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
     ----------
     runs : sequence of (Scenario, str) or (Scenario, str, dataclass)
         A scenario and a controller name, optionally with the design parameters to use
-        instead of the scenario's.  Runs with the same controller, design and plant share
-        one controller object over their rows; plant, references and faults are per run.
+        instead of the scenario's.  Runs with the same controller, design and model of the
+        plant (:meth:`Scenario.model`) share one controller object over their rows; plant,
+        references and faults are per run.
 
     Returns
     -------
@@ -234,16 +251,16 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
     runs = [(r[0], r[1], r[2] if len(r) > 2 else r[0].controller_params(r[1])) for r in runs]
     first = runs[0][0]
     for sc, _, _ in runs:
-        if sc.sim != first.sim:
-            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing; '
-                             'run them in separate batches')
+        if sc.sim != first.sim or sc.rig != first.rig:
+            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing '
+                             'or rig; run them in separate batches')
     dt, n = first.sim.dt, first.sim.steps
-    groups: Dict[Tuple[str, Any, Any], List[int]] = {}
+    groups: Dict[Tuple[str, Any, Any, Any], List[int]] = {}
     for i, (sc, name, design) in enumerate(runs):
-        groups.setdefault((name, design, sc.plant), []).append(i)
+        groups.setdefault((name, design, sc.model(name), sc.rig_model(name)), []).append(i)
     order = [i for idx in groups.values() for i in idx]
-    stack = ControllerStack([(make_controller(name, plant, dt, design), len(idx))
-                             for (name, design, plant), idx in groups.items()])
+    stack = ControllerStack([(make_loop_controller(name, model, rig, dt, design), len(idx))
+                             for (name, design, model, rig), idx in groups.items()])
     b = len(order)
     tables: Dict[Any, _Floats] = {}
     ref = np.empty((n, b, 3))
@@ -259,17 +276,22 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
     plant = HoverPlant(first.plant if all(p == first.plant for p in plants)
                        else StackedPlantParams(plants))
     xs, us, fs = np.empty((n, b, 6)), np.empty((n, b, 4)), np.empty((n, b, 4))
+    hw = first.rig.hardware
+    ys = np.empty((n, b, 6)) if hw else None
 
-    def record(k: int, x: _Floats, u: _Floats, f: _Floats) -> None:
+    def record(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
         xs[k], us[k], fs[k] = x, u, f
+        if ys is not None:
+            ys[k] = y
 
     _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, record,
-                         single=False)
+                         single=False, rig=first.rig)
     out: List[Optional[Trajectory]] = [None] * len(runs)
     for row, i in enumerate(order):
         sc, name, _ = runs[i]
         steps = n if div[row] < 0 else int(div[row]) + 1
         reason = ExitReason.COMPLETED if div[row] < 0 else ExitReason.DIVERGED
         out[i] = Trajectory(np.arange(steps) * dt, xs[:steps, row], ref[:steps, row],
-                            us[:steps, row], fs[:steps, row], reason, name, sc.name)
+                            us[:steps, row], fs[:steps, row], reason, name, sc.name,
+                            ys[:steps, row] if ys is not None else None)
     return cast(List[Trajectory], out)      # every run has its row in ``order``

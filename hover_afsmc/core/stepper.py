@@ -1,8 +1,12 @@
 """The plant side of the closed loop, one control period at a time: written once.
 
-Step k (t_k = k dt): the command u_k is clipped to the input limit (13), passed through the
-fault model (18) to give the applied forces f_k, and the state moves on by one RK4 step,
-x_(k+1) = RK4(x_k, f_k, dt); a state beyond the divergence bounds ends the run.  The offline
+Step k (t_k = k dt): the sensors read x_k (:meth:`LoopStepper.measure`: the exact state on
+the ideal rig; encoder angles and filtered rates on the hardware one).  The command u_k (N,
+or motor volts on the hardware rig; the one of step k - 1 with a computation delay) goes
+through the actuators (DAC, amplifier, motor lag, K_f on the hardware rig), the input
+limit (13) and the fault model (18) to give the applied forces f_k, and the state moves on
+by one RK4 step, x_(k+1) = RK4(x_k, f_k, dt); a state beyond the divergence bounds ends the
+run.  The offline
 simulator (one run or a batch) and the ``plant_sim`` node run this class, so the lockstep
 graph computes what the simulator computes, to the last bit.
 
@@ -17,6 +21,7 @@ import numpy.typing as npt
 
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.rig import Actuators, RigParams, Sensors
 
 #: Arrays of floats (shapes in the docstrings).
 _Floats = npt.NDArray[np.float64]
@@ -117,6 +122,10 @@ class LoopStepper:
         :attr:`diverged_at`; the others go on.
     origin_ns : int
         The stamp of step 0 (:class:`StepClock`).
+    rig : RigParams, optional
+        The stages between the controller and the model (default: the ideal rig).
+    seeds : sequence of int, optional
+        The sensor noise seed of each batch row (default: the rig's for every row).
 
     Attributes
     ----------
@@ -136,7 +145,8 @@ class LoopStepper:
 
     def __init__(self, plant: HoverPlant, faults: FaultModel, dt: float,
                  x0: Optional[npt.ArrayLike] = None, batch_shape: Sequence[int] = (),
-                 origin_ns: int = 0) -> None:
+                 origin_ns: int = 0, rig: Optional[RigParams] = None,
+                 seeds: Optional[Sequence[int]] = None) -> None:
         self.plant = plant
         self.faults = faults
         self.dt = float(dt)
@@ -152,9 +162,33 @@ class LoopStepper:
             self.x = tuple(start.tolist())
         self.f_prev: _Floats = np.zeros(self.batch_shape + (4,))
         self.diverged_at = np.full(self.batch_shape, -1, dtype=np.int64)
+        self.rig = rig if rig is not None else RigParams()
+        hw = self.rig.hardware
+        self.actuators = Actuators(self.rig, dt, self.batch_shape) if hw else None
+        self.sensors = Sensors(self.rig, dt, self.batch_shape, seeds) if hw else None
+        #: The command of the step before, applied now (a computation delay): at rest first.
+        self._held: Optional[_Floats] = (np.zeros(self.batch_shape + (4,))
+                                         if self.rig.compute_delay else None)
+        self._measured: Tuple[int, Any] = (-1, None)
 
-    def applied(self, u: npt.ArrayLike) -> _Floats:
+    def measure(self) -> Any:
+        """Return what the sensors give of x_k: the state itself on the ideal rig.
+
+        The hardware rig's encoder angles and rate estimates (ndarray (6,) or (B, 6)) move
+        on once per step: a step read twice (a node publishing it again) reads the same.
+        """
+        if self.sensors is None:
+            return self.x
+        if self._measured[0] != self.k:
+            self._measured = (self.k, self.sensors.measure(self.x, self.k))
+        return self._measured[1]
+
+    def _applied(self, u: npt.ArrayLike) -> _Floats:
         """Return the forces applied over step k for the command u_k (N): (13), then (18)."""
+        if self._held is not None:
+            u, self._held = self._held, np.array(u, dtype=float)
+        if self.actuators is not None:
+            u = self.actuators.forces(u)
         return self.faults.apply(self.plant.saturate(u), self.clock.time(self.k), self.f_prev,
                                  self.dt)
 
@@ -164,7 +198,8 @@ class LoopStepper:
         Parameters
         ----------
         u : ndarray, shape (4,) or (B, 4)
-            Commanded rotor forces (N), before the limit and the faults.
+            The command: rotor forces (N) on the ideal rig, motor voltages (V) on the
+            hardware one; before the limits and the faults.
 
         Returns
         -------
@@ -173,7 +208,7 @@ class LoopStepper:
             step k with :attr:`diverged` set.
 
         """
-        f = self.applied(u)
+        f = self._applied(u)
         if self.batch_shape:
             with np.errstate(all='ignore'):
                 x = self.plant.step(self.x, f, self.dt, check=False)

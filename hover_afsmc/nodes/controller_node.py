@@ -18,9 +18,10 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from hover_afsmc.core.controllers import CONTROLLERS, make_controller
+from hover_afsmc.core.controllers import CONTROLLERS, make_loop_controller, VoltOutput
 from hover_afsmc.core.node_params import controller_params, DESIGNS, PLANT_FIELDS
-from hover_afsmc.core.params import ParameterError
+from hover_afsmc.core.params import from_mapping, ParameterError
+from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.plant import rotor_speeds
 from hover_afsmc.core.runconfig import plant_from_values
 from hover_afsmc.core.stepper import StepClock
@@ -46,8 +47,11 @@ class ControllerNode(Node):
         self.field_names = [f for f in self.params_cls.__dataclass_fields__]
         p = declare_params(self, table)
         try:
-            # Its model of the plant: the set named by ``plant``, with the constants given.
+            # Its model of the plant: the set named by ``plant``, with the constants given;
+            # and of the rig: its output stage and the voltage limit.
             self.plant_params = plant_from_values(p, given_names(self) & set(PLANT_FIELDS))
+            self.rig = from_mapping(RigParams, {k: p[k] for k in CONTROLLER_RIG_FIELDS},
+                                    'the rig')
         except ParameterError as exc:
             raise StartupError(f'parameter {exc}') from None
         self.plant_set = p['plant']
@@ -59,8 +63,8 @@ class ControllerNode(Node):
         self._restart_gap = max(int(round(1.0 / self.dt)), 2)
         self.design = build_dataclass(self.params_cls, current(self, self.field_names),
                                       'parameters')
-        self.controller = make_controller(controller_name, self.plant_params, self.dt,
-                                          self.design)
+        self.controller = make_loop_controller(controller_name, self.plant_params, self.rig,
+                                               self.dt, self.design)
         design_table = [q for q in table if q.name in self.field_names]
         self.add_on_set_parameters_callback(
             validating_callback(self, design_table, self._check))
@@ -84,7 +88,8 @@ class ControllerNode(Node):
         self.errors = 0
         self._compute_s = []         # time in the core controller, per step (s)
         what = f'scenario {p["scenario"]}, ' if p['scenario'] else ''
-        self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, {what}dt '
+        self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, {what}'
+                               f'{self.rig.rig} rig, dt '
                                f'{self.dt * 1e3:g} ms, {self.mode} mode')
 
     def _check(self, changes):
@@ -99,8 +104,8 @@ class ControllerNode(Node):
             return
         self.design = build_dataclass(self.params_cls, current(self, self.field_names),
                                       'parameters')
-        self.controller = make_controller(self.controller_name, self.plant_params, self.dt,
-                                          self.design)
+        self.controller = make_loop_controller(self.controller_name, self.plant_params,
+                                               self.rig, self.dt, self.design)
         changed = ', '.join(f'{p.name} = {getattr(self.controller.params, p.name)!r}'
                             for p in params if p.name in self.field_names)
         self.get_logger().warning(f'design changed, controller rebuilt and reset: {changed}')
@@ -175,8 +180,9 @@ class ControllerNode(Node):
             self.get_logger().error(f'step {k}: {exc}; no command sent',
                                     throttle_duration_sec=1.0)
             return
-        self._last_answer = self._cdr.serialize(stamp, None, rotor_speeds(u, self.plant_params),
-                                                u)
+        forces = self.controller.forces if isinstance(self.controller, VoltOutput) else u
+        self._last_answer = self._cdr.serialize(stamp, None,
+                                                rotor_speeds(forces, self.plant_params), u)
         self.pub.publish(self._last_answer)
         self._last_k = k
         self.answered += 1

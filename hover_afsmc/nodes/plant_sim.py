@@ -37,7 +37,8 @@ from std_srvs.srv import Trigger
 
 from hover_afsmc.core.faults import FAULT_FIELDS, FaultModel, FaultSpecError, parse_fault
 from hover_afsmc.core.node_params import PLANT_PARAMS
-from hover_afsmc.core.params import ParameterError
+from hover_afsmc.core.params import from_mapping, ParameterError
+from hover_afsmc.core.rig import RigParams
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.runconfig import parse_fault_entries, plant_from_values
 from hover_afsmc.core.stepper import LoopStepper
@@ -73,6 +74,8 @@ class PlantSim(Node):
         self.duration = p['duration'] if p['duration'] > 0 else None
         try:
             plant_params = plant_from_values(p, given)
+            self.rig = from_mapping(RigParams, {k: p[k] for k in RigParams.__dataclass_fields__},
+                                    'the rig')
             faults = parse_fault_entries(p['faults'], plant_params, None)
         except (ParameterError, FaultSpecError) as exc:
             raise StartupError(f'parameter {exc}') from None
@@ -89,7 +92,7 @@ class PlantSim(Node):
         self.publish_clock = self.mode == 'lockstep' or p['realtime_clock']
         self.plant = HoverPlant(plant_params)
         #: The plant side of the loop (state, step, clock): the core's, as offline.
-        self.loop = LoopStepper(self.plant, FaultModel(), self.dt)
+        self.loop = LoopStepper(self.plant, FaultModel(), self.dt, rig=self.rig)
         self.faults = self.loop.faults
         for fault in faults:
             self.faults.schedule(fault)
@@ -103,6 +106,9 @@ class PlantSim(Node):
         self._stopping = False
 
         self.pub_state = self.create_publisher(JointState, 'state', PUB_QOS)
+        # On the hardware rig ``state`` is what the sensors give; the truth has its topic.
+        self.pub_true = (self.create_publisher(JointState, 'true_state', PUB_QOS)
+                         if self.rig.hardware else None)
         self.pub_applied = self.create_publisher(JointState, 'applied_thrust', PUB_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, 'fault_status', STATUS_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
@@ -116,6 +122,7 @@ class PlantSim(Node):
         self.add_post_set_parameters_callback(self._apply_runtime)
         # Hot path: preallocated CDR buffers, published as bytes (see recording/cdr.py).
         self._state_cdr = JointStateWriter(AXIS_NAMES)
+        self._no_torque = np.zeros(3)
         self._applied_cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._clock_cdr = ClockWriter()
         self._status_timer = self.create_timer(p['status_period'], self.status_due)
@@ -137,7 +144,7 @@ class PlantSim(Node):
         self._drain_deadline = None
         what = f'scenario {p["scenario"]}' if p['scenario'] else f'plant set {p["plant"]}'
         self.get_logger().info(
-            f'{what}, {self.mode} mode, dt {self.dt * 1e3:g} ms, '
+            f'{what}, {self.rig.rig} rig, {self.mode} mode, dt {self.dt * 1e3:g} ms, '
             f'{"duration %g s" % self.duration if self.duration else "no end"}, '
             f'{len(faults)} scheduled fault(s); waiting for a controller')
         self.publish_status()
@@ -245,9 +252,16 @@ class PlantSim(Node):
         loop = self.loop
         stamp = loop.clock.stamp_ns(loop.k)
         x = loop.x
-        self.pub_state.publish(self._state_cdr.serialize(stamp, x[0::2], x[1::2],
-                                                         self.plant.torques(loop.f_prev)))
+        torques = self.plant.torques(loop.f_prev)
+        if self.pub_true is None:
+            self.pub_state.publish(self._state_cdr.serialize(stamp, x[0::2], x[1::2], torques))
+        else:     # the Hover measures no torque: the sensors' state carries none
+            y = loop.measure()
+            self.pub_state.publish(self._state_cdr.serialize(stamp, y[0::2], y[1::2],
+                                                             self._no_torque))
         self.driver.state_published(loop.k)
+        if self.pub_true is not None:
+            self.pub_true.publish(self._state_cdr.serialize(stamp, x[0::2], x[1::2], torques))
         if self.publish_clock:
             self.pub_clock.publish(self._clock_cdr.serialize(stamp))
         self.flush_applied()
@@ -351,8 +365,10 @@ class PlantSim(Node):
 
     def _wait_for_readers(self, timeout):
         """Wait until every reader acknowledged this plant's samples (``timeout`` s each)."""
-        for pub in (self.pub_state, self.pub_applied, self.pub_clock, self.pub_status):
-            pub.wait_for_all_acked(Duration(seconds=timeout))
+        for pub in (self.pub_state, self.pub_true, self.pub_applied, self.pub_clock,
+                    self.pub_status):
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=timeout))
 
     def on_shutdown(self):
         """Let every reader have the last samples (after a signal); count bad commands."""
