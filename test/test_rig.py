@@ -111,8 +111,10 @@ def test_the_hardware_rig_runs_the_chain_offline():
     np.testing.assert_array_equal(again.x, tr.x)
     other = simulate(_hw('plant_sim:sensor_noise:=0.0005', 'plant_sim:noise_seed:=8'), 'afsmc')
     assert not np.array_equal(other.y, tr.y)
-    (batch,) = simulate_many([(sc, 'afsmc')])
-    np.testing.assert_allclose(batch.x, tr.x, rtol=0, atol=1e-9)
+    other_sc = _hw('plant_sim:sensor_noise:=0.0005', 'plant_sim:noise_seed:=8')
+    batch, batch_other = simulate_many([(sc, 'afsmc'), (other_sc, 'afsmc')])
+    np.testing.assert_allclose(batch.x, tr.x, rtol=0, atol=1e-9)   # one seed per row
+    np.testing.assert_allclose(batch_other.x, other.x, rtol=0, atol=1e-9)
 
 
 def test_the_ideal_rig_is_the_papers_loop_unchanged():

@@ -6,7 +6,7 @@ plant side (:class:`~hover_afsmc.core.stepper.LoopStepper`: actuators, input lim
 faults, RK4) moves on to x_(k+1).  The node graph performs exactly the same sequence.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import enum
 from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
 from typing import Union
@@ -250,8 +250,10 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
     """
     runs = [(r[0], r[1], r[2] if len(r) > 2 else r[0].controller_params(r[1])) for r in runs]
     first = runs[0][0]
+    # One batch shares the timing and the rig's stages; each row has its own noise seed.
+    rig = replace(first.rig, noise_seed=0)
     for sc, _, _ in runs:
-        if sc.sim != first.sim or sc.rig != first.rig:
+        if sc.sim != first.sim or replace(sc.rig, noise_seed=0) != rig:
             raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing '
                              'or rig; run them in separate batches')
     dt, n = first.sim.dt, first.sim.steps
@@ -285,7 +287,8 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
             ys[k] = y
 
     _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, record,
-                         single=False, rig=first.rig)
+                         single=False, rig=first.rig,
+                         seeds=[runs[i][0].rig.noise_seed for i in order])
     out: List[Optional[Trajectory]] = [None] * len(runs)
     for row, i in enumerate(order):
         sc, name, _ = runs[i]
