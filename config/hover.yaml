@@ -11,6 +11,8 @@
     input_limit: 0.0          # N, per-rotor force limit, our reading of (13); 0 = none
     input_limit_mode: symmetric   # |F| <= limit, or one_sided: 0 <= F <= limit
     signed_drag: false        # friction -K w|w| instead of the printed -K w^2
+    rig: ideal                # ideal (the paper's equations) or hardware (volts, amplifier,
+                              # motor lag, encoders, filtered rates: docs/hardware.md)
     dt: 0.001                 # s, RK4 step (Section 4)
     timing_mode: lockstep     # lockstep (deterministic, /clock) or realtime (wall clock)
     scenario: ''              # scenario name or file; its faults are scheduled

@@ -38,6 +38,8 @@ ARGUMENTS = (
     ('realtime_priority', '', 'SCHED_FIFO priority of every node in realtime mode; default '
                               'config/hover.yaml (loop 80, recorder 60); 0 = normal '
                               'scheduling'),
+    ('rig', '', "ideal (the paper's equations) or hardware (volts, amplifier, motor lag, "
+                "encoders, filtered rates); default: the configuration's (ideal)"),
     ('params_file', '', 'a ROS parameter file of yours, over the package defaults and under '
                         'the scenario; the resolved file of every node is written beside '
                         'the bags'),
@@ -55,7 +57,7 @@ def _flag(name, text):
 
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
-              composed='false', realtime_priority='', params_file=''):
+              composed='false', realtime_priority='', rig='', params_file=''):
     """Return the launch_ros Node actions of the planned graph, and the plants among them."""
     extra = {}
     if realtime_priority:
@@ -67,7 +69,7 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
         plan = plan_run(controller, scenario, mode, [params_file] if params_file else [],
                         extra=extra, bag_dir=run if _flag('record', record) else None,
                         run_dir=run / 'logs' / stem, composed=_flag('composed', composed),
-                        duration=float(duration) if duration else None)
+                        duration=float(duration) if duration else None, rig=rig or None)
     except ConfigError as exc:
         raise ValueError(str(exc)) from None
     nodes, plants = [], []

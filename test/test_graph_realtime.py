@@ -72,3 +72,29 @@ def _fifo_allowed():
     import sys
     code = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))'
     return subprocess.run([sys.executable, '-c', code], capture_output=True).returncode == 0
+
+
+def test_the_realtime_loop_runs_the_hardware_chain(tmp_path):
+    """The same stages as offline: encoder angles on state, the truth apart, volts clipped."""
+    import math
+    from hover_afsmc.ros.diagnostics import loop_config
+    topics = {**TOPICS, f'{NS}/true_state': JointState, f'{NS}/applied_thrust': JointState}
+    with running_graph(tmp_path, topics, 'afsmc', 'normal', 'realtime',
+                       extra={'plant_sim': {'duration': -1.0, 'rig': 'hardware'}},
+                       reliable=False) as (graph, probe):
+        assert probe.wait_for(lambda: probe.count(f'{NS}/true_state') > 1500, 60), \
+            graph.log_text('afsmc/plant_sim')
+        states = probe.take(f'{NS}/state')
+        truth = probe.take(f'{NS}/true_state')
+        applied = probe.take(f'{NS}/applied_thrust')
+        cmds = probe.take(f'{NS}/rotor_command')
+        config = loop_config(probe.take(f'{NS}/fault_status')[-1][1])
+    q = 2 * math.pi / 8192
+    pos = np.array([m.position for _, m in states[200:]])
+    assert np.allclose(pos / q, np.round(pos / q), atol=1e-6)      # encoder counts
+    true_pos = np.array([m.position for _, m in truth[200:]])
+    assert not np.allclose(true_pos / q, np.round(true_pos / q), atol=1e-6)
+    assert all(list(m.effort) == [0.0] * 3 for _, m in states)    # no torque sensor
+    assert np.abs([m.effort for _, m in applied]).max() <= 24.0 * 0.1188 + 1e-12
+    assert cmds and config['rig'] == 'hardware' and config['rotor_command_unit'] == 'V'
+    assert config['timing_mode'] == 'realtime' and config['scenario'] == 'normal'

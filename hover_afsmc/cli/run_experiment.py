@@ -19,6 +19,7 @@ import yaml
 
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.rig import RIGS
 from hover_afsmc.core.runconfig import parse_override
 from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, loops_of, plan_run
 from hover_afsmc.graph.plan import TIMING_MODES
@@ -33,6 +34,9 @@ def build_parser():
     p.add_argument('--controller', choices=CONTROLLER_CHOICES, default='both')
     p.add_argument('--mode', choices=TIMING_MODES, default=None,
                    help="timing mode (default: the parameter files', else lockstep)")
+    p.add_argument('--rig', choices=RIGS, default=None,
+                   help="ideal (the paper's equations) or hardware (the bench's parts); "
+                        "default: the configuration's")
     p.add_argument('--out', required=True, help='directory for the bags and logs')
     p.add_argument('--duration', type=float, help='s of plant time (default: the scenario)')
     p.add_argument('--domain-id', type=int, default=None,
@@ -131,7 +135,7 @@ def run(args):
         overrides = [parse_override(t) for t in args.param]
         plan = plan_run(args.controller, args.scenario, args.mode, args.params_file,
                         overrides, bag_dir=out, run_dir=log_dir, composed=args.composed,
-                        duration=args.duration)
+                        duration=args.duration, rig=args.rig)
     except (ConfigError, OSError) as exc:
         sys.stderr.write(f'run_experiment: error: {exc}\n')
         return 2

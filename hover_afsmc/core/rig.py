@@ -116,6 +116,11 @@ CONTROLLER_RIG_FIELDS: Tuple[str, ...] = ('rig', 'thrust_per_volt', 'dac_limit',
                                           'amp_limit')
 
 
+def command_unit(rig: RigParams) -> str:
+    """Return the unit of ``rotor_command``'s effort: N on the ideal rig, V on the hardware."""
+    return 'V' if rig.hardware else 'N'
+
+
 def command_volts(u: npt.ArrayLike, rig: RigParams) -> _Floats:
     """Return a controller's motor voltages for rotor forces u (the hardware output stage).
 

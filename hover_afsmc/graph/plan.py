@@ -99,12 +99,15 @@ def loops_of(controller: str) -> Tuple[str, ...]:
 
 def run_overrides(mode: Optional[str] = None, duration: Optional[float] = None,
                   extra: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                  overrides: Sequence[Override] = ()) -> List[Override]:
-    """Return the overrides of a run, lowest first: mode, duration, ``extra``, the user's.
+                  overrides: Sequence[Override] = (), rig: Optional[str] = None
+                  ) -> List[Override]:
+    """Return the overrides of a run, lowest first: mode, rig, duration, ``extra``, the user's.
 
     ``extra`` is ``node -> {parameter: value}``.
     """
     out: List[Override] = []
+    if rig is not None:
+        out.append(Override('rig', rig))
     if mode is not None:
         if mode not in TIMING_MODES:
             raise ValueError(f'mode must be one of {TIMING_MODES}, got {mode!r}')
@@ -147,8 +150,10 @@ def write_context(path, config: RunConfig, controller: str, duration) -> pathlib
     from hover_afsmc.recording.bag import source_revision
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    from hover_afsmc.core.rig import command_unit
     path.write_text(json.dumps({
         **config.as_dict(), 'package_version': __version__, 'loops': controller,
+        'rotor_command_unit': command_unit(config.scenario.rig),
         'source_revision': source_revision(), 'duration': duration,
         'started_at': time.strftime('%Y-%m-%dT%H:%M:%S%z')}, indent=1, sort_keys=True))
     return path
@@ -165,7 +170,7 @@ def _write_loop_file(path: pathlib.Path, values: Dict[str, Dict[str, Any]]) -> p
 
 def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
              overrides=(), extra=None, bag_dir=None, run_dir=None, composed=None,
-             duration=None, observers=0) -> Plan:
+             duration=None, observers=0, rig=None) -> Plan:
     """Resolve an experiment's configuration once, write it, and plan its processes.
 
     Parameters
@@ -195,6 +200,8 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
         s of plant time (default: the scenario's).
     observers : int
         State readers the plant waits for beyond the planned ones (a test's probe).
+    rig : {'ideal', 'hardware'}, optional
+        The rig over the configuration's.
 
     Returns
     -------
@@ -212,7 +219,7 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
     """
     loops = loops_of(controller)
     config = resolve(scenario, list(params_files),
-                     run_overrides(mode, duration, extra, overrides))
+                     run_overrides(mode, duration, extra, overrides, rig))
     mode = config.parameters['plant_sim']['timing_mode']
     if composed is None:          # lockstep composed: the same bags, faster
         composed = mode == 'lockstep'

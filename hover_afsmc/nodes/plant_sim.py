@@ -38,7 +38,7 @@ from std_srvs.srv import Trigger
 from hover_afsmc.core.faults import FAULT_FIELDS, FaultModel, FaultSpecError, parse_fault
 from hover_afsmc.core.node_params import PLANT_PARAMS
 from hover_afsmc.core.params import from_mapping, ParameterError
-from hover_afsmc.core.rig import RigParams
+from hover_afsmc.core.rig import command_unit, RigParams
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.runconfig import parse_fault_entries, plant_from_values
 from hover_afsmc.core.stepper import LoopStepper
@@ -50,6 +50,13 @@ from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
 from hover_afsmc.ros.scheduling import priority_for
+
+
+def loop_config(params: dict, rig: RigParams) -> dict:
+    """Return the loop's configuration as the plant publishes it in fault_status."""
+    return {'scenario': params['scenario'] or '-', 'timing_mode': params['timing_mode'],
+            'dt': f'{params["dt"]:.9g}', 'plant': params['plant'], 'rig': rig.rig,
+            'rotor_command_unit': command_unit(rig), 'applied_thrust_unit': 'N'}
 
 
 class PlantSim(Node):
@@ -97,6 +104,8 @@ class PlantSim(Node):
         for fault in faults:
             self.faults.schedule(fault)
 
+        #: What a joining node checks its own configuration against (fault_status).
+        self.config = loop_config(p, self.rig)
         self._applied: Optional[Tuple[int, np.ndarray]] = None   # published after state
         self.started = False
         self.finished = False
@@ -433,7 +442,7 @@ class PlantSim(Node):
             watchdog_timeout=self.params['watchdog_timeout'], step=self.loop.k, dt=self.dt,
             mode=self.mode, error=error,
             time_origin_ns=self.loop.clock.origin_ns
-            if self.started or self.mode == 'lockstep' else None))
+            if self.started or self.mode == 'lockstep' else None, config=self.config))
 
 
 def main(args=None):

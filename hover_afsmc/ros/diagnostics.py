@@ -47,10 +47,14 @@ def actuator_status(s: Dict) -> DiagnosticStatus:
     return d
 
 
+#: The name of the configuration status in ``fault_status``.
+CONFIG_STATUS = 'plant_sim: configuration'
+
+
 def fault_status(stamp_ns: int, actuators: List[Dict], *, started: bool,
                  watchdog_active: bool, watchdog_timeout: float, step: int, dt: float,
-                 mode: str, time_origin_ns: Optional[int], error: Optional[str] = None
-                 ) -> DiagnosticArray:
+                 mode: str, time_origin_ns: Optional[int], error: Optional[str] = None,
+                 config: Optional[Dict[str, str]] = None) -> DiagnosticArray:
     """Build ``fault_status``: one status per actuator, the watchdog, the plant's clock.
 
     Parameters
@@ -73,6 +77,10 @@ def fault_status(stamp_ns: int, actuators: List[Dict], *, started: bool,
         of a realtime run, whose origin is the ROS time of its first step.
     error : str, optional
         Why the plant stopped (divergence).
+    config : dict, optional
+        The loop's configuration as the plant runs it (scenario, timing mode, dt, plant
+        set, rig, the unit of rotor_command): a node that joins the loop checks its own
+        against it.
 
     """
     arr = _stamp(DiagnosticArray(), stamp_ns)
@@ -96,6 +104,12 @@ def fault_status(stamp_ns: int, actuators: List[Dict], *, started: bool,
                     KeyValue(key=TIME_ORIGIN_KEY, value=_num(time_origin_ns, 'd')),
                     KeyValue(key='timing_mode', value=mode)]
     arr.status.append(clock)
+    if config is not None:
+        cfg = DiagnosticStatus(name=CONFIG_STATUS, hardware_id='hover',
+                               level=DiagnosticStatus.OK,
+                               message=', '.join(f'{k} {v}' for k, v in config.items()))
+        cfg.values = [KeyValue(key=k, value=str(v)) for k, v in config.items()]
+        arr.status.append(cfg)
     if error:
         arr.status.append(DiagnosticStatus(name='plant_sim: state', hardware_id='hover',
                                            level=DiagnosticStatus.ERROR, message=error))
@@ -116,6 +130,14 @@ def loop_stats(stamp_ns: int, stats: Dict[str, float]) -> DiagnosticArray:
                      for k, v in stats.items()]
     arr.status = [status]
     return arr
+
+
+def loop_config(msg) -> Optional[Dict[str, str]]:
+    """Return the plant's configuration from a fault_status message, or None."""
+    for s in msg.status:
+        if s.name == CONFIG_STATUS:
+            return {kv.key: kv.value for kv in s.values}
+    return None
 
 
 def time_origin(msg) -> Optional[int]:
