@@ -7,16 +7,20 @@ runner (``run_experiment``) starts, so both start the same processes with the sa
 arguments.  Each loop is recorded into ``bag_dir/<scenario>_<controller>`` unless
 ``record:=false``.  When every plant has run its duration, the launch shuts down: the
 controllers, reference generators and recorders are stopped and the bags finished.  A
-plant that diverges (exit code 3) ends the launch with an error.
+plant that diverges (exit code 3) stops its own loop; the other loop runs on, and the
+launch then ends with an error that names the loop that diverged.
 """
 
 import pathlib
+import signal
 import time
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction
 from launch.actions import RegisterEventHandler, Shutdown
 from launch.event_handlers import OnProcessExit
+from launch.events import matches_action
+from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -58,7 +62,10 @@ def _flag(name, text):
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
               composed='false', realtime_priority='', rig='', params_file=''):
-    """Return the launch_ros Node actions of the planned graph, and the plants among them."""
+    """Return the launch_ros Node actions of the planned graph, and its loops.
+
+    ``loops``: namespace -> [its plant_sim action, its other actions].
+    """
     extra = {}
     if realtime_priority:
         for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in CONTROLLERS):
@@ -72,7 +79,7 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
                         duration=float(duration) if duration else None, rig=rig or None)
     except ConfigError as exc:
         raise ValueError(str(exc)) from None
-    nodes, plants = [], []
+    nodes, loops = [], {}
     for spec in plan.specs:
         node = Node(package='hover_afsmc', executable=spec.executable,
                     name=None if spec.executable == COMPOSED else spec.name,
@@ -80,32 +87,52 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
                     arguments=spec.arguments, ros_arguments=spec.parameter_args(),
                     output='screen')
         nodes.append(node)
+        loop = loops.setdefault(spec.namespace, [None, []])
         if spec.name == 'plant_sim':
-            plants.append(node)
-    return nodes, plants
+            loop[0] = node
+        else:
+            loop[1].append(node)
+    return nodes, loops
 
 
-def _shutdown_when_plants_end(plants):
-    """Event handlers: when every plant has exited, shut the launch down."""
+def _end_with_the_plants(loops):
+    """Event handlers: a plant's exit ends its loop; the last one ends the launch.
+
+    A plant that diverged (exit code 3) stops its own loop's nodes (its recorder finishes
+    the bag); the other loops run on.  When every plant has exited the launch shuts down,
+    with an error naming the loops that diverged or failed, if any.
+    """
     codes = {}
 
-    def on_exit(event, context):
-        codes[id(event.action)] = event.returncode
+    def on_exit(event, context, ns, others):
+        codes[ns] = event.returncode
+        actions = []
         if event.returncode not in (0, None):
-            raise RuntimeError(f'{event.action.name} exited with code {event.returncode}'
-                               + (' (the plant diverged)' if event.returncode == 3 else ''))
-        if len(codes) == len(plants):
-            return [LogInfo(msg='every plant has finished its run; stopping the other nodes'),
-                    Shutdown(reason='the plants finished')]
-        return None
-    return [RegisterEventHandler(OnProcessExit(target_action=p, on_exit=on_exit))
-            for p in plants]
+            why = 'diverged' if event.returncode == 3 else f'exited with code {event.returncode}'
+            actions.append(LogInfo(msg=f'the plant of loop {ns} {why}; stopping that loop'))
+            actions += [EmitEvent(event=SignalProcess(signal_number=signal.SIGINT,
+                                                      process_matcher=matches_action(n)))
+                        for n in others]
+        if len(codes) < len(loops):
+            return actions
+        bad = {n: c for n, c in codes.items() if c not in (0, None)}
+        if bad:
+            # An error is the launch's way to end non-zero; it stops what is left first.
+            raise RuntimeError('loop(s) ' + ', '.join(
+                f'{n} ({"diverged" if c == 3 else f"exit code {c}"})' for n, c in bad.items())
+                + ' did not complete; the others did')
+        return actions + [LogInfo(msg='every plant has finished its run; stopping the other '
+                                      'nodes'), Shutdown(reason='the plants finished')]
+    return [RegisterEventHandler(OnProcessExit(
+        target_action=plant,
+        on_exit=lambda event, context, ns=ns, others=others: on_exit(event, context, ns, others)))
+        for ns, (plant, others) in loops.items()]
 
 
 def _expand(context):
     values = [LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS]
-    nodes, plants = nodes_for(*values)
-    return nodes + _shutdown_when_plants_end(plants)
+    nodes, loops = nodes_for(*values)
+    return nodes + _end_with_the_plants(loops)
 
 
 def generate_launch_description():

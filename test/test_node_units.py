@@ -134,8 +134,11 @@ class _FakePort:
     def publish_state(self):
         pass
 
-    def recorder_lag(self):
-        return 0
+    def slowest_recorder(self):
+        return None
+
+    def command_sources(self):
+        return ['/afsmc/afsmc_controller']
 
     def endpoints(self):
         return frozenset()
@@ -147,6 +150,19 @@ class _FakePort:
 
     def publish_stats(self, stats):
         pass
+
+
+def test_recorders_count_once_they_report_and_are_forgotten_when_they_leave():
+    from hover_afsmc.nodes.plant_lockstep import RecorderProgress
+    r = RecorderProgress()
+    assert r.slowest(5000) is None                # a recorder that never reported: no wait
+    assert r.report('/afsmc/mcap_recorder', 4990) and not r.report('/afsmc/mcap_recorder', 10)
+    assert r.report('/afsmc/late', 4000)          # a second one joined late, and is behind
+    assert r.slowest(5000) == ('/afsmc/late', 999)
+    r.keep(['/afsmc/mcap_recorder'])              # it left
+    assert r.slowest(5000) == ('/afsmc/mcap_recorder', 9)
+    r.keep([])
+    assert r.slowest(5000) is None
 
 
 def test_the_fake_port_is_the_whole_protocol():

@@ -8,9 +8,11 @@ Does what ``ros2 service call <ns>/plant_sim/inject_fault rcl_interfaces/srv/Set
     hover_fault --ns /afsmc inject --actuator 2 --mode lock_in_place --stuck-at 0.3 \\
         --after 2
     hover_fault --ns /afsmc clear
+    hover_fault --ns /afsmc status
 
-Exit code 0 if the plant accepted, 1 if it refused (its reason is printed), 2 on bad
-arguments or no answer.
+``status`` prints the plant's latched ``fault_status``: each actuator, the watchdog, the
+plant's time and the loop's configuration.  Exit code 0 if the plant accepted (or
+answered), 1 if it refused (its reason is printed), 2 on bad arguments or no answer.
 """
 
 import sys
@@ -34,7 +36,38 @@ def build_parser():
     when.add_argument('--at', type=float, help='onset, plant time (s); default: now')
     when.add_argument('--after', type=float, help='onset, s from now')
     sub.add_parser('clear', help='call plant_sim/clear_faults')
+    sub.add_parser('status', help="print the plant's fault_status (latched)")
     return p
+
+
+def status_lines(msg) -> list:
+    """Return the lines ``status`` prints of a fault_status message: one per status."""
+    levels = {0: 'ok', 1: 'warn', 2: 'error', 3: 'stale'}
+    out = []
+    for st in msg.status:
+        level = levels.get(int.from_bytes(bytes(st.level), 'little')
+                           if isinstance(st.level, (bytes, bytearray)) else int(st.level), '?')
+        out.append(f'{st.name}: [{level}] {st.message}')
+    return out
+
+
+def _status(node, ns, timeout):
+    """Take one fault_status (latched: the newest at once) and print it; exit code."""
+    import time
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from hover_afsmc.ros.qos import STATUS_QOS
+    got = []
+    node.create_subscription(DiagnosticArray, f'{ns}/fault_status', got.append, STATUS_QOS)
+    end = time.monotonic() + timeout
+    while not got and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    if not got:
+        sys.stderr.write(f'hover_fault: no {ns}/fault_status within {timeout:g} s (is the '
+                         'plant running?)\n')
+        return 2
+    print('\n'.join(status_lines(got[-1])))
+    return 0
 
 
 def main(argv=None):
@@ -49,6 +82,8 @@ def main(argv=None):
     node = rclpy.create_node('hover_fault_client')
     try:
         ns = '/' + args.ns.strip('/')
+        if args.command == 'status':
+            return _status(node, ns, args.timeout)
         if args.command == 'clear':
             srv, name, req = Trigger, f'{ns}/plant_sim/clear_faults', Trigger.Request()
         else:

@@ -122,7 +122,9 @@ def parse_fault(spec: Mapping[str, Any], input_limit: float = 0.0, now: Optional
         ``effectiveness`` required for loss of effectiveness.  The onset is ``at`` (plant
         time, s) or ``after`` (s from ``now``); neither means now.
     input_limit : float
-        Per-rotor force limit (N) of the plant; 0 = none.  ``stuck_at`` must lie inside.
+        The largest force a rotor produces (N; the plant's
+        :func:`~hover_afsmc.core.rig.rotor_force_limit`); 0 = none.  ``stuck_at`` must lie
+        inside.
     limit_mode : {'symmetric', 'one_sided'}
         The plant's reading of (13): ``|F| <= input_limit`` or ``0 <= F <= input_limit``.
     now : float, optional
@@ -170,7 +172,7 @@ def parse_fault(spec: Mapping[str, Any], input_limit: float = 0.0, now: Optional
         high = input_limit if input_limit > 0.0 else math.inf
         low = 0.0 if limit_mode == 'one_sided' else -high
         if not low <= stuck <= high:
-            raise FaultSpecError('stuck_at', f'must lie in the input range '
+            raise FaultSpecError('stuck_at', f'must lie within what the rotor produces, '
                                              f'[{low:g}, {high:g}] N, got {stuck!r}')
 
     if spec.get('at') is not None and spec.get('after') is not None:

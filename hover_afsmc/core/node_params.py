@@ -161,6 +161,11 @@ PLANT_PARAMS: Tuple[NodeParam, ...] = (
                               'inject_fault\'s fields, e.g. "{actuator: 2, mode: '
                               'loss_of_effectiveness, effectiveness: 0.5, at: 10.0}"; '
                               "[''] = none", read_only=True),
+    NodeParam('max_rotor_force', 20.0, 'the largest force a rotor of the ideal rig produces '
+                                       'without an input limit (its equations have none): a '
+                                       'fault stuck beyond it is refused; with a limit, or '
+                                       "on the hardware rig, the rotor's own maximum applies",
+              'N', True, Range(0.0, 1e4, True)),
     NodeParam('watchdog_timeout', 0.05, 'realtime: without a command for this long, the '
                                         'safe input (0 N) is applied', 's', False,
               Range(0.0, 10.0, True)),
@@ -180,7 +185,7 @@ PLANT_PARAMS: Tuple[NodeParam, ...] = (
     NodeParam('max_record_lag', 500, 'lockstep: steps a recorder may lag (its '
                                      'record_progress) before the plant waits; 0 = never '
                                      'wait', 'steps', False, Range(0, 100000)),
-    NodeParam('realtime_clock', False, 'realtime: publish /clock as well (lockstep always '
+    NodeParam('realtime_clock', False, 'realtime: publish clock as well (lockstep always '
                                        'does)', read_only=True),
     priority_param(80),
 )
@@ -202,7 +207,7 @@ CONTROLLER_COMMON: Tuple[NodeParam, ...] = (
 
 REFERENCE_COMMON: Tuple[NodeParam, ...] = (
     SCENARIO_LABEL, DT,
-    timing_mode_param('lockstep (clocked by /clock) or realtime (clocked by state)'),
+    timing_mode_param('lockstep (clocked by clock) or realtime (clocked by state)'),
     NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 50 in lockstep '
                                 '(off the critical path), 0 in realtime', 'steps', True,
               Range(-1, 1000)),

@@ -116,6 +116,18 @@ CONTROLLER_RIG_FIELDS: Tuple[str, ...] = ('rig', 'thrust_per_volt', 'dac_limit',
                                           'amp_limit')
 
 
+def rotor_force_limit(plant: PlantParams, rig: RigParams, ideal_max: float) -> float:
+    """Return the largest force a rotor can produce (N), the bound of a fault's stuck force.
+
+    The input limit (13) if there is one; on the hardware rig the amplifier's, V_max K_f,
+    if lower; on the ideal rig without a limit ``ideal_max`` (its equations have none).
+    """
+    limits = [plant.input_limit] if plant.input_limit > 0.0 else []
+    if rig.hardware:
+        limits.append(rig.volt_limit * rig.thrust_per_volt)
+    return min(limits) if limits else ideal_max
+
+
 def command_unit(rig: RigParams) -> str:
     """Return the unit of ``rotor_command``'s effort: N on the ideal rig, V on the hardware."""
     return 'V' if rig.hardware else 'N'

@@ -34,7 +34,7 @@ from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import config_dir, ConfigError, parse_yaml_value, read_yaml
 from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
 from hover_afsmc.core.node_params import LOOP_WIDE, NODE_TABLES, NodeParam, PLANT_FIELDS
-from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
+from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams, rotor_force_limit
 from hover_afsmc.core.params import DESIGNS, from_mapping, ParameterError, PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams
 from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile
@@ -214,8 +214,12 @@ def fault_text(fault: ActuatorFault) -> str:
 
 
 def parse_fault_entries(entries: Sequence[str], plant: PlantParams,
-                        duration: Optional[float]) -> Tuple[ActuatorFault, ...]:
+                        duration: Optional[float], force_limit: float = 0.0
+                        ) -> Tuple[ActuatorFault, ...]:
     """Parse the plant's ``faults`` parameter: each entry a mapping of inject_fault's fields.
+
+    ``force_limit`` (N) bounds a stuck force (:func:`~hover_afsmc.core.rig.rotor_force_limit`;
+    0: the plant's input limit, if any).
 
     Raises
     ------
@@ -233,7 +237,7 @@ def parse_fault_entries(entries: Sequence[str], plant: PlantParams,
             raise FaultSpecError(f'faults[{i}]', f'must be a mapping such as "{{actuator: 2, '
                                                  f'mode: lock_in_place}}", got {text!r}')
         try:
-            fault = parse_fault(spec, plant.input_limit, duration=duration,
+            fault = parse_fault(spec, force_limit or plant.input_limit, duration=duration,
                                 limit_mode=plant.input_limit_mode)
         except FaultSpecError as exc:
             raise FaultSpecError(f'faults[{i}].{exc.field}', str(exc).split(': ', 1)[1]) \
@@ -418,8 +422,9 @@ def _apply_scenario(layers: _Layers, sc: ScenarioFile) -> None:
             texts = []
             for i, spec in enumerate(sc.faults):
                 try:
+                    limit = rotor_force_limit(plant, rig, layers.get(PLANT, 'max_rotor_force'))
                     texts.append(fault_text(parse_fault(
-                        spec, plant.input_limit, duration=sim.duration,
+                        spec, limit, duration=sim.duration,
                         limit_mode=plant.input_limit_mode)))
                 except FaultSpecError as exc:
                     raise ConfigError(f'{src}: faults[{i}].{exc}') from None
@@ -509,12 +514,13 @@ def _typed(layers: _Layers, sc: Optional[ScenarioFile]) -> Scenario:
         raise ConfigError(f'{_blame(layers, PLANT, ("dt", "duration"))}: {exc}') from None
     try:
         # A fault beyond a shortened run never fires: allowed (the plant says so at start).
-        faults = parse_fault_entries(layers.get(PLANT, 'faults'), plant, None)
+        rig = build(PLANT, RigParams)
+        faults = parse_fault_entries(layers.get(PLANT, 'faults'), plant, None, rotor_force_limit(
+            plant, rig, layers.get(PLANT, 'max_rotor_force')))
     except FaultSpecError as exc:
         raise ConfigError(f'{layers.source[PLANT].get("faults", "faults")}: {exc}') from None
     designs = {c: build(CONTROLLER_NODES[c], cls) for c, cls in DESIGNS.items()}
     models = tuple((c, build(CONTROLLER_NODES[c], PlantParams)) for c in DESIGNS)
-    rig = build(PLANT, RigParams)
     rig_models = []
     for c in DESIGNS:
         own = {n: layers.get(CONTROLLER_NODES[c], n) for n in CONTROLLER_RIG_FIELDS}

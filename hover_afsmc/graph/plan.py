@@ -208,8 +208,8 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
     Plan
         The specs per loop: the recorder (if any), reference_generator, the controller,
         plant_sim (started last; it waits for the controller and the recorder to listen).
-        Each loop's clock is remapped to ``<namespace>/clock`` so that two loops never
-        share one.
+        Each loop's clock is ``<namespace>/clock``, as the nodes name it, so that two loops
+        never share one.
 
     Raises
     ------
@@ -237,7 +237,7 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
     specs = []
     for c in loops:
         ns = f'/{c}'
-        remaps = [('/clock', f'{ns}/clock')]
+        remaps: List[Tuple[str, str]] = []
         # What differs between the loops of a run: where each records, and how many state
         # readers its plant waits for.  A file of its own (a composed process runs several
         # nodes, and a bare -p would reach each of them).

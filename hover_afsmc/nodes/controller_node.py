@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.controllers import CONTROLLERS, make_loop_controller, VoltOutput
@@ -29,7 +30,8 @@ from hover_afsmc.interfaces import ROTOR_NAMES
 from hover_afsmc.recording.cdr import JointStateWriter, try_read_joint_state
 from hover_afsmc.ros.parameters import build_dataclass, current, declare_params, given_names
 from hover_afsmc.ros.parameters import StartupError, validating_callback
-from hover_afsmc.ros.qos import BATCH_QOS, LOOP_QOS, PUB_QOS
+from hover_afsmc.ros.loop_check import LoopCheck, own_config
+from hover_afsmc.ros.qos import BATCH_QOS, LOOP_QOS, PUB_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, run_node
 from hover_afsmc.ros.scheduling import priority_for
 
@@ -75,6 +77,8 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'state', self._on_state, LOOP_QOS, raw=True)
         self.create_subscription(JointState, 'reference', self._on_reference, BATCH_QOS,
                                  raw=True)
+        self.create_subscription(DiagnosticArray, 'fault_status',
+                                 LoopCheck(self, own_config(p, self.rig.rig)), STATUS_QOS)
         self._cdr = JointStateWriter(ROTOR_NAMES, with_position=False)
         self._last_answer = None
         self.malformed = 0

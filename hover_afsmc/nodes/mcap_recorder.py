@@ -22,7 +22,7 @@ import time
 
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
 from hover_afsmc import __version__
 from hover_afsmc.core.node_params import RECORDER_PARAMS
@@ -103,8 +103,9 @@ class McapRecorder(Node):
         self._stamped = {}            # topic -> newest stamp (ns), for the loop's topics
         self._clock = self.get_clock()
         # Lockstep flow control: tell the plant how far the bag has got.
-        self.pub_progress = self.create_publisher(Clock, 'record_progress', SLOW_QOS)
-        self._progress = Clock()
+        # record_progress names this recorder: the plant waits for each one that reports.
+        self.pub_progress = self.create_publisher(Header, 'record_progress', SLOW_QOS)
+        self._progress = Header(frame_id=self.get_fully_qualified_name())
         self._state_topic = self.resolve_topic_name('state')
         self._status_topic = self.resolve_topic_name('fault_status')
         self._clock_steps = StepClock(p['dt'])
@@ -196,7 +197,7 @@ class McapRecorder(Node):
     def _report(self, stamp_ns):
         """Publish record_progress: the state of this stamp is in the bag."""
         self._reported_ns = stamp_ns
-        self._progress.clock.sec, self._progress.clock.nanosec = divmod(stamp_ns, 10 ** 9)
+        self._progress.stamp.sec, self._progress.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
         self.pub_progress.publish(self._progress)
 
     def _flush(self):

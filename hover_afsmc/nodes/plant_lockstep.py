@@ -12,10 +12,44 @@ step's messages once.
 import collections
 import json
 import time
+from typing import Dict, Iterable, Optional, Tuple
 
 import numpy as np
 
 from hover_afsmc.nodes.plant_port import PlantPort
+
+
+class RecorderProgress:
+    """How far each recorder of the loop has written, by its node name (pure, no ROS).
+
+    A recorder counts once it has reported (``record_progress``: its newest state's step)
+    and as long as it publishes; one that joins a running loop is never waited for before
+    its first report, and one that leaves is forgotten.
+    """
+
+    def __init__(self) -> None:
+        self.steps: Dict[str, int] = {}
+
+    def report(self, name: str, step: int) -> bool:
+        """Note a report; True if that recorder moved on."""
+        if step > self.steps.get(name, -1):
+            self.steps[name] = step
+            return True
+        return False
+
+    def keep(self, present: Iterable[str]) -> None:
+        """Forget the recorders that no longer publish record_progress."""
+        alive = set(present)
+        for name in [n for n in self.steps if n not in alive]:
+            del self.steps[name]
+
+    def slowest(self, k: int) -> Optional[Tuple[str, int]]:
+        """Return (name, steps behind step k - 1) of the slowest recorder, or None."""
+        if not self.steps:
+            return None
+        name = min(self.steps, key=self.steps.__getitem__)
+        return name, k - 1 - self.steps[name]
+
 
 #: s a command may be overdue before its step goes out again even if the graph looks
 #: the same.
@@ -34,6 +68,7 @@ class LockstepDriver:
         self._endpoints = None             # matched endpoints when it went out
         self._rtts = collections.deque(maxlen=100000)
         self._warned = 0.0
+        self._held_since = 0.0
         self._timer = None
 
     def start(self) -> None:
@@ -58,6 +93,7 @@ class LockstepDriver:
         if p.step(command):
             if self._recorder_behind():
                 self.holding = True
+                self._held_since = time.monotonic()
                 self.counts['record_waits'] += 1
                 return
             self._publish()
@@ -67,8 +103,9 @@ class LockstepDriver:
         self.p.publish_state()
 
     def _recorder_behind(self) -> bool:
-        lag = self.p.setting('max_record_lag')
-        return lag > 0 and self.p.recorder_lag() > lag
+        most = self.p.setting('max_record_lag')
+        slowest = self.p.slowest_recorder()
+        return most > 0 and slowest is not None and slowest[1] > most
 
     def progress(self) -> None:
         """Resume a held loop when a recorder moved on."""
@@ -77,11 +114,25 @@ class LockstepDriver:
             self._publish()
 
     def _check_overdue(self) -> None:
-        """Publish the step again if its command is overdue and the graph changed, or long."""
+        """Publish the step again if its command is overdue and the graph changed, or long.
+
+        Whatever the plant waits for (a command, a recorder), it says for whom and for how
+        long, once a second at most.
+        """
         p = self.p
-        if self.holding or not p.running:
+        if not p.running:
             return
         now = time.monotonic()
+        if self.holding:
+            slowest = p.slowest_recorder()
+            if slowest is None:          # the recorder left: nothing to wait for
+                self.progress()
+            elif now - self._held_since > 1.0 and now - self._warned > 1.0:
+                self._warned = now
+                p.log.warning(f'holding step {p.loop.k} for {now - self._held_since:.1f} s: '
+                              f'waiting for {slowest[0]}, {slowest[1]} steps behind '
+                              f'(max_record_lag {p.setting("max_record_lag")})')
+            return
         late = now - self._sent_mono
         resend = p.setting('resend_timeout')
         if late <= resend:
@@ -98,9 +149,12 @@ class LockstepDriver:
                        + (' and the graph changed' if changed else '')
                        + '; publishing the step again')
             self._publish()
-        elif now - self._warned > 5.0:
+        elif now - self._warned > 1.0:
             self._warned = now
-            p.log.warning(f'waiting {late:.1f} s for the command of step {p.loop.k}')
+            who = p.command_sources()
+            p.log.warning(f'waiting {late:.1f} s for the command of step {p.loop.k} '
+                          + (f'from {", ".join(who)}' if who
+                             else ': no node publishes rotor_command'))
 
     def defer(self, job) -> None:
         """Lockstep has no deadline: publish at once."""

@@ -5,7 +5,7 @@ implement it without DDS.  The state, the step and the stamps are the core's
 :class:`~hover_afsmc.core.stepper.LoopStepper`, reached as ``port.loop``.
 """
 
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, List, Optional, Protocol, Tuple
 
 from hover_afsmc.core.stepper import LoopStepper
 
@@ -39,8 +39,11 @@ class PlantPort(Protocol):
     def publish_state(self) -> None:
         """Publish the state of step k (and the forces applied over the step before)."""
 
-    def recorder_lag(self) -> int:
-        """Return the steps a recorder lags the loop (0 without one)."""
+    def slowest_recorder(self) -> Optional[Tuple[str, int]]:
+        """Return (node name, steps behind) of the slowest recorder that reported, or None."""
+
+    def command_sources(self) -> List[str]:
+        """Return the names of the nodes that publish rotor_command."""
 
     def endpoints(self) -> frozenset:
         """Return the GIDs of the loop's matched readers and writers (a restart is new)."""

@@ -1,7 +1,7 @@
 """``plant_sim``: the Hover attitude model stepped at 1 kHz, with the actuator fault injector.
 
 Publishes ``state``, ``applied_thrust``, ``fault_status``, ``loop_stats`` (realtime) and
-``/clock`` (lockstep; in realtime only with ``realtime_clock``); subscribes to
+``clock`` (lockstep; in realtime only with ``realtime_clock``); subscribes to
 ``rotor_command`` and ``record_progress``; serves ``~/inject_fault`` and
 ``~/clear_faults``.
 
@@ -12,9 +12,9 @@ the step (N) after the fault model, velocity = the matching signed rotor speeds 
 Both are published as bytes from :mod:`hover_afsmc.recording.cdr`.
 
 Stamps: step k is stamped ``origin + k dt``.  In lockstep the origin is 0, so stamps are
-plant time (and ``/clock`` carries it).  In realtime the origin is the ROS time of the
-first step, so that stamps and a recorder's log times are on the same clock; the origin
-is in ``fault_status`` (key ``time_origin_ns``).
+plant time (and ``clock``, in the namespace, carries it).  In realtime the origin is the
+ROS time of the first step, so that stamps and a recorder's log times are on the same
+clock; the origin is in ``fault_status`` (key ``time_origin_ns``).
 
 The timing modes live in :mod:`~hover_afsmc.nodes.plant_lockstep` and
 :mod:`~hover_afsmc.nodes.plant_realtime`.
@@ -33,16 +33,18 @@ from rcl_interfaces.srv import SetParameters
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from hover_afsmc.core.faults import FAULT_FIELDS, FaultModel, FaultSpecError, parse_fault
 from hover_afsmc.core.node_params import PLANT_PARAMS
 from hover_afsmc.core.params import from_mapping, ParameterError
-from hover_afsmc.core.rig import command_unit, RigParams
+from hover_afsmc.core.rig import command_unit, RigParams, rotor_force_limit
 from hover_afsmc.core.plant import HoverPlant, rotor_speeds
 from hover_afsmc.core.runconfig import parse_fault_entries, plant_from_values
 from hover_afsmc.core.stepper import LoopStepper
 from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES
+from hover_afsmc.nodes.plant_lockstep import RecorderProgress
 from hover_afsmc.recording.cdr import ClockWriter, JointStateWriter, try_read_joint_state
 from hover_afsmc.ros import diagnostics
 from hover_afsmc.ros.parameters import declare_params, given_names, parameter_to_python
@@ -50,6 +52,11 @@ from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
 from hover_afsmc.ros.scheduling import priority_for
+
+
+def _node_names(endpoints) -> list:
+    """Return the fully qualified names of the nodes of some graph endpoints."""
+    return sorted({f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in endpoints})
 
 
 def loop_config(params: dict, rig: RigParams) -> dict:
@@ -83,7 +90,8 @@ class PlantSim(Node):
             plant_params = plant_from_values(p, given)
             self.rig = from_mapping(RigParams, {k: p[k] for k in RigParams.__dataclass_fields__},
                                     'the rig')
-            faults = parse_fault_entries(p['faults'], plant_params, None)
+            self.force_limit = rotor_force_limit(plant_params, self.rig, p['max_rotor_force'])
+            faults = parse_fault_entries(p['faults'], plant_params, None, self.force_limit)
         except (ParameterError, FaultSpecError) as exc:
             raise StartupError(f'parameter {exc}') from None
         for fault in faults:
@@ -120,7 +128,8 @@ class PlantSim(Node):
                          if self.rig.hardware else None)
         self.pub_applied = self.create_publisher(JointState, 'applied_thrust', PUB_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, 'fault_status', STATUS_QOS)
-        self.pub_clock = self.create_publisher(Clock, '/clock', PUB_QOS)
+        # The loop's clock in its namespace, as every process of the loop names it.
+        self.pub_clock = self.create_publisher(Clock, 'clock', PUB_QOS)
         self.pub_stats = (self.create_publisher(DiagnosticArray, 'loop_stats', SLOW_QOS)
                           if self.mode == 'realtime' else None)
         self.sub_cmd = self.create_subscription(JointState, 'rotor_command', self._on_command,
@@ -137,6 +146,8 @@ class PlantSim(Node):
         self._status_timer = self.create_timer(p['status_period'], self.status_due)
         self._wait_timer = self.create_timer(0.01, self._try_start)
         self._first_seen = None
+        self._waiting_since = None
+        self._wait_logged = 0.0
 
         if self.mode == 'lockstep':
             from hover_afsmc.nodes.plant_lockstep import LockstepDriver
@@ -144,12 +155,11 @@ class PlantSim(Node):
         else:
             from hover_afsmc.nodes.plant_realtime import RealtimeDriver
             self.driver = RealtimeDriver(self)
-        self.recorded_k = -1
-        self.sub_progress = self.create_subscription(Clock, 'record_progress',
+        # Each recorder's progress, by name; who publishes it is looked up every 50 ms.
+        self.recorders = RecorderProgress()
+        self.sub_progress = self.create_subscription(Header, 'record_progress',
                                                      self._on_progress, SLOW_QOS)
-        # Whether a recorder reports: looked up every 50 ms, not on every step.
-        self.has_recorder = False
-        self.create_timer(0.05, self._look_for_recorder)
+        self.create_timer(0.05, self._look_for_recorders)
         self._drain_deadline = None
         what = f'scenario {p["scenario"]}' if p['scenario'] else f'plant set {p["plant"]}'
         self.get_logger().info(
@@ -228,14 +238,26 @@ class PlantSim(Node):
         if self.started:
             return
         # Matched DDS endpoints, not graph entries: a matched reader gets step 0.  In
-        # lockstep the reference generator, clocked by /clock, must listen as well.
-        ready = (self.pub_state.get_subscription_count() >= self.params['wait_for_subscribers']
-                 and (self.mode != 'lockstep' or self.pub_clock.get_subscription_count() >= 1)
-                 and self.sub_cmd.get_publisher_count() >= 1)
-        if not ready:
-            return
-        self._look_for_recorder()
+        # lockstep the reference generator, clocked by clock, must listen as well.
         now = time.monotonic()
+        missing = []
+        readers, wanted = self.pub_state.get_subscription_count(), \
+            self.params['wait_for_subscribers']
+        if readers < wanted:
+            missing.append(f'state readers ({readers} of {wanted})')
+        if self.sub_cmd.get_publisher_count() < 1:
+            missing.append('a controller (rotor_command)')
+        if self.mode == 'lockstep' and self.pub_clock.get_subscription_count() < 1:
+            missing.append('the reference generator (clock)')
+        if missing:
+            self._first_seen = None
+            if self._waiting_since is None:
+                self._waiting_since = now
+            elif now - self._waiting_since > 1.0 and now - self._wait_logged > 1.0:
+                self._wait_logged = now
+                self.get_logger().info(f'waiting {now - self._waiting_since:.0f} s for '
+                                       + ', '.join(missing))
+            return
         if self._first_seen is None:
             self._first_seen = now
         if now - self._first_seen < self.params['start_delay']:
@@ -253,7 +275,7 @@ class PlantSim(Node):
 
     # -- one step ---------------------------------------------------------------------
     def publish_state(self):
-        """Publish the state of the current step k, then /clock (if on), applied_thrust.
+        """Publish the state of the current step k, then clock (if on), applied_thrust.
 
         State first: it is what the controller waits for; the others are off the loop's
         critical path (a recorder on sim time takes the time of either).
@@ -337,18 +359,30 @@ class PlantSim(Node):
         return True
 
     def _on_progress(self, msg):
-        """Note how far a recorder has written (record_progress: the last state's stamp)."""
-        k = self.loop.clock.step_of(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
-        if k > self.recorded_k:
-            self.recorded_k = k
+        """Note how far a recorder has written (record_progress: its name, its last state)."""
+        k = self.loop.clock.step_of(msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec)
+        if self.recorders.report(msg.frame_id, k):
             self.driver.progress()
 
-    def _look_for_recorder(self):
-        self.has_recorder = self.sub_progress.get_publisher_count() > 0
+    def _look_for_recorders(self):
+        """Forget the recorders that left (their record_progress publisher is gone)."""
+        if self.recorders.steps:
+            self.recorders.keep(_node_names(
+                self.get_publishers_info_by_topic(self.sub_progress.topic_name)))
+            self.driver.progress()
+
+    def slowest_recorder(self):
+        """Return (node name, steps behind) of the slowest recorder that reported, or None."""
+        return self.recorders.slowest(self.loop.k)
+
+    def command_sources(self):
+        """Return the names of the nodes that publish rotor_command."""
+        return _node_names(self.get_publishers_info_by_topic(self.sub_cmd.topic_name))
 
     def recorder_lag(self) -> int:
-        """Return the steps a recorder lags the loop (0 without a recorder)."""
-        return self.loop.k - 1 - self.recorded_k if self.has_recorder else 0
+        """Return the steps the slowest recorder lags the loop (0 without a recorder)."""
+        slowest = self.slowest_recorder()
+        return slowest[1] if slowest is not None else 0
 
     def _stop_when_recorded(self):
         """Exit once a recorder has the last state published (step k - 1), or after 30 s.
@@ -401,16 +435,15 @@ class PlantSim(Node):
                 value = parameter_to_python(prm.value)
                 if value is not None or prm.name not in FAULT_FIELDS:
                     spec[prm.name] = value
-            fault = parse_fault(spec, self.plant.params.input_limit, now=now,
+            fault = parse_fault(spec, self.force_limit, now=now,
                                 limit_mode=self.plant.params.input_limit_mode,
                                 duration=self.duration)
         except FaultSpecError as exc:
+            # Every result carries the reason: the field at fault may be one not given.
             reason = f'refused, nothing changed: {exc}'
             self.get_logger().warning(f'inject_fault {spec}: {reason}')
-            response.results = [Result(successful=False, reason=reason if n == exc.field
-                                       else f'refused, nothing changed: {exc.field} is '
-                                            'invalid') for n in names] \
-                or [Result(successful=False, reason=reason)]
+            response.results = [Result(successful=False, reason=reason)
+                                for _ in names or [None]]
             return response
         self.faults.schedule(fault)
         text = f'scheduled {fault.describe()} (plant time now {now:.3f} s)'

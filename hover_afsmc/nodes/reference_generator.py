@@ -1,7 +1,7 @@
 """``reference_generator``: the square-wave attitude reference, one sample per plant step.
 
-Clocked by the plant: by ``/clock`` in lockstep, by the stamps of ``state`` in realtime
-(where the plant publishes no ``/clock`` unless asked).  On every tick it publishes
+Clocked by the plant: by ``clock`` in lockstep, by the stamps of ``state`` in realtime
+(where the plant publishes no ``clock`` unless asked).  On every tick it publishes
 ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad, velocity
 dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped like the plant's step.  The
 sample of step k is computed from t = k dt exactly as the offline simulator does; in
@@ -24,6 +24,7 @@ from hover_afsmc.interfaces import AXIS_NAMES
 from hover_afsmc.recording.cdr import CdrError, JointStateWriter, read_clock
 from hover_afsmc.ros.diagnostics import time_origin
 from hover_afsmc.ros.parameters import build_dataclass, current, declare_params
+from hover_afsmc.ros.loop_check import LoopCheck, own_config
 from hover_afsmc.ros.parameters import validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, STATUS_QOS
 from hover_afsmc.ros.runtime import executor_for_mode, run_node
@@ -62,12 +63,12 @@ class ReferenceGenerator(Node):
         self.add_post_set_parameters_callback(self._rebuild)
         self.pub = self.create_publisher(JointState, 'reference', PUB_QOS)
         # Hot path: raw ticks (only their leading stamp is read) and a preallocated buffer.
+        self._check = LoopCheck(self, own_config(p))
+        self.create_subscription(DiagnosticArray, 'fault_status', self._on_status, STATUS_QOS)
         if self.mode == 'realtime':
             self.create_subscription(JointState, 'state', self._on_tick, LOOP_QOS, raw=True)
-            self.create_subscription(DiagnosticArray, 'fault_status', self._on_status,
-                                     STATUS_QOS)
         else:
-            self.create_subscription(Clock, '/clock', self._on_tick, LOOP_QOS, raw=True)
+            self.create_subscription(Clock, 'clock', self._on_tick, LOOP_QOS, raw=True)
         self._cdr = JointStateWriter(AXIS_NAMES)
         self._zeros = np.zeros(3)
         self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
@@ -90,7 +91,9 @@ class ReferenceGenerator(Node):
                                            'from the next sample on')
 
     def _on_status(self, msg):
-        """Realtime: take the plant's time origin (a new run of the plant moves it)."""
+        """Check the loop's configuration; in realtime take the plant's time origin."""
+        if not self._check(msg) or self.mode != 'realtime':
+            return
         origin = time_origin(msg)
         if origin is not None and (self.clock is None or origin != self.clock.origin_ns):
             self.clock = StepClock(self.dt, origin)

@@ -140,6 +140,24 @@ def loop_config(msg) -> Optional[Dict[str, str]]:
     return None
 
 
+#: What every node of a loop must share with the plant: a node that differs refuses to run.
+MUST_AGREE = ('timing_mode', 'dt', 'rig')
+
+
+def config_mismatch(own: Dict[str, str], plant: Dict[str, str]) -> Optional[str]:
+    """Return one line naming what a node's configuration has that the plant's has not.
+
+    ``own`` and ``plant`` as :func:`loop_config` reads them (strings).  Only the values of
+    :data:`MUST_AGREE` count; None when they agree.
+    """
+    diff = [f'{k} {own[k]} (the plant runs {plant[k]})' for k in MUST_AGREE
+            if k in own and k in plant and own[k] != plant[k]]
+    if not diff:
+        return None
+    return ('this node has ' + ', '.join(diff) + ': start it with the parameters the plant '
+            'has (the same parameter file)')
+
+
 def time_origin(msg) -> Optional[int]:
     """Return the plant's time origin (ns) from a fault_status message, or None."""
     for s in msg.status:

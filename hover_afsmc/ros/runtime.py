@@ -153,6 +153,13 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
     the spin loop.
     """
     use_package_dds_profile()
+    missing = missing_params_files(sys.argv if args is None else args)
+    if missing:
+        # rcl would end in a traceback; a user gets one line (a relative path is read from
+        # the directory the node runs in).
+        sys.stderr.write(f'[{_name(factories[0]) if factories else "node"}] cannot start: '
+                         f'--params-file {missing}: no such file (from {os.getcwd()})\n')
+        return int(NodeExit.BAD_PARAMETER)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     runtime = RUNTIME
     nodes: list = []
@@ -194,6 +201,21 @@ def run_nodes(factories: List[Callable[[], object]], args=None,
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def missing_params_files(argv: Sequence[str]) -> Optional[str]:
+    """Return the first ``--params-file`` of the ROS arguments that does not exist, or None."""
+    args = list(argv)
+    ros = False
+    for i, a in enumerate(args):
+        if a == '--ros-args':
+            ros = True
+        elif a == '--':
+            ros = False
+        elif ros and a == '--params-file' and i + 1 < len(args):
+            if not os.path.isfile(args[i + 1]):
+                return args[i + 1]
+    return None
 
 
 def _kind(nodes) -> str:

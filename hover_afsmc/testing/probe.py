@@ -8,7 +8,7 @@ import time
 
 import rclpy
 from builtin_interfaces.msg import Time
-from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rclpy.node import Node
@@ -69,7 +69,7 @@ class Probe:
         self._pace_topic, self._newest_state, self._reported = None, None, None
         if pace is not None:
             self._pace_topic = pace[0]
-            self._progress = self.node.create_publisher(Clock, pace[1], SLOW_QOS)
+            self._progress = self.node.create_publisher(Header, pace[1], SLOW_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
@@ -89,7 +89,8 @@ class Probe:
             if self._pace_topic is not None and self._newest_state != self._reported:
                 self._reported = self._newest_state
                 sec, nanosec = divmod(self._reported, 1_000_000_000)
-                self._progress.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+                self._progress.publish(Header(stamp=Time(sec=sec, nanosec=nanosec),
+                                              frame_id=self.node.get_fully_qualified_name()))
 
     def count(self, topic):
         """Count the messages received on ``topic`` so far."""
