@@ -305,7 +305,7 @@ def test_topic_echo_once_of_every_topic(loop):
 
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
     shell = _shell(workspace, tmp_path)
-    commands = readme_commands(['ros2 run'])
+    commands = readme_commands(['ros2 run hover_afsmc'])
     here = f'cd {shlex.quote(str(shell.workspace))} && '
     # The tool lines (hover_params) run to their end and write the files the nodes read.
     tools = [c for c in commands if c.startswith('ros2 run hover_afsmc hover_params')]

@@ -22,6 +22,8 @@ import time
 
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 
 from hover_afsmc import __version__
@@ -29,6 +31,7 @@ from hover_afsmc.core.node_params import RECORDER_PARAMS
 from hover_afsmc.core.stepper import StepClock
 from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
 from hover_afsmc.recording.cdr import CdrError, read_clock
+from hover_afsmc.ros.diagnostics import time_origin
 from hover_afsmc.ros.parameters import declare_params, StartupError
 from hover_afsmc.ros.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
 from hover_afsmc.ros.runtime import run_node, RUNTIME
@@ -111,6 +114,7 @@ class McapRecorder(Node):
         self._clock_steps = StepClock(p['dt'])
         self._dt_ns = self._clock_steps.dt_ns
         self._last_state_ns = None
+        self._first_state_ns = None
         self._reported_ns = None
         self._signalled = None
         self._quiet_since = None           # after a signal: (time, messages written then)
@@ -192,6 +196,7 @@ class McapRecorder(Node):
             if (stamp // self._dt_ns) % 100 == 0:
                 self._report(stamp)
         elif topic == self._status_topic:
+            self._take_origin(data)
             self._flush()                     # a status ends a run: report at once
 
     def _report(self, stamp_ns):
@@ -206,15 +211,30 @@ class McapRecorder(Node):
         if self._last_state_ns is not None and self._last_state_ns != self._reported_ns:
             self._report(self._last_state_ns)
 
+    def _take_origin(self, data):
+        """Learn the plant's time origin from its fault_status: steps from stamps."""
+        try:
+            origin = time_origin(deserialize_message(data, DiagnosticArray))
+        except Exception:   # noqa: B902 - a status that does not decode says nothing
+            return
+        if origin is not None and origin != self._clock_steps.origin_ns:
+            self._clock_steps = StepClock(self._clock_steps.dt, origin)
+
+    def _step(self, stamp_ns):
+        """Return the plant's step of a stamp (the origin from its fault_status)."""
+        return self._clock_steps.step_of(stamp_ns)
+
     def _check_gap(self, stamp_ns):
         """Count states missing between consecutive stamps (lost before they reached us)."""
+        if self._first_state_ns is None:
+            self._first_state_ns = stamp_ns
         last, self._last_state_ns = self._last_state_ns, stamp_ns
         if last is None or stamp_ns <= last + self._dt_ns * 3 // 2:
             return
         gap = self._clock_steps.steps_between(last, stamp_ns) - 1
         self.missing_states += gap
         self.get_logger().warning(
-            f'{gap} state(s) missing before step {stamp_ns // self._dt_ns}: the recorder '
+            f'{gap} state(s) missing before step {self._step(stamp_ns)}: the recorder '
             f'fell behind the loop and they are lost ({self.missing_states} so far)',
             throttle_duration_sec=1.0)
 
@@ -253,13 +273,26 @@ class McapRecorder(Node):
     def on_shutdown(self):
         """Finish the bag: what the readers hold, last chunk, summary, footer, metadata."""
         self._drain()
-        self.writer.custom_data['missing_states'] = str(self.missing_states)
-        self.writer.custom_data['repeated_messages_dropped'] = str(self.repeats)
+        custom = self.writer.custom_data
+        custom['missing_states'] = str(self.missing_states)
+        custom['repeated_messages_dropped'] = str(self.repeats)
+        states = self.counts.get(self._state_topic, 0)
+        custom['states_recorded'] = str(states)
+        first = None if self._first_state_ns is None else self._step(self._first_state_ns)
+        if first is not None:
+            custom['first_step'] = str(first)
+            custom['joined_running_loop'] = 'true' if first > 0 else 'false'
         self.writer.finish()
         total = sum(self.counts.values())
+        if not states:
+            what = 'no states recorded'
+        else:
+            what = (f'{states} states from step {first}'
+                    + (' (joined a running loop)' if first else '')
+                    + f', {self.missing_states} state(s) missing')
         sys.stderr.write(f'[mcap_recorder] bag complete: {total} messages on '
-                         f'{len(self.writer.topics)} topics, {self.missing_states} state(s) '
-                         f'missing -> {self.writer.directory}\n')
+                         f'{len(self.writer.topics)} topics, {what} -> '
+                         f'{self.writer.directory}\n')
 
 
 def main(args=None):
