@@ -1,4 +1,4 @@
-"""Does the ros2 command line stall a realtime loop when it joins the graph?
+"""The ros2 command line beside a realtime loop: does a new participant stall the loop.
 
 ``python bench/bench_cli_stall.py [--seconds 20] [--calls 10] [--load]`` runs one realtime
 loop (AFSMC, one process per node, no recorder) and watches its own ``loop_stats`` (one
@@ -31,7 +31,7 @@ CALLS = ('ros2 topic list --no-daemon', 'ros2 param get --no-daemon /afsmc/plant
 
 
 def _windows(probe, since):
-    """The loop_stats windows received after ``since`` (monotonic s): dicts of floats."""
+    """Return the loop_stats windows received after ``since`` (monotonic s), as dicts."""
     out = []
     for t, m in probe.take(f'{NS}/loop_stats'):
         if t > since:

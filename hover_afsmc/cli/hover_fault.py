@@ -51,8 +51,8 @@ def status_lines(msg) -> list:
     return out
 
 
-def _status(node, ns, timeout):
-    """Take one fault_status (latched: the newest at once) and print it; exit code."""
+def _print_status(node, ns, timeout):
+    """Print the newest fault_status (latched: it comes at once); return the exit code."""
     import time
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -83,7 +83,7 @@ def main(argv=None):
     try:
         ns = '/' + args.ns.strip('/')
         if args.command == 'status':
-            return _status(node, ns, args.timeout)
+            return _print_status(node, ns, args.timeout)
         if args.command == 'clear':
             srv, name, req = Trigger, f'{ns}/plant_sim/clear_faults', Trigger.Request()
         else:

@@ -15,6 +15,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
@@ -192,7 +193,10 @@ class ControllerNode(Node):
         self.answered += 1
 
     def on_shutdown(self):
-        """Log how long the core took per step (for bench/bench_lockstep.py)."""
+        """Let every reader have the last commands; log how long the core took per step."""
+        # A writer destroyed at once takes its unacknowledged samples with it: a recorder
+        # stopped at the same moment lacked the last commands of a run.
+        self.pub.wait_for_all_acked(Duration(seconds=1.0))
         if self.malformed:
             sys.stderr.write(f'[{self.get_name()}] dropped {self.malformed} malformed '
                              'state/reference message(s)\n')

@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -131,6 +132,10 @@ class ReferenceGenerator(Node):
             self.pub.publish(self._cdr.serialize(self.clock.stamp_ns(j),
                                                  self.wave.position(self.clock.time(j)),
                                                  self._zeros, self._zeros))
+
+    def on_shutdown(self):
+        """Let every reader have the last samples published."""
+        self.pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
 def main(args=None):
