@@ -15,6 +15,7 @@ NODES: Dict[str, str] = {
     'reference_generator': 'hover_afsmc.nodes.reference_generator:main',
     'mcap_recorder': 'hover_afsmc.nodes.mcap_recorder:main',
     'hover_loop': 'hover_afsmc.nodes.hover_loop:main',
+    'live_view': 'hover_afsmc.nodes.live_view:main',
 }
 
 #: Tools (a user's PATH after ``make setup``, ``ros2 run`` too): name -> ``module:function``.

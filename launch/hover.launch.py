@@ -40,6 +40,9 @@ ARGUMENTS = (
     ('realtime_priority', '', 'SCHED_FIFO priority of every node in realtime mode; default '
                               'config/hover.yaml (loop 80, recorder 60); 0 = normal '
                               'scheduling'),
+    ('live', 'false', 'true: serve the loops to Foxglove on ws://127.0.0.1:<live_port> '
+                      '(the live_view node)'),
+    ('live_port', '8765', 'TCP port of the live view'),
 )
 
 #: The executables whose realtime_priority the launch argument sets.
@@ -54,7 +57,7 @@ def _flag(name, text):
 
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
-              composed='false', realtime_priority=''):
+              composed='false', realtime_priority='', live='false', live_port='8765'):
     """Return the launch_ros Node actions of the planned graph, and the plants among them."""
     try:
         sc = load_scenario(scenario)
@@ -76,6 +79,10 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
                                 run_time if run_time > 0 else None)
     specs = plan_graph(controller, scenario, mode, extra=extra, bag_dir=bags,
                        context_file=context, composed=_flag('composed', composed))
+    if _flag('live', live):
+        from hover_afsmc.graph.live import live_spec
+        from hover_afsmc.graph.plan import loops_of
+        specs.append(live_spec(loops_of(controller), int(live_port)))
     nodes, plants = [], []
     for spec in specs:
         node = Node(package='hover_afsmc', executable=spec.executable,

@@ -41,6 +41,9 @@ def build_parser():
     p.add_argument('--timeout', type=float, help='wall s before giving up (default: '
                                                  '20 x duration + 60)')
     p.add_argument('--quiet', action='store_true', help='no progress line')
+    p.add_argument('--live', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                   help='also serve the loops to Foxglove on ws://127.0.0.1:PORT (default '
+                        'port 8765)')
     layout = p.add_mutually_exclusive_group()
     layout.add_argument('--composed', dest='composed', action='store_true', default=None,
                         help="each loop's nodes and its recorder in one process (default "
@@ -133,6 +136,9 @@ def run(args):
     specs = plan_graph(args.controller, args.scenario, args.mode, args.params_file,
                        extra={'plant_sim': {'duration': duration}}, bag_dir=out,
                        context_file=context_file, composed=composed)
+    if args.live is not None:
+        from hover_afsmc.graph.live import live_spec
+        specs.insert(0, live_spec(loops, args.live))
     graph = Graph(specs, log_dir, ros_env(domain_id=domain))
     progress = _Progress(loops, domain, duration, args.quiet)
     timeout = args.timeout or 20 * duration + 60
