@@ -56,6 +56,19 @@ function connect(protocol) {
   });
 }
 
+// Connect once the server listens (it may still be starting): retry for up to `ms`.
+async function connectWithin(ms) {
+  const end = Date.now() + ms;
+  for (;;) {
+    try {
+      return await Promise.race([connect(SUBPROTOCOL), sleep(10000).then(() => null)]);
+    } catch (err) {
+      if (Date.now() > end) fail(`cannot connect to ${url}: ${err.message}`);
+      await sleep(500);
+    }
+  }
+}
+
 // The old subprotocol is refused: the SDK's server speaks only foxglove.sdk.v1.
 async function oldProtocolRefusal() {
   try {
@@ -67,9 +80,9 @@ async function oldProtocolRefusal() {
 }
 
 async function check(ns, wantStates) {
+  const conn = await connectWithin(60000);
   const refusal = await oldProtocolRefusal();
-  const conn = await Promise.race([connect(SUBPROTOCOL), sleep(30000).then(() => null)]);
-  if (conn == null) fail(`no channels and services from ${url} within 30 s`);
+  if (conn == null) fail(`no channels and services from ${url}`);
   const { client, channels, services } = conn;
   const readers = new Map();
   const received = { state: [], fault_status: [] };
@@ -172,20 +185,24 @@ async function check(ns, wantStates) {
 }
 
 async function watch(seconds, stall) {
-  const conn = await Promise.race([connect(SUBPROTOCOL), sleep(30000).then(() => null)]);
-  if (conn == null) fail(`no channels from ${url} within 30 s`);
+  const conn = await connectWithin(60000);
+  if (conn == null) fail(`no channels from ${url}`);
   const { client, channels, ws } = conn;
   const readers = new Map();
-  const topics = new Map();
+  const byId = new Map();
+  const perTopic = {};
   for (const ch of channels.values()) {
-    readers.set(client.subscribe(ch.id), new MessageReader(parse(ch.schema, { ros2: true })));
-    topics.set(ch.id, ch.topic);
+    const id = client.subscribe(ch.id);
+    readers.set(id, new MessageReader(parse(ch.schema, { ros2: true })));
+    byId.set(id, ch.topic);
   }
   let messages = 0;
   let decodeErrors = 0;
   let stalled = false;
   client.on("message", ({ subscriptionId, data }) => {
     messages++;
+    const topic = byId.get(subscriptionId);
+    perTopic[topic] = (perTopic[topic] ?? 0) + 1;
     try {
       readers.get(subscriptionId).readMessage(bytes(data));
     } catch {
@@ -201,7 +218,7 @@ async function watch(seconds, stall) {
   client.on("close", (e) => (closed = e.code));
   await sleep(seconds * 1000);
   console.log(JSON.stringify({ messages, decode_errors: decodeErrors, stalled, closed,
-    rate: messages / seconds }));
+    rate: messages / seconds, topics: perTopic }));
   process.exit(0);
 }
 
