@@ -31,6 +31,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- The live view (live_view) needs foxglove-sdk, which has no rosdep key: on a ROS
+       install, pip install foxglove-sdk==0.30.3 (make setup installs it). -->
 
   <!-- What the tests import or run: pytest, hypothesis, the lint tools, and the real
        clients (the ros2 command line, launch, and Node.js for Foxglove's decoders). -->

@@ -35,7 +35,7 @@ def require_live_client():
     """Skip unless Node.js and Foxglove's WebSocket client (npm ci in test/foxglove) are there."""
     import shutil
     if shutil.which('node') is None:
-        pytest.skip('Node.js is not installed (Foxglove\'s WebSocket client runs on it)')
+        pytest.skip("Node.js is not installed (Foxglove's WebSocket client runs on it)")
     for module in ('@foxglove/ws-protocol', 'ws', '@foxglove/rosmsg2-serialization'):
         if not (FOXGLOVE / 'node_modules' / module).is_dir():
             pytest.skip(f"Foxglove's client is not installed ({module}: npm ci --prefix "

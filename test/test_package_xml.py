@@ -25,6 +25,9 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                'flake8': 'python3-flake8', 'flake8_quotes': 'python3-flake8-quotes',
                'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy'}
+#: Python modules that have no rosdep key (none in rosdistro's rosdep files), and their PyPI
+#: names: pinned in requirements/top.in, and package.xml says how to install them.
+PIP_ONLY = {'foxglove': 'foxglove-sdk'}
 #: Modules of a ROS package under another name.
 ROS_MODULES = {'rclpy': 'rclpy', 'launch_ros': 'launch_ros', 'launch': 'launch'}
 
@@ -95,6 +98,7 @@ def test_what_the_package_imports_is_declared_as_a_run_dependency():
     _, deps = _deps()
     run = set(deps['exec_depend'] + deps['depend'])
     mods = _third_party(_imports([ROOT / 'hover_afsmc', ROOT / 'launch']), packages)
+    mods -= set(PIP_ONLY)                # test_pip_only_modules_are_pinned_and_named
     missing = {m: _declared_for(m, packages) for m in mods
                if _declared_for(m, packages) not in run}
     assert not missing, f'imported but not an exec_depend: {missing}'
@@ -117,6 +121,17 @@ def test_what_the_tests_import_is_declared():
             'python3-mypy'}
     used = {_declared_for(m, packages) for m in mods} | runs
     assert not [d for d in deps['test_depend'] if d not in used]
+
+
+def test_pip_only_modules_are_pinned_and_named():
+    packages, keys = _jazzy()
+    pinned = (ROOT / 'requirements' / 'top.in').read_text()
+    xml = (ROOT / 'package.xml').read_text()
+    for module, name in PIP_ONLY.items():
+        assert name not in keys and f'python3-{name}' not in keys, \
+            f'{name} has a rosdep key now: declare it in package.xml instead'
+        assert re.search(rf'^{re.escape(name)}==\S+', pinned, re.M), f'{name} is not pinned'
+        assert f'pip install {name}' in xml, f'package.xml does not say how to install {name}'
 
 
 def test_license_changelog_and_version_agree():
