@@ -37,6 +37,24 @@ def require_node():
         pytest.skip("Foxglove's decoders are not installed (npm ci --prefix test/foxglove)")
 
 
+def require_live_client():
+    """Skip unless Node.js and Foxglove's WebSocket client (npm ci in test/foxglove) are there."""
+    if shutil.which('node') is None:
+        pytest.skip("Node.js is not installed (Foxglove's WebSocket client runs on it)")
+    for module in ('@foxglove/ws-protocol', 'ws', '@foxglove/rosmsg2-serialization'):
+        if not (FOXGLOVE / 'node_modules' / module).is_dir():
+            pytest.skip(f"Foxglove's client is not installed ({module}: npm ci --prefix "
+                        'test/foxglove)')
+
+
+def free_port():
+    """Return a TCP port of 127.0.0.1 that nothing listens on now."""
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
 def readme_commands(prefixes, readme=ROOT / 'README.md'):
     """Return the commands of the README's ``sh`` blocks that start with ``prefixes``.
 

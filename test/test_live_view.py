@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from clients import FOXGLOVE
+from clients import free_port, FOXGLOVE, require_live_client
 from hover_afsmc.graph.live import live_spec
 from hover_afsmc.graph.plan import NodeSpec, plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
@@ -29,24 +29,6 @@ from hover_afsmc.testing.probe import fresh_domain, Probe
 pytestmark = pytest.mark.clients
 
 LIVE = FOXGLOVE / 'live.mjs'
-
-
-def require_live_client():
-    """Skip unless Node.js and Foxglove's WebSocket client (npm ci in test/foxglove) are there."""
-    import shutil
-    if shutil.which('node') is None:
-        pytest.skip("Node.js is not installed (Foxglove's WebSocket client runs on it)")
-    for module in ('@foxglove/ws-protocol', 'ws', '@foxglove/rosmsg2-serialization'):
-        if not (FOXGLOVE / 'node_modules' / module).is_dir():
-            pytest.skip(f"Foxglove's client is not installed ({module}: npm ci --prefix "
-                        'test/foxglove)')
-
-
-def free_port():
-    """Return a TCP port of 127.0.0.1 that nothing listens on now."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def _json(result):
