@@ -26,19 +26,22 @@ def _stamp(text, pattern):
 
 
 def run_graph(controller, scenario, mode, duration, domain, env_extra=None, record=True,
-              composed=False, extra=None):
+              composed=False, extra=None, extra_specs=(), sample=None):
     """Run one experiment; return dict(stepping, whole, cpu per process, stats, bags).
 
     ``stepping``: s from the plants' first step to their last ('controller found' to 'run
     complete' in their logs); ``whole``: s from starting the processes to their exit;
     ``cpu``: cores used by each process over the stepping (whole-run CPU minus start-up);
     ``tail``: s from the plants' last step to their exit (within the 20 ms of polling).
+    ``extra_specs`` are started before the loop (a viewer); ``sample(graph)`` is called
+    every 20 ms while the plants step.
     """
     tmp = pathlib.Path(tempfile.mkdtemp(prefix='hover_bench_'))
     extra = {k: dict(v) for k, v in (extra or {}).items()}
     extra.setdefault('plant_sim', {})['duration'] = duration
     specs = plan_graph(controller, scenario, mode, extra=extra,
                        bag_dir=tmp / 'bags' if record else None, composed=composed)
+    specs = list(extra_specs) + specs
     env = ros_env(domain_id=domain)
     env.update(env_extra or {})
     graph = Graph(specs, tmp / 'logs', env)
@@ -62,6 +65,8 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
                     graph.procs[p].poll() is not None for p in plants):
                 t_complete = time.monotonic()
                 break
+            if sample is not None:
+                sample(graph)
             time.sleep(0.02)
         graph.wait(plants, 60)
         t_exit = time.monotonic()

@@ -73,9 +73,10 @@ def test_decimation_at_rate_zero_passes_all_but_repeats_and_restarts_after_a_new
 
 
 def test_queue_depth_keeps_the_view_batched():
-    assert queue_depth(50.0, 0.02) == 5              # one per wake-up: the newest few
-    assert queue_depth(0.0, 0.02) == 45              # every message: two wake-ups' worth
-    assert queue_depth(200.0, 0.02) == 45
+    assert queue_depth(50.0, 0.01) == 5              # a wake-up per 10 ms: the newest few
+    assert queue_depth(0.0, 0.01) == 25              # every message: two wake-ups' worth
+    assert queue_depth(100.0, 0.01) == 25
+    assert queue_depth(50.0, 0.02) == 45
 
 
 def _status(started, mode='lockstep'):

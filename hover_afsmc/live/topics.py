@@ -88,12 +88,12 @@ def live_topics(namespaces: Iterable[str]) -> List[LiveTopic]:
 def queue_depth(rate: float, wake_period: float, dt: float = 0.001) -> int:
     """Return the reader queue that a channel of ``rate`` Hz needs, woken every ``wake_period``.
 
-    The view takes its messages in batches: at a rate of at most one message per wake-up
-    the newest few suffice (older ones are overwritten in the reader, never sent across
-    the process); every message (rate 0) or a faster rate needs two wake-ups' worth at a
-    loop period of ``dt``.
+    The view takes its messages in batches: at a rate of one message per two wake-ups or
+    less, the newest few suffice (every cell of ``1 / rate`` sees a wake-up, and older
+    messages are overwritten in the reader, never taken); every message (rate 0) or a
+    faster rate needs two wake-ups' worth at a loop period of ``dt``.
     """
-    if rate > 0 and rate * wake_period <= 1.0:
+    if rate > 0 and 2.0 * rate * wake_period <= 1.0:
         return 5
     return 2 * int(math.ceil(wake_period / dt)) + 5
 

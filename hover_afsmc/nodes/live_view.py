@@ -8,7 +8,7 @@ answered with the plant's own response.  The server's time is the loops' newest 
 (plant time in lockstep), so plots line up with the bags.
 
 Off the loop's critical path: the subscriptions are best-effort with short queues, taken
-in batches every 20 ms, made only while a client subscribes, and never before a plant's
+in batches every 10 ms, made only while a client subscribes, and never before a plant's
 first step (a plant counts its state readers before it starts).  A client that reads too
 slowly loses its oldest messages (``message_backlog``); the loop never waits for it.
 The message handling is in :mod:`hover_afsmc.live`.
@@ -33,8 +33,9 @@ from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
 from hover_afsmc.ros.parameters import validating_callback
 from hover_afsmc.ros.runtime import run_node
 
-#: s between wake-ups: the view takes what came in between in one batch.
-WAKE_PERIOD = 0.02
+#: s between wake-ups: the view takes what came in between in one batch (at least two
+#: wake-ups per 20 ms cell of the default 50 Hz).
+WAKE_PERIOD = 0.01
 #: s between looks at who publishes each loop's state (a plant gone, a new one).
 GRAPH_PERIOD = 0.2
 #: Topics whose stamps are the plant's time now (the reference runs ahead in lockstep).
@@ -170,7 +171,7 @@ class LiveView(Node):
             return
         self.gates[loop].on_status(plant_started(msg))
 
-    # -- the 20 ms tick ---------------------------------------------------------------
+    # -- the tick ---------------------------------------------------------------------
     def _tick(self):
         """Forward calls, take answers, follow the plants, match what clients watch."""
         for service, request, future in self.relay.take():

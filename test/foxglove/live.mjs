@@ -216,10 +216,17 @@ async function watch(seconds, stall) {
   });
   let closed = null;
   client.on("close", (e) => (closed = e.code));
+  const started = Date.now();
+  const report = () => {
+    const elapsed = (Date.now() - started) / 1000;
+    console.log(JSON.stringify({ messages, decode_errors: decodeErrors, stalled, closed,
+      rate: messages / elapsed, topics: perTopic }));
+    process.exit(0);
+  };
+  // Stopped early (a benchmark's run ended): report what came so far.
+  process.on("SIGTERM", report);
   await sleep(seconds * 1000);
-  console.log(JSON.stringify({ messages, decode_errors: decodeErrors, stalled, closed,
-    rate: messages / seconds, topics: perTopic }));
-  process.exit(0);
+  report();
 }
 
 if (mode === "check") {

@@ -1,0 +1,125 @@
+"""The realtime loop with the live view: no viewer, a Foxglove client, a stalled client.
+
+One AFSMC loop with its recorder (one process per node, realtime, SCHED_FIFO where
+allowed) runs for --duration s in three conditions, alternately, --repeat times: without
+the live view; with ``live_view`` and Foxglove's own client (``test/foxglove/live.mjs``)
+subscribed to every channel and decoding every message; with the view and a client that
+subscribes, then never reads again.  Printed side by side: the loop's figures (fresh
+commands, period and round-trip p99, the recorder's loss, the loop's CPU), the view's CPU
+and its peak memory (the backlog a stalled client leaves is bounded), and what the
+client got.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import shutil
+import socket
+import statistics
+import subprocess
+import time
+
+from bench_realtime import recorder_loss
+from graph_bench import run_graph
+from hover_afsmc.graph.live import live_spec
+
+LIVE = pathlib.Path(__file__).resolve().parents[1] / 'test' / 'foxglove' / 'live.mjs'
+CONDITIONS = ('no view', 'view + client', 'view + stalled client')
+VIEW = '/live_view'
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def _rss_mb(pid):
+    """Resident memory of a process (MB), or 0 once it is gone."""
+    try:
+        with open(f'/proc/{pid}/status') as fh:
+            for line in fh:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
+def run_once(condition, duration, domain):
+    """One run in ``condition``: the loop's figures, the view's and the client's."""
+    port = _free_port()
+    specs, client = [], None
+    if condition != 'no view':
+        specs = [live_spec(['afsmc'], port)]
+        cmd = ['node', str(LIVE), 'watch', str(port), str(duration + 20)]
+        client = subprocess.Popen(cmd + (['stall'] if 'stalled' in condition else []),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    peak = [0.0]
+
+    def sample(graph):
+        proc = graph.procs.get(VIEW)
+        if proc is not None:
+            peak[0] = max(peak[0], _rss_mb(proc.pid))
+
+    try:
+        res = run_graph('afsmc', 'normal', 'realtime', duration, domain, extra_specs=specs,
+                        sample=sample)
+    finally:
+        watched = {}
+        if client is not None:
+            client.terminate()
+            out, _ = client.communicate(timeout=60)
+            lines = out.strip().splitlines()
+            watched = json.loads(lines[-1]) if lines else {}
+    st = res['stats'].get('afsmc/plant_sim') or {}
+    steps = int(round(duration * 1000))
+    loss = max((n for counts in res['bags'].values()
+                for n in recorder_loss(counts, steps).values()), default=0)
+    shutil.rmtree(res['dir'], ignore_errors=True)
+    loop_cpu = sum(v for k, v in res['cpu'].items() if k != VIEW)
+    return {'fresh (%)': st.get('fresh_share', 0.0) * 100,
+            'period p99 (ms)': st.get('period_p99_ms', float('nan')),
+            'round trip p99 (ms)': st.get('round_trip_p99_ms', float('nan')),
+            'recorder loss (msgs)': loss, 'loop CPU (cores)': loop_cpu,
+            'view CPU (cores)': res['cpu'].get(VIEW, 0.0), 'view peak RSS (MB)': peak[0],
+            'client msgs': watched.get('messages', 0),
+            'client state msgs': watched.get('topics', {}).get('/afsmc/state', 0)}
+
+
+def main():
+    """Alternate the three conditions, print every run, then the medians side by side."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--duration', type=float, default=20.0)
+    p.add_argument('--repeat', type=int, default=3)
+    p.add_argument('--domain-id', type=int, default=78)
+    args = p.parse_args()
+    if shutil.which('node') is None or not (LIVE.parent / 'node_modules' / 'ws').is_dir():
+        raise SystemExit('bench_live: needs Node.js and npm ci in test/foxglove')
+    print(f'# live view beside the realtime AFSMC loop and its recorder, {args.duration:g} s, '
+          f'{args.repeat} runs per condition, {platform.machine()}, {os.cpu_count()} cores, '
+          f'{time.strftime("%Y-%m-%d")}')
+    runs = {c: [] for c in CONDITIONS}
+    for i in range(args.repeat):
+        for c in CONDITIONS:
+            r = run_once(c, args.duration, args.domain_id)
+            runs[c].append(r)
+            shown = ', '.join(f'{k} {v:.3f}' if isinstance(v, float) else f'{k} {v}'
+                              for k, v in r.items())
+            print(f'{i + 1} {c}: {shown}', flush=True)
+    keys = list(runs[CONDITIONS[0]][0])
+    width = max(len(k) for k in keys)
+    print(f'\nmedian [min, max] of {args.repeat} runs')
+    print(f'{"":{width}}  ' + '  '.join(f'{c:>26}' for c in CONDITIONS))
+    for k in keys:
+        cells = []
+        for c in CONDITIONS:
+            vals = [r[k] for r in runs[c]]
+            cells.append(f'{statistics.median(vals):8.2f} [{min(vals):6.2f}, {max(vals):6.2f}]')
+        print(f'{k:{width}}  ' + '  '.join(f'{cell:>26}' for cell in cells))
+
+
+if __name__ == '__main__':
+    main()
