@@ -4,7 +4,9 @@ One AFSMC loop with its recorder (one process per node, realtime, SCHED_FIFO whe
 allowed) runs for --duration s in three conditions, alternately, --repeat times: without
 the live view; with ``live_view`` and Foxglove's own client (``test/foxglove/live.mjs``)
 subscribed to every channel and decoding every message; with the view and a client that
-subscribes, then never reads again.  Printed side by side: the loop's figures (fresh
+subscribes, then never reads again; and the same stalled client with the view sending
+every message of the fast topics (about 0.6 MB/s, more than the socket buffers hold over
+a run, so the view's own backlog fills).  Printed side by side: the loop's figures (fresh
 commands, period and round-trip p99, the recorder's loss, the loop's CPU), the view's CPU
 and its peak memory (the backlog a stalled client leaves is bounded), and what the
 client got.
@@ -26,8 +28,10 @@ from graph_bench import run_graph
 from hover_afsmc.graph.live import live_spec
 
 LIVE = pathlib.Path(__file__).resolve().parents[1] / 'test' / 'foxglove' / 'live.mjs'
-CONDITIONS = ('no view', 'view + client', 'view + stalled client')
+CONDITIONS = ('no view', 'view + client', 'view + stalled client',
+              'every message + stalled client')
 VIEW = '/live_view'
+FAST = ('state', 'reference', 'rotor_command', 'applied_thrust')
 
 
 def _free_port():
@@ -54,6 +58,9 @@ def run_once(condition, duration, domain):
     specs, client = [], None
     if condition != 'no view':
         specs = [live_spec(['afsmc'], port)]
+        if condition.startswith('every message'):
+            # The fast topics undecimated: the most a stalled client can leave behind.
+            specs[0].parameters.update({f'{t}_rate': 0.0 for t in FAST})
         cmd = ['node', str(LIVE), 'watch', str(port), str(duration + 20)]
         client = subprocess.Popen(cmd + (['stall'] if 'stalled' in condition else []),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -112,13 +119,13 @@ def main():
     keys = list(runs[CONDITIONS[0]][0])
     width = max(len(k) for k in keys)
     print(f'\nmedian [min, max] of {args.repeat} runs')
-    print(f'{"":{width}}  ' + '  '.join(f'{c:>26}' for c in CONDITIONS))
+    print(f'{"":{width}}  ' + '  '.join(f'{c:>30}' for c in CONDITIONS))
     for k in keys:
         cells = []
         for c in CONDITIONS:
             vals = [r[k] for r in runs[c]]
             cells.append(f'{statistics.median(vals):8.2f} [{min(vals):6.2f}, {max(vals):6.2f}]')
-        print(f'{k:{width}}  ' + '  '.join(f'{cell:>26}' for cell in cells))
+        print(f'{k:{width}}  ' + '  '.join(f'{cell:>30}' for cell in cells))
 
 
 if __name__ == '__main__':

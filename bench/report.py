@@ -42,8 +42,9 @@ BENCHES = (
     ('cli', 'What a realtime loop in SCHED_FIFO costs other programs: ros2 CLI commands.',
      ['bench_cli.py']),
     ('live', "The realtime loop without the live view, with Foxglove's client watching "
-             "every channel, and with a client that stalls, alternately: the loop's "
-             "figures, the view's CPU and peak memory, what the client got.",
+             'every channel, and with a client that stalls (at the default rates and '
+             "with every message), alternately: the loop's figures, the view's CPU and "
+             'peak memory, what the client got.',
      ['bench_live.py', '--repeat', '3']),
 )
 

@@ -204,3 +204,17 @@ def test_a_call_without_an_answer_times_out_with_the_service_named():
     service = loop_services(['/lqr'])[0]
     with pytest.raises(ServiceCallError, match='no answer from /lqr/plant_sim/inject_fault'):
         relay.forward(service, SetParameters.Request())
+
+
+def test_every_parameter_of_the_view_has_a_description_and_numbers_a_range():
+    from hover_afsmc.nodes.live_view import LIVE_PARAMS
+    names = [p.name for p in LIVE_PARAMS]
+    assert len(names) == len(set(names))
+    assert {f'{t}_rate' for t in RECORDED_TOPICS} <= set(names)
+    for p in LIVE_PARAMS:
+        assert p.descriptor().description, p.name
+        if isinstance(p.default, (int, float)) and not isinstance(p.default, bool):
+            assert p.range is not None and p.range.low <= p.default <= p.range.high, p.name
+    defaults = {p.name: p.default for p in LIVE_PARAMS}
+    assert defaults['host'] == '127.0.0.1' and defaults['port'] == 8765
+    assert defaults['namespaces'] == ['/afsmc', '/lqr']

@@ -15,6 +15,7 @@ import time
 
 import pytest
 from mcap.reader import make_reader
+from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
@@ -24,7 +25,7 @@ from hover_afsmc.graph.plan import NodeSpec, plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.live.topics import live_topics
 from hover_afsmc.recording.bag import bag_info, bag_topics, mcap_path, read_raw
-from hover_afsmc.testing.probe import fresh_domain, Probe
+from hover_afsmc.testing.probe import fresh_domain, parameters, Probe
 
 pytestmark = pytest.mark.clients
 
@@ -197,7 +198,19 @@ def test_a_viewer_never_counts_as_a_reader_the_plant_waits_for(tmp_path):
         probe = Probe(domain, {'/afsmc/state': JointState}, reliable=True)
         assert probe.wait_for(lambda: probe.count('/afsmc/state') > 100, 60), \
             graph.log_text('afsmc/plant_sim')
+        # A rate is set while the view runs; a bad one is refused with a reason.
+        for value, ok in ((20.0, True), (-1.0, False)):
+            resp = probe.call(SetParameters, '/live_view/set_parameters',
+                              SetParameters.Request(parameters=parameters(state_rate=value)))
+            assert resp is not None and resp.results[0].successful is ok, resp
+        assert 'state_rate = 20.0 from now on' in graph.log_text('/live_view')
+        node = probe.node
+        assert probe.wait_for(lambda: node.count_subscribers('/afsmc/state') == 3, 30)
         outputs = [c.communicate(timeout=90) for c in clients]
+        # The clients are gone: the view drops its state reader (the controller and the
+        # probe remain).
+        assert probe.wait_for(lambda: node.count_subscribers('/afsmc/state') == 2, 30), \
+            node.get_subscriptions_info_by_topic('/afsmc/state')
     finally:
         for c in clients:
             if c.poll() is None:

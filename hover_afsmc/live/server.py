@@ -6,10 +6,10 @@ and answer with the plant's response.  The server keeps a bounded backlog per cl
 drops a slow client's oldest messages: nothing here ever waits for a client.
 """
 
-from typing import Callable, Dict, List, Sequence, Set
+from typing import Callable, Dict, Sequence, Set
 
 from hover_afsmc.live.services import decode_request, encode_response, ENCODING
-from hover_afsmc.live.services import LiveService, service_definitions, ServiceCallError
+from hover_afsmc.live.services import LiveService, service_definitions
 from hover_afsmc.live.topics import LiveTopic
 from hover_afsmc.recording.msgdefs import message_definition
 
@@ -119,6 +119,3 @@ class LiveServer:
     def stop(self) -> None:
         """Close every connection and the port."""
         self.server.stop()
-
-
-__all__: List[str] = ['LiveServer', 'SdkMissing', 'ServiceCallError', 'REQUIREMENT']

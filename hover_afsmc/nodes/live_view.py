@@ -97,6 +97,7 @@ class LiveView(Node):
                               for s in services}
         self.subs = {}
         self._unwanted = set()
+        self._resubscribe = set()
         self.malformed = 0
         self._sent_time = None
         self._graph_due = 0.0
@@ -129,6 +130,8 @@ class LiveView(Node):
                 for topic, t in self.topics.items():
                     if t.name == name:
                         self.decimators[topic].set_rate(prm.value)
+                        # Taken anew with the queue this rate needs (between spins).
+                        self._resubscribe.add(topic)
             elif prm.name == 'service_timeout':
                 self.relay.timeout = prm.value
             else:
@@ -202,9 +205,9 @@ class LiveView(Node):
 
         Never inside a wake-up, where the loop executor may still take from them.
         """
-        for topic in self._unwanted & set(self.subs):
+        for topic in (self._unwanted | self._resubscribe) & set(self.subs):
             self.destroy_subscription(self.subs.pop(topic))
-        self._unwanted = set()
+        self._unwanted, self._resubscribe = set(), set()
 
     def _follow_plants(self):
         """Close a loop's gate when its state publishers change (a plant went or came)."""
