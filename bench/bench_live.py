@@ -1,18 +1,21 @@
 """The realtime loop with the live view: no viewer, a Foxglove client, a stalled client.
 
 One AFSMC loop with its recorder (one process per node, realtime, SCHED_FIFO where
-allowed) runs for --duration s in three conditions, alternately, --repeat times: without
+allowed) runs for --duration s in four conditions, alternately, --repeat times: without
 the live view; with ``live_view`` and Foxglove's own client (``test/foxglove/live.mjs``)
 subscribed to every channel and decoding every message; with the view and a client that
-subscribes, then never reads again; and the same stalled client with the view sending
-every message of the fast topics (about 0.6 MB/s, more than the socket buffers hold over
-a run, so the view's own backlog fills).  Printed side by side: the loop's figures (fresh
+subscribes, then never reads again; and that stalled client with the view sending every
+message of the four fast topics (4000 a second).  The stalled client has a 4 KiB receive
+buffer, so that what piles up for it piles up in the view (the kernel would buffer tens
+of MB for a stalled Node.js socket).  Printed side by side: the loop's figures (fresh
 commands, period and round-trip p99, the recorder's loss, the loop's CPU), the view's CPU
-and its peak memory (the backlog a stalled client leaves is bounded), and what the
-client got.
+and its peak memory (the backlog a stalled client leaves is bounded), what the client
+got, and for the stalled one what was still queued for it at the end and whether the
+view had dropped it.
 """
 
 import argparse
+import base64
 import json
 import os
 import pathlib
@@ -20,7 +23,9 @@ import platform
 import shutil
 import socket
 import statistics
+import struct
 import subprocess
+import threading
 import time
 
 from bench_realtime import recorder_loss
@@ -52,18 +57,112 @@ def _rss_mb(pid):
     return 0.0
 
 
+def _read_exact(sock, n):
+    data = b''
+    while len(data) < n:
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise ConnectionError('closed')
+        data += chunk
+    return data
+
+
+def _frame(sock):
+    """Read one WebSocket frame of the server: (opcode, payload)."""
+    head = _read_exact(sock, 2)
+    n = head[1] & 0x7F
+    if n == 126:
+        n = struct.unpack('>H', _read_exact(sock, 2))[0]
+    elif n == 127:
+        n = struct.unpack('>Q', _read_exact(sock, 8))[0]
+    return head[0] & 0x0F, _read_exact(sock, n)
+
+
+def _send_text(sock, text):
+    """Send one masked text frame (a client must mask)."""
+    data, mask = text.encode(), os.urandom(4)
+    n = len(data)
+    head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else
+                            bytes([0x80 | 126]) + struct.pack('>H', n))
+    sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+
+def stalled_client(port, stall_for, result):
+    """A client with a 4 KiB receive buffer: subscribes to every channel, never reads.
+
+    A stalled Node.js socket lets the kernel buffer tens of MB for it; this one fills the
+    view's own per-client backlog within seconds.  After ``stall_for`` s (the loop still
+    runs) it reads for 0.3 s: what comes at once is what was queued for it (the view's
+    backlog and the kernel's buffers), and whether the view had dropped it.
+    """
+    end = time.monotonic() + 60
+    while True:
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        try:
+            sock.connect(('127.0.0.1', port))
+            break
+        except OSError:
+            sock.close()
+            if time.monotonic() > end:
+                return
+            time.sleep(0.3)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f'GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n'
+                  f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n'
+                  'Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n'
+                  '\r\n').encode())
+    reply = b''
+    while b'\r\n\r\n' not in reply:
+        reply += sock.recv(1)
+    assert b' 101 ' in reply.split(b'\r\n')[0], reply
+    while True:
+        opcode, payload = _frame(sock)
+        if opcode == 1 and json.loads(payload).get('op') == 'advertise':
+            channels = json.loads(payload)['channels']
+            break
+    _send_text(sock, json.dumps({'op': 'subscribe', 'subscriptions': [
+        {'id': i, 'channelId': ch['id']} for i, ch in enumerate(channels)]}))
+    result['subscribed'] = len(channels)
+    time.sleep(stall_for)
+    sock.settimeout(0.2)
+    queued, closed, told, end = 0, False, False, time.monotonic() + 0.3
+    while time.monotonic() < end:
+        try:
+            chunk = sock.recv(1 << 16)
+        except socket.timeout:
+            break
+        except OSError:
+            closed = True
+            break
+        if not chunk:
+            closed = True
+            break
+        queued += len(chunk)
+        told |= b'backlog on the server is full' in chunk
+    sock.close()
+    result.update(closed=closed or told, queued_mb=queued / 1e6)
+
+
 def run_once(condition, duration, domain):
     """One run in ``condition``: the loop's figures, the view's and the client's."""
     port = _free_port()
-    specs, client = [], None
+    specs, client, stall = [], None, None
+    stalled = {}
     if condition != 'no view':
         specs = [live_spec(['afsmc'], port)]
         if condition.startswith('every message'):
             # The fast topics undecimated: the most a stalled client can leave behind.
             specs[0].parameters.update({f'{t}_rate': 0.0 for t in FAST})
-        cmd = ['node', str(LIVE), 'watch', str(port), str(duration + 20)]
-        client = subprocess.Popen(cmd + (['stall'] if 'stalled' in condition else []),
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if 'stalled' in condition:
+            stall = threading.Thread(target=stalled_client,
+                                     args=(port, max(duration - 4.0, 1.0), stalled),
+                                     daemon=True)
+            stall.start()
+        else:
+            client = subprocess.Popen(['node', str(LIVE), 'watch', str(port),
+                                       str(duration + 20)], stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)
     peak = [0.0]
 
     def sample(graph):
@@ -75,6 +174,8 @@ def run_once(condition, duration, domain):
         res = run_graph('afsmc', 'normal', 'realtime', duration, domain, extra_specs=specs,
                         sample=sample)
     finally:
+        if stall is not None:
+            stall.join(30)
         watched = {}
         if client is not None:
             client.terminate()
@@ -93,7 +194,9 @@ def run_once(condition, duration, domain):
             'recorder loss (msgs)': loss, 'loop CPU (cores)': loop_cpu,
             'view CPU (cores)': res['cpu'].get(VIEW, 0.0), 'view peak RSS (MB)': peak[0],
             'client msgs': watched.get('messages', 0),
-            'client state msgs': watched.get('topics', {}).get('/afsmc/state', 0)}
+            'client state msgs': watched.get('topics', {}).get('/afsmc/state', 0),
+            'stalled: queued at end (MB)': stalled.get('queued_mb', 0.0),
+            'stalled: dropped by view': int(stalled.get('closed', False))}
 
 
 def main():

@@ -38,6 +38,9 @@ from hover_afsmc.ros.runtime import run_node
 WAKE_PERIOD = 0.01
 #: s between looks at who publishes each loop's state (a plant gone, a new one).
 GRAPH_PERIOD = 0.2
+#: s between time updates to the clients: smooth plots, and each is a control message
+#: that a stalled client's queue (``message_backlog`` of them) keeps for 50 s.
+TIME_PERIOD = 0.05
 #: Topics whose stamps are the plant's time now (the reference runs ahead in lockstep).
 CLOCK_TOPICS = ('state', 'clock', 'fault_status')
 
@@ -101,6 +104,7 @@ class LiveView(Node):
         self.malformed = 0
         self._sent_time = None
         self._graph_due = 0.0
+        self._time_due = 0.0
         from hover_afsmc.live.server import LiveServer, SdkMissing
         try:
             self.server = LiveServer(p['host'], p['port'], list(self.topics.values()),
@@ -186,7 +190,9 @@ class LiveView(Node):
             self._graph_due = now + GRAPH_PERIOD
             self._follow_plants()
         self._match_clients()
-        self._broadcast_time()
+        if now >= self._time_due:
+            self._time_due = now + TIME_PERIOD
+            self._broadcast_time()
 
     def _match_clients(self):
         """Take what clients subscribe to (gated topics once the plant steps)."""
