@@ -88,7 +88,7 @@ def _send_text(sock, text):
 
 
 def stalled_client(port, stall_for, result):
-    """A client with a 4 KiB receive buffer: subscribes to every channel, never reads.
+    """Subscribe to every channel with a 4 KiB receive buffer, then stop reading.
 
     A stalled Node.js socket lets the kernel buffer tens of MB for it; this one fills the
     view's own per-client backlog within seconds.  After ``stall_for`` s (the loop still

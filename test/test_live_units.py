@@ -100,24 +100,41 @@ def test_plant_started_reads_the_plants_own_fault_status():
     assert plant_started(msg) is None               # no watchdog: not a plant's status
 
 
+def _look(gate, gids):
+    """Two looks at the graph that see the same publishers (a change counts then)."""
+    first = gate.on_publishers(gids)
+    return gate.on_publishers(gids) or first
+
+
 def test_the_gate_opens_after_the_start_and_closes_when_the_plant_changes():
     gate = LoopGate()
     assert not gate.open
     plant, other = frozenset({b'p'}), frozenset({b'q'})
-    gate.on_publishers(plant)
+    _look(gate, plant)
     gate.on_status(False)
     assert not gate.open
     gate.on_status(None)                            # not a plant's status: no change
     gate.on_status(True)
     assert gate.open
-    assert gate.on_publishers(plant) is False and gate.open
-    assert gate.on_publishers(frozenset()) is True and not gate.open   # the plant exited
+    assert _look(gate, plant) is False and gate.open
+    assert _look(gate, frozenset()) is True and not gate.open   # the plant exited
     gate.on_status(True)                            # a late status of the old plant
     assert not gate.open                            # nobody publishes state
-    assert gate.on_publishers(other) is False and not gate.open
+    assert _look(gate, other) is False and not gate.open
     gate.on_status(True)
     assert gate.open
-    assert gate.on_publishers(other | plant) is True and not gate.open
+    assert _look(gate, other | plant) is True and not gate.open
+
+
+def test_a_single_look_that_misses_the_plant_changes_nothing():
+    gate = LoopGate()
+    plant = frozenset({b'p'})
+    _look(gate, plant)
+    gate.on_status(True)
+    assert gate.on_publishers(frozenset()) is False and gate.open
+    assert gate.on_publishers(plant) is False and gate.open
+    assert gate.on_publishers(frozenset()) is False and gate.open
+    assert gate.on_publishers(frozenset()) is True and not gate.open
 
 
 def test_the_gate_trusts_a_status_seen_before_its_first_look():

@@ -145,14 +145,17 @@ def plant_started(fault_status) -> Optional[bool]:
 class LoopGate:
     """When the view may take a loop's gated topics: after its plant's start, until it goes.
 
-    Opens on a ``fault_status`` that says the plant steps, closes whenever the set of
+    Opens on a ``fault_status`` that says the plant steps, closes when the set of
     ``state`` publishers changes (the plant exited, a new plant appeared): a new plant
     counts its readers before its first step, so the view waits for that plant's word.
+    A change counts once two looks in a row see it: on a busy machine one look at the
+    graph can miss a publisher that is there.
     """
 
     def __init__(self):
         self.publishers: Optional[FrozenSet[bytes]] = None
         self.started = False
+        self._seen: Optional[FrozenSet[bytes]] = None
 
     @property
     def open(self) -> bool:
@@ -167,9 +170,13 @@ class LoopGate:
     def on_publishers(self, gids: FrozenSet[bytes]) -> bool:
         """Take the current ``state`` publishers; return True if the gate just closed."""
         was = self.open
-        if gids != self.publishers:
+        if gids == self.publishers:
+            self._seen = None
+        elif self.publishers is None:
             # At the first look the plant that sent a status seen already is this one.
-            if self.publishers is not None:
-                self.started = False
             self.publishers = gids
+        elif gids == self._seen:
+            self.publishers, self.started, self._seen = gids, False, None
+        else:
+            self._seen = gids
         return was and not self.open
