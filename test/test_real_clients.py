@@ -79,6 +79,49 @@ def test_foxglove_decodes_lockstep_bags(launched):
     _assert_foxglove_reads_all(_bags(launched[0].cwd))
 
 
+# Before the tests of the endless loop (the loop fixture): their load never meets it.
+def _watch_live(port, seconds):
+    """Foxglove's client on the live view for ``seconds``: its JSON summary (live.mjs)."""
+    import json
+    import subprocess
+    r = subprocess.run(['node', str(FOXGLOVE / 'live.mjs'), 'watch', str(port), str(seconds)],
+                       capture_output=True, text=True, timeout=seconds + 120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_launch_live_serves_the_loop_to_foxglove_and_ends_by_itself(workspace, tmp_path):
+    require_live_client()
+    shell, port = _shell(workspace, tmp_path), free_port()
+    log = tmp_path / 'launch.log'
+    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=40 '
+                       f'live:=true live_port:={port} bag_dir:=bags', log)
+    try:
+        watched = _watch_live(port, 15)
+        code = proc.wait(600)
+    finally:
+        kill_group(proc)
+    text = log.read_text(errors='replace')
+    assert code == 0, text[-3000:]
+    assert not CLEAN.search(text), text
+    assert 'every plant has finished its run' in text
+    assert watched['decode_errors'] == 0 and watched['topics'].get('/afsmc/state', 0) > 0, \
+        (watched, text[-3000:])
+
+
+def test_ros2_run_live_view_serves_and_stops_cleanly(workspace, tmp_path):
+    shell, port = _shell(workspace, tmp_path), free_port()
+    log = tmp_path / 'live.log'
+    proc = shell.start(f'ros2 run hover_afsmc live_view --ros-args -p port:={port} '
+                       "-p namespaces:='[/afsmc]'", log)
+    assert wait_for_text(log, rf'serving ws://127\.0\.0\.1:{port}: 7 channels and 2 services',
+                         60), log.read_text(errors='replace')
+    time.sleep(1.0)                  # as a user would: signals are the node's once it spins
+    code = ctrl_c(proc)
+    text = log.read_text(errors='replace')
+    assert code == 0 and not CLEAN.search(text), text
+
+
 def _started(shell, command, log, needle='controller found; stepping', count=1,
              timeout=90):
     proc = shell.start(command, log)
@@ -349,44 +392,3 @@ def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
     out, n = recover(bags[0])
     assert n > 0
     _assert_foxglove_reads_all([out])
-
-
-def _watch_live(port, seconds):
-    """Foxglove's client on the live view for ``seconds``: its JSON summary (live.mjs)."""
-    import json
-    import subprocess
-    r = subprocess.run(['node', str(FOXGLOVE / 'live.mjs'), 'watch', str(port), str(seconds)],
-                       capture_output=True, text=True, timeout=seconds + 120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
-
-
-def test_launch_live_serves_the_loop_to_foxglove_and_ends_by_itself(workspace, tmp_path):
-    require_live_client()
-    shell, port = _shell(workspace, tmp_path), free_port()
-    log = tmp_path / 'launch.log'
-    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=40 '
-                       f'live:=true live_port:={port} bag_dir:=bags', log)
-    try:
-        watched = _watch_live(port, 15)
-        code = proc.wait(600)
-    finally:
-        kill_group(proc)
-    text = log.read_text(errors='replace')
-    assert code == 0, text[-3000:]
-    assert not CLEAN.search(text), text
-    assert 'every plant has finished its run' in text
-    assert watched['decode_errors'] == 0 and watched['topics'].get('/afsmc/state', 0) > 0, \
-        (watched, text[-3000:])
-
-
-def test_ros2_run_live_view_serves_and_stops_cleanly(workspace, tmp_path):
-    shell, port = _shell(workspace, tmp_path), free_port()
-    log = tmp_path / 'live.log'
-    proc = shell.start(f'ros2 run hover_afsmc live_view --ros-args -p port:={port} '
-                       "-p namespaces:='[/afsmc]'", log)
-    assert wait_for_text(log, rf'serving ws://127\.0\.0\.1:{port}: 7 channels and 2 services',
-                         60), log.read_text(errors='replace')
-    code = ctrl_c(proc)
-    text = log.read_text(errors='replace')
-    assert code == 0 and not CLEAN.search(text), text
