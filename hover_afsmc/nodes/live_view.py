@@ -38,8 +38,8 @@ from hover_afsmc.ros.runtime import run_node
 WAKE_PERIOD = 0.01
 #: s between looks at who publishes each loop's state (a plant gone, a new one).
 GRAPH_PERIOD = 0.2
-#: s between time updates to the clients: smooth plots, and each is a control message
-#: that a stalled client's queue (``message_backlog`` of them) keeps for 50 s.
+#: s between time updates to the clients: smooth plots, and few control messages for a
+#: client that reads slowly (the SDK keeps ``message_backlog`` of them per client).
 TIME_PERIOD = 0.05
 #: Topics whose stamps are the plant's time now (the reference runs ahead in lockstep).
 CLOCK_TOPICS = ('state', 'clock', 'fault_status')
