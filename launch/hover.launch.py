@@ -47,6 +47,9 @@ ARGUMENTS = (
     ('params_file', '', 'a ROS parameter file of yours, over the package defaults and under '
                         'the scenario; the resolved file of every node is written beside '
                         'the bags'),
+    ('live', 'false', 'true: serve the loops to Foxglove on ws://127.0.0.1:<live_port> '
+                      '(the live_view node)'),
+    ('live_port', '8765', 'TCP port of the live view'),
 )
 
 #: The executables whose realtime_priority the launch argument sets.
@@ -61,7 +64,8 @@ def _flag(name, text):
 
 
 def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration='',
-              composed='false', realtime_priority='', rig='', params_file=''):
+              composed='false', realtime_priority='', rig='', params_file='', live='false',
+              live_port='8765'):
     """Return the launch_ros Node actions of the planned graph, and its loops.
 
     ``loops``: namespace -> [its plant_sim action, its other actions].
@@ -79,14 +83,21 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
                         duration=float(duration) if duration else None, rig=rig or None)
     except ConfigError as exc:
         raise ValueError(str(exc)) from None
+    specs = list(plan.specs)
+    if _flag('live', live):
+        from hover_afsmc.graph.live import live_spec
+        from hover_afsmc.graph.plan import loops_of
+        specs.append(live_spec(loops_of(controller), int(live_port)))
     nodes, loops = [], {}
-    for spec in plan.specs:
+    for spec in specs:
         node = Node(package='hover_afsmc', executable=spec.executable,
                     name=None if spec.executable == COMPOSED else spec.name,
                     namespace=spec.namespace, remappings=spec.remaps,
                     arguments=spec.arguments, ros_arguments=spec.parameter_args(),
                     output='screen')
         nodes.append(node)
+        if spec.executable == 'live_view':           # a viewer, not part of a loop
+            continue
         loop = loops.setdefault(spec.namespace, [None, []])
         if spec.name == 'plant_sim':
             loop[0] = node

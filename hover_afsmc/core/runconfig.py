@@ -39,6 +39,8 @@ from hover_afsmc.core.params import DESIGNS, from_mapping, ParameterError, PLANT
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams
 from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile
 
+#: The package's nodes that are not part of a loop: their sections are theirs to check.
+OUTSIDE_THE_LOOP = ('live_view',)
 #: Where each design lives: the controller node's section.
 CONTROLLER_NODES: Dict[str, str] = {c: f'{c}_controller' for c in DESIGNS}
 PLANT = 'plant_sim'
@@ -101,6 +103,8 @@ def _sections(path: pathlib.Path) -> List[Tuple[Optional[str], Dict[str, Any]]]:
                                   '(a namespaced section would reach one loop only; '
                                   'run that loop with its own file)')
             node = m.group(1)
+            if node in OUTSIDE_THE_LOOP:       # its own parameters, checked by that node
+                continue
             if node not in NODE_TABLES:
                 raise ConfigError(f'{path}: section {key!r}: no node {node!r}; the nodes '
                                   f'are {", ".join(NODE_TABLES)}')
