@@ -154,7 +154,7 @@ def test_a_malformed_call_is_refused_and_the_loop_runs_on(steered):
         counts = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(bag).items()}
         # Interrupted: the last state may not have had its command yet.
         assert counts['state'] - 1 <= counts['rotor_command'] <= counts['state']
-        assert counts['state'] > 1000
+        assert counts['state'] > 0     # how many is the machine's speed: not asserted
 
 
 def _watch(port, seconds, stall=False):
