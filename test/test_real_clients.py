@@ -162,12 +162,26 @@ def loop(workspace, tmp_path_factory):
     tmp = tmp_path_factory.mktemp('loop')
     shell = Shell(workspace, tmp, fresh_domain())
     log = tmp / 'launch.log'
+    # A parameter file of the user's: what ros2 param get must then show.
+    (tmp / 'mine.yaml').write_text('/**/plant_sim:\n  ros__parameters:\n    start_delay: 0.6\n'
+                                   '/**:\n  ros__parameters:\n    K_faz: 0.0092\n')
     proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
-                           'duration:=-1 realtime_priority:=0 bag_dir:=bags', log)
+                           'duration:=-1 realtime_priority:=0 bag_dir:=bags '
+                           'params_file:=mine.yaml', log)
     shell.wait_for_nodes(f'/afsmc/{n}' for n in _expected_parameters())
     yield shell, log
     code = ctrl_c(proc, timeout=60)
     assert code == 0, log.read_text(errors='replace')[-3000:]
+
+
+def test_param_get_shows_what_the_users_parameter_file_set(loop):
+    shell, _ = loop
+    for node, name, value in (('plant_sim', 'start_delay', '0.6'),
+                              ('plant_sim', 'K_faz', '0.0092'),          # a /** section
+                              ('afsmc_controller', 'K_faz', '0.0092'),   # its model
+                              ('plant_sim', 'dt', '0.001')):
+        r = shell.run(f'ros2 param get /afsmc/{node} {name}')
+        assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
 
 
 def test_readme_service_calls_succeed_on_a_running_loop(loop):
