@@ -80,14 +80,19 @@ class BagWriter:
         Bytes per chunk before compression.
     max_chunk_age : float
         s: a chunk is closed at least this often, so a SIGKILL loses at most this much
-        time of messages (plus what the OS had not written).
+        time of messages (plus what waits for the writer thread).
     compression : str
         ``zstd`` (default), ``lz4`` or ``none``.
+    max_cache_size : int
+        Bytes: 0 writes the file in the caller's thread; otherwise a writer thread does,
+        and the messages waiting for it are kept within this bound: beyond it the newest
+        are dropped and counted (:class:`~hover_afsmc.recording.mcap_writer.McapWriter`).
 
     """
 
     def __init__(self, directory: StrPath, chunk_size: int = 262144, compression: str = 'zstd',
-                 library: str = '', max_chunk_age: float = 0.25) -> None:
+                 library: str = '', max_chunk_age: float = 0.25,
+                 max_cache_size: int = 0) -> None:
         self.directory: pathlib.Path = pathlib.Path(directory)
         if (self.directory / 'metadata.yaml').exists():
             raise BagError(f'{self.directory}: already holds a bag')
@@ -97,7 +102,7 @@ class BagWriter:
         self._file: BinaryIO = open(self.path, 'wb')
         self._writer = McapWriter(self._file, profile='ros2', library=library or 'hover_afsmc',
                                   chunk_size=chunk_size, max_chunk_age=max_chunk_age,
-                                  compression=compression)
+                                  compression=compression, max_cache_size=max_cache_size)
         self._schemas: Dict[str, int] = {}
         self.topics: Dict[str, Dict[str, Any]] = {}   # topic -> dict(type, channel, count, qos)
         self.count: int = 0
@@ -122,14 +127,58 @@ class BagWriter:
         return channel
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: Optional[int] = None, sequence: int = 0) -> None:
-        """Append one serialized message (bytes) to ``topic`` at ``log_time_ns``."""
+              publish_time_ns: Optional[int] = None, sequence: int = 0) -> bool:
+        """Append one serialized message (bytes) to ``topic`` at ``log_time_ns``.
+
+        Return False if it was dropped (the writer's buffer was full; see :meth:`dropped`).
+        """
         entry = self.topics[topic]
+        if not self._writer.add_message(entry['channel'], log_time_ns, data,
+                                        log_time_ns if publish_time_ns is None
+                                        else publish_time_ns, sequence):
+            return False
         entry['count'] += 1
-        self._writer.add_message(entry['channel'], log_time_ns, data,
-                                 log_time_ns if publish_time_ns is None else publish_time_ns,
-                                 sequence)
         self.count += 1
+        return True
+
+    def dropped(self, topic: Optional[str] = None) -> int:
+        """Return the messages dropped for a full buffer (of ``topic``, or in all)."""
+        if topic is None:
+            return self._writer.dropped
+        entry = self.topics.get(topic)
+        return 0 if entry is None else self._writer.dropped_by_channel[entry['channel']]
+
+    @property
+    def written(self) -> int:
+        """Return the messages in the file now (their chunk written)."""
+        return self._writer.written_count
+
+    def backlog(self) -> Tuple[int, float]:
+        """Return the bytes not yet in the file and the age (s) of the oldest of them."""
+        return self._writer.backlog()
+
+    @property
+    def pending_bytes(self) -> int:
+        """Return the bytes of messages taken and not yet in the file."""
+        return self._writer.pending_bytes
+
+    @property
+    def max_cache_size(self) -> int:
+        """Return the writer's bound on what waits for the disk (bytes; 0: no thread)."""
+        return self._writer.max_cache_size
+
+    def slowest(self) -> Tuple[float, float]:
+        """Return the longest compression and the longest write of a chunk so far (s)."""
+        return self._writer.slowest_compress, self._writer.slowest_write
+
+    @property
+    def error(self) -> Optional[BaseException]:
+        """Return what stopped the writer thread, or None."""
+        return self._writer.error
+
+    def block_when_full(self) -> None:
+        """From now on wait for room in a full buffer instead of dropping (when stopping)."""
+        self._writer.block_when_full = True
 
     def flush(self) -> None:
         """Close the open chunk if it is old enough (call it periodically)."""
@@ -141,14 +190,25 @@ class BagWriter:
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     def finish(self) -> None:
-        """Write the last chunk, the summary, the footer and metadata.yaml."""
+        """Write the last chunk, the summary, the footer and metadata.yaml.
+
+        An error of the writer thread is raised (as OSError) after the file is closed;
+        the file is then cut, and :func:`recover` rebuilds it.
+        """
         if self._finished:
             return
         self._finished = True
         info = self.bag_info()
         self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(
             info['rosbag2_bagfile_information'])})
-        self._writer.finish()
+        try:
+            self._writer.finish()
+        except OSError:
+            self._file.close()
+            raise
+        except Exception as exc:   # noqa: B902 - the writer thread's error, whatever it is
+            self._file.close()
+            raise OSError(f'{self.path}: writing failed: {exc!r}') from exc
         self._file.close()
         write_metadata(self.directory, info)
 
@@ -291,8 +351,21 @@ def read_metadata(path: StrPath) -> Dict[str, Dict[str, str]]:
         return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
 
 
+#: Name of the metadata records in which a recorder keeps its counts while it runs (see
+#: :func:`recover`): what a SIGKILL would otherwise take with it.
+COUNTS_RECORD = 'hover_afsmc_recorder_counts'
+#: What a recovered bag cannot tell (its custom_data ``not_known``).
+NOT_KNOWN = ('what the recorder received after its last complete chunk (lost with the '
+             'process), and drops or gaps after counted_until_ns')
+
+
 def recover(path: StrPath, out_dir: Optional[StrPath] = None) -> Tuple[pathlib.Path, int]:
     """Rebuild a complete bag from the complete chunks of a truncated MCAP.
+
+    The recovered bag's custom_data says what it holds: ``written_messages`` and
+    ``written_states`` (readable), and the recorder's own counts of dropped and missing
+    states as of its newest :data:`COUNTS_RECORD` in the file (none: nothing dropped or
+    missing by then), and what cannot be known (``not_known``).
 
     Parameters
     ----------
@@ -339,13 +412,38 @@ def recover(path: StrPath, out_dir: Optional[StrPath] = None) -> Tuple[pathlib.P
         qos = ch.metadata.get('offered_qos_profiles')
         writer.add_topic(ch.topic, schema.name, qos)
         by_topic[cid] = ch.topic
+    counts: Dict[str, str] = {}
     for m in metadata:
-        if m.name != 'rosbag2':
+        if m.name == COUNTS_RECORD:
+            counts = dict(m.metadata)         # the newest wins
+        elif m.name != 'rosbag2':
             writer.add_metadata(m.name, m.metadata)
     messages.sort(key=lambda m: m.log_time)
     for m in messages:
         if m.channel_id in by_topic:
             writer.write(by_topic[m.channel_id], m.data, m.log_time, m.publish_time, m.sequence)
+    writer.custom_data.update(recovered_counts(writer, counts))
     writer.custom_data['recovered_from'] = str(src)
     writer.finish()
     return out, len(messages)
+
+
+def recovered_counts(writer: BagWriter, counts: Mapping[str, str]) -> Dict[str, str]:
+    """Return the counts a recovered bag can give (its custom_data), from what it holds.
+
+    ``counts`` is the recorder's newest :data:`COUNTS_RECORD` ({} if none).
+    """
+    state_topic = counts.get('state_topic') or next(
+        (t for t, e in writer.topics.items()
+         if t.endswith('/state') and e['type'] == 'sensor_msgs/msg/JointState'), '')
+    written = writer.topics[state_topic]['count'] if state_topic in writer.topics else 0
+    dropped = int(counts.get('dropped_states', 0))
+    out = {'written_messages': str(writer.count), 'written_states': str(written),
+           'dropped_messages': counts.get('dropped_messages', '0'),
+           'dropped_states': str(dropped), 'received_states': str(written + dropped),
+           'missing_states': counts.get('missing_states', '0'),
+           'repeated_messages_dropped': counts.get('repeated_messages_dropped', '0'),
+           'counted_until_ns': counts.get('counted_until_ns', '0'), 'not_known': NOT_KNOWN}
+    if state_topic:
+        out['state_topic'] = state_topic
+    return out

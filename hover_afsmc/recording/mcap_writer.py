@@ -8,14 +8,24 @@ channels, statistics, metadata and chunk indexes, summary offsets) and the foote
 Why not the ``mcap`` package's writer: per message it cost about 17 us of Python, and it
 closes a chunk only by size.  Here a message is one ``struct.pack_into`` and a chunk is
 also closed when it is older than ``max_chunk_age``, so that a SIGKILL loses at most that
-much time of data whatever the message rate.  Schema and channel records go straight to
-the file, ahead of the chunks that use them, so a cut file stays readable chunk by chunk.
+much time of data whatever the message rate.  Schema and channel records go to the file
+ahead of the chunks that use them, so a cut file stays readable chunk by chunk.
+
+With ``max_cache_size`` the file is written by a thread of its own: the caller only
+appends messages to the open chunk and hands closed chunks over, so that a write that the
+kernel holds up (a busy disk) never holds up the caller.  What waits for the thread is
+bounded: a message that would take the bytes not yet in the file beyond
+``max_cache_size`` is dropped (the newest is dropped, the buffer keeps what came first)
+and counted, unless ``block_when_full`` is set (then the caller waits for room).
 """
 
+import collections
+import queue
 import struct
+import threading
 import time
 import zlib
-from typing import BinaryIO, Callable, Dict, List, Optional, Tuple
+from typing import Any, BinaryIO, Callable, Deque, Dict, List, Optional, Tuple
 
 MAGIC = b'\x89MCAP0\r\n'
 
@@ -42,6 +52,11 @@ def _record(opcode: int, body: bytes) -> bytes:
     return _RECORD.pack(opcode, len(body)) + body
 
 
+#: What the writer does, in the order it was asked (see McapWriter._run).
+_JOB_RECORD, _JOB_METADATA, _JOB_CHUNK = 1, 2, 3
+_Job = Tuple[Any, ...]
+
+
 class McapWriter:
     """Write an MCAP file of profile ``profile`` to an open binary file.
 
@@ -58,12 +73,36 @@ class McapWriter:
         write and on :meth:`tick`).
     compression : {'zstd', 'lz4', ''}
         Of the chunks.
+    max_cache_size : int
+        Bytes.  0: the file is written in the caller's thread.  Otherwise a writer thread
+        compresses and writes the chunks, and the messages not yet in the file (the open
+        chunk and the closed ones waiting for the thread) are kept within this many bytes:
+        a message beyond it is dropped and counted (:attr:`dropped`).  At least twice
+        ``chunk_size`` (a chunk being written and one being filled).
+
+    Attributes
+    ----------
+    message_count : int
+        Messages taken: in the file or on their way to it.
+    written_count : int
+        Messages in the file (their chunk written and handed to the OS).
+    dropped : int
+        Messages dropped because the buffer was full.
+    block_when_full : bool
+        With a full buffer, wait for the writer thread instead of dropping (for a caller
+        that is stopping and has nothing better to do).
+    error : BaseException or None
+        What stopped the writer thread; every message after it is dropped, and
+        :meth:`finish` raises it.
+    slowest_compress, slowest_write : float
+        s: the longest compression of a chunk, and the longest write and flush of one
+        (what a busy disk shows first).
 
     """
 
     def __init__(self, stream: BinaryIO, profile: str = 'ros2', library: str = '',
                  chunk_size: int = 262144, max_chunk_age: float = 0.25,
-                 compression: str = 'zstd') -> None:
+                 compression: str = 'zstd', max_cache_size: int = 0) -> None:
         self._out = stream
         self._pos = 0
         self._crc = 0
@@ -71,12 +110,23 @@ class McapWriter:
         self.max_chunk_age: float = float(max_chunk_age)
         self.compression: str = '' if compression in ('', 'none') else compression
         self._compress = _compressor(self.compression)
+        self.max_cache_size: int = int(max_cache_size)
+        if 0 < self.max_cache_size < 2 * self.chunk_size:
+            raise ValueError(f'max_cache_size ({self.max_cache_size}) must be 0 or at least '
+                             f'twice chunk_size ({self.chunk_size})')
         self._schemas: List[bytes] = []
         self._channels: List[bytes] = []
         self._metadata: List[Tuple[int, int, str]] = []
         self._chunk_indexes: List[bytes] = []
         self._counts: Dict[int, int] = {}
+        self.dropped_by_channel: Dict[int, int] = {}
         self.message_count: int = 0
+        self.written_count: int = 0
+        self.dropped: int = 0
+        self.block_when_full: bool = False
+        self.error: Optional[BaseException] = None
+        self.slowest_compress: float = 0.0
+        self.slowest_write: float = 0.0
         self.start_time: Optional[int] = None
         self.end_time: Optional[int] = None
         self._next_schema = 1
@@ -85,14 +135,59 @@ class McapWriter:
         self._index: Dict[int, List[int]] = {}      # channel -> [log_time, offset, ...]
         self._chunk_start = self._chunk_end = 0
         self._chunk_opened = 0.0
+        # Bytes of closed chunks handed to the writer, and written by it: each counter has
+        # one writing thread, so their difference needs no lock.
+        self._queued_bytes = 0
+        self._written_bytes = 0
+        self._inflight: Deque[float] = collections.deque()   # when each closed chunk opened
         self._finished = False
         self._write(MAGIC)
         self._write(_record(OP_HEADER, _string(profile) + _string(library)))
+        self._jobs: 'queue.SimpleQueue[Optional[_Job]]' = queue.SimpleQueue()
+        self._room = threading.Condition()
+        self._thread: Optional[threading.Thread] = None
+        if self.max_cache_size:
+            self._thread = threading.Thread(target=self._loop, name='mcap_writer',
+                                            daemon=True)
+            self._thread.start()
 
     def _write(self, data: bytes) -> None:
         self._out.write(data)
         self._crc = zlib.crc32(data, self._crc)
         self._pos += len(data)
+
+    def _submit(self, job: _Job) -> None:
+        """Have the writer do ``job``: now, or on its thread in the order submitted."""
+        if self._thread is None:
+            self._run(job)
+        else:
+            self._jobs.put(job)
+
+    def _loop(self) -> None:
+        """Do the jobs on the writer thread until the stop sentinel."""
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self.error is not None:
+                continue                     # a failed file takes nothing more
+            try:
+                self._run(job)
+            except BaseException as exc:   # noqa: B902 - kept, reported by finish()
+                self.error = exc
+            with self._room:
+                self._room.notify_all()
+
+    def _run(self, job: _Job) -> None:
+        """Write one record, metadata record or chunk (the writer's side)."""
+        kind = job[0]
+        if kind == _JOB_RECORD:
+            self._write(job[1])
+        elif kind == _JOB_METADATA:
+            self._metadata.append((self._pos, len(job[1]), job[2]))
+            self._write(job[1])
+        else:
+            self._write_chunk(*job[1:])
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         """Write a schema record; return its id (1, 2, ...)."""
@@ -101,7 +196,7 @@ class McapWriter:
         rec = _record(OP_SCHEMA, struct.pack('<H', sid) + _string(name) + _string(encoding)
                       + struct.pack('<I', len(data)) + data)
         self._schemas.append(rec)
-        self._write(rec)
+        self._submit((_JOB_RECORD, rec))
         return sid
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
@@ -113,12 +208,50 @@ class McapWriter:
                       + _string(message_encoding) + _string_map(metadata))
         self._channels.append(rec)
         self._counts[cid] = 0
-        self._write(rec)
+        self.dropped_by_channel[cid] = 0
+        self._submit((_JOB_RECORD, rec))
         return cid
 
+    @property
+    def pending_bytes(self) -> int:
+        """Return the bytes of messages taken and not yet in the file."""
+        return self._queued_bytes - self._written_bytes + len(self._chunk)
+
+    def backlog(self) -> Tuple[int, float]:
+        """Return the bytes not yet in the file and the age (s) of the oldest of them.
+
+        The age is what a SIGKILL would lose now of what the writer holds.
+        """
+        try:
+            oldest: Optional[float] = self._inflight[0]
+        except IndexError:
+            oldest = self._chunk_opened if self._chunk else None
+        return self.pending_bytes, 0.0 if oldest is None else time.monotonic() - oldest
+
+    def _full(self, size: int) -> bool:
+        """Whether a message of ``size`` bytes finds no room (waits if block_when_full)."""
+        while self.pending_bytes + size > self.max_cache_size and self.pending_bytes > 0:
+            thread = self._thread
+            if not self.block_when_full or self.error is not None or thread is None \
+                    or not thread.is_alive():
+                return True
+            if self._chunk and self._queued_bytes == self._written_bytes:
+                self.close_chunk()           # only the open chunk is in the way: hand it on
+            with self._room:
+                self._room.wait(0.05)
+        return False
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
-                    sequence: int = 0) -> None:
-        """Append one message to the open chunk (closing it when full or old)."""
+                    sequence: int = 0) -> bool:
+        """Append one message to the open chunk (closing it when full or old).
+
+        Return False if it was dropped: the buffer of ``max_cache_size`` was full.
+        """
+        if self.max_cache_size and self._full(_MESSAGE.size + len(data)):
+            self.dropped += 1
+            self.dropped_by_channel[channel_id] += 1
+            self.tick()
+            return False
         chunk = self._chunk
         if not chunk:
             self._chunk_start = self._chunk_end = log_time
@@ -145,6 +278,7 @@ class McapWriter:
         if len(chunk) >= self.chunk_size or \
                 time.monotonic() - self._chunk_opened >= self.max_chunk_age:
             self.close_chunk()
+        return True
 
     def tick(self) -> None:
         """Close the open chunk if it is older than ``max_chunk_age`` (call it periodically)."""
@@ -152,47 +286,69 @@ class McapWriter:
             self.close_chunk()
 
     def close_chunk(self) -> None:
-        """Write the open chunk and its message indexes, and push them to the OS."""
+        """Hand the open chunk to the writer: it writes it, its message indexes, and flushes."""
         if not self._chunk:
             return
-        raw = bytes(self._chunk)
-        self._chunk = bytearray()
+        raw, self._chunk = self._chunk, bytearray()
+        index, self._index = self._index, {}
+        count = sum(len(v) for v in index.values()) // 2
+        self._queued_bytes += len(raw)
+        self._inflight.append(self._chunk_opened)
+        self._submit((_JOB_CHUNK, raw, index, self._chunk_start, self._chunk_end, count))
+
+    def _write_chunk(self, raw: bytearray, index: Dict[int, List[int]], start: int, end: int,
+                     count: int) -> None:
+        """Compress and write one chunk and its message indexes (the writer's side)."""
+        t0 = time.perf_counter()
         data = self._compress(raw)
-        body = (struct.pack('<QQQI', self._chunk_start, self._chunk_end, len(raw),
-                            zlib.crc32(raw)) + _string(self.compression)
-                + struct.pack('<Q', len(data)) + data)
+        t1 = time.perf_counter()
+        body = (struct.pack('<QQQI', start, end, len(raw), zlib.crc32(raw))
+                + _string(self.compression) + struct.pack('<Q', len(data)) + data)
         chunk_offset = self._pos
         rec = _record(OP_CHUNK, body)
         self._write(rec)
         index_offsets: List[Tuple[int, int]] = []
         index_start = self._pos
-        for cid, entries in self._index.items():
+        for cid, entries in index.items():
             index_offsets.append((cid, self._pos))
             payload = struct.pack(f'<{len(entries)}Q', *entries)
             self._write(_record(OP_MESSAGE_INDEX, struct.pack('<HI', cid, len(payload))
                                 + payload))
-        self._index = {}
         offsets = b''.join(struct.pack('<HQ', c, o) for c, o in index_offsets)
         self._chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
-            '<QQQQ', self._chunk_start, self._chunk_end, chunk_offset, len(rec))
+            '<QQQQ', start, end, chunk_offset, len(rec))
             + struct.pack('<I', len(offsets)) + offsets
             + struct.pack('<Q', self._pos - index_start) + _string(self.compression)
             + struct.pack('<QQ', len(data), len(raw))))
         self._out.flush()
+        t2 = time.perf_counter()
+        self.slowest_compress = max(self.slowest_compress, t1 - t0)
+        self.slowest_write = max(self.slowest_write, t2 - t1)
+        self.written_count += count
+        self._written_bytes += len(raw)
+        self._inflight.popleft()
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
         """Write a metadata record (closes the open chunk first: records stay in order)."""
         self.close_chunk()
-        rec = _record(OP_METADATA, _string(name) + _string_map(data))
-        self._metadata.append((self._pos, len(rec), name))
-        self._write(rec)
+        self._submit((_JOB_METADATA, _record(OP_METADATA, _string(name) + _string_map(data)),
+                      name))
 
     def finish(self) -> None:
-        """Write the last chunk, the data end, the summary and the footer."""
+        """Write the last chunk, the data end, the summary and the footer.
+
+        With a writer thread, everything it holds is written first; the error that stopped
+        it, if any, is raised (the file then stays cut, as after a kill).
+        """
         if self._finished:
             return
         self._finished = True
         self.close_chunk()
+        if self._thread is not None:
+            self._jobs.put(None)
+            self._thread.join()
+            if self.error is not None:
+                raise self.error
         self._write(_record(OP_DATA_END, struct.pack('<I', self._crc)))
         summary_start = self._pos
         self._crc = 0
@@ -227,7 +383,7 @@ class McapWriter:
         self._out.flush()
 
 
-def _compressor(name: str) -> Callable[[bytes], bytes]:
+def _compressor(name: str) -> Callable[[bytearray], bytes]:
     if name == 'zstd':
         import zstandard
         return zstandard.ZstdCompressor(level=1).compress
