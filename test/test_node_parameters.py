@@ -33,6 +33,8 @@ pytestmark = pytest.mark.graph
     ('afsmc_controller', {'realtime_priority': -1}, 'realtime_priority must be >= 0'),
     ('mcap_recorder', {'output': '/tmp/x', 'chunk_size': 10}, 'chunk_size must be >= 1024'),
     ('mcap_recorder', {'output': '/tmp/x', 'compression': 'gzip'}, 'compression must be one'),
+    ('mcap_recorder', {'output': '/tmp/x', 'max_cache_size': 100000},
+     'max_cache_size must be 0 or at least twice chunk_size (524288), got 100000'),
     ('reference_generator', {'realtime_priority': 'high'}, 'realtime_priority must be a number'),
     ('plant_sim', {'wait_for_subscribers': 1.5}, "parameter 'wait_for_subscribers'"),
 ])

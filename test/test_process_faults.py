@@ -110,6 +110,15 @@ def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
     assert len(steps) > 1000 and steps == list(range(len(steps)))
     written = int(re.search(r'bag complete: (\d+) messages', log).group(1))
     assert written == sum(1 for _ in read_raw(bag))
+    # The metadata and the last line tell what happened: all received was written.
+    data = bag_info(bag)['custom_data']
+    counts = {k: int(data[f'{k}_states']) for k in ('received', 'written', 'dropped', 'missing')}
+    assert counts == {'received': len(steps), 'written': len(steps), 'dropped': 0, 'missing': 0}
+    assert int(data['received_messages']) == int(data['written_messages']) + int(
+        data['dropped_messages']) and int(data['written_messages']) == written
+    assert data['drop_rule'] == 'newest' and float(data['backlog_max_s']) >= 0.0
+    last = log.strip().splitlines()[-1]
+    assert f'states: {len(steps)} received, {len(steps)} written, 0 dropped, 0 missing' in last
 
 
 def test_a_killed_recorder_leaves_a_bag_that_recovers_contiguous(tmp_path):
@@ -130,6 +139,16 @@ def test_a_killed_recorder_leaves_a_bag_that_recovers_contiguous(tmp_path):
     check_mcap(out)
     steps = _state_steps(out, origin)
     assert len(steps) > 100 and steps == list(range(len(steps)))
+    # What the recovered bag can tell: the states it holds, the recorder's drops and gaps
+    # (none here: it kept no counts record), and what cannot be known.
+    data = bag_info(out)['custom_data']
+    assert data['written_states'] == data['received_states'] == str(len(steps))
+    assert data['dropped_states'] == data['missing_states'] == '0'
+    assert data['state_topic'] == f'{NS}/state' and data['not_known']
+    r = subprocess.run([sys.executable, '-m', 'hover_afsmc.cli.bag_recover', str(bag), '--out',
+                        str(tmp_path / 'again')], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert f'states: {len(steps)} written, 0 dropped, 0 missing' in r.stdout, r.stdout
 
 
 def _diverging_scenario(tmp_path):
@@ -222,7 +241,8 @@ def test_recorder_counts_the_states_it_never_received(tmp_path):
     assert bag_topics(bag)['/afsmc/state'][1] == len(steps)
     assert bag_info(bag)['custom_data']['missing_states'] == '8'
     log = graph.log_text('afsmc/mcap_recorder')
-    assert 'state(s) missing before step 107' in log and '8 state(s) missing' in log
+    assert 'state(s) missing before step 107' in log
+    assert f'states: {len(steps)} received, {len(steps)} written, 0 dropped, 8 missing' in log
 
 
 def test_a_restarted_controller_gets_its_step_again_without_a_duplicate(tmp_path):

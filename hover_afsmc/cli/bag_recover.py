@@ -1,13 +1,16 @@
 """``bag_recover``: rebuild a complete bag from a recorder that was killed (SIGKILL).
 
 ``bag_recover BAG [--out DIR]`` keeps every message of every complete chunk and writes a
-new bag (default ``<BAG>_recovered``) with summary, footer and metadata.yaml.
+new bag (default ``<BAG>_recovered``) with summary, footer and metadata.yaml.  Its
+metadata's custom_data and the line printed say what it holds: the states written (the
+readable ones), the states the recorder had dropped and found missing as of the counts
+it last kept in the file, and what cannot be known after a kill (``not_known``).
 """
 
 import sys
 
 from hover_afsmc.cli import OneLineParser
-from hover_afsmc.recording.bag import BagError, recover
+from hover_afsmc.recording.bag import bag_info, BagError, recover
 
 
 def main(argv=None):
@@ -18,10 +21,16 @@ def main(argv=None):
     args = p.parse_args(argv)
     try:
         out, n = recover(args.bag, args.out)
+        data = bag_info(out)['custom_data']
     except (BagError, OSError) as exc:
         sys.stderr.write(f'bag_recover: {exc}\n')
         return 2
-    print(f'bag_recover: {n} messages recovered into {out}')
+    until = int(data.get('counted_until_ns', '0'))
+    counted = f'as counted up to the state stamped {until / 1e9:.3f} s' if until else \
+        'none counted'
+    print(f'bag_recover: {n} messages recovered into {out}; states: {data["written_states"]} '
+          f'written, {data["dropped_states"]} dropped, {data["missing_states"]} missing '
+          f'({counted}); not known: {data["not_known"]}')
     return 0
 
 

@@ -8,11 +8,16 @@ with ``use_sim_time``), the publisher's source time as publish time, and each to
 the QoS its publishers offer.  A loop topic's message that repeats a step already
 recorded (a plant that published its step again) is not written twice.
 
-Chunks are closed every ``chunk_period`` s at least, so a SIGKILL loses at most that much;
+Receiving never waits for the disk: a writer thread compresses and writes the chunks, and
+what waits for it is bounded by ``max_cache_size``.  A message that would take it beyond
+is dropped (the newest is dropped: the bag keeps what came first), the log says so at
+most once a second, and the bag's metadata counts it.  Chunks are closed every
+``chunk_period`` s at least, so a SIGKILL loses that much and what waits for the writer;
 ``bag_recover`` rebuilds a complete bag from a cut file.  SIGINT or SIGTERM write what the
-readers already hold, then finish the bag.  In realtime mode the recorder runs at
-``realtime_priority`` (SCHED_FIFO, below the loop), so that other programs at normal
-priority cannot starve it.
+readers already hold (waiting for the disk rather than dropping), then finish the bag; its
+metadata and the last log line give the states received, written, dropped and missing.
+In realtime mode the recorder runs at ``realtime_priority`` (SCHED_FIFO, below the loop),
+so that other programs at normal priority cannot starve it.
 """
 
 import functools
@@ -30,9 +35,11 @@ from hover_afsmc.interfaces import LOOP_TOPIC_TYPES, TIMING_MODES
 from hover_afsmc.recording.cdr import CdrError, read_clock
 from hover_afsmc.ros.parameters import declare_params, NodeParam, StartupError
 from hover_afsmc.ros.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
-from hover_afsmc.ros.runtime import run_node, RUNTIME
+from hover_afsmc.ros.runtime import NodeExit, run_node, RUNTIME
 from hover_afsmc.ros.scheduling import priority_for, priority_param
-from hover_afsmc.recording.bag import BagError, BagWriter, qos_yaml, source_revision
+from hover_afsmc.recording.bag import BagError, BagWriter, COUNTS_RECORD, qos_yaml
+from hover_afsmc.recording.bag import source_revision
+from hover_afsmc.recording.counts import RecorderCounts
 from hover_afsmc.recording.msgdefs import message_class
 
 #: Loop topics whose messages lead with a stamp of their step: repeats are dropped.
@@ -51,15 +58,23 @@ RECORDER_PARAMS = (
     NodeParam('chunk_size', 262144, 'bytes of messages per chunk before compression',
               'bytes', True, Range(1024, 64 * 1024 * 1024)),
     NodeParam('chunk_period', 0.25, 'a chunk is closed at least this often: what a SIGKILL '
-                                    'can lose', 's', True, Range(0.0, 10.0, True)),
+                                    'can lose (with what waits for the writer thread)', 's',
+              True, Range(0.0, 10.0, True)),
     NodeParam('compression', 'zstd', 'chunk compression', read_only=True,
               choices=('zstd', 'lz4', 'none')),
+    NodeParam('max_cache_size', 4 * 1024 * 1024,
+              'bound on the messages received and not yet in the file (a writer thread '
+              'compresses and writes them): a message that would exceed it is dropped, the '
+              'newest first (the bag keeps what came first); the log says so at most once a '
+              'second and the metadata counts it; at least twice chunk_size; 0: no writer '
+              'thread, the receive path writes (and waits for the disk)', 'bytes', True,
+              Range(0, 1024 * 1024 * 1024)),
     NodeParam('batch_period', 0.005, 'time between looks at the readers at least: messages '
                                      'are taken in batches, one wake-up each (0: every '
                                      'message wakes the recorder)', 's', True,
               Range(0.0, 0.1)),
     NodeParam('flush_period', 0.1, 'time between record_progress reports (and chunk age '
-                                   'checks)', 's', True, Range(0.0, 10.0, True)),
+                                   'and backlog checks)', 's', True, Range(0.0, 10.0, True)),
     NodeParam('discovery_period', 0.1, 'time between looks for new topics (topics empty)',
               's', True, Range(0.0, 60.0, True)),
     NodeParam('dt', 0.001, "the loop's step: gaps in the state stamps are counted as "
@@ -117,10 +132,14 @@ class McapRecorder(Node):
                 raise StartupError(f"parameter 'topics': type of {name!r} unknown; write "
                                    f"'{name}:pkg/msg/Type'")
             self.wanted[self.resolve_topic_name(name)] = type_name
+        if 0 < p['max_cache_size'] < 2 * p['chunk_size']:
+            raise StartupError('parameter max_cache_size must be 0 or at least twice '
+                               f"chunk_size ({2 * p['chunk_size']}), got {p['max_cache_size']}")
         try:
             self.writer = BagWriter(p['output'], chunk_size=p['chunk_size'],
                                     compression=p['compression'],
                                     max_chunk_age=p['chunk_period'],
+                                    max_cache_size=p['max_cache_size'],
                                     library=f'hover_afsmc {__version__} mcap_recorder')
         except (BagError, OSError) as exc:
             raise StartupError(f"parameter 'output': {exc}") from None
@@ -147,14 +166,14 @@ class McapRecorder(Node):
         self._state_topic = self.resolve_topic_name('state')
         self._status_topic = self.resolve_topic_name('fault_status')
         self._dt_ns = int(round(p['dt'] * 1e9))
-        self._last_state_ns = None
+        self.tally = RecorderCounts(self.writer, self._state_topic, self._dt_ns)
+        self._bagged_state_ns = None       # newest state taken into the bag
         self._reported_ns = None
         self._signalled = None
-        self._quiet_since = None           # after a signal: (time, messages written then)
-        self.missing_states = 0
-        self.repeats = 0
+        self._quiet_since = None           # after a signal: (time, messages received then)
+        self._writer_failed = False
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(p['flush_period'], self._flush, clock=steady)
+        self.create_timer(p['flush_period'], self._tick, clock=steady)
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
                 self._subscribe(topic, type_name)
@@ -207,7 +226,7 @@ class McapRecorder(Node):
             if stamp is not None:
                 last = self._stamped.get(topic)
                 if last is not None and last - REPEAT_WINDOW * self._dt_ns < stamp <= last:
-                    self.repeats += 1
+                    self.tally.repeats += 1
                     return
                 self._stamped[topic] = stamp
         if topic not in self.writer.topics:
@@ -221,44 +240,65 @@ class McapRecorder(Node):
             log_ns = self._clock.now().nanoseconds
         else:
             log_ns = info['received_timestamp']
-        self.writer.write(topic, data, log_ns, info['source_timestamp'] or log_ns,
-                          info['publication_sequence_number'] or 0)
+        # False: dropped, the writer's buffer is full (counted by the writer, logged by _tick).
+        kept = self.writer.write(topic, data, log_ns, info['source_timestamp'] or log_ns,
+                                 info['publication_sequence_number'] or 0)
         self.counts[topic] += 1
+        self.tally.message(topic)
         if topic == self._state_topic and stamped and stamp is not None:
             self._check_gap(stamp)
-            if (stamp // self._dt_ns) % 100 == 0:
-                self._report(stamp)
+            if kept:
+                self._bagged_state_ns = stamp
+                if (stamp // self._dt_ns) % 100 == 0:
+                    self._report(stamp)
         elif topic == self._status_topic:
             self._flush()                     # a status ends a run: report at once
 
     def _report(self, stamp_ns):
         """Publish record_progress: the state of this stamp is in the bag."""
+        if not self.tally.may_report_progress():
+            return                # a lockstep plant waits for the disk, nothing is dropped
         self._reported_ns = stamp_ns
         self._progress.clock.sec, self._progress.clock.nanosec = divmod(stamp_ns, 10 ** 9)
         self.pub_progress.publish(self._progress)
 
     def _flush(self):
-        """Close an old chunk; report the last state written if it moved on."""
+        """Close an old chunk; report the last state in the bag if it moved on."""
         self.writer.flush()
-        if self._last_state_ns is not None and self._last_state_ns != self._reported_ns:
-            self._report(self._last_state_ns)
+        if self._bagged_state_ns is not None and self._bagged_state_ns != self._reported_ns:
+            self._report(self._bagged_state_ns)
+
+    def _tick(self):
+        """Flush; sample the backlog; log drops and keep the counts in the file (1 s at most)."""
+        self._flush()
+        self.tally.sample_backlog()
+        now = time.monotonic()
+        line = self.tally.drop_report(now)
+        if line is not None:
+            self.get_logger().warning(line)
+        counts = self.tally.counts_record(now)
+        if counts is not None and self.writer.error is None:
+            self.writer.add_metadata(COUNTS_RECORD, counts)
+        if self.writer.error is not None and not self._writer_failed:
+            self._writer_failed = True
+            self.get_logger().error(f'writing {self.writer.path} failed: {self.writer.error}; '
+                                    'every message from now on is dropped; stopping')
+            RUNTIME.stop(NodeExit.ERROR)
 
     def _check_gap(self, stamp_ns):
         """Count states missing between consecutive stamps (lost before they reached us)."""
-        last, self._last_state_ns = self._last_state_ns, stamp_ns
-        if last is None or stamp_ns <= last + self._dt_ns * 3 // 2:
-            return
-        gap = (stamp_ns - last + self._dt_ns // 2) // self._dt_ns - 1
-        self.missing_states += gap
-        self.get_logger().warning(
-            f'{gap} state(s) missing before step {stamp_ns // self._dt_ns}: the recorder '
-            f'fell behind the loop and they are lost ({self.missing_states} so far)',
-            throttle_duration_sec=1.0)
+        gap = self.tally.state_stamp(stamp_ns)
+        if gap:
+            self.get_logger().warning(
+                f'{gap} state(s) missing before step {stamp_ns // self._dt_ns}: the recorder '
+                f'fell behind the loop and they are lost ({self.tally.missing_states} so far)',
+                throttle_duration_sec=1.0)
 
     def on_signal(self):
-        """SIGINT/SIGTERM: drain the readers first (see :meth:`stop_hook`)."""
+        """SIGINT/SIGTERM: drain the readers first, waiting for the disk (see stop_hook)."""
         if self._signalled is None:
             self._signalled = time.monotonic()
+            self.writer.block_when_full()
         return True
 
     def stop_hook(self):
@@ -270,8 +310,8 @@ class McapRecorder(Node):
         if self._signalled is None:
             return
         now = time.monotonic()
-        if self._quiet_since is None or self._quiet_since[1] != self.writer.count:
-            self._quiet_since = (now, self.writer.count)
+        if self._quiet_since is None or self._quiet_since[1] != self.tally.received:
+            self._quiet_since = (now, self.tally.received)
         if now - self._quiet_since[0] > 0.2 or now - self._signalled > 2.0:
             RUNTIME.stop()
 
@@ -289,14 +329,19 @@ class McapRecorder(Node):
 
     def on_shutdown(self):
         """Finish the bag: what the readers hold, last chunk, summary, footer, metadata."""
+        self.writer.block_when_full()
         self._drain()
-        self.writer.custom_data['missing_states'] = str(self.missing_states)
-        self.writer.custom_data['repeated_messages_dropped'] = str(self.repeats)
-        self.writer.finish()
-        total = sum(self.counts.values())
-        sys.stderr.write(f'[mcap_recorder] bag complete: {total} messages on '
-                         f'{len(self.writer.topics)} topics, {self.missing_states} state(s) '
-                         f'missing -> {self.writer.directory}\n')
+        self.writer.custom_data.update(self.tally.custom_data())
+        try:
+            self.writer.finish()
+        except OSError as exc:
+            sys.stderr.write(f'[mcap_recorder] bag NOT complete: {exc}; bag_recover '
+                             f'{self.writer.directory} keeps its complete chunks; '
+                             f'{self.tally.summary()}\n')
+            return
+        sys.stderr.write(f'[mcap_recorder] bag complete: {self.writer.count} messages on '
+                         f'{len(self.writer.topics)} topics -> {self.writer.directory}; '
+                         f'{self.tally.summary()}\n')
 
 
 def main(args=None):
