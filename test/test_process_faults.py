@@ -245,6 +245,39 @@ def test_recorder_counts_the_states_it_never_received(tmp_path):
     assert f'states: {len(steps)} received, {len(steps)} written, 0 dropped, 8 missing' in log
 
 
+def test_a_failing_disk_stops_the_recorder_with_one_error_line(tmp_path):
+    """Every write of the bag fails (its file is /dev/full): said once, exit code 1."""
+    from hover_afsmc.graph.plan import NodeSpec
+    from hover_afsmc.recording.cdr import JointStateWriter
+    domain = fresh_domain()
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    (bag / 'bag_0.mcap').symlink_to('/dev/full')
+    spec = NodeSpec('mcap_recorder', 'mcap_recorder', '/afsmc',
+                    {'output': str(bag), 'topics': ['state'], 'chunk_size': 1024,
+                     'max_cache_size': 1 << 20})
+    probe = Probe(domain, {})
+    graph = Graph([spec], tmp_path / 'logs', ros_env(domain_id=domain))
+    try:
+        pub = probe.node.create_publisher(JointState, '/afsmc/state', 1000)
+        graph.start()
+        assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30)
+        writer = JointStateWriter(['roll', 'pitch', 'yaw'])
+        for k in range(300):
+            pub.publish(writer.serialize(k * 1_000_000, [0.0] * 3, [0.0] * 3, [0.0] * 3))
+        assert graph.wait(['afsmc/mcap_recorder'], 30)
+        code = graph.poll()['afsmc/mcap_recorder']
+    finally:
+        graph.stop()
+        probe.close()
+    log = graph.log_text('afsmc/mcap_recorder')
+    assert code == 1, log
+    assert log.count('failed: [Errno 28] No space left on device') == 1, log
+    assert 'every message from now on is dropped; stopping' in log
+    assert 'bag NOT complete' in log and 'Traceback' not in log
+    assert not (bag / 'metadata.yaml').exists()
+
+
 def test_a_restarted_controller_gets_its_step_again_without_a_duplicate(tmp_path):
     """Lockstep: the plant publishes its step again for a new controller, once.
 

@@ -91,7 +91,7 @@ def test_a_blocked_disk_drops_the_newest_and_receiving_never_waits(tmp_path, dis
     # open one: 4000 bytes; the 41st would make 4100 > 4096.  Every newer one is dropped.
     assert kept == [True] * 40 + [False] * 160
     assert w.dropped() == w.dropped(TOPIC) == 160 and w.count == 40
-    assert w.written == 0 and w.pending_bytes == 4000
+    assert w.written() == 0 and w.pending_bytes == 4000
     # A lockstep plant is told nothing more while over half the bound waits: it waits.
     assert not RecorderCounts(w, TOPIC, 1_000_000).may_report_progress()
     disk[0].free.set()
@@ -125,6 +125,7 @@ def test_drops_are_logged_at_most_once_a_second_and_counted(tmp_path, disk):
     assert '110 in all' in line
     assert tally.drop_report(12.5) is None                 # nothing new: nothing said
     disk[0].free.set()
+    w.flush_all()
     w.custom_data.update(tally.custom_data())
     w.finish()
     data = bag_info(w.directory)['custom_data']

@@ -331,6 +331,7 @@ class McapRecorder(Node):
         """Finish the bag: what the readers hold, last chunk, summary, footer, metadata."""
         self.writer.block_when_full()
         self._drain()
+        self.writer.flush_all()            # then written = received - dropped, all counted
         self.writer.custom_data.update(self.tally.custom_data())
         try:
             self.writer.finish()

@@ -148,10 +148,12 @@ class BagWriter:
         entry = self.topics.get(topic)
         return 0 if entry is None else self._writer.dropped_by_channel[entry['channel']]
 
-    @property
-    def written(self) -> int:
-        """Return the messages in the file now (their chunk written)."""
-        return self._writer.written_count
+    def written(self, topic: Optional[str] = None) -> int:
+        """Return the messages in the file now, their chunk written (of ``topic``, or all)."""
+        if topic is None:
+            return self._writer.written_count
+        entry = self.topics.get(topic)
+        return 0 if entry is None else self._writer.written_by_channel[entry['channel']]
 
     def backlog(self) -> Tuple[int, float]:
         """Return the bytes not yet in the file and the age (s) of the oldest of them."""
@@ -179,6 +181,11 @@ class BagWriter:
     def block_when_full(self) -> None:
         """From now on wait for room in a full buffer instead of dropping (when stopping)."""
         self._writer.block_when_full = True
+
+    def flush_all(self) -> None:
+        """Write every message taken into the file now (wait for the writer thread)."""
+        if not self._finished:
+            self._writer.sync()
 
     def flush(self) -> None:
         """Close the open chunk if it is old enough (call it periodically)."""

@@ -139,9 +139,8 @@ class RecorderCounts:
                 'counted_until_ns': str(self.newest_state_ns or 0)}
 
     def written_states(self) -> int:
-        """Return the states taken into the bag (in the file once it is finished)."""
-        entry = self.writer.topics.get(self.state_topic)
-        return 0 if entry is None else int(entry['count'])
+        """Return the states in the file (all taken, once the bag is finished)."""
+        return self.writer.written(self.state_topic)
 
     def backlog_percentiles(self) -> Tuple[float, float, float]:
         """Return the backlog's p50, p99 and max over the run (s)."""
@@ -149,11 +148,15 @@ class RecorderCounts:
         return _percentile(values, 50.0), _percentile(values, 99.0), self.backlog_s_max
 
     def custom_data(self) -> Dict[str, str]:
-        """Return the counts for a finished bag's metadata (call it just before finishing)."""
+        """Return the counts for a finished bag's metadata.
+
+        Call it just before finishing, after :meth:`BagWriter.flush_all`: then every
+        message taken is in the file and written = received - dropped.
+        """
         p50, p99, peak = self.backlog_percentiles()
         compress, write = self.writer.slowest()
         return {'received_messages': str(self.received),
-                'written_messages': str(self.writer.count),
+                'written_messages': str(self.writer.written()),
                 'dropped_messages': str(self.writer.dropped()),
                 'received_states': str(self.received_states),
                 'written_states': str(self.written_states()),
@@ -173,9 +176,13 @@ class RecorderCounts:
         """Return the counts in words: states, messages, the backlog (one line's end)."""
         p50, p99, peak = self.backlog_percentiles()
         _, write = self.writer.slowest()
+        # Taken but not in the file: only when the writer failed (the bag is then cut).
+        unwritten = self.received - self.writer.written() - self.writer.dropped()
         return (f'states: {self.received_states} received, {self.written_states()} written, '
                 f'{self.writer.dropped(self.state_topic)} dropped, {self.missing_states} '
-                f'missing; messages: {self.received} received, {self.writer.count} written, '
-                f'{self.writer.dropped()} dropped; backlog p50 {p50:.3f} s, p99 {p99:.3f} s, '
-                f'max {peak:.3f} s ({self.backlog_bytes_max} bytes; max_cache_size '
-                f'{self.writer.max_cache_size}); slowest chunk write {write * 1e3:.1f} ms')
+                f'missing; messages: {self.received} received, {self.writer.written()} written, '
+                f'{self.writer.dropped()} dropped'
+                + (f', {unwritten} not written' if unwritten else '')
+                + f'; backlog p50 {p50:.3f} s, p99 {p99:.3f} s, max {peak:.3f} s '
+                f'({self.backlog_bytes_max} bytes; max_cache_size {self.writer.max_cache_size}); '
+                f'slowest chunk write {write * 1e3:.1f} ms')

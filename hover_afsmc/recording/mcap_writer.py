@@ -85,7 +85,8 @@ class McapWriter:
     message_count : int
         Messages taken: in the file or on their way to it.
     written_count : int
-        Messages in the file (their chunk written and handed to the OS).
+        Messages in the file (their chunk written and handed to the OS);
+        ``written_by_channel`` and ``dropped_by_channel`` count by channel id.
     dropped : int
         Messages dropped because the buffer was full.
     block_when_full : bool
@@ -120,6 +121,7 @@ class McapWriter:
         self._chunk_indexes: List[bytes] = []
         self._counts: Dict[int, int] = {}
         self.dropped_by_channel: Dict[int, int] = {}
+        self.written_by_channel: Dict[int, int] = {}
         self.message_count: int = 0
         self.written_count: int = 0
         self.dropped: int = 0
@@ -209,6 +211,7 @@ class McapWriter:
         self._channels.append(rec)
         self._counts[cid] = 0
         self.dropped_by_channel[cid] = 0
+        self.written_by_channel[cid] = 0
         self._submit((_JOB_RECORD, rec))
         return cid
 
@@ -324,9 +327,20 @@ class McapWriter:
         t2 = time.perf_counter()
         self.slowest_compress = max(self.slowest_compress, t1 - t0)
         self.slowest_write = max(self.slowest_write, t2 - t1)
+        for cid, entries in index.items():
+            self.written_by_channel[cid] += len(entries) // 2
         self.written_count += count
         self._written_bytes += len(raw)
         self._inflight.popleft()
+
+    def sync(self) -> None:
+        """Hand the open chunk over and wait until the writer has written all (or failed)."""
+        self.close_chunk()
+        thread = self._thread
+        while self._queued_bytes != self._written_bytes and self.error is None \
+                and thread is not None and thread.is_alive():
+            with self._room:
+                self._room.wait(0.05)
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
         """Write a metadata record (closes the open chunk first: records stay in order)."""
