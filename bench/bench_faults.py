@@ -1,20 +1,28 @@
 """Process faults in figures: what a killed or stopped recorder loses, the watchdog's delay.
 
-``python bench/bench_faults.py [--repeat 5] [--load] [--seconds 2:6]`` runs the realtime
-loop (AFSMC, one process per node, recorded) and, each repeat:
+``python bench/bench_faults.py [--repeat 5] [--loads none,load,heavy-disk]
+[--loop-loads cpu,heavy-disk] [--seconds 2:6]`` runs the realtime loop (AFSMC, one
+process per node, recorded) under each of ``--loads`` (the profiles of ``bench/load.py``)
+and, each repeat:
 
 - kills the recorder with SIGKILL at a random moment, recovers the bag and counts the
   states lost: those the plant had published (its own step, from a service answer right
-  after the kill) but the recovered bag lacks, in states and in seconds;
+  after the kill) but the recovered bag lacks, in states and in seconds of their stamps;
+  and how long before the kill the newest readable state was received (wall time);
 - stops the recorder with SIGINT and counts the states its finished bag lacks;
 - kills the controller and measures, in plant time, how long the plant held the last
   command before it applied the safe input (the watchdog is 50 ms).
 
-``--load`` runs ``bench/load.py``'s synthetic load beside it.  The figures depend on the
-machine; the tests assert only what holds whatever its speed.
+Then, under each of ``--loop-loads``, it runs the recorded loop for ``--loop-duration`` s to
+its end: the loop's rate, fresh share and round trip, and the recorder's backlog over the
+run (p50, p99, max of the age of the oldest message not yet in the file) and its slowest
+chunk write, from the plant's loop statistics and the bag's metadata.  The tables at the
+end put the loads side by side.  The figures depend on the machine; the tests assert only
+what holds whatever its speed.
 """
 
 import argparse
+import os
 import pathlib
 import platform
 import re
@@ -28,14 +36,39 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from graph_bench import run_graph
 from hover_afsmc.analysis.bags import messages
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
-from hover_afsmc.recording.bag import recover
-from load import with_load
+from hover_afsmc.recording.bag import bag_info, read_raw, recover
+from hover_afsmc.recording.cdr import read_clock
+from load import profile_load, PROFILE_TEXT, PROFILES
 from hover_afsmc.testing.probe import fresh_domain, plant_step, Probe
 
 NS = '/afsmc'
+#: What a SIGKILL may lose (s), the recorder's promise under load.
+KILL_BOUND = 0.5
+
+
+class Unmeasured(RuntimeError):
+    """The plant did not answer in time (a machine too busy): the run tells nothing."""
+
+
+def _plant_time(resp):
+    """Plant time (s) of a clear_faults answer; Unmeasured if there was none."""
+    if resp is None:
+        raise Unmeasured('the plant did not answer clear_faults within 10 s')
+    return float(re.search(r't = ([0-9.]+) s', resp.message).group(1))
+
+
+def _measured(fn, *args):
+    """Call ``fn``; run it again (3 times at most) while it is Unmeasured."""
+    for attempt in range(3):
+        try:
+            return fn(*args)
+        except Unmeasured as exc:
+            print(f'  (run discarded: {exc})', flush=True)
+    raise SystemExit('three runs in a row could not be measured: the machine is too busy')
 
 
 def _steps(bag, origin):
@@ -43,11 +76,12 @@ def _steps(bag, origin):
                    for _, _, m in messages(bag, [f'{NS}/state'])})
 
 
-def _run_loop(tmp, topics):
+def _run_loop(tmp, topics, recorder=None):
     domain = fresh_domain()
     probe = Probe(domain, topics)
     specs = plan_graph('afsmc', 'normal', 'realtime', bag_dir=tmp / 'bags',
-                       extra={'plant_sim': {'duration': -1.0, 'start_delay': 2.0}})
+                       extra={'plant_sim': {'duration': -1.0, 'start_delay': 2.0},
+                              'mcap_recorder': dict(recorder or {})})
     for s in specs:
         if s.name == 'plant_sim':
             s.parameters['wait_for_subscribers'] += 1
@@ -60,32 +94,45 @@ def _run_loop(tmp, topics):
     return graph, probe, probe.time_origin(f'{NS}/fault_status')
 
 
-def sigkill_loss(tmp, rng, window):
-    """One SIGKILL of the recorder: (states lost, plant steps published)."""
+def sigkill_loss(tmp, rng, window, recorder=None):
+    """One SIGKILL of the recorder; return a dict of what it lost.
+
+    ``lost``: states the plant had published that the recovered bag lacks (their stamps
+    span ``lost`` dt); ``published``; ``received_age``: s of wall time from the receipt of
+    the newest readable state to the kill; ``stamp_age``: s from that state's stamp to the
+    kill, which adds ``drift``, how far the plant's stamps (origin + k dt) ran behind the
+    wall clock by then (a tick it could not keep is not made up).
+    """
     topics = {f'{NS}/state': JointState, f'{NS}/fault_status': DiagnosticArray}
-    graph, probe, origin = _run_loop(tmp, topics)
+    graph, probe, origin = _run_loop(tmp, topics, recorder)
     try:
         clear = (Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
         assert probe.call(*clear, keep=True).success
         time.sleep(float(rng.uniform(*window)))
+        t_kill = time.time_ns()
         graph.procs['afsmc/mcap_recorder'].kill()
         resp = probe.call(*clear, keep=True)
         graph.procs['afsmc/mcap_recorder'].wait()
     finally:
         graph.stop()
         probe.close()
-    published = int(round(float(re.search(r't = ([0-9.]+) s', resp.message).group(1))
-                          * 1000)) + 1
+    published = int(round(_plant_time(resp) * 1000)) + 1
     out, _ = recover(tmp / 'bags' / 'normal_afsmc')
-    steps = _steps(out, origin)
+    states = sorted((read_clock(data), log_ns) for _, _, log_ns, data in
+                    read_raw(out, [f'{NS}/state']))
+    steps = [plant_step(stamp, origin) for stamp, _ in states]
     assert steps == list(range(len(steps))), 'the recovered states are not contiguous'
-    return published - len(steps), published
+    stamp, received = states[-1]
+    stamp_age = (t_kill - stamp) / 1e9
+    drift = (t_kill - (origin + (published - 1) * 1_000_000)) / 1e9
+    return {'lost': published - len(steps), 'published': published,
+            'received_age': (t_kill - received) / 1e9, 'stamp_age': stamp_age, 'drift': drift}
 
 
-def sigint_loss(tmp, seconds):
+def sigint_loss(tmp, seconds, recorder=None):
     """One SIGINT of the recorder: states published before it that the bag lacks."""
     topics = {f'{NS}/state': JointState, f'{NS}/fault_status': DiagnosticArray}
-    graph, probe, origin = _run_loop(tmp, topics)
+    graph, probe, origin = _run_loop(tmp, topics, recorder)
     try:
         clear = (Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
         assert probe.call(*clear, keep=True).success
@@ -96,7 +143,7 @@ def sigint_loss(tmp, seconds):
     finally:
         graph.stop()
         probe.close()
-    before = int(round(float(re.search(r't = ([0-9.]+) s', resp.message).group(1)) * 1000))
+    before = int(round(_plant_time(resp) * 1000))
     steps = set(_steps(tmp / 'bags' / 'normal_afsmc', origin))
     return sum(1 for k in range(before) if k not in steps)
 
@@ -132,36 +179,138 @@ def watchdog_delay(tmp):
     return (k_safe - k_held) * 1e-3
 
 
+def loop_figures(duration, extra=None):
+    """Run the recorded realtime loop to its end; return the loop's and recorder's figures."""
+    res = run_graph('afsmc', 'normal', 'realtime', duration, fresh_domain(), extra=extra)
+    st = res['stats'].get('afsmc/plant_sim') or {}
+    data = bag_info(res['dir'] / 'bags' / 'normal_afsmc')['custom_data']
+    return {'rate': st.get('achieved_rate_hz', float('nan')),
+            'fresh': st.get('fresh_share', float('nan')) * 100,
+            'rtt_p50': st.get('round_trip_p50_ms', float('nan')),
+            'rtt_p99': st.get('round_trip_p99_ms', float('nan')),
+            'backlog': tuple(float(data[f'backlog_{q}_s']) for q in ('p50', 'p99', 'max')),
+            'write': float(data['slowest_chunk_write_s']) * 1e3,
+            'dropped': int(data['dropped_messages']),
+            'received': int(data['received_messages'])}
+
+
+def _print_loop(label, f):
+    print(f'{label}: rate {f["rate"]:.1f} Hz, fresh {f["fresh"]:.2f} %, round trip p50 '
+          f'{f["rtt_p50"]:.3f} / p99 {f["rtt_p99"]:.3f} ms; recorder backlog p50 '
+          '{:.3f} / p99 {:.3f} / max {:.3f} s'.format(*f['backlog'])
+          + f', slowest chunk write {f["write"]:.1f} ms, {f["dropped"]} of {f["received"]} '
+          'messages dropped', flush=True)
+
+
+def _faults_under(load, args, rng, writers):
+    """Run the SIGKILL, SIGINT and watchdog runs under one load; return their results.
+
+    ``writers`` is a list of (label, recorder parameters): each run is made with each,
+    one after the other, so that they share the minutes of the machine.
+    """
+    lo, hi = map(float, args.seconds.split(':'))
+    out = {f'{load}{label}': ([], [], []) for label, _ in writers}
+    with profile_load(load):
+        for i in range(args.repeat):
+            for label, rec in writers:
+                kills, ints, delays = out[f'{load}{label}']
+                name = f'{load}{label}'
+                with tempfile.TemporaryDirectory() as d:
+                    k = _measured(sigkill_loss, pathlib.Path(d), rng, (lo, hi), rec)
+                kills.append(k)
+                print(f'{name} SIGKILL {i + 1}: {k["lost"]} of {k["published"]} states lost '
+                      f'({k["lost"] * 1e-3:.3f} s of stamps); the newest readable state was '
+                      f'received {k["received_age"]:.3f} s before the kill, stamped '
+                      f'{k["stamp_age"]:.3f} s before it (the plant ran {k["drift"]:.3f} s '
+                      'behind the wall clock)', flush=True)
+                with tempfile.TemporaryDirectory() as d:
+                    ints.append(_measured(sigint_loss, pathlib.Path(d),
+                                          float(rng.uniform(lo, hi)), rec))
+                print(f'{name} SIGINT {i + 1}: {ints[-1]} states lost', flush=True)
+                if args.watchdog and not label:
+                    with tempfile.TemporaryDirectory() as d:
+                        delays.append(watchdog_delay(pathlib.Path(d)))
+                    print(f'{name} watchdog {i + 1}: the last command held '
+                          f'{delays[-1] * 1e3:.0f} ms of plant time, then the safe input',
+                          flush=True)
+    return out
+
+
 def main(argv=None):
     """Print the fault figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--repeat', type=int, default=3)
-    p.add_argument('--load', action='store_true', help="run bench/load.py's load beside")
+    p.add_argument('--repeat', type=int, default=3, help='runs of each fault under each load')
+    p.add_argument('--loads', default='none,load,heavy-disk',
+                   help=f'load profiles of bench/load.py, side by side ({", ".join(PROFILES)})')
+    p.add_argument('--loop-loads', default='cpu,heavy-disk',
+                   help='load profiles under which the loop runs to its end (empty: none)')
+    p.add_argument('--loop-duration', type=float, default=20.0, help='s of each loop run')
+    p.add_argument('--loop-repeat', type=int, default=2, help='loop runs under each load')
+    p.add_argument('--inline-too', action='store_true',
+                   help='each run also with the writer in the receive path (max_cache_size '
+                        '0), side by side')
+    p.add_argument('--no-watchdog', dest='watchdog', action='store_false',
+                   help='skip the controller kills')
     p.add_argument('--seconds', default='2:6', help='range of the random kill time (s)')
     args = p.parse_args(argv)
-    lo, hi = map(float, args.seconds.split(':'))
+    loads = [v for v in args.loads.split(',') if v]
+    loop_loads = [v for v in args.loop_loads.split(',') if v]
+    for name in loads + loop_loads:
+        if name not in PROFILES:
+            p.error(f'unknown load {name!r}; known: {", ".join(PROFILES)}')
     rng = np.random.default_rng()
-    print(f'# process faults, realtime AFSMC loop, {args.repeat} repeats, '
-          f'{"with" if args.load else "without"} synthetic load, {platform.machine()}, '
-          f'{time.strftime("%Y-%m-%d")}', flush=True)
-    kills, ints, delays = [], [], []
-    with (with_load() if args.load else with_load(busy=0, spawn_rate=0, disk_mb=0)):
-        for i in range(args.repeat):
-            with tempfile.TemporaryDirectory() as d:
-                lost, published = sigkill_loss(pathlib.Path(d), rng, (lo, hi))
-            kills.append(lost)
-            print(f'SIGKILL {i + 1}: {lost} of {published} states lost ({lost * 1e-3:.3f} s)',
-                  flush=True)
-            with tempfile.TemporaryDirectory() as d:
-                ints.append(sigint_loss(pathlib.Path(d), float(rng.uniform(lo, hi))))
-            print(f'SIGINT {i + 1}: {ints[-1]} states lost', flush=True)
-            with tempfile.TemporaryDirectory() as d:
-                delays.append(watchdog_delay(pathlib.Path(d)))
-            print(f'watchdog {i + 1}: the last command held {delays[-1] * 1e3:.0f} ms of plant '
-                  'time, then the safe input', flush=True)
-    print(f'SIGKILL: worst {max(kills)} states ({max(kills) * 1e-3:.3f} s), median '
-          f'{int(np.median(kills))}; SIGINT: worst {max(ints)}; watchdog: worst '
-          f'{max(delays) * 1e3:.0f} ms (timeout 50 ms)')
+    print(f'# process faults, realtime AFSMC loop, {args.repeat} repeats under each load, '
+          f'{platform.machine()}, {time.strftime("%Y-%m-%d")}', flush=True)
+    for name in dict.fromkeys(loads + loop_loads):
+        print(f'# load {name}: {PROFILE_TEXT[name]}')
+    print('# load average of the machine before: {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg()))
+    writers = [('', None)] + ([(' inline', {'max_cache_size': 0})] if args.inline_too
+                              else [])
+    results = {}
+    for load in loads:
+        results.update(_faults_under(load, args, rng, writers))
+    loops = {}
+    for load in loop_loads:
+        with profile_load(load):
+            for i in range(args.loop_repeat):
+                for label, rec in writers:
+                    f = loop_figures(args.loop_duration, rec and {'mcap_recorder': rec})
+                    loops.setdefault(load + label, []).append(f)
+                    _print_loop(f'{load}{label} loop {i + 1}', f)
+
+    print('# load average of the machine after: {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg()))
+    print(f'\nRecorder faults, {args.repeat} runs under each load (SIGKILL: states lost, '
+          f'{KILL_BOUND} s = {int(KILL_BOUND * 1000)} states; median and worst)')
+    print(f'{"load":<18} {"SIGKILL lost (states)":>22} {"within 0.5 s":>13} '
+          f'{"received before kill (s)":>25} {"stamped before kill (s)":>24} '
+          f'{"SIGINT lost":>12} {"watchdog (ms)":>14}')
+    for load, (kills, ints, delays) in results.items():
+        lost = [k['lost'] for k in kills]
+        age = [k['received_age'] for k in kills]
+        stamp = [k['stamp_age'] for k in kills]
+        within = sum(1 for k in kills if k['lost'] * 1e-3 <= KILL_BOUND
+                     and k['received_age'] <= KILL_BOUND)
+        wd = f'{max(delays) * 1e3:.0f}' if delays else '-'
+        print(f'{load:<18} {np.median(lost):>14.0f} / {max(lost):>5} {within:>7} of '
+              f'{len(kills):<3} {np.median(age):>17.3f} / {max(age):.3f} '
+              f'{np.median(stamp):>16.3f} / {max(stamp):.3f} {max(ints):>12} {wd:>14}')
+    if loops:
+        print(f'\nThe loop with its recorder, {args.loop_duration:g} s to its end, '
+              f'{args.loop_repeat} runs under each load (median; worst for round trip p99, '
+              'backlog max and chunk write)')
+        print(f'{"load":<18} {"rate (Hz)":>9} {"fresh (%)":>9} {"round trip p50/p99 (ms)":>24} '
+              f'{"backlog p50/p99/max (s)":>24} {"chunk write (ms)":>16} {"dropped":>8}')
+        for load, runs in loops.items():
+            def med(key):
+                return float(np.median([r[key] for r in runs]))
+            backlog = (np.median([r['backlog'][0] for r in runs]),
+                       np.median([r['backlog'][1] for r in runs]),
+                       max(r['backlog'][2] for r in runs))
+            print(f'{load:<18} {med("rate"):>9.1f} {med("fresh"):>9.2f} '
+                  f'{med("rtt_p50"):>14.3f} / {max(r["rtt_p99"] for r in runs):.3f} '
+                  '{:>13.3f} / {:.3f} / {:.3f}'.format(*backlog)
+                  + f' {max(r["write"] for r in runs):>16.1f} '
+                  f'{sum(r["dropped"] for r in runs):>8}')
     return 0
 
 
