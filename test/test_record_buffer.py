@@ -209,3 +209,4 @@ def test_a_bag_recovered_after_a_kill_tells_the_counts_it_can(tmp_path, disk):
 def test_the_buffer_must_hold_two_chunks(tmp_path):
     with pytest.raises(ValueError, match='at least twice chunk_size'):
         BagWriter(tmp_path / 'b', chunk_size=4096, max_cache_size=4096)
+    assert not (tmp_path / 'b').exists()            # refused before anything is made

@@ -24,7 +24,7 @@ from mcap.stream_reader import StreamReader
 import yaml
 
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.recording.mcap_writer import McapWriter
+from hover_afsmc.recording.mcap_writer import check_cache_size, McapWriter
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -94,6 +94,7 @@ class BagWriter:
                  library: str = '', max_chunk_age: float = 0.25,
                  max_cache_size: int = 0) -> None:
         self.directory: pathlib.Path = pathlib.Path(directory)
+        check_cache_size(max_cache_size, chunk_size)
         if (self.directory / 'metadata.yaml').exists():
             raise BagError(f'{self.directory}: already holds a bag')
         self.directory.mkdir(parents=True, exist_ok=True)

@@ -52,6 +52,13 @@ def _record(opcode: int, body: bytes) -> bytes:
     return _RECORD.pack(opcode, len(body)) + body
 
 
+def check_cache_size(max_cache_size: int, chunk_size: int) -> None:
+    """Raise ValueError unless ``max_cache_size`` is 0 or holds two chunks at least."""
+    if 0 < max_cache_size < 2 * chunk_size:
+        raise ValueError(f'max_cache_size ({max_cache_size}) must be 0 or at least twice '
+                         f'chunk_size ({chunk_size})')
+
+
 #: What the writer does, in the order it was asked (see McapWriter._run).
 _JOB_RECORD, _JOB_METADATA, _JOB_CHUNK = 1, 2, 3
 _Job = Tuple[Any, ...]
@@ -112,9 +119,7 @@ class McapWriter:
         self.compression: str = '' if compression in ('', 'none') else compression
         self._compress = _compressor(self.compression)
         self.max_cache_size: int = int(max_cache_size)
-        if 0 < self.max_cache_size < 2 * self.chunk_size:
-            raise ValueError(f'max_cache_size ({self.max_cache_size}) must be 0 or at least '
-                             f'twice chunk_size ({self.chunk_size})')
+        check_cache_size(self.max_cache_size, self.chunk_size)
         self._schemas: List[bytes] = []
         self._channels: List[bytes] = []
         self._metadata: List[Tuple[int, int, str]] = []
