@@ -7,8 +7,9 @@ and, each repeat:
 
 - kills the recorder with SIGKILL at a random moment, recovers the bag and counts the
   states lost: those the plant had published (its own step, from a service answer right
-  after the kill) but the recovered bag lacks, in states and in seconds of their stamps;
-  and how long before the kill the newest readable state was received (wall time);
+  after the kill) after the newest state the recovered bag holds, in states and in
+  seconds of their stamps; how long before the kill that state was received (wall time);
+  and apart, any state missing before it (never received);
 - stops the recorder with SIGINT and counts the states its finished bag lacks;
 - kills the controller and measures, in plant time, how long the plant held the last
   command before it applied the safe input (the watchdog is 50 ms).
@@ -97,11 +98,12 @@ def _run_loop(tmp, topics, recorder=None):
 def sigkill_loss(tmp, rng, window, recorder=None):
     """One SIGKILL of the recorder; return a dict of what it lost.
 
-    ``lost``: states the plant had published that the recovered bag lacks (their stamps
-    span ``lost`` dt); ``published``; ``received_age``: s of wall time from the receipt of
-    the newest readable state to the kill; ``stamp_age``: s from that state's stamp to the
-    kill, which adds ``drift``, how far the plant's stamps (origin + k dt) ran behind the
-    wall clock by then (a tick it could not keep is not made up).
+    ``lost``: states the plant had published after the newest readable one (their stamps
+    span ``lost`` dt); ``gaps``: states missing before it, never received; ``published``;
+    ``received_age``: s of wall time from the receipt of the newest readable state to the
+    kill; ``stamp_age``: s from that state's stamp to the kill, which adds ``drift``, how
+    far the plant's stamps (origin + k dt) ran behind the wall clock by then (a tick it
+    could not keep is not made up).
     """
     topics = {f'{NS}/state': JointState, f'{NS}/fault_status': DiagnosticArray}
     graph, probe, origin = _run_loop(tmp, topics, recorder)
@@ -120,13 +122,15 @@ def sigkill_loss(tmp, rng, window, recorder=None):
     out, _ = recover(tmp / 'bags' / 'normal_afsmc')
     states = sorted((read_clock(data), log_ns) for _, _, log_ns, data in
                     read_raw(out, [f'{NS}/state']))
-    steps = [plant_step(stamp, origin) for stamp, _ in states]
-    assert steps == list(range(len(steps))), 'the recovered states are not contiguous'
+    steps = sorted({plant_step(stamp, origin) for stamp, _ in states})
     stamp, received = states[-1]
     stamp_age = (t_kill - stamp) / 1e9
     drift = (t_kill - (origin + (published - 1) * 1_000_000)) / 1e9
-    return {'lost': published - len(steps), 'published': published,
-            'received_age': (t_kill - received) / 1e9, 'stamp_age': stamp_age, 'drift': drift}
+    # The tail a kill loses, and apart from it the states missing before the newest
+    # readable one (the recorder never received them: a starved process).
+    return {'lost': published - 1 - steps[-1], 'gaps': steps[-1] + 1 - len(steps),
+            'published': published, 'received_age': (t_kill - received) / 1e9,
+            'stamp_age': stamp_age, 'drift': drift}
 
 
 def sigint_loss(tmp, seconds, recorder=None):
@@ -222,7 +226,9 @@ def _faults_under(load, args, rng, writers):
                       f'({k["lost"] * 1e-3:.3f} s of stamps); the newest readable state was '
                       f'received {k["received_age"]:.3f} s before the kill, stamped '
                       f'{k["stamp_age"]:.3f} s before it (the plant ran {k["drift"]:.3f} s '
-                      'behind the wall clock)', flush=True)
+                      'behind the wall clock)'
+                      + (f'; {k["gaps"]} states missing before it, never received'
+                         if k['gaps'] else ''), flush=True)
                 with tempfile.TemporaryDirectory() as d:
                     ints.append(_measured(sigint_loss, pathlib.Path(d),
                                           float(rng.uniform(lo, hi)), rec))
@@ -283,7 +289,7 @@ def main(argv=None):
           f'{KILL_BOUND} s = {int(KILL_BOUND * 1000)} states; median and worst)')
     print(f'{"load":<18} {"SIGKILL lost (states)":>22} {"within 0.5 s":>13} '
           f'{"received before kill (s)":>25} {"stamped before kill (s)":>24} '
-          f'{"SIGINT lost":>12} {"watchdog (ms)":>14}')
+          f'{"never received":>15} {"SIGINT lost":>12} {"watchdog (ms)":>14}')
     for load, (kills, ints, delays) in results.items():
         lost = [k['lost'] for k in kills]
         age = [k['received_age'] for k in kills]
@@ -293,7 +299,8 @@ def main(argv=None):
         wd = f'{max(delays) * 1e3:.0f}' if delays else '-'
         print(f'{load:<18} {np.median(lost):>14.0f} / {max(lost):>5} {within:>7} of '
               f'{len(kills):<3} {np.median(age):>17.3f} / {max(age):.3f} '
-              f'{np.median(stamp):>16.3f} / {max(stamp):.3f} {max(ints):>12} {wd:>14}')
+              f'{np.median(stamp):>16.3f} / {max(stamp):.3f} '
+              f'{sum(k["gaps"] for k in kills):>15} {max(ints):>12} {wd:>14}')
     if loops:
         print(f'\nThe loop with its recorder, {args.loop_duration:g} s to its end, '
               f'{args.loop_repeat} runs under each load (median; worst for round trip p99, '
