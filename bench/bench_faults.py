@@ -44,6 +44,7 @@ from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_info, read_raw, recover
 from hover_afsmc.recording.cdr import read_clock
 from load import profile_load, PROFILE_TEXT, PROFILES
+from report import machine
 from hover_afsmc.testing.probe import fresh_domain, plant_step, Probe
 
 NS = '/afsmc'
@@ -267,6 +268,7 @@ def main(argv=None):
     rng = np.random.default_rng()
     print(f'# process faults, realtime AFSMC loop, {args.repeat} repeats under each load, '
           f'{platform.machine()}, {time.strftime("%Y-%m-%d")}', flush=True)
+    print(f'# {machine()}')
     for name in dict.fromkeys(loads + loop_loads):
         print(f'# load {name}: {PROFILE_TEXT[name]}')
     print('# load average of the machine before: {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg()))
