@@ -110,7 +110,7 @@ def sigkill_loss(tmp, rng, window, recorder=None):
     graph, probe, origin = _run_loop(tmp, topics, recorder)
     try:
         clear = (Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
-        assert probe.call(*clear, keep=True).success
+        _plant_time(probe.call(*clear, keep=True))
         time.sleep(float(rng.uniform(*window)))
         t_kill = time.time_ns()
         graph.procs['afsmc/mcap_recorder'].kill()
@@ -135,12 +135,16 @@ def sigkill_loss(tmp, rng, window, recorder=None):
 
 
 def sigint_loss(tmp, seconds, recorder=None):
-    """One SIGINT of the recorder: states published before it that the bag lacks."""
+    """One SIGINT of the recorder: states published before it that the bag lacks.
+
+    Return a dict: ``lost``, and the recorder's ``counts`` of states (received, written,
+    dropped, missing: never received) from the bag's metadata.
+    """
     topics = {f'{NS}/state': JointState, f'{NS}/fault_status': DiagnosticArray}
     graph, probe, origin = _run_loop(tmp, topics, recorder)
     try:
         clear = (Trigger, f'{NS}/plant_sim/clear_faults', Trigger.Request())
-        assert probe.call(*clear, keep=True).success
+        _plant_time(probe.call(*clear, keep=True))
         time.sleep(seconds)
         resp = probe.call(*clear, keep=True)           # the plant's step at the signal
         graph.signal('afsmc/mcap_recorder', 2)
@@ -149,8 +153,12 @@ def sigint_loss(tmp, seconds, recorder=None):
         graph.stop()
         probe.close()
     before = int(round(_plant_time(resp) * 1000))
-    steps = set(_steps(tmp / 'bags' / 'normal_afsmc', origin))
-    return sum(1 for k in range(before) if k not in steps)
+    bag = tmp / 'bags' / 'normal_afsmc'
+    steps = set(_steps(bag, origin))
+    data = bag_info(bag)['custom_data']
+    return {'lost': sum(1 for k in range(before) if k not in steps),
+            'counts': {k: int(data[f'{k}_states'])
+                       for k in ('received', 'written', 'dropped', 'missing')}}
 
 
 def watchdog_delay(tmp):
@@ -196,6 +204,7 @@ def loop_figures(duration, extra=None):
             'backlog': tuple(float(data[f'backlog_{q}_s']) for q in ('p50', 'p99', 'max')),
             'write': float(data['slowest_chunk_write_s']) * 1e3,
             'dropped': int(data['dropped_messages']),
+            'missing': int(data['missing_states']),
             'received': int(data['received_messages'])}
 
 
@@ -204,7 +213,7 @@ def _print_loop(label, f):
           f'{f["rtt_p50"]:.3f} / p99 {f["rtt_p99"]:.3f} ms; recorder backlog p50 '
           '{:.3f} / p99 {:.3f} / max {:.3f} s'.format(*f['backlog'])
           + f', slowest chunk write {f["write"]:.1f} ms, {f["dropped"]} of {f["received"]} '
-          'messages dropped', flush=True)
+          f'messages dropped, {f["missing"]} states never received', flush=True)
 
 
 def _faults_under(load, args, rng, writers):
@@ -231,9 +240,14 @@ def _faults_under(load, args, rng, writers):
                       + (f'; {k["gaps"]} states missing before it, never received'
                          if k['gaps'] else ''), flush=True)
                 with tempfile.TemporaryDirectory() as d:
-                    ints.append(_measured(sigint_loss, pathlib.Path(d),
-                                          float(rng.uniform(lo, hi)), rec))
-                print(f'{name} SIGINT {i + 1}: {ints[-1]} states lost', flush=True)
+                    r = _measured(sigint_loss, pathlib.Path(d), float(rng.uniform(lo, hi)),
+                                  rec)
+                ints.append(r)
+                c = r['counts']
+                print(f'{name} SIGINT {i + 1}: {r["lost"]} states lost'
+                      + (f' (the bag says: {c["received"]} received, {c["written"]} written, '
+                         f'{c["dropped"]} dropped, {c["missing"]} missing, never received)'
+                         if r['lost'] else ''), flush=True)
                 if args.watchdog and not label:
                     with tempfile.TemporaryDirectory() as d:
                         delays.append(watchdog_delay(pathlib.Path(d)))
@@ -287,11 +301,17 @@ def main(argv=None):
                     _print_loop(f'{load}{label} loop {i + 1}', f)
 
     print('# load average of the machine after: {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg()))
-    print(f'\nRecorder faults, {args.repeat} runs under each load (SIGKILL: states lost, '
-          f'{KILL_BOUND} s = {int(KILL_BOUND * 1000)} states; median and worst)')
+    print(f'\nRecorder faults, {args.repeat} runs under each load (median / worst; '
+          f'{KILL_BOUND} s = {int(KILL_BOUND * 1000)} states)')
+    print('SIGKILL: the tail lost (states after the newest readable one), how many runs kept '
+          'it within 0.5 s of stamps and of wall time, how long before the kill the newest\n'
+          'readable state was received and stamped; states never received (missing before '
+          'it, all runs).  SIGINT: states lost, worst run, and of them received but not\n'
+          'written (dropped or lost by the recorder).')
     print(f'{"load":<18} {"SIGKILL lost (states)":>22} {"within 0.5 s":>13} '
           f'{"received before kill (s)":>25} {"stamped before kill (s)":>24} '
-          f'{"never received":>15} {"SIGINT lost":>12} {"watchdog (ms)":>14}')
+          f'{"never received":>15} {"SIGINT lost":>12} {"not written":>12} '
+          f'{"watchdog (ms)":>14}')
     for load, (kills, ints, delays) in results.items():
         lost = [k['lost'] for k in kills]
         age = [k['received_age'] for k in kills]
@@ -302,13 +322,16 @@ def main(argv=None):
         print(f'{load:<18} {np.median(lost):>14.0f} / {max(lost):>5} {within:>7} of '
               f'{len(kills):<3} {np.median(age):>17.3f} / {max(age):.3f} '
               f'{np.median(stamp):>16.3f} / {max(stamp):.3f} '
-              f'{sum(k["gaps"] for k in kills):>15} {max(ints):>12} {wd:>14}')
+              f'{sum(k["gaps"] for k in kills):>15} {max(r["lost"] for r in ints):>12} '
+              f'{max(r["counts"]["received"] - r["counts"]["written"] for r in ints):>12} '
+              f'{wd:>14}')
     if loops:
         print(f'\nThe loop with its recorder, {args.loop_duration:g} s to its end, '
               f'{args.loop_repeat} runs under each load (median; worst for round trip p99, '
               'backlog max and chunk write)')
         print(f'{"load":<18} {"rate (Hz)":>9} {"fresh (%)":>9} {"round trip p50/p99 (ms)":>24} '
-              f'{"backlog p50/p99/max (s)":>24} {"chunk write (ms)":>16} {"dropped":>8}')
+              f'{"backlog p50/p99/max (s)":>24} {"chunk write (ms)":>16} {"dropped":>8} '
+              f'{"never received":>15}')
         for load, runs in loops.items():
             def med(key):
                 return float(np.median([r[key] for r in runs]))
@@ -319,7 +342,7 @@ def main(argv=None):
                   f'{med("rtt_p50"):>14.3f} / {max(r["rtt_p99"] for r in runs):.3f} '
                   '{:>13.3f} / {:.3f} / {:.3f}'.format(*backlog)
                   + f' {max(r["write"] for r in runs):>16.1f} '
-                  f'{sum(r["dropped"] for r in runs):>8}')
+                  f'{sum(r["dropped"] for r in runs):>8} {sum(r["missing"] for r in runs):>15}')
     return 0
 
 
