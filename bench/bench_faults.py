@@ -73,13 +73,34 @@ def _measured(fn, *args):
     raise SystemExit('three runs in a row could not be measured: the machine is too busy')
 
 
+def quiet_domain(listen=1.0):
+    """Return a fresh ROS_DOMAIN_ID on which no other node is seen within ``listen`` s.
+
+    On a machine shared with other work, another graph on the same domain would mix its
+    topics into this one's (a recorder then sees two plants' stamps).
+    """
+    for _ in range(20):
+        domain = fresh_domain()
+        probe = Probe(domain, {}, name='domain_check')
+        try:
+            time.sleep(listen)
+            others = [n for n in probe.node.get_node_names() if n != 'domain_check']
+        finally:
+            probe.close()
+        if not others:
+            return domain
+        print(f'  (domain {domain} is in use by {len(others)} other node(s); another one)',
+              flush=True)
+    raise SystemExit('no quiet ROS domain found in 20 tries')
+
+
 def _steps(bag, origin):
     return sorted({plant_step(m.header.stamp, origin)
                    for _, _, m in messages(bag, [f'{NS}/state'])})
 
 
 def _run_loop(tmp, topics, recorder=None):
-    domain = fresh_domain()
+    domain = quiet_domain()
     probe = Probe(domain, topics)
     specs = plan_graph('afsmc', 'normal', 'realtime', bag_dir=tmp / 'bags',
                        extra={'plant_sim': {'duration': -1.0, 'start_delay': 2.0},
@@ -194,7 +215,7 @@ def watchdog_delay(tmp):
 
 def loop_figures(duration, extra=None):
     """Run the recorded realtime loop to its end; return the loop's and recorder's figures."""
-    res = run_graph('afsmc', 'normal', 'realtime', duration, fresh_domain(), extra=extra)
+    res = run_graph('afsmc', 'normal', 'realtime', duration, quiet_domain(), extra=extra)
     st = res['stats'].get('afsmc/plant_sim') or {}
     data = bag_info(res['dir'] / 'bags' / 'normal_afsmc')['custom_data']
     return {'rate': st.get('achieved_rate_hz', float('nan')),
