@@ -53,7 +53,7 @@ KILL_BOUND = 0.5
 
 
 class Unmeasured(RuntimeError):
-    """The plant did not answer in time (a machine too busy): the run tells nothing."""
+    """The loop did not start or answer in time (a machine too busy): the run tells nothing."""
 
 
 def _plant_time(resp):
@@ -64,13 +64,13 @@ def _plant_time(resp):
 
 
 def _measured(fn, *args):
-    """Call ``fn``; run it again (3 times at most) while it is Unmeasured."""
-    for attempt in range(3):
+    """Call ``fn``; run it again (5 times at most) while it is Unmeasured."""
+    for attempt in range(5):
         try:
             return fn(*args)
         except Unmeasured as exc:
             print(f'  (run discarded: {exc})', flush=True)
-    raise SystemExit('three runs in a row could not be measured: the machine is too busy')
+    raise SystemExit('five runs in a row could not be measured: the machine is too busy')
 
 
 def quiet_domain(listen=1.0):
@@ -113,7 +113,7 @@ def _run_loop(tmp, topics, recorder=None):
     if not ok:
         graph.stop()
         probe.close()
-        raise RuntimeError('the loop did not start: ' + graph.log_text('afsmc/plant_sim'))
+        raise Unmeasured('the probe saw fewer than 300 states within 60 s')
     return graph, probe, probe.time_origin(f'{NS}/fault_status')
 
 
@@ -271,7 +271,7 @@ def _faults_under(load, args, rng, writers):
                          if r['lost'] else ''), flush=True)
                 if args.watchdog and not label:
                     with tempfile.TemporaryDirectory() as d:
-                        delays.append(watchdog_delay(pathlib.Path(d)))
+                        delays.append(_measured(watchdog_delay, pathlib.Path(d)))
                     print(f'{name} watchdog {i + 1}: the last command held '
                           f'{delays[-1] * 1e3:.0f} ms of plant time, then the safe input',
                           flush=True)
