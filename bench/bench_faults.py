@@ -64,10 +64,11 @@ def _plant_time(resp):
 
 
 def _measured(fn, *args):
-    """Call ``fn``; run it again (5 times at most) while it is Unmeasured."""
+    """Call ``fn(tmp, *args)`` in a fresh directory, again (5 times at most) if Unmeasured."""
     for attempt in range(5):
         try:
-            return fn(*args)
+            with tempfile.TemporaryDirectory() as d:
+                return fn(pathlib.Path(d), *args)
         except Unmeasured as exc:
             print(f'  (run discarded: {exc})', flush=True)
     raise SystemExit('five runs in a row could not be measured: the machine is too busy')
@@ -250,8 +251,7 @@ def _faults_under(load, args, rng, writers):
             for label, rec in writers:
                 kills, ints, delays = out[f'{load}{label}']
                 name = f'{load}{label}'
-                with tempfile.TemporaryDirectory() as d:
-                    k = _measured(sigkill_loss, pathlib.Path(d), rng, (lo, hi), rec)
+                k = _measured(sigkill_loss, rng, (lo, hi), rec)
                 kills.append(k)
                 print(f'{name} SIGKILL {i + 1}: {k["lost"]} of {k["published"]} states lost '
                       f'({k["lost"] * 1e-3:.3f} s of stamps); the newest readable state was '
@@ -260,9 +260,7 @@ def _faults_under(load, args, rng, writers):
                       'behind the wall clock)'
                       + (f'; {k["gaps"]} states missing before it, never received'
                          if k['gaps'] else ''), flush=True)
-                with tempfile.TemporaryDirectory() as d:
-                    r = _measured(sigint_loss, pathlib.Path(d), float(rng.uniform(lo, hi)),
-                                  rec)
+                r = _measured(sigint_loss, float(rng.uniform(lo, hi)), rec)
                 ints.append(r)
                 c = r['counts']
                 print(f'{name} SIGINT {i + 1}: {r["lost"]} states lost'
@@ -270,8 +268,7 @@ def _faults_under(load, args, rng, writers):
                          f'{c["dropped"]} dropped, {c["missing"]} missing, never received)'
                          if r['lost'] else ''), flush=True)
                 if args.watchdog and not label:
-                    with tempfile.TemporaryDirectory() as d:
-                        delays.append(_measured(watchdog_delay, pathlib.Path(d)))
+                    delays.append(_measured(watchdog_delay))
                     print(f'{name} watchdog {i + 1}: the last command held '
                           f'{delays[-1] * 1e3:.0f} ms of plant time, then the safe input',
                           flush=True)

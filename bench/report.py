@@ -34,9 +34,11 @@ BENCHES = (
                       "alternately: its loss, and the loop's own figures.",
      ['bench_realtime.py', '--only', 'afsmc', '--repeat', '3', '--load', '--duration', '20',
       '--recorder-priorities', '60,0']),
-    ('faults', 'Process faults under the synthetic load of bench/load.py: what a killed or '
-               'stopped recorder loses, and the watchdog delay.',
-     ['bench_faults.py', '--repeat', '5', '--load']),
+    ('faults', 'Process faults under no load, the synthetic load of bench/load.py and its '
+               'heavy disk: what a killed or stopped recorder loses, the watchdog delay, and '
+               "the loop's figures with the recorder's backlog under the CPU-only and the "
+               'heavy-disk load.',
+     ['bench_faults.py', '--repeat', '10']),
     ('sweep', 'The fault sweep: runs per second, batched and one by one.',
      ['bench_sweep.py']),
     ('cli', 'What a realtime loop in SCHED_FIFO costs other programs: ros2 CLI commands.',
@@ -98,7 +100,10 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     sections = {}
     if args.only and out.exists():
-        for m in re.finditer(r'^## (\S+)\n(.*?)(?=^## |\Z)', out.read_text(), re.M | re.S):
+        # A section starts at '## <name>' of a benchmark only: outputs have '## ' lines too.
+        names = '|'.join(re.escape(b[0]) for b in BENCHES)
+        for m in re.finditer(rf'^## ({names})\n(.*?)(?=^## (?:{names})\n|\Z)',
+                             out.read_text(), re.M | re.S):
             sections[m.group(1)] = m.group(2)
     for name, what, cmd in BENCHES:
         if args.only and name != args.only:

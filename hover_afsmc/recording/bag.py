@@ -7,7 +7,9 @@ rosbag2 writes, zstd-compressed chunks and a summary with statistics.  Messages 
 written exactly as they came off the wire: no decode, no re-encode.
 
 If the writer is killed, every chunk already written stays readable:
-:func:`recover` rebuilds a complete bag from them.
+:func:`recover` rebuilds a complete bag from them, with the counts a recorder kept in the
+file (:data:`COUNTS_RECORD`).  With ``max_cache_size`` a writer thread writes the file and
+what waits for it is bounded (:class:`BagWriter`).
 """
 
 import io
