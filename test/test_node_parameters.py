@@ -41,6 +41,8 @@ pytestmark = pytest.mark.graph
      "realtime_priority must be an integer, got 'high'"),
     ('plant_sim', {'wait_for_subscribers': 1.5},
      'wait_for_subscribers must be an integer, got 1.5'),
+    ('mcap_recorder', {'output': '/tmp/x', 'max_cache_size': 100000},
+     'max_cache_size must be 0 or at least twice chunk_size (524288), got 100000'),
 ])
 def test_bad_parameter_at_start_exits_2_naming_it(executable, params, needle):
     spec = NodeSpec(executable, executable, '/bad', params)

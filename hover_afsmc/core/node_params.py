@@ -231,15 +231,23 @@ RECORDER_PARAMS: Tuple[NodeParam, ...] = (
     NodeParam('chunk_size', 262144, 'bytes of messages per chunk before compression',
               'bytes', True, Range(1024, 64 * 1024 * 1024)),
     NodeParam('chunk_period', 0.25, 'a chunk is closed at least this often: what a SIGKILL '
-                                    'can lose', 's', True, Range(0.0, 10.0, True)),
+                                    'can lose (with what waits for the writer thread)', 's',
+              True, Range(0.0, 10.0, True)),
     NodeParam('compression', 'zstd', 'chunk compression', read_only=True,
               choices=('zstd', 'lz4', 'none')),
+    NodeParam('max_cache_size', 4 * 1024 * 1024,
+              'bound on the messages received and not yet in the file (a writer thread '
+              'compresses and writes them): a message that would exceed it is dropped, the '
+              'newest first (the bag keeps what came first); the log says so at most once a '
+              'second and the metadata counts it; at least twice chunk_size; 0: no writer '
+              'thread, the receive path writes (and waits for the disk)', 'bytes', True,
+              Range(0, 1024 * 1024 * 1024)),
     NodeParam('batch_period', 0.005, 'time between looks at the readers at least: messages '
                                      'are taken in batches, one wake-up each (0: every '
                                      'message wakes the recorder)', 's', True,
               Range(0.0, 0.1)),
     NodeParam('flush_period', 0.1, 'time between record_progress reports (and chunk age '
-                                   'checks)', 's', True, Range(0.0, 10.0, True)),
+                                   'and backlog checks)', 's', True, Range(0.0, 10.0, True)),
     NodeParam('discovery_period', 0.1, 'time between looks for new topics (topics empty)',
               's', True, Range(0.0, 60.0, True)),
     NodeParam('dt', 0.001, "the loop's step: gaps in the state stamps are counted as "
