@@ -26,10 +26,11 @@ def test_report_sections_in_order_without_the_offline_parts(scenarios, tmp_path)
     runs = [_Run(_short(scenarios[n]), c) for n in ('normal', 'lip_u2') for c in ('afsmc', 'lqr')]
     rows, verdicts = compare(runs, tmp_path, offline=False)
     text = (tmp_path / 'report.md').read_text()
-    order = [text.index(h) for h in ("## 1. The paper's claims", '## 5. Figures',
-                                     '## 6. Metrics of the recorded runs')]
+    order = [text.index(h) for h in ("## 1. The paper's claims", '## 8. Figures',
+                                     '## 9. Metrics of the recorded runs',
+                                     '## 10. What made this report')]
     assert order == sorted(order)
-    assert '## 2. Interpretation matrix' not in text
+    assert 'Interpretation matrix' not in text and 'On the bench' not in text
     for name in ('attitude_normal.png', 'attitude_lip_u2.png', 'forces_lip_u2_afsmc.png',
                  'peak_forces.png', 'metrics.csv'):
         assert (tmp_path / name).stat().st_size > 0

@@ -10,7 +10,7 @@ its PID equivalent, :func:`~hover_afsmc.core.linear.pid_equivalent`) and the lar
 
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -211,3 +211,95 @@ def proof_markdown(rows: List[Dict[str, Any]]) -> str:
                      f'{r["eig_min"]:.3g} … {r["eig_max"]:.3g} | '
                      f'{"yes" if r["holds"] else "**no**"} |')
     return '\n'.join(lines)
+
+
+# The margins of the loop on the bench -------------------------------------------------
+
+#: The motor lags of the margin tables (s): the default 4.8 ms and the sweep.
+MARGIN_TAUS: Tuple[float, ...] = (0.0, 0.0048, 0.01, 0.02, 0.03, 0.05)
+
+
+def margin_designs() -> List[Tuple[str, str, Any]]:
+    """Return (label, controller, params) of the margin tables: as printed, and on the bench.
+
+    The bench's designs are those of the hardware settings file
+    (:func:`hover_afsmc.analysis.rigs.settings_path`).
+    """
+    from hover_afsmc.analysis.rigs import HARDWARE
+    bench = HARDWARE.scenario('normal')
+    return [('AFSMC (46)', 'afsmc', AfsmcParams()),
+            ('AFSMC, bench settings', 'afsmc', bench.afsmc),
+            ('LQR (44), force', 'lqr', LqrParams()),
+            ('LQR (44), volts', 'lqr', LqrParams(output='volts')),
+            ('LQI', 'lqi', LqiParams()),
+            ('LQI, bench settings', 'lqi', bench.lqi)]
+
+
+def loop_margins(name: str, params: Any, parts: linear.LoopParts, dt: float = DT,
+                 preset: str = 'paper', eff: Optional[npt.ArrayLike] = None
+                 ) -> Tuple[float, List[linear.Margins]]:
+    """Return (max |z| of the closed loop, margins of roll, pitch, yaw) of one design."""
+    ctrl: Any = make_controller(name, PLANT_PRESETS[preset], dt, params)
+    _, max_z = linear.rig_loop_poles(ctrl, parts, eff)
+    return max_z, linear.axis_margins(ctrl, parts, eff)
+
+
+def _pm(m: linear.Margins) -> str:
+    return '-' if math.isnan(m.phase_margin) else f'{m.phase_margin:.0f}'
+
+
+def margin_cell(max_z: float, ms: List[linear.Margins]) -> str:
+    """Format roll / yaw phase margins (deg), bold and marked when the loop is unstable."""
+    text = f'{_pm(ms[0])} / {_pm(ms[2])}'
+    return f'**{text}** (abs(z) {max_z:.4f})' if max_z >= 1.0 else text
+
+
+def lag_margin_markdown(rate_filter: bool, taus: Sequence[float] = MARGIN_TAUS) -> str:
+    """Phase margins roll / yaw (deg) of each design against the motor lag, at 1 kHz.
+
+    ``rate_filter``: with Quanser's second-order 20 Hz filter on the encoder angles (the
+    hardware rig's default), or with the exact rates (the lag alone).
+    """
+    from hover_afsmc.core.rig import RigParams
+    head = ['design'] + [f'τ = {t * 1e3:g} ms' for t in taus]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for label, name, params in margin_designs():
+        cells = []
+        for t in taus:
+            parts = linear.LoopParts.of_rig(RigParams(rig='hardware', motor_tau=t), DT,
+                                            rate_filter)
+            cells.append(margin_cell(*loop_margins(name, params, parts)))
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def rate_margin_markdown() -> str:
+    """Max abs(z) and the yaw phase margin at 1 kHz and 500 Hz, with and without the delay.
+
+    On the ideal rig (the controller's timing alone) and on the hardware rig's default
+    stages (4.8 ms lag, Quanser's filter).
+    """
+    from hover_afsmc.core.rig import RigParams
+    cols = [(rig, dt, delay) for rig in ('ideal', 'hardware') for dt in (1e-3, 2e-3)
+            for delay in (False, True)]
+    head = ['design'] + [f'{rig}, {1 / dt:g} Hz{", delay" if delay else ""}'
+                         for rig, dt, delay in cols]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for label, name, params in margin_designs():
+        cells = []
+        for rig, dt, delay in cols:
+            parts = linear.LoopParts.of_rig(RigParams(rig=rig, compute_delay=delay), dt)
+            max_z, ms = loop_margins(name, params, parts, dt)
+            z = f'{max_z:.4f}'
+            cells.append((f'**{z}**' if max_z >= 1.0 else z) + f', PM {_pm(ms[2])}°')
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def cutoff_margins(cutoff: float, tau: float = 0.0048) -> Dict[str, str]:
+    """Return {design label: roll / yaw phase margins} with the rate filter at ``cutoff`` (Hz)."""
+    from hover_afsmc.core.rig import RigParams
+    parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
+                                              motor_tau=tau), DT)
+    return {label: margin_cell(*loop_margins(name, params, parts))
+            for label, name, params in margin_designs()}

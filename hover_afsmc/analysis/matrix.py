@@ -8,11 +8,14 @@ design needed on every variant, as a few batches of :func:`simulate_many`, and j
 claim under each reading and variant with :func:`~hover_afsmc.analysis.claims.judge`.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 import functools
 import math
 import time
-from typing import Any, Callable, Collection, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Collection, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Union
+
+import numpy.typing as npt
 
 from hover_afsmc.analysis.claims import Claim, CLAIMS, judge, Verdict
 from hover_afsmc.core.faults import FaultMode
@@ -158,7 +161,11 @@ def variant_scenario(variant: Variant, plant: str = 'paper',
     """Return the Scenario of ``variant`` on the plant preset ``plant``."""
     if variant.scenario not in _cache:
         _cache[variant.scenario] = load_scenario(variant.scenario)
-    sc = _cache[variant.scenario]
+    return vary(_cache[variant.scenario], variant, plant)
+
+
+def vary(sc: Scenario, variant: Variant, plant: str = 'paper') -> Scenario:
+    """Return ``sc`` (the scenario of ``variant``, resolved) at its fault size, on ``plant``."""
     if sc.plant_set != plant:
         sc = replace(sc, plant_set=plant, plant=with_preset(sc.plant, sc.plant_set, plant))
     if variant.value is not None:
@@ -173,12 +180,18 @@ def variant_scenario(variant: Variant, plant: str = 'paper',
 
 @dataclass
 class MatrixResult:
-    """Metrics rows by (plant, design label, variant label), and what it took."""
+    """Metrics rows by (plant, design label, variant label), and what it took.
+
+    ``window_rows`` holds the rows of some runs recomputed with other settle windows and
+    bands: (plant, design label, variant label, settle (s), band (rad)) -> row.
+    """
 
     rows: Dict[Tuple[str, str, str], Dict[str, Any]]
     trajectories: Dict[Tuple[str, str, str], Trajectory]
     runs: int = 0
     seconds: float = 0.0
+    window_rows: Dict[Tuple[str, str, str, float, float], Dict[str, Any]] = field(
+        default_factory=dict)
 
     def row(self, plant: str, design: Design, variant: Variant) -> Optional[Dict[str, Any]]:
         """Return the metrics row of one run, or None."""
@@ -197,8 +210,11 @@ class MatrixResult:
 
 
 def run_designs(pairs: Sequence[Tuple[Any, ...]], plant: str = 'paper',
-                keep: Collection[Tuple[str, str]] = (), result: Optional[MatrixResult] = None
-                ) -> MatrixResult:
+                keep: Collection[Tuple[str, str]] = (), result: Optional[MatrixResult] = None,
+                x0: Optional[Mapping[str, npt.ArrayLike]] = None,
+                inverse: Optional[Mapping[str, str]] = None,
+                windows: Sequence[Tuple[float, float]] = (),
+                window_keys: Collection[Tuple[str, str, str]] = ()) -> MatrixResult:
     """Simulate (design, scenario) pairs as one batch and add their metrics rows.
 
     A pair may carry its own plant label, (label, design, scenario); else ``plant`` is
@@ -206,8 +222,13 @@ def run_designs(pairs: Sequence[Tuple[Any, ...]], plant: str = 'paper',
     scenario is compared with the same design on its healthy twin (the ``normal``
     variant, or the scenario without faults), added to the batch when it is not among
     ``pairs``.  ``keep``: (design label, scenario name) pairs whose trajectories are kept.
+    ``x0`` and ``inverse``: a label's initial state and allocation inverse
+    (:func:`~hover_afsmc.core.simulator.simulate_many`), its healthy twins' too.
+    ``windows``: (settle, band) pairs with which the runs of ``window_keys`` (label, design
+    label, scenario name) are measured again, into :attr:`MatrixResult.window_rows`.
     """
     result = result or MatrixResult({}, {})
+    x0, inverse = x0 or {}, inverse or {}
     runs = [p if len(p) == 3 else (plant,) + tuple(p) for p in pairs]
     have = {(lab, d.label, sc.name) for lab, d, sc in runs}
     for lab, d, sc in list(runs):
@@ -215,7 +236,9 @@ def run_designs(pairs: Sequence[Tuple[Any, ...]], plant: str = 'paper',
         if twin is not None and (lab, d.label, twin.name) not in have:
             runs.append((lab, d, twin))
             have.add((lab, d.label, twin.name))
-    trajs = simulate_many([(sc, d.controller, d.params(sc)) for _, d, sc in runs])
+    trajs = simulate_many([(sc, d.controller, d.params(sc)) for _, d, sc in runs],
+                          x0=[x0.get(lab) for lab, _, _ in runs],
+                          inverse=[inverse.get(lab, 'right_inverse') for lab, _, _ in runs])
     by = {(lab, d.label, sc.name): tr for (lab, d, sc), tr in zip(runs, trajs)}
     for (lab, d, sc), tr in zip(runs, trajs):
         twin = _healthy_twin(sc)
@@ -226,6 +249,11 @@ def run_designs(pairs: Sequence[Tuple[Any, ...]], plant: str = 'paper',
         result.rows[(lab, d.label, sc.name)] = row
         if (d.label, sc.name) in keep:
             result.trajectories[(lab, d.label, sc.name)] = tr
+        if (lab, d.label, sc.name) in window_keys:
+            for settle, band in windows:
+                w = run_metrics(tr, healthy, sc.fault_time, edges, settle, band)
+                w['design'] = d.label
+                result.window_rows[(lab, d.label, sc.name, settle, band)] = w
     result.runs += len(runs)
     return result
 
@@ -236,19 +264,22 @@ def _healthy_twin(sc: Scenario) -> Optional[Scenario]:
         return None
     base = sc.name.split(' ')[0]
     if base in ('loe_u2', 'lip_u2', 'loe_u1'):
-        return replace(variant_scenario(Variant('normal'), sc.plant_set), plant=sc.plant,
-                       sim=sc.sim)
+        # The same plant, reference, rig and designs without the fault: ``normal``.
+        return replace(sc, name='normal', faults=())
     return replace(sc.healthy(), name=f'{base}_healthy')
 
 
 def run_matrix(progress: Optional[Callable[[str], None]] = None,
-               keep: Collection[Tuple[str, str]] = ()) -> MatrixResult:
+               keep: Collection[Tuple[str, str]] = (),
+               windows: Sequence[Tuple[float, float]] = (),
+               window_keys: Collection[Tuple[str, str, str]] = ()) -> MatrixResult:
     """Run the matrix: every reading's designs and the baselines, one batch per plant.
 
     The designs of the default reading, the baselines and the LQR readings run on every
     variant; the other AFSMC readings on the scenario files' own fault sizes; the designs
     of :data:`LIMITED_DESIGNS` on ``lip_u2_limited``.  All of it, about 170 runs of 30 s
-    on three plants, is one batch of :func:`simulate_many`.
+    on three plants, is one batch of :func:`simulate_many`.  ``windows`` and
+    ``window_keys``: as :func:`run_designs`.
     """
     t0 = time.perf_counter()
     result = MatrixResult({}, {})
@@ -269,7 +300,7 @@ def run_matrix(progress: Optional[Callable[[str], None]] = None,
     pairs += [('limited', d, limited) for d in LIMITED_DESIGNS]
     if progress:
         progress(f'matrix: {len(pairs)} runs and their healthy twins, one batch')
-    run_designs(pairs, keep=keep, result=result)
+    run_designs(pairs, keep=keep, result=result, windows=windows, window_keys=window_keys)
     result.seconds = time.perf_counter() - t0
     return result
 
@@ -282,4 +313,4 @@ def claim_variants(claim: Claim) -> List[Variant]:
 __all__ = ['AFSMC', 'BASELINES', 'CLAIMS', 'Design', 'HELD', 'LQI', 'LQR', 'LQR_PLANT',
            'LQR_VOLTS', 'MatrixResult', 'READINGS', 'Reading', 'VARIANTS', 'Variant',
            'claim_variants', 'default_variant', 'run_designs', 'run_matrix',
-           'variant_scenario']
+           'variant_scenario', 'vary']

@@ -1,10 +1,14 @@
 """The comparison of runs as one Markdown report: verdicts, matrix, linear analysis, figures.
 
 Order: the verdict of each claim of the paper and the conditions under which it flips;
-the interpretation matrix; the linear analysis; the fair baselines and the input limit;
-the figures; the metrics of the recorded runs.  The recorded runs (bags) give the
+the claims on the bench (both rigs side by side, the hardware settings and what each
+does); the interpretation matrix; the linear analysis with the phase margins on the
+bench; the sensitivity of the verdicts (motor lag, rate filter, settle window and band)
+and the perturbation checks; the fair baselines and the input limit; the figures; the
+metrics of the recorded runs; what made the report.  The recorded runs (bags) give the
 verdicts where they cover a claim's scenario; the parts that need many runs come from the
-offline simulator, which computes what the lockstep graph computes.
+offline simulator, which computes what the lockstep graph computes, through a cache keyed
+by the code and configuration (:mod:`hover_afsmc.analysis.cache`).
 """
 
 import math
@@ -13,10 +17,14 @@ import time
 from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, Union
 
 from hover_afsmc.analysis import matrix as mx
-from hover_afsmc.analysis.claims import Claim, CLAIMS, fmt_recovery, judge, NOT_TESTABLE
-from hover_afsmc.analysis.claims import SUPPORTED, Verdict, worst
-from hover_afsmc.analysis.linear_table import linear_rows, markdown as linear_markdown
-from hover_afsmc.analysis.linear_table import proof_markdown, proof_rows
+from hover_afsmc.analysis import rig_report, rigs
+from hover_afsmc.analysis.cache import Cache
+from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
+from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_TESTABLE, SUPPORTED, Verdict, worst
+from hover_afsmc.analysis.linear_table import lag_margin_markdown, linear_rows
+from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
+from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown
+from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
 from hover_afsmc.core._types import StrPath
@@ -29,7 +37,7 @@ from hover_afsmc.core.simulator import simulate, Trajectory
 FIGURE_OF = {'normal': 5, 'yaw_step': 5, 'loe_u2': 6, 'lip_u2': 7, 'lip_u2_hold': 7,
              'lip_u2_limited': 7, 'loe_u1': 8}
 ORDER = ('normal', 'yaw_step', 'loe_u2', 'lip_u2', 'lip_u2_hold', 'loe_u1', 'lip_u2_limited')
-SYMBOL = {SUPPORTED: '✓', 'not supported': '✗', NOT_TESTABLE: '–'}
+SYMBOL = {SUPPORTED: '✓', 'not supported': '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 SCENARIO_LABELS = {'normal': 'normal', 'yaw_step': 'yaw_step'}
 
 #: A metrics row (:func:`~hover_afsmc.core.metrics.run_metrics`).
@@ -57,41 +65,78 @@ def _deg(v: Optional[float]) -> str:
         else f'{math.degrees(v):.3f}'
 
 
+def run_scenario(run: RunLike) -> Optional[Scenario]:
+    """Return the configuration a run was made with.
+
+    A recorded run carries every parameter of every node in its bag's run context: its
+    scenario is resolved again from them (the rig, the plant and the designs as they
+    ran).  Otherwise, or if that fails, the shipped scenario of that name.
+    """
+    params = (getattr(run, 'context', None) or {}).get('parameters')
+    if isinstance(params, dict) and params:
+        import tempfile
+        from hover_afsmc.core.runconfig import resolve
+        import yaml
+        with tempfile.NamedTemporaryFile('w', suffix='.yaml') as fh:
+            yaml.safe_dump({f'/**/{n}': {'ros__parameters': v} for n, v in params.items()}, fh)
+            fh.flush()
+            try:
+                return resolve(None, [fh.name]).scenario
+            except Exception:   # noqa: B902 - a bag of another version: the shipped one
+                pass
+    return _scenario(run.scenario)
+
+
 def bag_rows(runs: Sequence[RunLike], offline: bool = True) -> List[_Row]:
     """Metrics rows of recorded runs; a faulty run is compared with its healthy twin.
 
-    The twin is the same controller's ``normal`` run when the scenario shares its plant
-    and reference, else the healthy version of the scenario simulated offline.
+    The twin is the same controller's recorded ``normal`` run when there is one on the
+    same configuration (plant, reference, rig, designs), else the healthy version of the
+    run's own configuration (:func:`run_scenario`) simulated offline; with ``offline``
+    off and no recorded twin, the run has no deviation metrics.  ``rig`` is the run's rig
+    and ``full`` tells whether it is as long as the shipped scenario (a claim's test).
     """
-    normal = _scenario('normal')
-    healthy = {r.controller: r.trajectory for r in runs if r.scenario == 'normal'}
+    confs = {id(r): run_scenario(r) for r in runs}
+    healthy = {r.controller: r for r in runs if r.scenario == 'normal'}
     rows: List[_Row] = []
     for r in runs:
-        sc = _scenario(r.scenario)
+        sc, shipped = confs[id(r)], _scenario(r.scenario)
         edges = SquareWave(sc.reference).edges(float(r.trajectory.t[-1])) if sc else []
         twin: Optional[Trajectory] = None
-        if r.fault_time is not None:
-            if sc is not None and normal is not None and sc.plant == normal.plant \
-                    and sc.reference == normal.reference:
-                twin = healthy.get(r.controller)
-            elif sc is not None and offline and r.controller in CONTROLLERS:
+        if r.fault_time is not None and sc is not None:
+            rec = healthy.get(r.controller)
+            h = confs.get(id(rec)) if rec is not None else None
+            if rec is not None and h is not None and _same_but_faults(sc, h):
+                twin = rec.trajectory
+            elif offline and r.controller in CONTROLLERS:
                 twin = simulate(sc.healthy(), r.controller)
         m = run_metrics(r.trajectory, twin, r.fault_time, edges)
         m['scenario'] = r.scenario
-        m['full'] = sc is not None and len(r.trajectory.t) >= sc.sim.steps
+        m['rig'] = sc.rig.rig if sc is not None else 'ideal'
+        m['resolution'] = sc.rig.angle_step if sc is not None and sc.rig.hardware else 0.0
+        m['full'] = shipped is not None and len(r.trajectory.t) >= shipped.sim.steps
         rows.append(m)
     return rows
+
+
+def _same_but_faults(a: Scenario, b: Scenario) -> bool:
+    """Tell whether two configurations differ in nothing a healthy twin depends on."""
+    return (a.plant == b.plant and a.reference == b.reference and a.rig == b.rig
+            and a.sim.dt == b.sim.dt and a.models == b.models and a.rig_models == b.rig_models
+            and (a.afsmc, a.lqr, a.lqi) == (b.afsmc, b.lqr, b.lqi))
 
 
 def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult],
                   label: str = 'bags') -> List[Verdict]:
     """Judge each claim on the runs given, or on the matrix where they lack its scenario.
 
-    Full-length runs of both controllers decide (their source is ``label``: ``bags``, or
-    ``offline runs``); otherwise the matrix's runs of the default reading (R1) at the
-    scenario file's fault size.
+    Full-length runs of both controllers on the ideal rig decide (their source is
+    ``label``: ``bags``, or ``offline runs``); otherwise the matrix's runs of the default
+    reading (R1) at the scenario file's fault size.  Runs on the hardware rig are judged
+    by :func:`bench_verdicts`.
     """
-    by = {(r['scenario'], r['controller']): r for r in rows if r.get('full')}
+    by = {(r['scenario'], r['controller']): r for r in rows
+          if r.get('full') and r.get('rig', 'ideal') == 'ideal'}
     out: List[Verdict] = []
     r1 = mx.READINGS[0]
     for claim in CLAIMS:
@@ -105,6 +150,24 @@ def main_verdicts(rows: Sequence[_Row], result: Optional[mx.MatrixResult],
         else:
             v = judge(claim, None, None)
         out.append(v)
+    return out
+
+
+def bench_verdicts(rows: Sequence[_Row], label: str = 'bags') -> List[Verdict]:
+    """Judge each claim on the given full-length runs of the hardware rig, if any.
+
+    With one encoder count of resolution (:func:`~hover_afsmc.analysis.claims.judge`);
+    the baseline is the LQR of the runs, in whatever reading they ran it.
+    """
+    by = {(r['scenario'], r['controller']): r for r in rows
+          if r.get('full') and r.get('rig') == 'hardware'}
+    out: List[Verdict] = []
+    for claim in CLAIMS:
+        a, q = by.get((claim.scenario, 'afsmc')), by.get((claim.scenario, 'lqr'))
+        if a and q:
+            v = judge(claim, a, q, resolution=float(a.get('resolution', ENCODER_COUNT)))
+            v.source = f'{label}, hardware rig'
+            out.append(v)
     return out
 
 
@@ -247,7 +310,9 @@ def _summary(row: Optional[_Row], faulty: bool) -> str:
 def compare(runs: Sequence[RunLike], out_dir: StrPath,
             title: str = 'hover_afsmc: comparison of runs', source: str = '',
             offline: bool = True, progress: Optional[Callable[[str], None]] = None,
-            label: str = 'bags') -> Tuple[List[_Row], List[Verdict]]:
+            label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
+            perturbations: bool = True, duration: Optional[float] = None
+            ) -> Tuple[List[_Row], List[Verdict]]:
     """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
@@ -256,10 +321,19 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
         Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
         (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
     offline : bool
-        Also compute the offline parts: the matrix, the flip conditions, the baselines
-        and the linear analysis (about half a minute).
+        Also compute the offline parts: the matrix, the flip conditions, the claims on the
+        hardware rig, the sensitivity and perturbation checks, the baselines and the
+        linear analysis (minutes, once: see ``cache``).
     label : str
         What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
+    cache : Cache, optional
+        Where the offline parts are kept between reports (none: computed every time).
+    sweeps, perturbations : bool
+        Include the sensitivity sweeps of the hardware rig (eight batches) and the
+        perturbation checks (one batch) in the offline parts.
+    duration : float, optional
+        Offline runs of this length (s) instead of the scenarios' 30 s, without the
+        interpretation matrix (a preview, and the tests).
 
     """
     out = pathlib.Path(out_dir)
@@ -270,13 +344,21 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     table = markdown_table(rows)
     (out / 'metrics.md').write_text(table + '\n')
     write_csv(rows, out / 'metrics.csv')
-    result, t0 = None, time.process_time()
+    result: Optional[mx.MatrixResult] = None
+    bench: Optional[rigs.RigResults] = None
+    t0 = time.perf_counter()
     if offline:
-        keep = {(d.label, 'yaw_step') for d in (mx.AFSMC, mx.LQR)}
-        result = mx.run_matrix(progress, keep)
+        cache = cache or Cache(None)
+        result = rigs.ideal_matrix(cache, progress) if duration is None else None
+        bench = rigs.run_rigs(cache, progress, sweeps, perturbations, result, duration)
     verdicts = main_verdicts(rows, result, label)
     for v in verdicts:
         v.conditions = flip_conditions(v.claim, v, result)
+    if bench is not None:
+        for v, (_, per) in zip(verdicts, rig_report.summary(bench)):
+            v.on_bench = [(title, hv) for (title, case, _, _), hv
+                          in zip(rig_report.COLUMNS, per) if case.hardware]
+    on_bench = bench_verdicts(rows, label)
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']
@@ -286,20 +368,29 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
               'LQR *falls with obvious tracking errors* when its settled RMS is at least that '
               "and more than twice the AFSMC's.  Peaks are the largest deviation from the same "
               "controller's healthy run after the fault (a fault claim) or the largest settled "
-              'error (a healthy claim).  Angles in degrees; "flips to" lists the conditions of '
-              'the matrix below under which the verdict changes.', '',
+              'error (a healthy claim).  Two settled RMS errors closer than one encoder count '
+              f'({math.degrees(ENCODER_COUNT):.3f}°) are said to be so: no win for either.  '
+              'Angles in degrees; "flips to" lists the conditions of the matrix below under '
+              "which the verdict changes.  On the ideal rig (the paper's equations).", '',
               verdict_table(verdicts), '']
+    if on_bench:
+        lines += ['The recorded runs of the hardware rig, judged with one encoder count of '
+                  'resolution (*not decidable on the bench*: every deciding margin is below '
+                  'one count):', '', verdict_table(on_bench), '']
+    if bench is not None:
+        lines += _bench_sections(bench)
     if result is not None:
-        lines += ['## 2. Interpretation matrix', '',
+        cached = ' (taken from the cache)' if bench is not None and bench.cache_hits else ''
+        lines += ['## 3. Interpretation matrix', '',
                   f'{result.runs} runs of 30 s on the offline simulator, which computes what '
                   'the lockstep ROS graph computes (a single run equals the graph to the last '
-                  f'bit; these batched runs agree to rounding), in '
-                  f'{time.process_time() - t0:.0f} s of CPU.  Each cell: the verdict at each '
+                  f'bit; these batched runs agree to rounding), in {result.seconds:.0f} s'
+                  f'{cached}.  Each cell: the verdict at each '
                   'fault size (✓ supported, ✗ not supported, · not run), then the AFSMC and '
                   "baseline settled RMS (deg) at the scenario file's size (λ = 0.5, ū₂ = "
                   '+0.5 N).  "reproduces": the figures all of whose claims hold there.', '',
                   matrix_table(result), '',
-                  '## 3. Linear analysis at rest', '',
+                  '## 4. Linear analysis at rest', '',
                   "Loop gain: the plant's angular acceleration per unit of controller output "
                   "against the model the controller was designed on (Quanser's voltage model "
                   'for (44); the plant itself for the re-designed LQR and the LQI).  '
@@ -312,19 +403,96 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   'The stability proof (37)-(42) needs G of (22) symmetric, positive '
                   'semi-definite and below k0/γ² − τ/2 (docs/paper.md):', '',
                   proof_markdown(proof_rows()), '',
-                  '## 4. Fair baselines', '',
+                  '### Phase margins on the bench', '',
+                  "Each axis's loop at rest broken at its virtual input (the other axes "
+                  "closed), sampled at 1 kHz, with the controller's small-signal model, the "
+                  "motor lag (exactly discretized) and, in the second table, Quanser's "
+                  'second-order rate filter (20 Hz, ζ = 0.6) on the angles.  Each cell: the '
+                  "phase margin of roll / yaw (deg; pitch is roll's at rest); bold with the "
+                  'largest abs(z) when the closed loop is unstable.  The lag alone:', '',
+                  lag_margin_markdown(False), '',
+                  "With Quanser's rate filter (the hardware rig's rates):", '',
+                  lag_margin_markdown(True), '',
+                  'Sample rate and the one-sample computation delay (QUARC): the largest '
+                  'abs(z) of the closed loop and the yaw phase margin, on the ideal rig (the '
+                  "controller's timing alone) and on the hardware rig's default stages:", '',
+                  rate_margin_markdown(), '']
+    if bench is not None:
+        lines += _sensitivity_sections(bench)
+    if result is not None:
+        lines += ['## 7. Fair baselines', '',
                   'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '
                   'run (healthy: the settled peak error), its axis / largest applied rotor '
                   'force (N).  LQR re-designed: the Q, R of (44) solved on the plant it drives. '
                   " LQI: integral action, designed on the plant, with the AFSMC's small-signal "
                   'poles (matched bandwidth).', '', baselines_table(result), '']
-    lines += ['## 5. Figures', '']
+    lines += ['## 8. Figures', '']
     for caption, name in _figures(runs, rows, result, out):
         lines += [f'### {caption}', '', f'![{caption}]({name})', '']
-    lines += [f'## 6. Metrics of the {"recorded " if label == "bags" else ""}runs', '', table, '',
-              'Definitions: docs/paper.md ("Metrics").', '']
+    lines += [f'## 9. Metrics of the {"recorded " if label == "bags" else ""}runs', '', table, '',
+              'Definitions: docs/paper.md ("Metrics").', '',
+              '## 10. What made this report', '', provenance_markdown(provenance()), '']
+    if bench is not None:
+        lines += [f'The offline parts: {bench.cache_misses} job(s) computed, {bench.cache_hits} '
+                  f'taken from the cache, {time.perf_counter() - t0:.0f} s.', '']
     (out / 'report.md').write_text('\n'.join(lines))
     return rows, verdicts
+
+
+def _bench_sections(bench: rigs.RigResults) -> List[str]:
+    """Section 2: the claims on both rigs, the designs side by side, the settings."""
+    return [
+        '## 2. On the bench: the claims under both rigs', '',
+        "`ideal` is the paper's equations as printed; `hardware` the Quanser loop on the bench "
+        "(volts, ±24 V amplifier, motor lag 4.8 ms, encoders of 0.044°, Quanser's 20 Hz rate "
+        'filter) with the controller settings of `config/rigs/hardware.yaml` below.  The '
+        "errors are the true state's.  On the bench the LQR of (44) runs at its design gain, "
+        "in volts; the `quanser` plant set is the bench's own constants (yaw torque K_t/K_f "
+        "per N, no gyroscopic term), the `paper` set the scenario files'.  A verdict on the "
+        'bench is judged with one encoder count of resolution: *not decidable on the bench* '
+        '(–?) when every deciding margin is below one count.  Each cell: the verdict, then '
+        "the AFSMC's and the baseline's settled RMS (deg).", '',
+        rig_report.claims_markdown(bench), '',
+        "### The interpretation matrix's key rows on both rigs", '',
+        "At the scenario files' fault sizes (λ = 0.5, ū₂ = +0.5 N); on the bench, the AFSMC "
+        "and the LQI with the settings below, each reading's LQR as it reads (44).", '',
+        rig_report.matrix_markdown(bench), '',
+        '### AFSMC, LQR and LQI side by side', '',
+        'Settled RMS error (worst axis) / peak deviation from the healthy run (healthy: the '
+        'settled peak error), its axis / largest applied rotor force (N).', '',
+        rig_report.designs_markdown(bench), '',
+        '### The controller settings on the bench, and what each does', '',
+        rig_report.settings_markdown(), '',
+        "Each setting undone (the package's default; a boolean negated): the settled RMS "
+        'error (worst axis, deg) with it → without it, on the `paper` / `quanser` plant.  '
+        'docs/hardware.md says why each is needed.', '',
+        rig_report.ablation_markdown(bench), '']
+
+
+def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
+    """Sections 5 and 6: sensitivity of the verdicts, perturbation checks."""
+    lines = ['## 5. Sensitivity of the verdicts', '']
+    if bench.sweeps:
+        for plant in rigs.PLANTS:
+            lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
+                      'The hardware rig with one stage changed; each claim against the LQR of '
+                      "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
+                      'margins roll / yaw (deg) of the linear loop with the same stages.', '',
+                      rig_report.sensitivity_markdown(bench, plant), '']
+    lines += ['### The settle window and the band', '',
+              f'The verdicts with other settle windows (s left out after each reference step; '
+              f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
+              'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
+              'hardware rig (`paper` plant, against the LQR in volts).  Bold: a verdict that '
+              "differs from the default window and band's.", '',
+              rig_report.window_markdown(bench), '']
+    if bench.perturbed is not None:
+        lines += ['## 6. Perturbation checks', '',
+                  "The ideal rig's verdicts with a perturbation that breaks an exact "
+                  'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
+                  'rounding).  Bold: a result that flips under it.', '',
+                  rig_report.perturbation_markdown(bench), '']
+    return lines
 
 
 def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.MatrixResult],

@@ -2,13 +2,23 @@
 
 ``compare_runs BAG... --out DIR`` (BAG: a bag directory, a .mcap file, or a directory of
 bags).  Needs no ROS runtime.  Writes DIR/report.md (verdicts first), metrics.md,
-metrics.csv, attitude_*.png, forces_*.png and peak_forces.png.  The matrix, the linear
-analysis and the baselines are computed on the offline simulator (about half a minute;
-``--no-offline`` leaves them out).  Exit 2 with one line per bad file.
+metrics.csv, attitude_*.png, forces_*.png and peak_forces.png.
+
+The offline parts (the matrix, the claims on both rigs, the sensitivity and perturbation
+checks, the linear analysis, the baselines) come from the offline simulator.  They are
+kept in a cache keyed by the package's code and configuration (``--cache-dir``, by default
+``~/.cache/hover_afsmc/offline``): the first report computes them (minutes), a report made
+again with the same code takes them from the cache (seconds).  ``--no-sensitivity`` leaves
+out the sweeps and the perturbation checks; ``--no-offline`` every offline part.
+
+A file that is not a readable loop bag is left out with one line naming it and why; the
+report is written for the others.  Exit 0 when a report was written, 2 when no file was
+a readable bag (or on a bad option).
 """
 
 import pathlib
 import sys
+import time
 
 from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.cli import OneLineParser
@@ -28,36 +38,74 @@ def expand(paths):
     return out
 
 
+def load_all(paths):
+    """Return (runs, left out): each left-out file as one line ``path: why``."""
+    runs, bad = [], []
+    for path in expand(paths):
+        try:
+            runs.append(load_run(path))
+        except BagError as exc:
+            bad.append(str(exc))
+    return runs, bad
+
+
+def print_verdicts(verdicts, out=None):
+    """Print each claim's verdict on the ideal rig, and beside it on the hardware rig."""
+    out = out or sys.stdout
+    print("The paper's claims, ideal rig | hardware rig (config/rigs/hardware.yaml):",
+          file=out)
+    for v in verdicts:
+        bench = ''.join(f' | {where.replace("`", "")}: [{hv.verdict}]'
+                        for where, hv in v.on_bench)
+        print(f'  {v.figure} {v.claim.text}\n    ideal ({v.source}): [{v.verdict}]{bench}',
+              file=out)
+        print(f'      ideal: {v.evidence}', file=out)
+        if v.conditions:
+            print(f'      flips to: {v.conditions}', file=out)
+        for where, hv in v.on_bench:
+            print(f'      {where.replace("`", "")}: {hv.evidence}', file=out)
+
+
 def main(argv=None):
     """Entry point."""
+    from hover_afsmc.analysis.cache import default_dir
     p = OneLineParser(prog='compare_runs', description=__doc__.split('\n')[0])
     p.add_argument('bags', nargs='+', help='bag directories, .mcap files or folders of bags')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--title', default='hover_afsmc: comparison of runs')
     p.add_argument('--no-offline', action='store_true',
-                   help='leave out the offline parts (matrix, linear analysis, baselines)')
+                   help='leave out the offline parts (matrix, rigs, linear analysis, '
+                        'baselines)')
+    p.add_argument('--no-sensitivity', action='store_true',
+                   help='leave out the sensitivity sweeps and the perturbation checks')
+    p.add_argument('--cache-dir', default=str(default_dir()),
+                   help='where the offline parts are kept between reports (default '
+                        '%(default)s)')
+    p.add_argument('--no-cache', action='store_true', help='compute every offline part')
     args = p.parse_args(argv)
-    runs, bad = [], 0
-    for path in expand(args.bags):
-        try:
-            runs.append(load_run(path))
-        except BagError as exc:
-            sys.stderr.write(f'compare_runs: {exc}\n')
-            bad += 1
-    if bad:
+    t0 = time.monotonic()
+    runs, bad = load_all(args.bags)
+    for line in bad:
+        sys.stderr.write(f'compare_runs: {line}\n')
+    if not runs:
         return 2
+    if bad:
+        sys.stderr.write(f'compare_runs: left out {len(bad)} file(s); the report covers the '
+                         f'{len(runs)} readable bag(s)\n')
+    from hover_afsmc.analysis.cache import Cache
     from hover_afsmc.analysis.report import compare
-    rows, verdicts = compare(runs, args.out, args.title,
-                             f'{len(runs)} runs: ' + ', '.join(r.label for r in runs),
-                             offline=not args.no_offline,
-                             progress=lambda m: print(m, file=sys.stderr, flush=True))
+    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir))
+    source = f'{len(runs)} runs: ' + ', '.join(r.label for r in runs)
+    if bad:
+        source += '.  Left out (not readable loop bags): ' + '; '.join(bad)
+    rows, verdicts = compare(runs, args.out, args.title, source, offline=not args.no_offline,
+                             progress=lambda m: print(m, file=sys.stderr, flush=True),
+                             cache=cache, sweeps=not args.no_sensitivity,
+                             perturbations=not args.no_sensitivity)
     print(open(pathlib.Path(args.out) / 'metrics.md').read())
-    print("The paper's claims:")
-    for v in verdicts:
-        print(f'  [{v.verdict}] {v.figure} {v.claim.text} ({v.source})\n      {v.evidence}')
-        if v.conditions:
-            print(f'      flips to: {v.conditions}')
-    print(f'report: {pathlib.Path(args.out) / "report.md"}')
+    print_verdicts(verdicts)
+    print(f'report: {pathlib.Path(args.out) / "report.md"} ({time.monotonic() - t0:.0f} s; '
+          f'offline parts: {cache.misses} computed, {cache.hits} from the cache)')
     return 0
 
 

@@ -10,11 +10,12 @@ import pathlib
 import sys
 import time
 
-from hover_afsmc.analysis.claims import evaluate
+from hover_afsmc.analysis.cache import Cache, default_dir
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
 from hover_afsmc.analysis.report import compare, OfflineRun
 from hover_afsmc.analysis.tables import markdown_table
 from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli.compare_runs import print_verdicts
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import load_scenario
 
@@ -27,7 +28,14 @@ def main(argv=None):
     p.add_argument('--controllers', default='afsmc,lqr,lqi',
                    help=f'comma-separated, from {", ".join(sorted(CONTROLLERS))}')
     p.add_argument('--no-offline', action='store_true',
-                   help='leave out the matrix, the linear analysis and the baselines')
+                   help='leave out the matrix, the rigs, the linear analysis and the '
+                        'baselines')
+    p.add_argument('--no-sensitivity', action='store_true',
+                   help='leave out the sensitivity sweeps and the perturbation checks')
+    p.add_argument('--cache-dir', default=str(default_dir()),
+                   help='where the offline parts are kept between reports (default '
+                        '%(default)s)')
+    p.add_argument('--no-cache', action='store_true', help='compute every offline part')
     args = p.parse_args(argv)
     names = tuple(args.controllers.split(','))
     unknown = [n for n in names if n not in CONTROLLERS]
@@ -38,18 +46,20 @@ def main(argv=None):
     log = lambda m: print(m, file=sys.stderr, flush=True)   # noqa: E731 - a one-liner
     rows, trajs = paper_runs(DEMO_SCENARIOS, names, progress=log)
     print(markdown_table(rows))
-    if 'afsmc' in names and 'lqr' in names:
-        print("\nThe paper's claims on these runs (AFSMC against the LQR of (44)):")
-        for v in evaluate(rows):
-            print(f'  [{v.verdict}] {v.figure} {v.claim.text}\n      {v.evidence}')
     runs = [OfflineRun(tr, sc, load_scenario(sc).fault_time) for (sc, _), tr in trajs.items()]
     csv_dir = out / 'runs'
     csv_dir.mkdir(parents=True, exist_ok=True)
     for (sc, c), tr in trajs.items():
         tr.to_csv(csv_dir / f'{sc}_{c}.csv')
-    compare(runs, out / 'report', "The paper's experiment on the offline simulator",
-            f'{len(runs)} offline runs: ' + ', '.join(r.label for r in runs),
-            offline=not args.no_offline, progress=log, label='offline runs')
+    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir))
+    _, verdicts = compare(runs, out / 'report', "The paper's experiment on the offline simulator",
+                          f'{len(runs)} offline runs: ' + ', '.join(r.label for r in runs),
+                          offline=not args.no_offline, progress=log, label='offline runs',
+                          cache=cache, sweeps=not args.no_sensitivity,
+                          perturbations=not args.no_sensitivity)
+    if 'afsmc' in names and 'lqr' in names:
+        print()
+        print_verdicts(verdicts)
     print(f'paper_offline: {time.monotonic() - t0:.0f} s; report in {out / "report"}'
           f'/report.md, one CSV per run in {csv_dir}')
     return 0

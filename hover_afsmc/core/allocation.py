@@ -1,9 +1,16 @@
 """Control allocation: the matrix L of (12) and its usable generalized inverse (19)."""
 
+from typing import Tuple
+
 import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.params import PlantParams
+
+#: How the generalized inverse of (19) is computed: ``right_inverse`` = L^T (L L^T)^-1 (the
+#: default), ``pinv`` = numpy.linalg.pinv (SVD).  The two agree to rounding (about 1e-16);
+#: the report runs the other one to find verdicts that rest on exact cancellations.
+INVERSES: Tuple[str, ...] = ('right_inverse', 'pinv')
 
 
 def allocation_matrix(params: PlantParams) -> npt.NDArray[np.float64]:
@@ -40,12 +47,31 @@ def right_inverse(L: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return L.T @ np.linalg.inv(L @ L.T)
 
 
-class Allocator:
-    """Maps virtual inputs nu = [U_phi, U_theta, U_psi] to rotor forces, (19)."""
+def generalized_inverse(L: npt.ArrayLike, method: str = 'right_inverse'
+                        ) -> npt.NDArray[np.float64]:
+    """Return the inverse of (19) computed by ``method`` (:data:`INVERSES`), shape (4, 3)."""
+    if method == 'right_inverse':
+        return right_inverse(L)
+    if method == 'pinv':
+        return np.linalg.pinv(np.asarray(L, dtype=float))
+    raise ValueError(f'unknown inverse {method!r}; choose from {", ".join(INVERSES)}')
 
-    def __init__(self, params: PlantParams) -> None:
+
+class Allocator:
+    """Maps virtual inputs nu = [U_phi, U_theta, U_psi] to rotor forces, (19).
+
+    Parameters
+    ----------
+    params : PlantParams
+    inverse : str
+        How L^- is computed (:data:`INVERSES`); the right inverse by default.
+
+    """
+
+    def __init__(self, params: PlantParams, inverse: str = 'right_inverse') -> None:
         self.L: npt.NDArray[np.float64] = allocation_matrix(params)
-        self.L_inv: npt.NDArray[np.float64] = right_inverse(self.L)
+        self.inverse = inverse
+        self.L_inv: npt.NDArray[np.float64] = generalized_inverse(self.L, inverse)
 
     def forces(self, nu: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Map to rotor forces u = L^- nu, (19); nu shape (..., 3) -> (..., 4), N."""

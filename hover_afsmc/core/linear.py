@@ -6,10 +6,18 @@ its rotor by lambda (loss of effectiveness) or by 0 (lock-in-place; the stuck fo
 constant input and moves no pole).  The controllers are linearized by their own
 :meth:`~hover_afsmc.core.controllers.base.Controller.small_signal`, one control period per
 step, and closed with the zero-order-hold discretization of the plant: the loop that runs.
+
+On the bench (:mod:`hover_afsmc.core.rig`) the loop has more parts, each linear at rest:
+the computation delay (z^-1), the motor lag (its exact discretization), and on the sensor
+side the rate filter acting on the encoder angles (the quantization is left out: it is
+not linear, and below one count it is noise).  :func:`rig_loop` composes them with the
+plant and the controller's small-signal model; :func:`loop_margins` breaks the loop at
+one axis of the virtual input (the others closed) and returns its phase and gain margins.
 """
 
+from dataclasses import dataclass
 import math
-from typing import Any, Optional, Sequence, Tuple, TYPE_CHECKING
+from typing import Any, Callable, List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -17,6 +25,7 @@ import numpy.typing as npt
 from hover_afsmc.core.allocation import Allocator
 from hover_afsmc.core.params import PlantParams
 from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.rig import rate_filter_coefficients, RigParams
 
 if TYPE_CHECKING:     # the controllers import this module
     from hover_afsmc.core.controllers.base import Controller
@@ -202,3 +211,295 @@ def lqi_weights_for_poles(poles: Sequence[complex], b: float, r: float
     if min(q) < 0.0 or not all(math.isfinite(v) for v in q):
         raise ValueError(f'no diagonal LQI places these poles (weights {q})')
     return q
+
+
+#: A discrete state-space system (A, B, C, D): x_(k+1) = A x_k + B u_k, y_k = C x_k + D u_k.
+StateSpace = Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64],
+                   npt.NDArray[np.float64]]
+
+
+def static_gain(d: npt.ArrayLike) -> StateSpace:
+    """Return a memoryless system ``y = D u`` as (A, B, C, D) with no state."""
+    d = np.atleast_2d(np.asarray(d, dtype=float))
+    return np.zeros((0, 0)), np.zeros((0, d.shape[1])), np.zeros((d.shape[0], 0)), d
+
+
+def series(first: StateSpace, second: StateSpace) -> StateSpace:
+    """Return ``second(first(u))``: the output of ``first`` drives ``second``."""
+    a1, b1, c1, d1 = first
+    a2, b2, c2, d2 = second
+    n1, n2 = a1.shape[0], a2.shape[0]
+    a = np.zeros((n1 + n2, n1 + n2))
+    a[:n1, :n1] = a1
+    a[n1:, :n1] = b2 @ c1
+    a[n1:, n1:] = a2
+    b = np.vstack([b1, b2 @ d1])
+    c = np.hstack([d2 @ c1, c2])
+    return a, b, c, d2 @ d1
+
+
+def block_diagonal(*systems: StateSpace) -> StateSpace:
+    """Return the systems side by side: inputs and outputs stacked in order."""
+    from scipy.linalg import block_diag
+    return (block_diag(*[s[0] for s in systems]), block_diag(*[s[1] for s in systems]),
+            block_diag(*[s[2] for s in systems]), block_diag(*[s[3] for s in systems]))
+
+
+def transfer_ss(num: npt.ArrayLike, den: npt.ArrayLike) -> StateSpace:
+    """Realize ``H(z) = sum num_i z^-i / sum den_i z^-i`` (den[0] = 1) as one SISO system."""
+    from scipy.signal import tf2ss
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    n = max(len(num), len(den))
+    num = np.concatenate([num, np.zeros(n - len(num))])
+    den = np.concatenate([den, np.zeros(n - len(den))])
+    if n == 1 or not np.any(den[1:]) and not np.any(num[1:]):
+        return static_gain([[num[0] / den[0]]])
+    a, b, c, d = tf2ss(num, den)        # the same polynomials read in z: H(z) = N(z)/D(z)
+    return (np.atleast_2d(a).astype(float), np.atleast_2d(b).astype(float),
+            np.atleast_2d(c).astype(float), np.atleast_2d(d).astype(float))
+
+
+def frequency_response(system: StateSpace, z: npt.ArrayLike) -> npt.NDArray[np.complex128]:
+    """Return ``C (z I - A)^-1 B + D`` at each z, shape (len(z), outputs, inputs)."""
+    a, b, c, d = system
+    z = np.atleast_1d(np.asarray(z, dtype=complex))
+    n = a.shape[0]
+    if n == 0:
+        return np.broadcast_to(d.astype(complex), (len(z),) + d.shape).copy()
+    eye = np.eye(n)
+    mats = z[:, None, None] * eye - a
+    sol = np.linalg.solve(mats, np.broadcast_to(b.astype(complex), (len(z),) + b.shape))
+    return np.asarray(c @ sol + d, dtype=complex)
+
+
+def feedback_matrix(system: StateSpace) -> npt.NDArray[np.float64]:
+    """Return the state matrix of ``system`` with its output fed back to its input, u = y."""
+    a, b, c, d = system
+    return a + b @ np.linalg.solve(np.eye(d.shape[0]) - d, c)
+
+
+@dataclass(frozen=True)
+class LoopParts:
+    """What lies between a controller and the plant at rest, beside the plant itself.
+
+    Attributes
+    ----------
+    motor_tau : float
+        First-order lag from command to thrust (s); 0 = none.
+    compute_delay : bool
+        The command computed from sample k applies over step k + 1.
+    rate_filter : tuple of two tuples, or None
+        ``(b, a)`` of the digital rate estimate from the encoder angles
+        (:func:`~hover_afsmc.core.rig.rate_filter_coefficients`); None = the exact rates.
+
+    """
+
+    motor_tau: float = 0.0
+    compute_delay: bool = False
+    rate_filter: Optional[Tuple[Tuple[float, ...], Tuple[float, ...]]] = None
+
+    @classmethod
+    def of_rig(cls, rig: RigParams, dt: float, rate_filter: bool = True) -> 'LoopParts':
+        """Return the parts of ``rig`` at ``dt``: lag, filter (hardware), delay (both rigs).
+
+        ``rate_filter=False`` leaves the filter out (exact rates) to see the lag alone.
+        """
+        filt = None
+        if rig.hardware and rate_filter:
+            b, a = rate_filter_coefficients(rig, dt)
+            filt = (tuple(map(float, b)), tuple(map(float, a)))
+        return cls(rig.motor_tau if rig.hardware else 0.0, rig.compute_delay, filt)
+
+
+def _lag_ss(tau: float, dt: float, n: int) -> StateSpace:
+    """Return the motor lag on n channels: y_k = a y_(k-1) + (1 - a) v_k, a = exp(-dt/tau)."""
+    if tau <= 0.0:
+        return static_gain(np.eye(n))
+    a = math.exp(-dt / tau)
+    return a * np.eye(n), (1.0 - a) * np.eye(n), a * np.eye(n), (1.0 - a) * np.eye(n)
+
+
+def _delay_ss(n: int) -> StateSpace:
+    """One sample of delay on n channels: y_k = v_(k-1)."""
+    return np.zeros((n, n)), np.eye(n), np.eye(n), np.zeros((n, n))
+
+
+def _sensor_ss(parts: LoopParts) -> StateSpace:
+    """From the state x (6) to what the controller's errors are made of, [angles, rates]."""
+    angles = np.zeros((3, 6))
+    angles[np.arange(3), [0, 2, 4]] = 1.0
+    if parts.rate_filter is None:
+        rates = np.zeros((3, 6))
+        rates[np.arange(3), [1, 3, 5]] = 1.0
+        return static_gain(np.vstack([angles, rates]))
+    b, a = parts.rate_filter
+    filt = transfer_ss(b, a)
+    three = block_diagonal(filt, filt, filt)            # the rate of each angle
+    both = block_diagonal(static_gain(np.eye(3)), three)
+    return series(static_gain(np.vstack([angles, angles])), both)
+
+
+def rig_loop(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
+             eff: Optional[npt.ArrayLike] = None, plant_params: Optional[PlantParams] = None
+             ) -> StateSpace:
+    """Return the sampled loop at rest opened at the virtual input nu of (12).
+
+    The chain, one control period per step: nu (3) -> u = L^- nu (19) -> computation delay
+    -> motor lag (per rotor) -> effectiveness -> the plant's ZOH double integrators ->
+    sensors (angles; the rates exact or filtered from the angles) -> err = -[angles, rates]
+    -> the controller's :meth:`small_signal` -> nu.  The output stage's u / K_f and the
+    thrust K_f V cancel at rest, and the voltage clip is inactive.
+
+    Returns
+    -------
+    (A, B, C, D) : StateSpace
+        From the nu entering the plant side (3) to the nu the controller returns (3):
+        the loop closes with u = y (:func:`feedback_matrix`).
+
+    """
+    pp = controller.plant_params if plant_params is None else plant_params
+    a, b = plant_model(pp, eff)
+    ad, bd = zoh(a, b, controller.dt)
+    chain = static_gain(controller.allocator.L_inv)
+    if parts.compute_delay:
+        chain = series(chain, _delay_ss(4))
+    chain = series(chain, _lag_ss(parts.motor_tau, controller.dt, 4))
+    chain = series(chain, (ad, bd, np.eye(6), np.zeros((6, 4))))
+    chain = series(chain, _sensor_ss(parts))
+    ac, bc, cc, dc = controller.small_signal()
+    return series(chain, (ac, -bc, cc, -dc))              # err = -[angles, rates]
+
+
+def rig_loop_poles(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
+                   eff: Optional[npt.ArrayLike] = None,
+                   plant_params: Optional[PlantParams] = None
+                   ) -> Tuple[npt.NDArray[np.complex128], float]:
+    """Return (z poles, max |z|) of :func:`rig_loop` closed (|z| >= 1: unstable)."""
+    z = np.linalg.eigvals(feedback_matrix(rig_loop(controller, parts, eff, plant_params)))
+    return z.astype(complex), float(np.abs(z).max())
+
+
+def axis_loop_response(loop: StateSpace, axis: int, z: npt.ArrayLike
+                       ) -> npt.NDArray[np.complex128]:
+    """Return L(z) of one axis, the loop broken at its virtual input, the others closed.
+
+    With M(z) = -T(z), T the return from :func:`rig_loop` (negative feedback: the loop is
+    stable when 1 + L has no zeros outside the unit circle), the axis sees
+    ``L = M_ii - M_io (I + M_oo)^-1 M_oi``: M_ii itself when the axes are decoupled.
+    """
+    m = -frequency_response(loop, z)
+    o = [j for j in range(m.shape[1]) if j != axis]
+    if not o:
+        return m[:, axis, axis]
+    m_oo = m[:, o][:, :, o]
+    m_oi = m[:, o, axis][:, :, None]
+    m_io = m[:, axis, o][:, None, :]
+    inner = np.linalg.solve(np.eye(len(o)) + m_oo, m_oi)
+    return m[:, axis, axis] - (m_io @ inner)[:, 0, 0]
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of a loop transfer L (negative feedback).
+
+    Attributes
+    ----------
+    phase_margin : float
+        deg, the smallest 180 + arg L over the gain crossovers (|L| = 1), arg wrapped to
+        (-180, 180]; NaN without a crossover.
+    crossover : float
+        rad/s, the gain crossover of that phase margin.
+    gain_margin : float
+        dB, the factor by which the loop gain may grow: the smallest -20 log10 |L| over
+        the phase crossovers (arg L = -180 deg) with |L| < 1; inf without one.
+    phase_crossover : float
+        rad/s, the phase crossover of that gain margin (NaN without one).
+    crossovers : tuple of float
+        Every gain crossover found (rad/s).
+
+    """
+
+    phase_margin: float
+    crossover: float
+    gain_margin: float
+    phase_crossover: float
+    crossovers: Tuple[float, ...] = ()
+
+
+def _wrap(deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Wrap angles to (-180, 180] (deg)."""
+    d = np.asarray(deg, dtype=float)
+    return 180.0 - np.mod(180.0 - d, 360.0)
+
+
+def margins(response: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.complex128]],
+            w_low: float, w_high: float, points: int = 1200) -> Margins:
+    """Find the gain and phase crossovers of L(jw) on [w_low, w_high] and their margins.
+
+    Parameters
+    ----------
+    response : callable
+        ``response(w)`` -> L at the angular frequencies w (rad/s), complex, shape (n,).
+    w_low, w_high : float
+        rad/s, the band searched (a sampled loop: up to the Nyquist frequency pi / dt).
+    points : int
+        Points of the logarithmic grid; each crossing is refined by bisection.
+
+    """
+    w = np.logspace(math.log10(w_low), math.log10(w_high), points)
+    lw = response(w)
+    mag = np.log(np.abs(lw))
+
+    def refine(f: Callable[[float], float], lo: float, hi: float) -> float:
+        flo = f(lo)
+        for _ in range(45):
+            mid = math.sqrt(lo * hi)
+            fm = f(mid)
+            if (fm > 0) == (flo > 0):
+                lo, flo = mid, fm
+            else:
+                hi = mid
+        return math.sqrt(lo * hi)
+
+    def at(x: float) -> complex:
+        return complex(response(np.array([x]))[0])
+
+    gains: List[float] = []
+    for i in np.nonzero(np.sign(mag[:-1]) != np.sign(mag[1:]))[0]:
+        gains.append(refine(lambda x: math.log(abs(at(x))), w[i], w[i + 1]))
+    pm, wc = math.nan, math.nan
+    for x in gains:
+        v = float(_wrap(180.0 + math.degrees(np.angle(at(x)))))
+        if math.isnan(pm) or v < pm:
+            pm, wc = v, x
+    phases: List[float] = []
+    im = lw.imag
+    for i in np.nonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (lw.real[:-1] < 0))[0]:
+        phases.append(refine(lambda y: at(y).imag, w[i], w[i + 1]))
+    end = lw[-1]
+    if end.real < 0 and abs(end.imag) <= 1e-9 * abs(end):     # real at Nyquist: z = -1
+        phases.append(float(w[-1]))
+    gm, wp = math.inf, math.nan
+    for x in phases:
+        lx = at(x)
+        if lx.real < 0 and 0.0 < abs(lx) < 1.0 and -20.0 * math.log10(abs(lx)) < gm:
+            gm, wp = -20.0 * math.log10(abs(lx)), x
+    return Margins(pm, wc, gm, wp, tuple(gains))
+
+
+def axis_margins(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
+                 eff: Optional[npt.ArrayLike] = None,
+                 plant_params: Optional[PlantParams] = None) -> List[Margins]:
+    """Return the :class:`Margins` of roll, pitch and yaw, each broken at its virtual input.
+
+    The band searched is 1e-2 rad/s to the Nyquist frequency pi / dt.
+    """
+    loop = rig_loop(controller, parts, eff, plant_params)
+    dt = controller.dt
+    out = []
+    for axis in range(3):
+        def resp(w: npt.NDArray[np.float64], axis: int = axis) -> npt.NDArray[np.complex128]:
+            return axis_loop_response(loop, axis, np.exp(1j * w * dt))
+        out.append(margins(resp, 1e-2, math.pi / dt))
+    return out

@@ -140,7 +140,8 @@ def recovery_from_last(t: _Times, last: int, t_fault: float, edges: Sequence[flo
 
 
 def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
-                t_fault: Optional[float] = None, edges: Sequence[float] = ()) -> Dict[str, Any]:
+                t_fault: Optional[float] = None, edges: Sequence[float] = (),
+                settle: float = SETTLE_TIME, band: float = BAND) -> Dict[str, Any]:
     """Every metric of one run, as a flat dict (angles in rad, forces in N).
 
     Parameters
@@ -152,6 +153,10 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
         Fault onset (s); windows "pre" and "post" split there (whole run if None).
     edges : sequence of float
         Reference step times, for the settled error and the recovery.
+    settle : float
+        The settling allowance (s) left out after each step (:data:`SETTLE_TIME`).
+    band : float
+        The band (rad) of the recovery (:data:`BAND`).
 
     Returns
     -------
@@ -177,7 +182,7 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
     if t_fault is not None:
         windows['pre'] = window_mask(t, None, t_fault)
         windows['post'] = window_mask(t, t_fault, None)
-    settled = settled_mask(t, edges)
+    settled = settled_mask(t, edges, settle)
     for wname, mask in windows.items():
         for kind, m in (('', mask), ('settled_', mask & settled)):
             stats = error_stats(t, err, m, dt)
@@ -206,7 +211,7 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
         later = [te for te in edges if te > t_fault + 1e-12]
         parts = {'': post,
                  'fault_': post & window_mask(tc, None, later[0] if later else None),
-                 'step_': post & step_windows(tc, edges, t_fault)}
+                 'step_': post & step_windows(tc, edges, t_fault, settle)}
         for kind, mask in parts.items():
             stats = error_stats(tc, dev, mask, dt)
             for stat, values in stats.items():
@@ -214,5 +219,5 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
                     continue
                 for axis, v in zip(AXES, values):
                     out[f'dev_{kind}{stat}_{axis}'] = float(v)
-        out['recovery_time'] = recovery_time(tc, dev, t_fault, edges)
+        out['recovery_time'] = recovery_time(tc, dev, t_fault, edges, band, settle)
     return out

@@ -225,7 +225,9 @@ class ControllerStack:
         return out
 
 
-def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
+def simulate_many(runs: Sequence[Tuple[Any, ...]],
+                  x0: Optional[Sequence[Optional[npt.ArrayLike]]] = None,
+                  inverse: Optional[Sequence[str]] = None) -> List[Trajectory]:
     """Simulate many runs at once on the batched path; they must share the timing.
 
     Parameters
@@ -235,6 +237,11 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
         instead of the scenario's.  Runs with the same controller, design and model of the
         plant (:meth:`Scenario.model`) share one controller object over their rows; plant,
         references and faults are per run.
+    x0 : sequence of array_like (6,) or None, optional
+        Each run's initial state (rad, rad/s); None, or an entry None, is rest.
+    inverse : sequence of str, optional
+        How each run's controller computes the inverse of (19) (one of
+        ``allocation.INVERSES``); the right inverse by default.
 
     Returns
     -------
@@ -257,12 +264,14 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
             raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing '
                              'or rig; run them in separate batches')
     dt, n = first.sim.dt, first.sim.steps
-    groups: Dict[Tuple[str, Any, Any, Any], List[int]] = {}
+    inv = list(inverse) if inverse is not None else ['right_inverse'] * len(runs)
+    groups: Dict[Tuple[str, Any, Any, Any, str], List[int]] = {}
     for i, (sc, name, design) in enumerate(runs):
-        groups.setdefault((name, design, sc.model(name), sc.rig_model(name)), []).append(i)
+        groups.setdefault((name, design, sc.model(name), sc.rig_model(name), inv[i]),
+                          []).append(i)
     order = [i for idx in groups.values() for i in idx]
-    stack = ControllerStack([(make_loop_controller(name, model, rig, dt, design), len(idx))
-                             for (name, design, model, rig), idx in groups.items()])
+    stack = ControllerStack([(make_loop_controller(name, model, rig, dt, design, how), len(idx))
+                             for (name, design, model, rig, how), idx in groups.items()])
     b = len(order)
     tables: Dict[Any, _Floats] = {}
     ref = np.empty((n, b, 3))
@@ -286,7 +295,11 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]]) -> List[Trajectory]:
         if ys is not None:
             ys[k] = y
 
-    _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, record,
+    start = np.zeros((b, 6))
+    for row, i in enumerate(order):
+        if x0 is not None and x0[i] is not None:
+            start[row] = np.asarray(x0[i], dtype=float)
+    _, _, div = run_loop(plant, stack, faults, ref, start, dt, record,
                          single=False, rig=first.rig,
                          seeds=[runs[i][0].rig.noise_seed for i in order])
     out: List[Optional[Trajectory]] = [None] * len(runs)

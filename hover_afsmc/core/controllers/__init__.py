@@ -22,14 +22,21 @@ PAPER_PAIR: Tuple[str, str] = ('afsmc', 'lqr')
 
 
 def make_controller(name: str, plant_params: PlantParams, dt: float,
-                    params: Any = None) -> Controller[Any]:
-    """Build the controller called ``name`` (a key of :data:`CONTROLLERS`)."""
+                    params: Any = None, inverse: str = 'right_inverse') -> Controller[Any]:
+    """Build the controller called ``name`` (a key of :data:`CONTROLLERS`).
+
+    ``inverse``: how its allocation (19) computes L^- (one of ``allocation.INVERSES``); the
+    right inverse by default.
+    """
     try:
         cls = CONTROLLERS[name]
     except KeyError:
         raise ValueError(f'unknown controller {name!r}; choose from '
                          f'{", ".join(sorted(CONTROLLERS))}') from None
-    return cls(plant_params, dt, params)
+    ctrl = cls(plant_params, dt, params)
+    if inverse != ctrl.allocator.inverse:
+        ctrl.use_inverse(inverse)
+    return ctrl
 
 
 class VoltOutput:
@@ -65,13 +72,15 @@ LoopController = Union[Controller[Any], VoltOutput]
 
 
 def make_loop_controller(name: str, model: PlantParams, rig: RigParams, dt: float,
-                         params: Any = None) -> LoopController:
+                         params: Any = None, inverse: str = 'right_inverse'
+                         ) -> LoopController:
     """Build controller ``name`` as the loop runs it, on its models of the plant and rig.
 
     On the hardware rig its model of the plant knows the voltage limit as a force limit
     (:func:`~hover_afsmc.core.rig.model_with_limit`) and its output is motor volts.
+    ``inverse``: as :func:`make_controller`.
     """
-    ctrl = make_controller(name, model_with_limit(model, rig), dt, params)
+    ctrl = make_controller(name, model_with_limit(model, rig), dt, params, inverse)
     return VoltOutput(ctrl, rig) if rig.hardware else ctrl
 
 

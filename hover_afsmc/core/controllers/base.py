@@ -61,6 +61,13 @@ class Controller(abc.ABC, Generic[ParamsT]):
         self.batch_shape: Tuple[int, ...] = ()
         self.reset()
 
+    def use_inverse(self, method: str) -> None:
+        """Allocate with the inverse of (19) computed by ``method`` (allocation.INVERSES).
+
+        The design (an LQR's or LQI's gain) is kept; only u = L^- nu of each period changes.
+        """
+        self.allocator = Allocator(self.plant_params, method)
+
     @classmethod
     @abc.abstractmethod
     def default_params(cls) -> ParamsT:

@@ -1,0 +1,62 @@
+"""What made a report: the code's revision, the packages, NumPy's BLAS, the machine."""
+
+import importlib.metadata
+import os
+import platform
+import subprocess
+import sys
+from typing import Any, Dict, List
+
+#: The distributions whose versions a report records (those installed).
+DISTRIBUTIONS = ('hover_afsmc', 'numpy', 'scipy', 'matplotlib', 'mcap', 'rosbags', 'rclpy')
+
+
+def _git(*args: str) -> str:
+    try:
+        out = subprocess.run(['git', *args], capture_output=True, text=True, timeout=5,
+                             cwd=os.path.dirname(os.path.abspath(__file__)))
+        return out.stdout.strip() if out.returncode == 0 else ''
+    except (OSError, subprocess.SubprocessError):
+        return ''
+
+
+def blas() -> str:
+    """Return NumPy's BLAS and LAPACK as its build configuration names them."""
+    import numpy as np
+    try:
+        show: Any = getattr(np, 'show_config')
+        deps = show(mode='dicts')['Build Dependencies']
+        parts = []
+        for kind in ('blas', 'lapack'):
+            d = deps.get(kind, {})
+            parts.append(f'{kind} {d.get("name", "?")} {d.get("version", "")}'.strip())
+        cfg = deps.get('blas', {}).get('openblas configuration', '')
+        return '; '.join(parts) + (f' ({cfg})' if cfg else '')
+    except Exception:   # noqa: B902 - NumPy before 2 has no mode='dicts'
+        return 'unknown'
+
+
+def provenance() -> Dict[str, str]:
+    """Return what a report was made with: commit, versions, BLAS, platform."""
+    from hover_afsmc.recording.bag import source_revision
+    rev = source_revision()
+    dirty = _git('status', '--porcelain', '--untracked-files=no') if rev else ''
+    info = {'commit': (rev or 'unknown (not a git checkout)')
+            + (' with uncommitted changes' if dirty else '')}
+    for dist in DISTRIBUTIONS:
+        try:
+            info[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            info[dist] = 'not installed'
+    info['numpy BLAS'] = blas()
+    info['python'] = f'{platform.python_implementation()} {sys.version.split()[0]}'
+    info['platform'] = platform.platform()
+    info['CPUs'] = str(os.cpu_count())
+    return info
+
+
+def markdown(info: Dict[str, str]) -> str:
+    """Format :func:`provenance` as a two-column Markdown table."""
+    lines: List[str] = ['| what | value |', '|---|---|']
+    lines += [f'| {k} | {v} |' for k, v in info.items()]
+    return '\n'.join(lines)

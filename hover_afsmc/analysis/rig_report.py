@@ -1,0 +1,314 @@
+"""The report's sections on the two rigs: Markdown tables of :class:`~.rigs.RigResults`.
+
+Angles in degrees.  A verdict on the hardware rig is judged with one encoder count of
+resolution (:func:`~hover_afsmc.analysis.claims.judge`): ``–?`` marks a verdict that is
+not decidable on the bench.
+"""
+
+import math
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+from hover_afsmc.analysis import linear_table as lt
+from hover_afsmc.analysis import matrix as mx
+from hover_afsmc.analysis import rigs
+from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, NOT_DECIDABLE
+from hover_afsmc.analysis.claims import NOT_SUPPORTED, NOT_TESTABLE, SUPPORTED, Verdict, worst
+from hover_afsmc.core.metrics import BAND, SETTLE_TIME
+
+SYMBOL = {SUPPORTED: '✓', NOT_SUPPORTED: '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
+
+#: The columns of the claims table: (title, case, plant, baseline on that rig).
+COLUMNS: Tuple[Tuple[str, rigs.RigCase, str, mx.Design], ...] = (
+    ('ideal (R1: LQR (44) in N)', rigs.IDEAL, 'paper', mx.LQR),
+    ('hardware, `paper` plant', rigs.HARDWARE, 'paper', rigs.BENCH_LQR),
+    ('hardware, `quanser` plant', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+)
+
+
+def _deg(v: Optional[float]) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return '-'
+    return f'{math.degrees(v):.3f}'
+
+
+def _nums(v: Verdict, res: rigs.RigResults, case: rigs.RigCase, plant: str,
+          subject: mx.Design, baseline: mx.Design) -> str:
+    """Return ``subject/baseline`` settled RMS (deg), ``div.`` for a diverged run."""
+    var = rigs.claim_variant(v.claim.scenario)
+    out = []
+    for side, d in (('subject', subject), ('baseline', baseline)):
+        row = res.row(case, plant, d, var)
+        if row is not None and row['exit_reason'] != 'completed':
+            out.append('div.')
+        else:
+            out.append(_deg(v.numbers.get(side)))
+    return '/'.join(out)
+
+
+def verdict_cell(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
+                 subject: mx.Design, baseline: mx.Design, band: float = BAND) -> str:
+    """Return ``**verdict** a/b`` for one claim under one case and plant."""
+    v = res.verdict(claim, case, plant, subject, baseline, band)
+    note = ''
+    if v.numbers and not any(math.isnan(x) for x in (v.numbers.get('subject', math.nan),
+                                                     v.numbers.get('baseline', math.nan))):
+        if abs(v.numbers['subject'] - v.numbers['baseline']) < ENCODER_COUNT:
+            note = ' (within one count)'
+    return f'**{v.verdict}** {_nums(v, res, case, plant, subject, baseline)}{note}'
+
+
+def _changes(verdicts: Sequence[Verdict]) -> str:
+    first = verdicts[0].verdict
+    flips = [f'{title.split(" (")[0]}: {v.verdict}'
+             for (title, _, _, _), v in zip(COLUMNS[1:], verdicts[1:]) if v.verdict != first]
+    return 'holds on both rigs' if not flips else 'flips (' + '; '.join(flips) + ')'
+
+
+def summary(res: rigs.RigResults) -> List[Tuple[Claim, List[Verdict]]]:
+    """Return each claim with its verdict under each of :data:`COLUMNS` (for the CLI)."""
+    return [(c, [res.verdict(c, case, plant, mx.AFSMC, base)
+                 for _, case, plant, base in COLUMNS]) for c in CLAIMS]
+
+
+def claims_markdown(res: rigs.RigResults) -> str:
+    """Format the paper's claims under both rigs: against the paper's LQR, and the LQI."""
+    head = ['claim', 'baseline'] + [t for t, _, _, _ in COLUMNS] + ['what changes']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for claim in CLAIMS:
+        for base_name in ('LQR', 'LQI'):
+            cells, verdicts = [], []
+            for _, case, plant, base in COLUMNS:
+                b = base if base_name == 'LQR' else mx.LQI
+                verdicts.append(res.verdict(claim, case, plant, mx.AFSMC, b))
+                cells.append(verdict_cell(res, claim, case, plant, mx.AFSMC, b))
+            what = _changes(verdicts)
+            label = ('LQR (44) in N; on the bench in volts' if base_name == 'LQR'
+                     else 'LQI (matched bandwidth)')
+            lines.append(f'| {claim.figure}: {claim.text} | {label} | ' + ' | '.join(cells)
+                         + f' | {what} |')
+    return '\n'.join(lines)
+
+
+#: The key rows of the matrix on both rigs: (label, plant, subject, baseline).
+KEY_ROWS: Tuple[Tuple[str, str, mx.Design, mx.Design], ...] = (
+    ('R1: LQR (44) in N, `paper`', 'paper', mx.AFSMC, rigs.LQR_FORCE),
+    ('R2: LQR (44) in volts, `paper`', 'paper', mx.AFSMC, mx.LQR_VOLTS),
+    ('R3: LQR (44) in N, `quanser`', 'quanser', mx.AFSMC, rigs.LQR_FORCE),
+    ('R4: LQR (44) in volts, `quanser`', 'quanser', mx.AFSMC, mx.LQR_VOLTS),
+    ('R1 against the LQR re-designed', 'paper', mx.AFSMC, mx.LQR_PLANT),
+    ('R1 against the LQI', 'paper', mx.AFSMC, mx.LQI),
+)
+
+
+def matrix_markdown(res: rigs.RigResults) -> str:
+    """Format the matrix's key rows, each claim's cell on the ideal and hardware rig."""
+    head = ['reading'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} {rig}'
+                          for c in CLAIMS for rig in ('ideal', 'hardware')]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for label, plant, subj, base in KEY_ROWS:
+        cells = []
+        for c in CLAIMS:
+            for case in (rigs.IDEAL, rigs.HARDWARE):
+                # The ideal matrix names the LQR of (44) in N without an override.
+                b = mx.LQR if (not case.hardware and base == rigs.LQR_FORCE) else base
+                v = res.verdict(c, case, plant, subj, b)
+                cells.append(f'{SYMBOL.get(v.verdict, "?")} '
+                             f'{_nums(v, res, case, plant, subj, b)}')
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def _summary(row: Optional[Dict[str, Any]], faulty: bool) -> str:
+    if row is None:
+        return '-'
+    if row['exit_reason'] != 'completed':
+        return 'diverged'
+    s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
+    p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
+    return f'{_deg(s)} / {_deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
+
+
+def designs_markdown(res: rigs.RigResults) -> str:
+    """Format AFSMC, LQR and LQI side by side on both rigs (settled / peak / force)."""
+    cols: List[Tuple[str, rigs.RigCase, str, mx.Design]] = []
+    for title, case, plant, lqr in COLUMNS:
+        rig = title.split(' (')[0]
+        for d in (mx.AFSMC, lqr, mx.LQI):
+            cols.append((f'{d.label}, {rig}', case, plant, d))
+    lines = ['| run | ' + ' | '.join(c[0] for c in cols) + ' |', '|---|' + '---|' * len(cols)]
+    for name in rigs.CLAIM_SCENARIOS:
+        var = rigs.claim_variant(name)
+        cells = [_summary(res.row(case, plant, d, var), var.value is not None)
+                 for _, case, plant, d in cols]
+        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def ablation_markdown(res: rigs.RigResults) -> str:
+    """Format what each setting of the hardware file does: settled RMS with and without."""
+    head = ['setting', 'without'] + [rigs.claim_variant(n).label for n in rigs.CLAIM_SCENARIOS]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    bench = {'afsmc': mx.AFSMC, 'lqi': mx.LQI, 'lqr': mx.LQR_VOLTS}
+    for ab in rigs.ablations():
+        cells = []
+        for name in rigs.CLAIM_SCENARIOS:
+            var = rigs.claim_variant(name)
+            parts = []
+            for plant in rigs.PLANTS:
+                with_it = res.row(rigs.HARDWARE, plant, bench[ab.controller], var)
+                without = res.row(rigs.HARDWARE, plant, ab.design, var)
+                parts.append(f'{_settled(with_it, var)} → {_settled(without, var)}')
+            cells.append(' / '.join(parts))
+        lines.append(f'| {ab.controller}: {ab.name} = {rigs._fmt(ab.setting)} | '
+                     f'{rigs._fmt(ab.without)} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def _settled(row: Optional[Dict[str, Any]], var: mx.Variant) -> str:
+    if row is None:
+        return '-'
+    if row['exit_reason'] != 'completed':
+        return 'div.'
+    v, _ = worst(row, 'settled_rms_post' if var.value is not None else 'settled_rms_all')
+    return _deg(v)
+
+
+def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
+    """Format the verdicts against the motor lag and the filter cutoff, with the margins."""
+    cases = ([(rigs.TAU_CASES[0], 0.0, 20.0)]
+             + [(rigs.HARDWARE, 0.0048, 20.0)]
+             + [(c, t, 20.0) for c, t in zip(rigs.TAU_CASES[1:], rigs.TAUS[1:])]
+             + [(c, 0.0048, f) for c, f in zip(rigs.CUTOFF_CASES, rigs.CUTOFFS)])
+    head = (['case'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} vs LQR volts'
+                        for c in CLAIMS] + ['Fig. 7 vs LQI', 'AFSMC PM roll / yaw',
+                                            'LQI PM roll / yaw', 'LQR volts PM roll / yaw'])
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    fig7 = next(c for c in CLAIMS if c.key == 'fig7')
+    for case, tau, cutoff in cases:
+        key = (case.key if case is not rigs.HARDWARE
+               else 'hardware (τ = 4.8 ms, rate filter 20 Hz)')
+        if case.hardware and case is not rigs.HARDWARE and case.key not in res.sweeps:
+            continue
+        cells = [_short(res, c, case, plant, rigs.BENCH_LQR) for c in CLAIMS]
+        cells.append(_short(res, fig7, case, plant, mx.LQI))
+        pm = lt.cutoff_margins(cutoff, tau)
+        cells += [pm['AFSMC, bench settings'], pm['LQI, bench settings'], pm['LQR (44), volts']]
+        lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def _short(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
+           baseline: mx.Design) -> str:
+    """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS."""
+    v = res.verdict(claim, case, plant, mx.AFSMC, baseline)
+    return f'{SYMBOL.get(v.verdict, "?")} {_nums(v, res, case, plant, mx.AFSMC, baseline)}'
+
+
+def window_markdown(res: rigs.RigResults) -> str:
+    """Format the claims' verdicts for other settle windows and bands, on both rigs."""
+    cols = [('ideal', rigs.IDEAL, 'paper', mx.LQR),
+            ('hardware', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
+    head = ['settle window', 'band'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
+                                        f'{rig}' for c in CLAIMS for rig, _, _, _ in cols]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for settle, band in rigs.WINDOWS:
+        cells = []
+        for c in CLAIMS:
+            var = rigs.claim_variant(c.scenario)
+            for rig, case, plant, base in cols:
+                src = res.ideal if not case.hardware else res.hardware
+                lab = plant if not case.hardware else case.label(plant)
+                a = src.window_rows.get((lab, mx.AFSMC.label, var.label, settle, band))
+                b = src.window_rows.get((lab, base.label, var.label, settle, band))
+                v = judge(c, a, b, (mx.AFSMC.label, base.label), band, case.resolution)
+                default = settle == SETTLE_TIME and band == BAND
+                text = f'{SYMBOL.get(v.verdict)} {_deg(v.numbers.get("subject"))}/' \
+                       f'{_deg(v.numbers.get("baseline"))}'
+                ref = res.verdict(c, case, plant, mx.AFSMC, base).verdict
+                cells.append(f'**{text}**' if v.verdict != ref and not default else text)
+        lines.append(f'| {settle:g} s | {math.degrees(band):g}° | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def perturbation_markdown(res: rigs.RigResults) -> str:
+    """Format the ideal rig's verdicts under each perturbation; a flip in bold."""
+    pert = res.perturbed
+    if pert is None:
+        return ''
+    head = ['check', 'as computed'] + [rigs.PERTURBATIONS[k] for k in rigs.PERTURBATIONS]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+
+    def row_of(label: str, d: mx.Design, var: mx.Variant) -> Optional[Dict[str, Any]]:
+        if label == '':
+            return res.ideal.row('paper', d, var)
+        return pert.row(label, d, var)
+
+    for base in (mx.LQR, mx.LQI):
+        for c in CLAIMS:
+            var = rigs.claim_variant(c.scenario)
+            outs = []
+            for label in ('',) + tuple(rigs.PERTURBATIONS):
+                v = judge(c, row_of(label, mx.AFSMC, var), row_of(label, base, var),
+                          (mx.AFSMC.label, base.label))
+                outs.append((v.verdict, f'{SYMBOL.get(v.verdict)} {_deg(v.numbers.get("subject"))}'
+                             f'/{_deg(v.numbers.get("baseline"))}'))
+            lines.append(_flag_row(f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
+                                   f'against the {base.label}', outs))
+    lim = mx.Variant('lip_u2_limited')
+    for d_aw, d_no in ((mx.AFSMC, mx.AFSMC_NO_AW), (mx.LQI, mx.LQI_NO_AW)):
+        for kind, key in (('settled RMS', 'settled_rms_post'), ('peak deviation', 'dev_peak')):
+            outs = []
+            for label in ('',) + tuple(rigs.PERTURBATIONS):
+                src = 'limited' if label == '' else label
+                a = (res.ideal if label == '' else pert).row(src, d_aw, lim)
+                b = (res.ideal if label == '' else pert).row(src, d_no, lim)
+                outs.append(_benefit(a, b, key))
+            lines.append(_flag_row(f"lip_u2_limited: anti-windup lowers the {d_aw.label}'s "
+                                   f'{kind}', outs))
+    for name in ('normal', 'yaw_step'):
+        outs = []
+        for label in ('',) + tuple(rigs.PERTURBATIONS):
+            if label == '':
+                row = res.ideal.row('paper', mx.AFSMC_LITERAL_AFTER,
+                                    rigs.claim_variant(name))
+            else:
+                row = pert.row(label, mx.AFSMC_LITERAL_AFTER, rigs.claim_variant(name))
+            if row is None:
+                outs.append(('-', '-'))
+            elif row['exit_reason'] != 'completed':
+                outs.append(('diverged', f'diverges at {row["duration"]:.2f} s'))
+            else:
+                s, _ = worst(row, 'settled_rms_all')
+                outs.append(('finite', f'finite, {_deg(s)}'))
+        lines.append(_flag_row(f'R7 (s = e + k ė, update after the output), {name}', outs))
+    return '\n'.join(lines)
+
+
+def _benefit(a: Optional[Dict[str, Any]], b: Optional[Dict[str, Any]], key: str
+             ) -> Tuple[str, str]:
+    if a is None or b is None:
+        return ('-', '-')
+    if b['exit_reason'] != 'completed':
+        va, _ = worst(a, key)
+        return ('yes', f'yes ({_deg(va)} against diverged)')
+    if a['exit_reason'] != 'completed':
+        return ('no', 'no (diverges)')
+    va, _ = worst(a, key)
+    vb, _ = worst(b, key)
+    return ('yes' if va < vb else 'no', f'{"yes" if va < vb else "no"} ({_deg(va)} against '
+                                        f'{_deg(vb)})')
+
+
+def _flag_row(label: str, outs: List[Tuple[str, str]]) -> str:
+    ref = outs[0][0]
+    cells = [outs[0][1]] + [f'**{t}** (flips)' if k != ref else t for k, t in outs[1:]]
+    return f'| {label} | ' + ' | '.join(cells) + ' |'
+
+
+def settings_markdown() -> str:
+    """Format the settings file's values, one line each."""
+    lines = ['| node | parameter | value |', '|---|---|---|']
+    for node, values in rigs.settings().items():
+        for k, v in values.items():
+            lines.append(f'| {node} | `{k}` | {rigs._fmt(rigs._value(v))} |')
+    return '\n'.join(lines)
