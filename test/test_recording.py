@@ -137,7 +137,8 @@ def test_replay_republishes_every_message_in_order(bags):
 
 
 def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path):
-    r = _cli('compare_runs', *bags.values(), '--out', tmp_path)
+    r = _cli('compare_runs', *bags.values(), '--out', tmp_path, '--cache-dir',
+             tmp_path / 'cache', '--preview', 10.6, '--no-sensitivity')
     assert r.returncode == 0, r.stderr
     for name in ('metrics.md', 'metrics.csv', 'report.md', 'attitude_loe_u2.png',
                  'forces_loe_u2_afsmc.png', 'forces_loe_u2_lqr.png'):
@@ -145,6 +146,45 @@ def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path
     assert (tmp_path / 'attitude_loe_u2.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     report = (tmp_path / 'report.md').read_text()
     assert 'Fig. 6' in report and '![' in report and 'loe_u2' in r.stdout
+    assert 'On the bench: the claims under both rigs' in report
+    assert 'hardware, paper plant: [' in r.stdout and '## 10. What made this report' in report
+
+
+def test_compare_runs_reports_the_good_bags_and_names_the_bad_ones(bags, tmp_path):
+    """A folder of bags with one bad bag: the report covers the others, one line names it."""
+    folder = tmp_path / 'bags'
+    folder.mkdir()
+    for c, bag in bags.items():
+        (folder / bag.name).symlink_to(bag, target_is_directory=True)
+    bad = folder / 'loe_u2_broken'
+    bad.mkdir()
+    (bad / 'loe_u2_broken_0.mcap').write_text('not a bag\n')
+    r = _cli('compare_runs', folder, '--out', tmp_path / 'o', '--no-offline')
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 2 and str(bad) in lines[0] and 'left out 1 file' in lines[1], lines
+    report = (tmp_path / 'o' / 'report.md').read_text()
+    assert 'loe_u2/afsmc' in report and 'Left out' in report and str(bad) in report
+    # No readable bag at all: exit 2.
+    r = _cli('compare_runs', bad, '--out', tmp_path / 'o2', '--no-offline')
+    assert r.returncode == 2 and not (tmp_path / 'o2' / 'report.md').exists()
+
+
+def test_a_fault_run_without_a_recorded_healthy_run_gets_one_simulated(bags):
+    """The Fig. 6 row from loe_u2 bags alone: the healthy twin comes from the offline
+    simulator, on the bag's own configuration; without it the row says so."""
+    from hover_afsmc.analysis.claims import CLAIM_BY_KEY, judge
+    from hover_afsmc.analysis.report import bag_rows, run_scenario
+    runs = [load_run(b) for b in bags.values()]
+    sc = run_scenario(runs[0])
+    assert sc.sim.duration == DURATION and sc.faults and sc.rig.rig == 'ideal'
+    rows = {r['controller']: r for r in bag_rows(runs)}
+    assert all(not np.isnan(rows[c]['dev_peak_pitch']) for c in ('afsmc', 'lqr'))
+    v = judge(CLAIM_BY_KEY['fig6'], rows['afsmc'], rows['lqr'])
+    assert '()' not in v.evidence and 'recovery' in v.evidence
+    bare = {r['controller']: r for r in bag_rows(runs, offline=False)}
+    v = judge(CLAIM_BY_KEY['fig6'], bare['afsmc'], bare['lqr'])
+    assert 'no healthy run to compare with' in v.evidence
 
 
 def _write_foreign(path, profile='', topic='/x'):

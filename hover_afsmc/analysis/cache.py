@@ -1,12 +1,13 @@
 """A cache of the report's offline parts, keyed by everything they are computed from.
 
 The offline parts of the report (the interpretation matrix, the runs on the hardware rig,
-the sensitivity sweeps, the perturbation checks) depend only on the package's code, its
-configuration files, NumPy and SciPy, and the job's own description.  :class:`Cache`
-stores each job's result under a key made of all of them, so a report made again with
-nothing changed reuses what was computed, and any change of code or configuration
-computes it anew.  The key hashes the files' contents, not a git revision: an
-uncommitted change counts too.
+the sensitivity sweeps, the perturbation checks) depend only on the code that computes
+them (:data:`COMPUTING`: the core, the matrix and the rig cases), the configuration files,
+NumPy and SciPy, and the job's own description.  :class:`Cache` stores each job's result
+under a key made of all of them, so a report made again with nothing changed reuses what
+was computed, and any change of that code or configuration computes it anew.  The key
+hashes the files' contents, not a git revision: an uncommitted change counts too.  The
+verdicts and tables are made from the cached rows each time.
 """
 
 import functools
@@ -23,6 +24,8 @@ from hover_afsmc.core.config import config_dir
 
 #: Bumped when the layout of what is cached changes.
 CACHE_FORMAT = 1
+#: The package's files (globs under hover_afsmc/) whose code computes what is cached.
+COMPUTING = ('core/**/*.py', 'analysis/matrix.py', 'analysis/rigs.py', 'analysis/cache.py')
 
 _T = TypeVar('_T')
 
@@ -35,13 +38,16 @@ def default_dir() -> pathlib.Path:
 
 @functools.lru_cache(maxsize=1)
 def code_key() -> str:
-    """Return a hash of the package's Python files, its configuration and NumPy/SciPy versions."""
+    """Return a hash of the computing code (:data:`COMPUTING`), the configuration, NumPy, SciPy."""
     h = hashlib.sha256(f'format {CACHE_FORMAT}\n'.encode())
     pkg = pathlib.Path(hover_afsmc.__file__).resolve().parent
     cfg = config_dir()
-    files = sorted(pkg.rglob('*.py')) + sorted(cfg.rglob('*.yaml'))
+    files = sorted({f for g in COMPUTING for f in pkg.glob(g)})
     for f in files:
-        h.update(str(f.relative_to(pkg if f.is_relative_to(pkg) else cfg)).encode())
+        h.update(f'{f.relative_to(pkg)}\n'.encode())
+        h.update(f.read_bytes())
+    for f in sorted(cfg.rglob('*.yaml')):
+        h.update(f'config/{f.relative_to(cfg)}\n'.encode())
         h.update(f.read_bytes())
     for dist in ('numpy', 'scipy'):
         try:

@@ -9,6 +9,7 @@ its PID equivalent, :func:`~hover_afsmc.core.linear.pid_equivalent`) and the lar
 """
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -235,11 +236,17 @@ def margin_designs() -> List[Tuple[str, str, Any]]:
             ('LQI, bench settings', 'lqi', bench.lqi)]
 
 
+@functools.lru_cache(maxsize=512)
 def loop_margins(name: str, params: Any, parts: linear.LoopParts, dt: float = DT,
-                 preset: str = 'paper', eff: Optional[npt.ArrayLike] = None
+                 preset: str = 'paper', fault: Optional[Tuple[int, float]] = None
                  ) -> Tuple[float, List[linear.Margins]]:
-    """Return (max |z| of the closed loop, margins of roll, pitch, yaw) of one design."""
+    """Return (max |z| of the closed loop, margins of roll, pitch, yaw) of one design.
+
+    ``fault``: (actuator, effectiveness) of the plant (:func:`~hover_afsmc.core.linear.
+    effectiveness`); healthy if None.  Memoized: the arguments are hashable values.
+    """
     ctrl: Any = make_controller(name, PLANT_PRESETS[preset], dt, params)
+    eff = linear.effectiveness(fault)
     _, max_z = linear.rig_loop_poles(ctrl, parts, eff)
     return max_z, linear.axis_margins(ctrl, parts, eff)
 

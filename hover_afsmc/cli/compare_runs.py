@@ -9,7 +9,8 @@ checks, the linear analysis, the baselines) come from the offline simulator.  Th
 kept in a cache keyed by the package's code and configuration (``--cache-dir``, by default
 ``~/.cache/hover_afsmc/offline``): the first report computes them (minutes), a report made
 again with the same code takes them from the cache (seconds).  ``--no-sensitivity`` leaves
-out the sweeps and the perturbation checks; ``--no-offline`` every offline part.
+out the sweeps and the perturbation checks; ``--no-offline`` every offline part;
+``--preview S`` runs them S s long, without the matrix (a look at the tables).
 
 A file that is not a readable loop bag is left out with one line naming it and why; the
 report is written for the others.  Exit 0 when a report was written, 2 when no file was
@@ -82,7 +83,12 @@ def main(argv=None):
                    help='where the offline parts are kept between reports (default '
                         '%(default)s)')
     p.add_argument('--no-cache', action='store_true', help='compute every offline part')
+    p.add_argument('--preview', type=float, metavar='SECONDS',
+                   help="offline runs of SECONDS instead of the scenarios' 30 s, without "
+                        "the matrix: a quick look at the tables, not the claims' tests")
     args = p.parse_args(argv)
+    if args.preview is not None and not args.preview > 0:
+        p.error(f'--preview must be > 0 s, got {args.preview}')
     t0 = time.monotonic()
     runs, bad = load_all(args.bags)
     for line in bad:
@@ -101,7 +107,7 @@ def main(argv=None):
     rows, verdicts = compare(runs, args.out, args.title, source, offline=not args.no_offline,
                              progress=lambda m: print(m, file=sys.stderr, flush=True),
                              cache=cache, sweeps=not args.no_sensitivity,
-                             perturbations=not args.no_sensitivity)
+                             perturbations=not args.no_sensitivity, duration=args.preview)
     print(open(pathlib.Path(args.out) / 'metrics.md').read())
     print_verdicts(verdicts)
     print(f'report: {pathlib.Path(args.out) / "report.md"} ({time.monotonic() - t0:.0f} s; '

@@ -1,0 +1,146 @@
+"""The claims on both rigs: the encoder-count rule, the cache, the tables on tiny runs."""
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from hover_afsmc.analysis import matrix as mx
+from hover_afsmc.analysis import rig_report, rigs
+from hover_afsmc.analysis.cache import Cache
+from hover_afsmc.analysis.claims import CLAIM_BY_KEY, count_note, ENCODER_COUNT, judge
+from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_SUPPORTED, SUPPORTED
+from hover_afsmc.core.metrics import AXES
+
+DEG = math.radians(1.0)
+
+
+def _row(settled, key='settled_rms_post', **extra):
+    row = {'exit_reason': 'completed', 'ref_peak_yaw': 2 * DEG, 'recovery_time': 0.0}
+    for a in AXES:
+        for k in (key, 'settled_rms_all', 'settled_peak_all', 'dev_peak', 'peak_all', 'rms_all'):
+            row[f'{k}_{a}'] = settled
+    row.update(extra)
+    return row
+
+
+def test_one_encoder_count():
+    assert math.degrees(ENCODER_COUNT) == pytest.approx(0.0439, abs=1e-4)
+
+
+def test_differences_below_one_count_are_said_to_be_so():
+    """Fig. 5's "both track" on 0.000 against 0.017 deg: supported, no win for either."""
+    v = judge(CLAIM_BY_KEY['fig5_track'], _row(0.0), _row(0.017 * DEG))
+    assert v.verdict == SUPPORTED and 'within one encoder count' in v.evidence
+    assert count_note(0.0, 0.05 * DEG) == ''
+
+
+def test_a_verdict_within_one_count_of_its_test_is_not_decidable_on_the_bench():
+    claim = CLAIM_BY_KEY['fig7']
+    # The AFSMC 0.09 deg: under the 0.1 deg band by less than a count (0.044 deg).
+    a, b = _row(0.09 * DEG), _row(0.9 * DEG)
+    assert judge(claim, a, b).verdict == SUPPORTED                     # the ideal rule
+    v = judge(claim, a, b, resolution=ENCODER_COUNT)
+    assert v.verdict == NOT_DECIDABLE and 'AFSMC below the band' in v.evidence
+    # By more than a count either way, the bench decides.
+    assert judge(claim, _row(0.03 * DEG), b, resolution=ENCODER_COUNT).verdict == SUPPORTED
+    assert judge(claim, _row(0.2 * DEG), b, resolution=ENCODER_COUNT).verdict == NOT_SUPPORTED
+    # Not supported on one failing test by less than a count, another by more: decided.
+    v = judge(claim, _row(0.11 * DEG), _row(0.12 * DEG), resolution=ENCODER_COUNT)
+    assert v.verdict == NOT_SUPPORTED
+    # A diverged baseline falls whatever the resolution.
+    v = judge(claim, _row(0.01 * DEG), _row(0.0, exit_reason='diverged'),
+              resolution=ENCODER_COUNT)
+    assert v.verdict == SUPPORTED
+
+
+def test_the_band_is_a_parameter_of_the_test():
+    claim = CLAIM_BY_KEY['fig6']
+    a, b = _row(0.07 * DEG), _row(0.5 * DEG)
+    assert judge(claim, a, b).verdict == SUPPORTED
+    assert judge(claim, a, b, band=0.05 * DEG).verdict == NOT_SUPPORTED
+
+
+def test_a_fault_claim_without_a_healthy_run_says_so():
+    """No '- ()' when the deviation from a healthy run is missing."""
+    a, b = _row(0.01 * DEG), _row(0.5 * DEG)
+    for r in (a, b):
+        for ax in AXES:
+            del r[f'dev_peak_{ax}']
+    v = judge(CLAIM_BY_KEY['fig6'], a, b)
+    assert 'no healthy run to compare with' in v.evidence and '()' not in v.evidence
+
+
+def test_the_cache_computes_once_per_key(tmp_path):
+    calls = []
+    cache = Cache(tmp_path)
+    for _ in range(2):
+        assert cache.get('job', ('a', 1), lambda: calls.append(1) or {'x': 1}) == {'x': 1}
+    assert calls == [1] and cache.hits == 1 and cache.misses == 1
+    cache.get('job', ('a', 2), lambda: calls.append(2) or 2)
+    assert calls == [1, 2]
+    (f,) = [p for p in tmp_path.iterdir() if p.read_bytes() == pickle.dumps(
+        {'x': 1}, protocol=pickle.HIGHEST_PROTOCOL)]
+    f.write_bytes(b'damaged')                       # a damaged entry is computed again
+    assert cache.get('job', ('a', 1), lambda: 3) == 3
+    off = Cache(None)
+    assert off.get('job', 1, lambda: 4) == 4 and off.misses == 1
+
+
+def test_the_hardware_settings_follow_their_rules():
+    """c_psi = l J_psi / J_phi; the LQI's weights give the AFSMC's PID with that c."""
+    from hover_afsmc.core import linear
+    from hover_afsmc.core.controllers import make_controller
+    from hover_afsmc.core.controllers.afsmc import surface_gains
+    sc = rigs.HARDWARE.scenario('normal')
+    assert sc.rig.hardware and sc.lqr.output == 'volts'
+    p = sc.plant
+    assert sc.afsmc.c[2] == pytest.approx(p.l * p.J_psi / p.J_phi, abs=5e-4)
+    afsmc = make_controller('afsmc', p, 1e-3, sc.afsmc)
+    k_e, k_de = surface_gains(afsmc.params)
+    g = np.array(afsmc.params.c) * afsmc.params.eta * afsmc.basis_energy()
+    kp, ki, kd = linear.pid_equivalent(k_e, k_de, np.array(afsmc.params.k), g)
+    lqi = make_controller('lqi', p, 1e-3, sc.lqi)
+    np.testing.assert_allclose(np.diag(lqi.gain_int), ki, rtol=3e-3)
+    np.testing.assert_allclose(lqi.gain[np.arange(3), [0, 2, 4]], kp, rtol=3e-3)
+    np.testing.assert_allclose(lqi.gain[np.arange(3), [1, 3, 5]], kd, rtol=3e-3)
+    names = {(a.controller, a.name) for a in rigs.ablations()}
+    assert {('afsmc', 'c'), ('afsmc', 'tau'), ('afsmc', 'anti_windup'), ('lqr', 'output'),
+            ('lqi', 'Q_int')} <= names
+
+
+@pytest.fixture(scope='module')
+def tiny():
+    """Every job of the report's rig sections, on runs of 0.3 s (the tables' structure)."""
+    return rigs.run_rigs(Cache(None), duration=0.3)
+
+
+def test_the_rig_tables_on_tiny_runs(tiny):
+    assert set(tiny.sweeps) == {c.key for c in rigs.TAU_CASES + rigs.CUTOFF_CASES}
+    claims = rig_report.claims_markdown(tiny)
+    assert claims.count('\n') == 2 * len(rigs.CLAIMS) + 1
+    assert 'hardware, `quanser` plant' in claims
+    for plant in rigs.PLANTS:
+        table = rig_report.sensitivity_markdown(tiny, plant)
+        assert table.count('\n') == 1 + 1 + len(rigs.TAUS) + len(rigs.CUTOFFS)
+        assert 'τ = 50 ms' in table and 'rate filter 5 Hz' in table
+    window = rig_report.window_markdown(tiny)
+    assert window.count('\n') == 1 + len(rigs.WINDOWS)
+    assert '| 0.5 s | 0.05° |' in window and '| 2 s | 0.2° |' in window
+    keys = rig_report.matrix_markdown(tiny)
+    assert keys.count('\n') == 1 + len(rig_report.KEY_ROWS)
+    assert rig_report.ablation_markdown(tiny).count('\n') == 1 + len(rigs.ablations())
+    assert rig_report.designs_markdown(tiny).count('\n') == 1 + len(rigs.CLAIM_SCENARIOS)
+    pert = rig_report.perturbation_markdown(tiny)
+    assert all(rigs.PERTURBATIONS[k] in pert for k in rigs.PERTURBATIONS)
+
+
+def test_the_perturbations_reach_the_runs(tiny):
+    """psi0 = 1e-6 rad starts the yaw; J_phi != J_theta and pinv run their own rows."""
+    pert = tiny.perturbed
+    normal = rigs.claim_variant('normal')
+    for key in rigs.PERTURBATIONS:
+        assert pert.row(key, mx.AFSMC, normal) is not None
+    assert pert.row('psi0', mx.LQR, normal)['peak_all_yaw'] > 0.0
+    assert tiny.ideal.row('paper', mx.LQR, normal)['peak_all_yaw'] == 0.0
