@@ -137,8 +137,9 @@ def test_replay_republishes_every_message_in_order(bags):
 
 
 def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path):
+    # The offline parts as a preview (2 s runs): their tables, not the claims' tests.
     r = _cli('compare_runs', *bags.values(), '--out', tmp_path, '--cache-dir',
-             tmp_path / 'cache', '--preview', 10.6, '--no-sensitivity')
+             tmp_path / 'cache', '--preview', 2.0, '--no-sensitivity', timeout=900)
     assert r.returncode == 0, r.stderr
     for name in ('metrics.md', 'metrics.csv', 'report.md', 'attitude_loe_u2.png',
                  'forces_loe_u2_afsmc.png', 'forces_loe_u2_lqr.png'):

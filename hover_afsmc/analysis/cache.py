@@ -1,13 +1,14 @@
 """A cache of the report's offline parts, keyed by everything they are computed from.
 
 The offline parts of the report (the interpretation matrix, the runs on the hardware rig,
-the sensitivity sweeps, the perturbation checks) depend only on the code that computes
-them (:data:`COMPUTING`: the core, the matrix and the rig cases), the configuration files,
-NumPy and SciPy, and the job's own description.  :class:`Cache` stores each job's result
-under a key made of all of them, so a report made again with nothing changed reuses what
-was computed, and any change of that code or configuration computes it anew.  The key
-hashes the files' contents, not a git revision: an uncommitted change counts too.  The
-verdicts and tables are made from the cached rows each time.
+the sensitivity sweeps, the perturbation checks, the loop margins) depend only on the code
+that computes them (:data:`COMPUTING`: the core, the matrix, the rig cases and the linear
+tables), the configuration files, NumPy and SciPy, and the job's own description.
+:class:`Cache` stores each job's result under a key made of all of them, so a report made
+again with nothing changed reuses what was computed, and any change of that code or
+configuration computes it anew.  The key hashes the files' contents, not a git revision:
+an uncommitted change counts too.  The verdicts and tables are made from the cached rows
+each time.
 """
 
 import functools
@@ -25,7 +26,8 @@ from hover_afsmc.core.config import config_dir
 #: Bumped when the layout of what is cached changes.
 CACHE_FORMAT = 1
 #: The package's files (globs under hover_afsmc/) whose code computes what is cached.
-COMPUTING = ('core/**/*.py', 'analysis/matrix.py', 'analysis/rigs.py', 'analysis/cache.py')
+COMPUTING = ('core/**/*.py', 'analysis/matrix.py', 'analysis/rigs.py', 'analysis/cache.py',
+             'analysis/linear_table.py')
 
 _T = TypeVar('_T')
 

@@ -9,7 +9,6 @@ its PID equivalent, :func:`~hover_afsmc.core.linear.pid_equivalent`) and the lar
 """
 
 from dataclasses import dataclass
-import functools
 import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -236,19 +235,44 @@ def margin_designs() -> List[Tuple[str, str, Any]]:
             ('LQI, bench settings', 'lqi', bench.lqi)]
 
 
-@functools.lru_cache(maxsize=512)
+#: Margins computed, by the arguments of :func:`loop_margins` (:func:`seed_margins`).
+_MEMO: Dict[Tuple[Any, ...], Tuple[float, List[linear.Margins]]] = {}
+
+
 def loop_margins(name: str, params: Any, parts: linear.LoopParts, dt: float = DT,
                  preset: str = 'paper', fault: Optional[Tuple[int, float]] = None
                  ) -> Tuple[float, List[linear.Margins]]:
     """Return (max |z| of the closed loop, margins of roll, pitch, yaw) of one design.
 
     ``fault``: (actuator, effectiveness) of the plant (:func:`~hover_afsmc.core.linear.
-    effectiveness`); healthy if None.  Memoized: the arguments are hashable values.
+    effectiveness`); healthy if None.  Memoized (the arguments are values), and the memo
+    can be kept between reports (:func:`all_margins`, :func:`seed_margins`).
     """
-    ctrl: Any = make_controller(name, PLANT_PRESETS[preset], dt, params)
-    eff = linear.effectiveness(fault)
-    _, max_z = linear.rig_loop_poles(ctrl, parts, eff)
-    return max_z, linear.axis_margins(ctrl, parts, eff)
+    key = (name, params, parts, dt, preset, fault)
+    if key not in _MEMO:
+        ctrl: Any = make_controller(name, PLANT_PRESETS[preset], dt, params)
+        eff = linear.effectiveness(fault)
+        _, max_z = linear.rig_loop_poles(ctrl, parts, eff)
+        _MEMO[key] = (max_z, linear.axis_margins(ctrl, parts, eff))
+    return _MEMO[key]
+
+
+def seed_margins(memo: Dict[Tuple[Any, ...], Tuple[float, List[linear.Margins]]]) -> None:
+    """Add margins computed before (:func:`all_margins`) to the memo of :func:`loop_margins`."""
+    _MEMO.update(memo)
+
+
+def all_margins() -> Dict[Tuple[Any, ...], Tuple[float, List[linear.Margins]]]:
+    """Compute every margin of the report's tables; return the memo (to keep it)."""
+    from hover_afsmc.analysis import rigs
+    lag_margin_markdown(False)
+    lag_margin_markdown(True)
+    rate_margin_markdown()
+    for tau in (0.0048,) + rigs.TAUS:
+        cutoff_margins(20.0, tau)
+    for cutoff in rigs.CUTOFFS:
+        cutoff_margins(cutoff)
+    return dict(_MEMO)
 
 
 def _pm(m: linear.Margins) -> str:

@@ -21,9 +21,9 @@ from hover_afsmc.analysis import rig_report, rigs
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
 from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_TESTABLE, SUPPORTED, Verdict, worst
-from hover_afsmc.analysis.linear_table import lag_margin_markdown, linear_rows
+from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
-from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown
+from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
@@ -349,6 +349,7 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     t0 = time.perf_counter()
     if offline:
         cache = cache or Cache(None)
+        seed_margins(cache.get('margins', ('margins',), all_margins))
         result = rigs.ideal_matrix(cache, progress) if duration is None else None
         bench = rigs.run_rigs(cache, progress, sweeps, perturbations, result, duration)
     verdicts = main_verdicts(rows, result, label)

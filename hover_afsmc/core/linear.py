@@ -388,7 +388,11 @@ def axis_loop_response(loop: StateSpace, axis: int, z: npt.ArrayLike
     stable when 1 + L has no zeros outside the unit circle), the axis sees
     ``L = M_ii - M_io (I + M_oo)^-1 M_oi``: M_ii itself when the axes are decoupled.
     """
-    m = -frequency_response(loop, z)
+    return _loop_at_a_time(-frequency_response(loop, z), axis)
+
+
+def _loop_at_a_time(m: npt.NDArray[np.complex128], axis: int) -> npt.NDArray[np.complex128]:
+    """Return L of one axis from M(z), shape (n, 3, 3), the other axes closed."""
     o = [j for j in range(m.shape[1]) if j != axis]
     if not o:
         return m[:, axis, axis]
@@ -434,7 +438,8 @@ def _wrap(deg: npt.ArrayLike) -> npt.NDArray[np.float64]:
 
 
 def margins(response: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.complex128]],
-            w_low: float, w_high: float, points: int = 1200) -> Margins:
+            w_low: float, w_high: float, points: int = 600,
+            on_grid: Optional[npt.NDArray[np.complex128]] = None) -> Margins:
     """Find the gain and phase crossovers of L(jw) on [w_low, w_high] and their margins.
 
     Parameters
@@ -444,30 +449,39 @@ def margins(response: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.complex
     w_low, w_high : float
         rad/s, the band searched (a sampled loop: up to the Nyquist frequency pi / dt).
     points : int
-        Points of the logarithmic grid; each crossing is refined by bisection.
+        Points of the logarithmic grid; each crossing is refined on finer grids, to about
+        1e-9 of its frequency.
+    on_grid : ndarray of complex, optional
+        L on that grid, if already computed (:func:`margin_grid`).
 
     """
-    w = np.logspace(math.log10(w_low), math.log10(w_high), points)
-    lw = response(w)
-    mag = np.log(np.abs(lw))
+    w = margin_grid(w_low, w_high, points)
+    lw = response(w) if on_grid is None else on_grid
 
-    def refine(f: Callable[[float], float], lo: float, hi: float) -> float:
-        flo = f(lo)
-        for _ in range(45):
-            mid = math.sqrt(lo * hi)
-            fm = f(mid)
-            if (fm > 0) == (flo > 0):
-                lo, flo = mid, fm
-            else:
-                hi = mid
+    def refine(f: Callable[[npt.NDArray[np.complex128]], npt.NDArray[np.float64]],
+               lo: float, hi: float) -> float:
+        """Narrow a sign change of f(L(w)) on [lo, hi]: 5 rounds of 48 points each."""
+        for _ in range(5):
+            x = np.logspace(math.log10(lo), math.log10(hi), 48)
+            v = f(response(x))
+            i = int(np.nonzero(np.sign(v[:-1]) != np.sign(v[1:]))[0][0]) \
+                if np.any(np.sign(v[:-1]) != np.sign(v[1:])) else 0
+            lo, hi = float(x[i]), float(x[i + 1])
         return math.sqrt(lo * hi)
 
     def at(x: float) -> complex:
         return complex(response(np.array([x]))[0])
 
+    def log_mag(v: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
+        return np.log(np.abs(v))
+
+    def imag(v: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
+        return v.imag
+
+    mag = log_mag(lw)
     gains: List[float] = []
     for i in np.nonzero(np.sign(mag[:-1]) != np.sign(mag[1:]))[0]:
-        gains.append(refine(lambda x: math.log(abs(at(x))), w[i], w[i + 1]))
+        gains.append(refine(log_mag, w[i], w[i + 1]))
     pm, wc = math.nan, math.nan
     for x in gains:
         v = float(_wrap(180.0 + math.degrees(np.angle(at(x)))))
@@ -476,7 +490,7 @@ def margins(response: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.complex
     phases: List[float] = []
     im = lw.imag
     for i in np.nonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (lw.real[:-1] < 0))[0]:
-        phases.append(refine(lambda y: at(y).imag, w[i], w[i + 1]))
+        phases.append(refine(imag, w[i], w[i + 1]))
     end = lw[-1]
     if end.real < 0 and abs(end.imag) <= 1e-9 * abs(end):     # real at Nyquist: z = -1
         phases.append(float(w[-1]))
@@ -488,6 +502,11 @@ def margins(response: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.complex
     return Margins(pm, wc, gm, wp, tuple(gains))
 
 
+def margin_grid(w_low: float, w_high: float, points: int = 600) -> npt.NDArray[np.float64]:
+    """Return the logarithmic grid of angular frequencies :func:`margins` searches (rad/s)."""
+    return np.logspace(math.log10(w_low), math.log10(w_high), points)
+
+
 def axis_margins(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
                  eff: Optional[npt.ArrayLike] = None,
                  plant_params: Optional[PlantParams] = None) -> List[Margins]:
@@ -497,9 +516,12 @@ def axis_margins(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
     """
     loop = rig_loop(controller, parts, eff, plant_params)
     dt = controller.dt
+    w_high = math.pi / dt
+    grid = margin_grid(1e-2, w_high)
+    m = -frequency_response(loop, np.exp(1j * grid * dt))       # every axis at once
     out = []
     for axis in range(3):
         def resp(w: npt.NDArray[np.float64], axis: int = axis) -> npt.NDArray[np.complex128]:
             return axis_loop_response(loop, axis, np.exp(1j * w * dt))
-        out.append(margins(resp, 1e-2, math.pi / dt))
+        out.append(margins(resp, 1e-2, w_high, on_grid=_loop_at_a_time(m, axis)))
     return out
