@@ -360,6 +360,10 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
             v.on_bench = [(title, hv) for (title, case, _, _), hv
                           in zip(rig_report.COLUMNS, per) if case.hardware]
     on_bench = bench_verdicts(rows, label)
+    for hv in on_bench:
+        for v in verdicts:
+            if v.claim.key == hv.claim.key:
+                v.on_bench.insert(0, (f'hardware rig, {label}', hv))
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']

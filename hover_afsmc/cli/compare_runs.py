@@ -58,8 +58,8 @@ def print_verdicts(verdicts, out=None):
     for v in verdicts:
         bench = ''.join(f' | {where.replace("`", "")}: [{hv.verdict}]'
                         for where, hv in v.on_bench)
-        print(f'  {v.figure} {v.claim.text}\n    ideal ({v.source}): [{v.verdict}]{bench}',
-              file=out)
+        src = f' ({v.source})' if v.source else ''
+        print(f'  {v.figure} {v.claim.text}\n    ideal{src}: [{v.verdict}]{bench}', file=out)
         print(f'      ideal: {v.evidence}', file=out)
         if v.conditions:
             print(f'      flips to: {v.conditions}', file=out)
