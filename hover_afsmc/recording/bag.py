@@ -152,7 +152,7 @@ class BagWriter:
         return 0 if entry is None else self._writer.dropped_by_channel[entry['channel']]
 
     def written(self, topic: Optional[str] = None) -> int:
-        """Return the messages in the file now, their chunk written (of ``topic``, or all)."""
+        """Return how many messages are in the file now (of ``topic``, or all)."""
         if topic is None:
             return self._writer.written_count
         entry = self.topics.get(topic)
