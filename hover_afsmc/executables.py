@@ -24,6 +24,7 @@ TOOLS: Dict[str, str] = {
     'bag_replay': 'hover_afsmc.cli.bag_replay:main',
     'bag_recover': 'hover_afsmc.cli.bag_recover:main',
     'fault_sweep': 'hover_afsmc.cli.fault_sweep:main',
+    'campaign': 'hover_afsmc.cli.campaign:main',
     'paper_demo': 'hover_afsmc.cli.paper_demo:main',
     'paper_offline': 'hover_afsmc.cli.paper_offline:main',
     'simulate': 'hover_afsmc.cli.simulate:main',

@@ -1,4 +1,4 @@
-"""``simulate``: one offline run of a scenario, written as CSV."""
+"""``simulate``: one offline run of a scenario, or of a campaign's sample, written as CSV."""
 
 import sys
 import time
@@ -20,6 +20,11 @@ def build_parser():
     p.add_argument('--params-file', help='ROS parameter file with the defaults '
                                          '(default: config/hover.yaml)')
     p.add_argument('--list-scenarios', action='store_true', help='list scenarios and exit')
+    p.add_argument('--campaign', help='a campaign file: run its sample --sample instead of '
+                                      'a scenario')
+    p.add_argument('--sample', type=int, help='the index of the campaign sample to replay')
+    p.add_argument('--healthy', action='store_true', help="with --campaign: the sample's "
+                                                          'healthy twin (without its fault)')
     return p
 
 
@@ -32,12 +37,21 @@ def main(argv=None):
                 sc = load_scenario(name, args.params_file)
                 print(f'{name:10s} {sc.description}')
             return 0
-        missing = [f'--{k}' for k in ('scenario', 'controller', 'out')
-                   if getattr(args, k) is None]
+        source = ('campaign', 'sample') if args.campaign or args.sample is not None \
+            else ('scenario',)
+        missing = [f'--{k}' for k in source + ('controller', 'out') if getattr(args, k) is None]
         if missing:
             sys.stderr.write(f'simulate: error: missing {", ".join(missing)}\n')
             return 2
-        scenario = load_scenario(args.scenario, args.params_file)
+        if args.campaign and (args.scenario or args.params_file):
+            sys.stderr.write('simulate: error: --campaign replays a sample of its own base '
+                             'scenario: give no --scenario or --params-file\n')
+            return 2
+        if args.campaign:
+            scenario = _campaign_sample(args.campaign, args.sample)
+            scenario = scenario.healthy() if args.healthy else scenario
+        else:
+            scenario = load_scenario(args.scenario, args.params_file)
         try:
             open(args.out, 'a').close()
         except OSError as exc:
@@ -54,6 +68,16 @@ def main(argv=None):
           f'{traj.exit_reason.value}, {scenario.sim.duration / wall:.1f}x real time '
           f'-> {args.out}')
     return 3 if traj.exit_reason is ExitReason.DIVERGED else 0
+
+
+def _campaign_sample(path, index):
+    """Return the scenario of sample ``index`` of a campaign file (ConfigError if none)."""
+    from hover_afsmc.core.campaign import read_campaign, sample
+    camp = read_campaign(path)
+    if not 0 <= index < camp.size:
+        raise ConfigError(f'{camp.path}: --sample {index}: the campaign has samples 0 .. '
+                          f'{camp.size - 1}')
+    return sample(camp, index).scenario
 
 
 if __name__ == '__main__':

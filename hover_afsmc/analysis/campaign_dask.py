@@ -1,0 +1,245 @@
+"""Run a campaign on Dask distributed: an embedded LocalCluster, or a cluster's scheduler.
+
+Each task is one batch of samples for the batched simulator
+(:func:`hover_afsmc.core.campaign.run_batch`, a plain function: this module is the only
+one that knows Dask).  Tasks are submitted with ``pure=False``, at most a few per worker
+thread at a time; as each completes, the client writes its rows to the output directory
+(:mod:`hover_afsmc.analysis.campaign_store`), so the workers need no shared disk, and a
+campaign stopped or killed resumes where it stopped.  A worker that dies takes its running
+task with it; the scheduler runs that task again elsewhere, and a batch that was written
+is never run again.
+"""
+
+from dataclasses import dataclass, field
+import logging
+import math
+import os
+import sys
+import time
+from typing import Any, Dict, List, Optional, TextIO, Tuple
+
+from hover_afsmc.analysis.campaign_store import done_batches, prepare, write_batch
+from hover_afsmc.core.campaign import batches, Campaign, run_batch
+
+
+class SchedulerError(RuntimeError):
+    """The scheduler cannot be reached; the message is one line."""
+
+
+@dataclass
+class Summary:
+    """What a run did.
+
+    Attributes
+    ----------
+    batches : int
+        In the campaign.
+    skipped : int
+        Already on disk at the start (a resume).
+    done : int
+        Computed and written by this run.
+    failed : list of (int, str)
+        Batch id and one line on why.
+    wall : float
+        s from the first submission to the last result.
+    runs : int
+        Runs (samples x controllers) computed by this run.
+    workers, threads : int
+        Of the cluster.
+
+    """
+
+    batches: int
+    skipped: int = 0
+    done: int = 0
+    failed: List[Tuple[int, str]] = field(default_factory=list)
+    wall: float = 0.0
+    runs: int = 0
+    workers: int = 0
+    threads: int = 0
+
+    @property
+    def complete(self) -> bool:
+        """Tell whether every batch of the campaign is on disk."""
+        return self.skipped + self.done == self.batches
+
+
+def _task(camp: Campaign, batch: int, indices: List[int]) -> Tuple[int, List[Dict[str, Any]]]:
+    """Run one batch on a worker: its id and its rows."""
+    return batch, run_batch(camp, indices)
+
+
+class Progress:
+    """A progress line: batches done, running and failed, samples, rate and time left.
+
+    On a terminal the line is redrawn in place; elsewhere a plain line is printed at most
+    every ``every`` seconds, and at the end.
+    """
+
+    def __init__(self, total: int, skipped: int, runs_per_batch: float,
+                 stream: Optional[TextIO] = None, every: float = 5.0) -> None:
+        self.total = total
+        self.skipped = skipped
+        self.runs_per_batch = runs_per_batch
+        self.stream = stream
+        self.tty = bool(stream is not None and getattr(stream, 'isatty', lambda: False)())
+        self.every = 0.2 if self.tty else every
+        self.t0 = time.monotonic()
+        self._last = -math.inf
+
+    def line(self, done: int, running: int, failed: int) -> str:
+        """Return the progress line for ``done`` batches of this run."""
+        el = time.monotonic() - self.t0
+        have = self.skipped + done
+        left = self.total - have - failed
+        rate = done * self.runs_per_batch / el if el > 0 else 0.0
+        eta = '?' if done == 0 else _hms(el / done * left)
+        return (f'campaign: {have}/{self.total} batches done ({100.0 * have / self.total:.0f} '
+                f'%), {running} running, {failed} failed; {rate:.1f} runs/s; ETA {eta}')
+
+    def update(self, done: int, running: int, failed: int, final: bool = False) -> None:
+        """Show the line if it is due (always when ``final``)."""
+        if self.stream is None:
+            return
+        now = time.monotonic()
+        if not final and now - self._last < self.every:
+            return
+        self._last = now
+        text = self.line(done, running, failed)
+        if self.tty:
+            self.stream.write('\r' + text + '\x1b[K' + ('\n' if final else ''))
+        else:
+            self.stream.write(text + '\n')
+        self.stream.flush()
+
+
+def _hms(seconds: float) -> str:
+    s = int(round(seconds))
+    return f'{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}'
+
+
+def connect(scheduler: Optional[str] = None, workers: Optional[int] = None,
+            timeout: float = 10.0) -> Tuple[Any, Any]:
+    """Return (client, cluster or None): a LocalCluster of ``workers`` processes, or a scheduler.
+
+    Raises
+    ------
+    SchedulerError
+        The scheduler at ``scheduler`` does not answer within ``timeout`` s (one line).
+
+    """
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=timeout), None
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SchedulerError(f'cannot reach the scheduler at {scheduler}: {msg}') from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def _why(future: Any) -> str:
+    try:
+        exc = future.exception(timeout=5)
+    except Exception as e:    # noqa: B902 - the reason is only reported
+        exc = e
+    text = str(exc).strip().splitlines()
+    return f'{type(exc).__name__}: {text[0] if text else ""}'.rstrip(': ')
+
+
+def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
+                 workers: Optional[int] = None, batch_size: Optional[int] = None,
+                 stream: Optional[TextIO] = sys.stderr, timeout: float = 10.0,
+                 in_flight: Optional[int] = None, client: Any = None) -> Summary:
+    """Run every batch of ``camp`` not yet in ``out``, writing each as it completes.
+
+    Parameters
+    ----------
+    camp : Campaign
+    out : str
+        The output directory (made, or resumed).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running scheduler; default an embedded LocalCluster.
+    workers : int, optional
+        Worker processes of the LocalCluster (one thread each); default one per core.
+    batch_size : int, optional
+        Samples per task (default 100; a resume keeps the recorded one).
+    stream : file, optional
+        Where the progress goes (None: nowhere).
+    timeout : float
+        s to wait for the scheduler.
+    in_flight : int, optional
+        Tasks submitted at a time (default twice the worker threads, at least 4).
+    client : distributed.Client, optional
+        Use this client (tests, benchmarks); it is left open.
+
+    Raises
+    ------
+    SchedulerError
+        The scheduler cannot be reached.
+    StoreError
+        The output directory holds another campaign.
+
+    """
+    manifest = prepare(out, camp, batch_size)
+    ranges = batches(camp, manifest.batch_size)
+    done_before = done_batches(out, camp)
+    todo = [b for b in range(len(ranges)) if b not in done_before]
+    summary = Summary(batches=len(ranges), skipped=len(done_before))
+    if not todo:
+        return summary
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = connect(scheduler, workers, timeout)
+    try:
+        from distributed import as_completed
+        threads = sum(client.nthreads().values())
+        summary.workers, summary.threads = len(client.nthreads()), threads
+        window = in_flight or max(2 * threads, 4)
+        runs_per_batch = manifest.batch_size * len(camp.controllers)
+        progress = Progress(len(ranges), len(done_before), runs_per_batch, stream)
+        pending = iter(todo)
+        batch_of: Dict[str, int] = {}
+        ac = as_completed()
+        t0 = time.monotonic()
+
+        def submit() -> None:
+            b = next(pending, None)
+            if b is not None:
+                f = client.submit(_task, camp, b, list(ranges[b]), pure=False)
+                batch_of[f.key] = b
+                ac.add(f)
+
+        for _ in range(window):
+            submit()
+        running = 0
+        last_poll = -math.inf
+        for fut in ac:
+            b = batch_of.pop(fut.key)
+            if fut.status == 'finished':
+                bid, rows = fut.result()
+                write_batch(out, camp, bid, rows)
+                summary.done += 1
+                summary.runs += len(rows)
+            else:
+                summary.failed.append((b, _why(fut)))
+            fut.release()
+            submit()
+            now = time.monotonic()
+            if now - last_poll > 1.0:       # one call to the scheduler per second at most
+                last_poll = now
+                proc = client.processing()
+                running = sum(1 for keys in proc.values() for k in keys if k in batch_of)
+            progress.update(summary.done, running, len(summary.failed))
+        summary.wall = time.monotonic() - t0
+        progress.update(summary.done, 0, len(summary.failed), final=True)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return summary

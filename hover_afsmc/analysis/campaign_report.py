@@ -1,0 +1,568 @@
+"""The report of a campaign: distributions per controller, the claim's verdict, figures.
+
+``campaign report DIR`` writes ``DIR/report/report.md`` and its PNG figures from the
+batch files on disk (a partial campaign gives a partial report, and says so):
+
+- per controller, the probability of staying within the band and of recovering, with
+  Wilson 95 % intervals; percentiles of the settled error, the peak deviation, the effort
+  and the recovery time;
+- the same probabilities by mismatch level, by fault mode and by onset (during a
+  reference transient or settled);
+- p5-p95 envelopes over time, per fault mode, of roll and pitch and of the deviation from
+  the healthy twin after the onset;
+- the samples where the controllers differ most and the worst samples, with their
+  parameters and the command that replays each;
+- the verdict on the paper's claim that the method "does not need accurate system
+  parameters", with the conditions it was measured under;
+- provenance: commit, packages, BLAS, platform, the campaign file and its seed.
+"""
+
+import json
+import math
+import pathlib
+import shlex
+import warnings
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from hover_afsmc.analysis.campaign_store import CAMPAIGN_COPY, PROVENANCE, read_manifest
+from hover_afsmc.analysis.campaign_store import read_results, StoreError
+from hover_afsmc.core.campaign import Campaign, read_campaign
+from hover_afsmc.core.metrics import BAND, SETTLE_TIME
+from hover_afsmc.core.reference import SquareWave
+
+_Row = Mapping[str, Any]
+LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR', 'lqi': 'LQI'}
+COLOURS = {'afsmc': '#d62728', 'lqr': '#1f77b4', 'lqi': '#2ca02c'}
+MODES = {'none': 'healthy', 'loe': 'loss of effectiveness', 'lip': 'lock-in-place'}
+#: The claim this report judges, in the paper's words.
+CLAIM = 'does not need accurate system parameters'
+#: z of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson(k: int, n: int, z: float = Z95) -> Tuple[float, float, float]:
+    """Return (k / n, low, high): the Wilson score interval of a proportion (NaN if n = 0)."""
+    if n <= 0:
+        return math.nan, math.nan, math.nan
+    p = k / n
+    den = 1.0 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / den
+    return p, max(0.0, mid - half), min(1.0, mid + half)
+
+
+def _fmt_p(k: int, n: int) -> str:
+    p, lo, hi = wilson(k, n)
+    if n == 0:
+        return '-'
+    return f'{100 * p:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({k}/{n})'
+
+
+def _deg(v: float) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return '-'
+    if math.isinf(v):
+        return 'inf'
+    return f'{math.degrees(v):.3f}'
+
+
+def percentiles(values: Sequence[float]) -> Tuple[float, float, float, float]:
+    """Return p50, p95, p99 (order statistics) and the largest of the values (NaN if none)."""
+    a = np.array([v for v in values if v is not None and not math.isnan(v)], dtype=float)
+    if not len(a):
+        return math.nan, math.nan, math.nan, math.nan
+    # No interpolation: a recovery time may be inf ("never"), and inf - inf is NaN.
+    p50, p95, p99 = (float(np.percentile(a, q, method='inverted_cdf')) for q in (50, 95, 99))
+    return p50, p95, p99, float(a.max())
+
+
+def _count(rows: Sequence[_Row], key: str) -> Tuple[int, int]:
+    vals = [r[key] for r in rows if r[key] is not None]
+    return sum(bool(v) for v in vals), len(vals)
+
+
+def load(out: str) -> Tuple[Campaign, List[Dict[str, Any]], Dict[str, Any]]:
+    """Return the campaign, the rows on disk (no traces) and the provenance of ``out``.
+
+    Raises
+    ------
+    StoreError
+        ``out`` is not a campaign's output directory.
+
+    """
+    d = pathlib.Path(out)
+    manifest = read_manifest(d)
+    if manifest is None:
+        raise StoreError(f'{d}: not a campaign output directory (no manifest.json)')
+    path = pathlib.Path(manifest.campaign_file)
+    camp: Optional[Campaign] = None
+    if path.is_file():
+        c = read_campaign(path)
+        camp = c if c.sha256 == manifest.sha256 else None
+    if camp is None:        # moved or changed since: the copy run (shipped scenarios resolve)
+        camp = read_campaign(d / CAMPAIGN_COPY)
+    prov = json.loads((d / PROVENANCE).read_text()) if (d / PROVENANCE).is_file() else {}
+    return camp, read_results(d), prov
+
+
+def _by_controller(rows: Sequence[_Row], camp: Campaign) -> Dict[str, List[_Row]]:
+    return {c: [r for r in rows if r['controller'] == c] for c in camp.controllers}
+
+
+def _level_bins(camp: Campaign, rows: Sequence[_Row]
+                ) -> List[Tuple[str, float, Callable[[_Row], bool]]]:
+    """Return (label, upper level, predicate) of the mismatch bins, in increasing order."""
+    q = camp.quantity('mismatch.level')
+    if q is not None:
+        levels = sorted(set(q.dist.values)) if q.dist.values else []
+        if levels:
+            return [(f'{100 * v:g} %', float(v),
+                     (lambda r, v=v: r['mismatch.level'] == v)) for v in levels]
+    if not any(qq.space == 'mismatch' for qq in camp.quantities):
+        return []
+    top = max((r['mismatch'] for r in rows), default=0.0)
+    edges = [0.0] + [e for e in (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0) if e < top] + [top]
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        out.append((f'{100 * lo:g}-{100 * hi:.3g} %', hi,
+                    (lambda r, lo=lo, hi=hi: lo <= r['mismatch'] <= hi
+                     and (lo == 0.0 or r['mismatch'] > lo))))
+    return out
+
+
+def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
+            subject: str = 'afsmc') -> Dict[str, Any]:
+    """Judge the claim on the rows: where the subject keeps tracking under mismatch.
+
+    Per mismatch bin, the subject passes when the Wilson 95 % lower bounds of both
+    P(within band) of its faulty runs (or of the healthy ones, in a healthy campaign) and
+    P(within band) of the healthy twins are at least ``threshold``.  The claim holds up
+    to the largest level below which every bin passes.
+
+    Returns
+    -------
+    dict
+        ``verdict`` (supported, supported up to X, not supported, not testable here),
+        ``text`` (one paragraph), ``bins`` (per bin: label, n, the two lower bounds and
+        the other controllers' the same).
+
+    """
+    bins = _level_bins(camp, rows)
+    if subject not in camp.controllers or not bins:
+        return {'verdict': 'not testable here', 'bins': [],
+                'text': f'The campaign varies no mismatch, or does not run {subject}: the '
+                        f'claim that the method "{CLAIM}" needs the plant to differ from '
+                        'the model the controller works with.'}
+    table = []
+    for label, hi, pred in bins:
+        if not any(pred(r) for r in rows if r['controller'] == subject):
+            continue                 # no sample there (yet): neither a pass nor a fail
+        entry: Dict[str, Any] = {'label': label, 'level': hi}
+        for c in camp.controllers:
+            sel = [r for r in rows if r['controller'] == c and pred(r)]
+            k, n = _count(sel, 'tracks')
+            kh, nh = _count(sel, 'healthy_tracks')
+            kr, nr = _count(sel, 'recovered')
+            entry[c] = {'n': n, 'tracks': wilson(k, n), 'healthy': wilson(kh, nh),
+                        'recovered': wilson(kr, nr), 'k': (k, kh, kr), 'ns': (n, nh, nr)}
+        s = entry[subject]
+        entry['pass'] = bool(s['n'] > 0 and s['tracks'][1] >= threshold
+                             and s['healthy'][1] >= threshold)
+        table.append(entry)
+    if not table:
+        return {'verdict': 'not testable here', 'bins': [], 'threshold': threshold,
+                'text': f'no run of {subject} on disk yet'}
+    ok_until: Optional[float] = None
+    for e in table:
+        if not e['pass']:
+            break
+        ok_until = e['level']
+    name = LABELS.get(subject, subject)
+    faults = sorted({r['fault_mode'] for r in rows})
+    cond = (f'on {camp.base.name} ({camp.base.sim.duration:g} s), faults: '
+            f'{", ".join(MODES.get(f, f) for f in faults)}; mismatch in '
+            f'{", ".join(q.name for q in camp.quantities if q.space == "mismatch")}; '
+            f'pass: Wilson 95 % lower bound of P(within band) >= {100 * threshold:g} %, with '
+            f'the fault and in the healthy twin')
+    def why(e: Mapping[str, Any]) -> str:
+        s = e[subject]
+        nums = (f'P(within band) {100 * s["tracks"][0]:.1f} % [{100 * s["tracks"][1]:.1f}, '
+                f'{100 * s["tracks"][2]:.1f}], healthy twin {100 * s["healthy"][0]:.1f} % '
+                f'[{100 * s["healthy"][1]:.1f}, {100 * s["healthy"][2]:.1f}], {s["n"]} runs')
+        if s['tracks'][0] >= threshold and s['healthy'][0] >= threshold:
+            return f'too few runs to show it at {e["label"]} ({nums})'
+        return f'it breaks at {e["label"]} ({nums})'
+
+    if ok_until is None:
+        v = 'not supported'
+        first = table[0]
+        if first[subject]['tracks'][0] >= threshold and first[subject]['healthy'][0] >= \
+                threshold:
+            v = 'not testable here'
+        text = f'{name} at the smallest mismatch sampled: {why(first)}; {cond}.'
+    elif ok_until == table[-1]['level']:
+        v = 'supported'
+        text = (f'{name} keeps tracking at every mismatch level sampled, up to '
+                f'{table[-1]["label"]}; {cond}.')
+    else:
+        nxt = next(e for e in table if not e['pass'])
+        v = f'supported up to {100 * ok_until:g} %'
+        text = (f'{name} keeps tracking for mismatch up to {100 * ok_until:g} %; '
+                f'{why(nxt)}; {cond}.')
+    others = [c for c in camp.controllers if c != subject]
+    for c in others:
+        passes = [e[c]['n'] > 0 and e[c]['tracks'][1] >= threshold
+                  and e[c]['healthy'][1] >= threshold for e in table]
+        where = ('at every level' if all(passes) else 'at no level' if not any(passes)
+                 else 'at ' + ', '.join(e['label'] for e, p in zip(table, passes) if p))
+        text += f' By the same test the {LABELS.get(c, c)} passes {where}.'
+    return {'verdict': v, 'text': text, 'bins': table, 'threshold': threshold}
+
+
+def replay_command(camp: Campaign, index: int, controller: str) -> str:
+    """Return the ``simulate`` command that replays one run of the campaign."""
+    return (f'simulate --campaign {shlex.quote(camp.path)} --sample {index} --controller '
+            f'{controller} --out sample-{index}-{controller}.csv')
+
+
+def _params(camp: Campaign, r: _Row) -> str:
+    parts = []
+    for q in camp.quantities:
+        if q.space == 'fault':
+            continue                 # the fault as it was run, below
+        v = r.get(q.name)
+        parts.append(f'{q.name} {v:.4g}' if isinstance(v, float) else f'{q.name} {v}')
+    if r['fault_mode'] != 'none':
+        size = r['fault_size']
+        parts.append(f'fault u{r["fault_actuator"]} {r["fault_mode"]} '
+                     f'{"hold" if math.isnan(size) else f"{size:.3g}"} at {r["fault_at"]:.2f} s'
+                     f'{" (transient)" if r["onset_in_transient"] else ""}')
+    return '; '.join(parts)
+
+
+def _settled_key(r: _Row) -> float:
+    return math.inf if r['diverged'] else r['settled_rms']
+
+
+def differences(camp: Campaign, rows: Sequence[_Row], a: str, b: str, top: int = 5
+                ) -> List[Tuple[float, _Row, _Row]]:
+    """Return the samples where ``a`` and ``b`` differ most in settled error (b - a), both ways."""
+    by = {(r['index'], r['controller']): r for r in rows}
+    pairs = []
+    for (i, c), ra in by.items():
+        if c != a or (i, b) not in by:
+            continue
+        rb = by[(i, b)]
+        xa, xb = _settled_key(ra), _settled_key(rb)
+        if math.isinf(xa) and math.isinf(xb):
+            continue
+        d = xb - xa
+        pairs.append((d, ra, rb))
+    pairs.sort(key=lambda p: p[0])
+    worst_b = pairs[::-1][:top]
+    worst_a = [p for p in pairs[:top] if p[0] < 0 and p not in worst_b]
+    return worst_b + worst_a
+
+
+def _figure_by_level(v: Mapping[str, Any], camp: Campaign, path: pathlib.Path) -> None:
+    from hover_afsmc.analysis.plots import plt
+    bins = v['bins']
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    x = np.arange(len(bins))
+    for j, (key, title) in enumerate((('tracks', 'P(within band)'),
+                                      ('recovered', 'P(recovered)'))):
+        ax = axes[j]
+        for i, c in enumerate(camp.controllers):
+            p = np.array([e[c][key][0] for e in bins])
+            lo = np.array([e[c][key][1] for e in bins])
+            hi = np.array([e[c][key][2] for e in bins])
+            off = (i - (len(camp.controllers) - 1) / 2) * 0.08
+            ax.errorbar(x + off, 100 * p, yerr=[100 * (p - lo), 100 * (hi - p)], fmt='o-',
+                        capsize=3, color=COLOURS.get(c), label=LABELS.get(c, c))
+        ax.set_xticks(x, [e['label'] for e in bins], rotation=30, fontsize=8)
+        ax.set_xlabel('mismatch (relative error, largest parameter)')
+        ax.set_title(title + ' with Wilson 95 % intervals', fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel('%')
+    axes[0].axhline(100 * v['threshold'], color='grey', ls=':', lw=1)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _figure_cdf(camp: Campaign, rows: Sequence[_Row], path: pathlib.Path) -> None:
+    from hover_afsmc.analysis.plots import plt
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c, sel in _by_controller(rows, camp).items():
+        vals = np.sort([math.degrees(r['settled_rms']) for r in sel if not r['diverged']])
+        if not len(vals):
+            continue
+        y = np.arange(1, len(vals) + 1) / len(sel)
+        ax.step(np.maximum(vals, 1e-6), 100 * y, where='post', color=COLOURS.get(c),
+                label=LABELS.get(c, c))
+    ax.axvline(math.degrees(BAND), color='grey', ls=':', lw=1, label='band (0.1 deg)')
+    ax.set_xscale('log')
+    ax.set_xlabel('settled RMS error after the onset, worst axis (deg)')
+    ax.set_ylabel('% of runs at or below')
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _envelopes(camp: Campaign, traced: Sequence[_Row], out: pathlib.Path) -> List[str]:
+    """Write the p5-p95 envelopes per fault mode; return the image names."""
+    from hover_afsmc.analysis.plots import plt
+    names: List[str] = []
+    dt = camp.trace_dt
+    wave = SquareWave(camp.base.reference)
+    for mode in ('none', 'loe', 'lip'):
+        sel = [r for r in traced if r['fault_mode'] == mode and r['trace_phi'] is not None]
+        if not sel:
+            continue
+        n_tr = len(sel[0]['trace_phi'])
+        t = np.arange(n_tr) * dt
+        ref = np.degrees(np.array([wave.position(tk) for tk in t]))
+        fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+        for i, (key, axis) in enumerate((('trace_phi', 'roll'), ('trace_theta', 'pitch'))):
+            ax = axes[i]
+            ax.plot(t, ref[:, i], 'k--', lw=0.9, label='reference')
+            for c in camp.controllers:
+                a = np.array([r[key] for r in sel if r['controller'] == c], dtype=float)
+                if not len(a):
+                    continue
+                a = np.degrees(a)
+                with warnings.catch_warnings():      # after a divergence: no data
+                    warnings.simplefilter('ignore', RuntimeWarning)
+                    lo, med, hi = np.nanpercentile(a, [5, 50, 95], axis=0)
+                ax.fill_between(t, lo, hi, color=COLOURS.get(c), alpha=0.25, lw=0)
+                ax.plot(t, med, color=COLOURS.get(c), lw=0.9,
+                        label=f'{LABELS.get(c, c)} median, p5-p95 ({len(a)} runs)')
+            ax.set_ylabel(f'{axis} (deg)')
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7, loc='upper right')
+        axes[-1].set_xlabel('time (s)')
+        fig.suptitle(f'{camp.name}: {MODES[mode]}, envelopes over the traced samples'
+                     + ('' if mode == 'none' else ' (onsets vary)'), fontsize=10)
+        fig.tight_layout()
+        name = f'envelope_{mode}.png'
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+        if mode == 'none':
+            continue
+        # The deviation from the healthy twin, aligned on each run's onset.
+        span = int(round(min(10.0, camp.base.sim.duration) / dt))
+        fig, ax = plt.subplots(figsize=(9, 3.8))
+        ts = np.arange(span) * dt
+        for c in camp.controllers:
+            rs = [r for r in sel if r['controller'] == c and r['trace_dev'] is not None]
+            a = np.full((len(rs), span), np.nan)
+            for j, r in enumerate(rs):
+                k0 = int(math.ceil(r['fault_at'] / dt - 1e-9))
+                d = np.array(r['trace_dev'][k0:k0 + span], dtype=float)
+                a[j, :len(d)] = d
+            if not len(rs):
+                continue
+            a = np.degrees(np.maximum(a, 1e-9))
+            with warnings.catch_warnings():          # points past the end of every run
+                warnings.simplefilter('ignore', RuntimeWarning)
+                lo, med, hi = np.nanpercentile(a, [5, 50, 95], axis=0)
+            ax.fill_between(ts, lo, hi, color=COLOURS.get(c), alpha=0.25, lw=0)
+            ax.plot(ts, med, color=COLOURS.get(c), lw=0.9,
+                    label=f'{LABELS.get(c, c)} median, p5-p95 ({len(rs)} runs)')
+        ax.axhline(math.degrees(BAND), color='grey', ls=':', lw=1, label='band')
+        ax.set_yscale('log')
+        ax.set_xlabel('time after the onset (s)')
+        ax.set_ylabel('deviation from the healthy twin (deg)')
+        ax.set_title(f'{camp.name}: {MODES[mode]}, deviation after the onset', fontsize=10)
+        ax.grid(alpha=0.3, which='both')
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        name = f'deviation_{mode}.png'
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+def _prob_table(camp: Campaign, rows: Sequence[_Row], groups: Sequence[Tuple[str, Callable[
+        [_Row], bool]]], head: str) -> List[str]:
+    lines = [f'| {head} | ' + ' | '.join(
+        f'{LABELS.get(c, c)} within band | {LABELS.get(c, c)} recovered'
+        for c in camp.controllers) + ' |',
+        '|---|' + '---|---|' * len(camp.controllers)]
+    for label, pred in groups:
+        cells = []
+        for c in camp.controllers:
+            sel = [r for r in rows if r['controller'] == c and pred(r)]
+            cells.append(_fmt_p(*_count(sel, 'tracks')))
+            cells.append(_fmt_p(*_count(sel, 'recovered')))
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
+    """Write ``out/report/report.md`` and its figures; return the report's path."""
+    camp, rows, prov = load(out)
+    d = pathlib.Path(out)
+    manifest = read_manifest(d)
+    assert manifest is not None
+    rep = d / 'report'
+    rep.mkdir(exist_ok=True)
+    n_samples = len({r['index'] for r in rows})
+    lines = [f'# Campaign {camp.name}', '']
+    if camp.description:
+        lines += [camp.description, '']
+    done_batches = len({r['batch'] for r in rows})
+    lines += [f'- campaign file: `{camp.path}` (sha256 `{camp.sha256[:16]}`), seed '
+              f'**{camp.seed}**',
+              f'- results: {n_samples} of {camp.size} samples ({done_batches} of '
+              f'{manifest.batches} batches of {manifest.batch_size}), {len(rows)} runs'
+              + ('' if n_samples == camp.size else ' **(partial: the campaign has not '
+                                                   'finished; run it again to resume)**')]
+    lines += [f'- {line}' for line in _describe(camp)]
+    lines += ['- a healthy twin (the same sample without its fault) runs beside each faulty '
+              'run; the deviation and the recovery are measured against it', '']
+    if not rows:
+        lines += ['No batch is on disk yet.']
+        path = rep / 'report.md'
+        path.write_text('\n'.join(lines) + '\n')
+        return path
+    unit = 'V' if camp.base.rig.hardware else 'N'
+    v = verdict(camp, rows, threshold)
+    lines += [f'## Verdict: "{CLAIM}"', '', f'**{v["verdict"]}.** {v["text"]}', '']
+    images: List[str] = []
+    if v['bins']:
+        _figure_by_level(v, camp, rep / 'by_mismatch.png')
+        images.append('by_mismatch.png')
+        lines += ['| mismatch | ' + ' | '.join(
+            f'{LABELS.get(c, c)} within band | {LABELS.get(c, c)} healthy twin within band | '
+            f'{LABELS.get(c, c)} recovered' for c in camp.controllers) + ' | passes |',
+            '|---|' + '---|---|---|' * len(camp.controllers) + '---|']
+        for e in v['bins']:
+            cells = []
+            for c in camp.controllers:
+                k, kh, kr = e[c]['k']
+                n, nh, nr = e[c]['ns']
+                cells += [_fmt_p(k, n), _fmt_p(kh, nh), _fmt_p(kr, nr)]
+            lines.append(f'| {e["label"]} | ' + ' | '.join(cells) +
+                         f' | {"yes" if e["pass"] else "no"} |')
+        lines += ['', '![P by mismatch](by_mismatch.png)', '']
+    lines += ['## Per controller', '',
+              'Within band: the settled RMS error after the onset (the whole run without a '
+              'fault; 1 s after each reference step left out), worst axis, below '
+              f'{math.degrees(BAND):g} deg, the claims\' "keeps tracking".  Recovered: the '
+              'deviation from the healthy twin back inside the band for good before the end '
+              'of the run.  Intervals: Wilson 95 %.', '',
+              '| controller | runs | within band | recovered | healthy twin within band | '
+              'diverged |', '|---|---|---|---|---|---|']
+    by_c = _by_controller(rows, camp)
+    for c, sel in by_c.items():
+        lines.append(f'| {LABELS.get(c, c)} | {len(sel)} | {_fmt_p(*_count(sel, "tracks"))} | '
+                     f'{_fmt_p(*_count(sel, "recovered"))} | '
+                     f'{_fmt_p(*_count(sel, "healthy_tracks"))} | '
+                     f'{_fmt_p(*_count(sel, "diverged"))} |')
+    lines += ['', 'Percentiles over the runs that did not diverge (angles in deg, the effort '
+                  f'as the RMS of the command in {unit}, the recovery in s):', '',
+              '| controller | metric | p50 | p95 | p99 | worst |', '|---|---|---|---|---|---|']
+    for c, sel in by_c.items():
+        for key, label, conv in (('settled_rms', 'settled RMS error', _deg),
+                                 ('settled_peak', 'settled peak error', _deg),
+                                 ('dev_peak', 'peak deviation', _deg),
+                                 ('effort_rms', f'effort ({unit} RMS)', _num),
+                                 ('force_peak', f'peak command ({unit})', _num),
+                                 ('recovery', 'recovery time (s)', _num)):
+            ps = percentiles([r[key] for r in sel if not r['diverged']])
+            if all(math.isnan(p) for p in ps):
+                continue
+            lines.append(f'| {LABELS.get(c, c)} | {label} | ' + ' | '.join(conv(p) for p in ps)
+                         + ' |')
+    _figure_cdf(camp, rows, rep / 'settled_cdf.png')
+    images.append('settled_cdf.png')
+    lines += ['', '![settled error CDF](settled_cdf.png)', '']
+    modes = sorted({r['fault_mode'] for r in rows})
+    lines += ['## By fault and by onset', '',
+              f'An onset "during a transient" falls within {SETTLE_TIME:g} s after a reference '
+              'step.', '']
+    groups: List[Tuple[str, Callable[[_Row], bool]]] = [
+        (MODES.get(m, m), (lambda r, m=m: r['fault_mode'] == m)) for m in modes]
+    if any(m != 'none' for m in modes):
+        groups += [('onset during a transient', lambda r: bool(r['onset_in_transient'])),
+                   ('onset settled', lambda r: r['fault_mode'] != 'none'
+                    and not r['onset_in_transient'])]
+    lines += _prob_table(camp, rows, groups, 'runs') + ['']
+    traced = [r for r in read_results(d, traces=True) if r['trace_phi'] is not None]
+    env = _envelopes(camp, traced, rep)
+    images += env
+    if env:
+        lines += ['## Envelopes', '',
+                  f'p5-p95 over the first {camp.traces} samples (the traced ones), every '
+                  f'{camp.trace_dt:g} s.', '']
+        lines += [f'![{n}]({n})' for n in env] + ['']
+    if len(camp.controllers) >= 2:
+        a, b = camp.controllers[0], camp.controllers[1]
+        la, lb = LABELS.get(a, a), LABELS.get(b, b)
+        lines += [f'## Where {la} and {lb} differ most', '',
+                  f'By settled RMS error ({lb} minus {la}; deg; "diverged" counts as the '
+                  'largest).', '',
+                  f'| sample | {la} | {lb} | difference | parameters | replay |',
+                  '|---|---|---|---|---|---|']
+        for diff, ra, rb in differences(camp, rows, a, b):
+            lines.append(f'| {ra["index"]} | {_settled(ra)} | {_settled(rb)} | '
+                         f'{"inf" if math.isinf(diff) else _deg(diff)} | '
+                         f'{_params(camp, ra)} | `{replay_command(camp, ra["index"], a)}`, '
+                         f'`--controller {b}` |')
+        lines.append('')
+    lines += ['## Worst samples', '', 'By settled RMS error (diverged first), per controller.',
+              '', '| controller | sample | settled RMS | peak deviation | recovery | parameters '
+                  '| replay |', '|---|---|---|---|---|---|---|']
+    for c, sel in by_c.items():
+        for r in sorted(sel, key=_settled_key, reverse=True)[:5]:
+            rec = r['recovery']
+            lines.append(f'| {LABELS.get(c, c)} | {r["index"]} | {_settled(r)} | '
+                         f'{_deg(r["dev_peak"])} | {_num(rec)} | {_params(camp, r)} | '
+                         f'`{replay_command(camp, r["index"], c)}` |')
+    lines += ['', '## Provenance', '']
+    lines += _provenance(prov)
+    lines += ['', 'The campaign file:', '', '```yaml', camp.text.rstrip(), '```', '']
+    path = rep / 'report.md'
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def _settled(r: _Row) -> str:
+    return 'diverged' if r['diverged'] else _deg(r['settled_rms'])
+
+
+def _num(v: Optional[float]) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return '-'
+    return 'never' if math.isinf(v) else f'{v:.3g}'
+
+
+def _describe(camp: Campaign) -> List[str]:
+    from hover_afsmc.core.campaign import describe
+    return describe(camp)
+
+
+def _provenance(prov: Mapping[str, Any]) -> List[str]:
+    if not prov:
+        return ['(no provenance.json)']
+    pk = prov.get('packages', {})
+    blas = prov.get('blas', {}).get('blas', {})
+    plat = prov.get('platform', {})
+    return [f'- commit `{prov.get("commit") or "unknown"}`'
+            + (' (with uncommitted changes)' if prov.get('dirty') else ''),
+            '- packages: ' + ', '.join(f'{k} {v}' for k, v in pk.items() if v),
+            f'- numpy BLAS: {blas.get("name", "?")} {blas.get("version", "")}'
+            + (f' ({blas["openblas configuration"]})' if 'openblas configuration' in blas
+               else ''),
+            f'- platform: {plat.get("system", "?")}, {plat.get("cpus", "?")} cores, Python '
+            f'{plat.get("python", "?")}',
+            f'- seed {prov.get("campaign", {}).get("seed")}; started '
+            f'{prov.get("created", "?")}']

@@ -1,0 +1,258 @@
+"""A campaign's results on disk: one Parquet file per batch, written atomically.
+
+An output directory holds::
+
+    campaign.yaml        the campaign file as it was run (its text)
+    manifest.json        what the directory holds: the campaign's sha256, seed, samples,
+                         batch size and number of batches (a resume must agree)
+    provenance.json      commit, package versions, numpy's BLAS, platform, campaign, seed
+    batches/batch-000000.parquet ...   one per batch: a row per (sample, controller)
+
+A batch file is written to a temporary name and renamed, so a file under its final name
+is complete: a campaign that is stopped or killed resumes by skipping every batch whose
+file exists (and reads), recomputing nothing that is done.
+"""
+
+from dataclasses import dataclass
+import datetime
+import json
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set
+
+import numpy as np
+
+from hover_afsmc.core._types import StrPath
+from hover_afsmc.core.campaign import Campaign, METRICS, RIG_NUMERIC
+
+BATCH_DIR = 'batches'
+MANIFEST = 'manifest.json'
+PROVENANCE = 'provenance.json'
+CAMPAIGN_COPY = 'campaign.yaml'
+#: The key of a batch file's schema metadata (JSON: campaign sha256, seed, batch).
+META_KEY = b'hover_afsmc.campaign'
+TRACES = ('trace_phi', 'trace_theta', 'trace_psi', 'trace_dev')
+#: Packages whose versions the provenance records.
+PACKAGES = ('hover_afsmc', 'numpy', 'scipy', 'dask', 'distributed', 'pyarrow', 'matplotlib',
+            'PyYAML')
+
+
+class StoreError(ValueError):
+    """An output directory cannot take this campaign; the message is one line."""
+
+
+def batch_path(out: StrPath, batch: int) -> pathlib.Path:
+    """Return the file of batch ``batch`` in the output directory ``out``."""
+    return pathlib.Path(out) / BATCH_DIR / f'batch-{batch:06d}.parquet'
+
+
+def _schema(camp: Campaign) -> Any:
+    import pyarrow as pa
+    cols: List[Any] = [('index', pa.int64()), ('cell', pa.int64()), ('batch', pa.int64()),
+                       ('controller', pa.string())]
+    for q in camp.quantities:
+        if q.field == 'mode':
+            t = pa.string()
+        elif (q.field == 'actuator' and q.space == 'fault') or (
+                q.space in ('plant', 'rig') and RIG_NUMERIC.get(q.field) is int):
+            t = pa.int64()
+        else:
+            t = pa.float64()
+        cols.append((q.name, t))
+    cols += [('fault_mode', pa.string()), ('fault_actuator', pa.int64()),
+             ('fault_size', pa.float64()), ('fault_at', pa.float64()),
+             ('onset_in_transient', pa.bool_()), ('mismatch', pa.float64())]
+    for m in METRICS:
+        cols.append((m, pa.bool_() if m in ('diverged', 'healthy_diverged', 'tracks',
+                                            'healthy_tracks', 'recovered') else pa.float64()))
+    cols += [(t, pa.list_(pa.float32())) for t in TRACES]
+    return pa.schema(cols)
+
+
+def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping[str, Any]]
+                ) -> pathlib.Path:
+    """Write one batch's rows to its Parquet file, atomically; return the file.
+
+    The file's schema metadata holds the campaign's sha256, its seed and the batch id.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    schema = _schema(camp)
+    meta = {'sha256': camp.sha256, 'seed': camp.seed, 'batch': batch,
+            'indices': [int(rows[0]['index']), int(rows[-1]['index'])] if rows else []}
+    schema = schema.with_metadata({META_KEY: json.dumps(meta).encode()})
+    data = [{**r, 'batch': batch} for r in rows]
+    table = pa.Table.from_pylist(data, schema=schema)
+    final = batch_path(out, batch)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.with_name(f'.{final.name}.{os.getpid()}.tmp')
+    pq.write_table(table, tmp)
+    with open(tmp, 'rb') as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, final)
+    return final
+
+
+def batch_complete(path: pathlib.Path, sha256: str) -> bool:
+    """Tell whether a batch file is complete and belongs to the campaign ``sha256``."""
+    import pyarrow.parquet as pq
+    try:
+        md = pq.read_schema(path).metadata or {}
+        return bool(json.loads(md[META_KEY]).get('sha256') == sha256)
+    except (OSError, KeyError, ValueError, Exception):    # noqa: B902 - any unreadable file
+        return False
+
+
+def done_batches(out: StrPath, camp: Campaign) -> Set[int]:
+    """Return the ids of the batches whose files are complete (a resume skips them)."""
+    folder = pathlib.Path(out) / BATCH_DIR
+    done: Set[int] = set()
+    if not folder.is_dir():
+        return done
+    for p in folder.glob('batch-*.parquet'):
+        try:
+            bid = int(p.stem.split('-')[1])
+        except (IndexError, ValueError):
+            continue
+        if batch_complete(p, camp.sha256):
+            done.add(bid)
+    return done
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """What an output directory holds (``manifest.json``)."""
+
+    name: str
+    sha256: str
+    seed: int
+    samples: int
+    controllers: List[str]
+    batch_size: int
+    batches: int
+    campaign_file: str
+    created: str
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the manifest as plain data."""
+        return dict(self.__dict__)
+
+
+def read_manifest(out: StrPath) -> Optional[Manifest]:
+    """Return the directory's manifest, or None if it has none."""
+    p = pathlib.Path(out) / MANIFEST
+    if not p.is_file():
+        return None
+    try:
+        return Manifest(**json.loads(p.read_text()))
+    except (ValueError, TypeError) as exc:
+        raise StoreError(f'{p}: not a campaign manifest ({exc})') from None
+
+
+def prepare(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Manifest:
+    """Make (or check, to resume) the output directory for ``camp``; return its manifest.
+
+    A new directory gets the campaign's text, its manifest and its provenance.  A
+    directory that already holds results must hold this campaign (the same text and
+    seed) at the same batch size (None takes the recorded one).
+
+    Raises
+    ------
+    StoreError
+        The directory holds another campaign, or another batch size.
+
+    """
+    out = pathlib.Path(out)
+    old = read_manifest(out)
+    if old is not None:
+        if old.sha256 != camp.sha256:
+            raise StoreError(f'{out} holds the results of another campaign ({old.name}, '
+                             f'{old.campaign_file}); give another --out to start anew')
+        if batch_size is not None and batch_size != old.batch_size:
+            raise StoreError(f'{out} was run with --batch-size {old.batch_size}; a resume '
+                             f'keeps it (got {batch_size})')
+        return old
+    size = batch_size if batch_size is not None else 100
+    if size < 1:
+        raise StoreError(f'--batch-size must be >= 1, got {size}')
+    out.mkdir(parents=True, exist_ok=True)
+    m = Manifest(name=camp.name, sha256=camp.sha256, seed=camp.seed, samples=camp.size,
+                 controllers=list(camp.controllers), batch_size=size,
+                 batches=-(-camp.size // size), campaign_file=camp.path,
+                 created=datetime.datetime.now().astimezone().isoformat(timespec='seconds'))
+    (out / CAMPAIGN_COPY).write_text(camp.text)
+    (out / PROVENANCE).write_text(json.dumps(provenance(camp), indent=1) + '\n')
+    (out / MANIFEST).write_text(json.dumps(m.as_dict(), indent=1) + '\n')
+    return m
+
+
+def _git(*args: str) -> str:
+    here = pathlib.Path(__file__).resolve().parents[2]
+    try:
+        r = subprocess.run(['git', *args], capture_output=True, text=True, timeout=5,
+                           cwd=here)
+        return r.stdout.strip() if r.returncode == 0 else ''
+    except (OSError, subprocess.SubprocessError):
+        return ''
+
+
+def blas() -> Dict[str, Any]:
+    """Return numpy's BLAS and LAPACK as its build configuration names them."""
+    try:
+        deps = np.show_config(mode='dicts')['Build Dependencies']   # type: ignore[func-returns-value]
+        return {k: {f: deps[k].get(f) for f in ('name', 'version', 'openblas configuration')
+                    if deps[k].get(f) is not None} for k in ('blas', 'lapack') if k in deps}
+    except Exception as exc:    # noqa: B902 - only a record
+        return {'error': str(exc)}
+
+
+def versions(names: Iterable[str] = PACKAGES) -> Dict[str, str]:
+    """Return the installed version of each package ('' if absent)."""
+    from importlib.metadata import PackageNotFoundError, version
+    out = {}
+    for n in names:
+        try:
+            out[n] = version(n.replace('_', '-')) if n == 'hover_afsmc' else version(n)
+        except PackageNotFoundError:
+            out[n] = ''
+    return out
+
+
+def provenance(camp: Campaign) -> Dict[str, Any]:
+    """Return what a result must record to be reproduced: code, packages, machine, input."""
+    status = _git('status', '--porcelain', '--untracked-files=no')
+    return {
+        'commit': _git('rev-parse', 'HEAD'), 'dirty': bool(status),
+        'packages': versions(), 'blas': blas(),
+        'platform': {'system': platform.platform(), 'machine': platform.machine(),
+                     'python': platform.python_version(), 'cpus': os.cpu_count(),
+                     'executable': sys.executable},
+        'campaign': {'name': camp.name, 'file': camp.path, 'sha256': camp.sha256,
+                     'seed': camp.seed, 'samples': camp.size, 'text': camp.text},
+        'created': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
+    }
+
+
+def read_results(out: StrPath, traces: bool = False) -> List[Dict[str, Any]]:
+    """Return every row of the directory's complete batch files, by (index, controller).
+
+    Parameters
+    ----------
+    out : path
+    traces : bool
+        Keep the trace columns (lists); without, they are left out (less memory).
+
+    """
+    import pyarrow.parquet as pq
+    folder = pathlib.Path(out) / BATCH_DIR
+    rows: List[Dict[str, Any]] = []
+    for p in sorted(folder.glob('batch-*.parquet')):
+        table = pq.read_table(p)
+        if not traces:
+            table = table.drop_columns([c for c in TRACES if c in table.column_names])
+        rows.extend(table.to_pylist())
+    rows.sort(key=lambda r: (r['index'], r['controller']))
+    return rows
