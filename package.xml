@@ -31,6 +31,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- The campaign tool's engine, dask, distributed and pyarrow, has no rosdep key (not
+       even a pip one): requirements/lock.txt pins it, and nothing but the campaign tool
+       imports it (pip install dask distributed pyarrow on a ROS install). -->
 
   <!-- What the tests import or run: pytest, hypothesis, the lint tools, and the real
        clients (the ros2 command line, launch, and Node.js for Foxglove's decoders). -->

@@ -27,6 +27,11 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy'}
 #: Modules of a ROS package under another name.
 ROS_MODULES = {'rclpy': 'rclpy', 'launch_ros': 'launch_ros', 'launch': 'launch'}
+#: Python modules with no rosdep key at all (not even a pip one, as python3-rosbags-pip is):
+#: the campaign engine's.  They cannot be declared in package.xml; requirements/lock.txt
+#: pins them, and only the campaign modules import them, so the nodes never need them.
+PIP_ONLY = {'dask': 'dask', 'distributed': 'distributed', 'pyarrow': 'pyarrow'}
+PIP_ONLY_USERS = ('analysis/campaign_dask.py', 'analysis/campaign_store.py', 'cli/campaign.py')
 
 
 def _deps():
@@ -71,7 +76,7 @@ def _imports(paths):
 def _third_party(mods, packages):
     local = {'hover_afsmc', 'clients', 'graph_helpers', 'graph_bench', 'load'}
     stdlib = set(sys.stdlib_module_names)
-    return {m for m in mods if m not in local and m not in stdlib}
+    return {m for m in mods if m not in local and m not in stdlib and m not in PIP_ONLY}
 
 
 def test_every_dependency_is_a_jazzy_package_or_a_rosdep_key():
@@ -128,3 +133,16 @@ def test_license_changelog_and_version_agree():
     log = (ROOT / 'CHANGELOG.rst').read_text()
     assert re.search(rf'^{re.escape(__version__)} \(\d{{4}}-\d\d-\d\d\)\n-+$', log, re.M), \
         'CHANGELOG.rst lacks a section for the version, in the ROS format'
+
+
+def test_the_modules_without_a_rosdep_key_are_pinned_and_kept_to_the_campaign_engine():
+    packages, keys = _jazzy()
+    lock = (ROOT / 'requirements' / 'lock.txt').read_text().lower().splitlines()
+    for mod, dist in PIP_ONLY.items():
+        assert not any(k in keys for k in (f'python3-{dist}', f'python3-{dist}-pip', dist)), \
+            f'{dist} has a rosdep key now: declare it in package.xml'
+        assert any(line.startswith(f'{dist}==') for line in lock), f'{dist} is not pinned'
+    pkg = ROOT / 'hover_afsmc'
+    users = {str(p.relative_to(pkg)) for p in pkg.rglob('*.py')
+             if _imports([p]) & set(PIP_ONLY)}
+    assert users <= set(PIP_ONLY_USERS), users - set(PIP_ONLY_USERS)

@@ -111,6 +111,14 @@ def _by_controller(rows: Sequence[_Row], camp: Campaign) -> Dict[str, List[_Row]
     return {c: [r for r in rows if r['controller'] == c] for c in camp.controllers}
 
 
+def _is(key: str, value: Any) -> Callable[[_Row], bool]:
+    return lambda r: bool(r[key] == value)
+
+
+def _within(lo: float, hi: float) -> Callable[[_Row], bool]:
+    return lambda r: bool(lo <= r['mismatch'] <= hi and (lo == 0.0 or r['mismatch'] > lo))
+
+
 def _level_bins(camp: Campaign, rows: Sequence[_Row]
                 ) -> List[Tuple[str, float, Callable[[_Row], bool]]]:
     """Return (label, upper level, predicate) of the mismatch bins, in increasing order."""
@@ -118,18 +126,13 @@ def _level_bins(camp: Campaign, rows: Sequence[_Row]
     if q is not None:
         levels = sorted(set(q.dist.values)) if q.dist.values else []
         if levels:
-            return [(f'{100 * v:g} %', float(v),
-                     (lambda r, v=v: r['mismatch.level'] == v)) for v in levels]
+            return [(f'{100 * v:g} %', float(v), _is('mismatch.level', v)) for v in levels]
     if not any(qq.space == 'mismatch' for qq in camp.quantities):
         return []
     top = max((r['mismatch'] for r in rows), default=0.0)
     edges = [0.0] + [e for e in (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0) if e < top] + [top]
-    out = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        out.append((f'{100 * lo:g}-{100 * hi:.3g} %', hi,
-                    (lambda r, lo=lo, hi=hi: lo <= r['mismatch'] <= hi
-                     and (lo == 0.0 or r['mismatch'] > lo))))
-    return out
+    return [(f'{100 * lo:g}-{100 * hi:.3g} %', hi, _within(lo, hi))
+            for lo, hi in zip(edges[:-1], edges[1:])]
 
 
 def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
@@ -186,6 +189,7 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
             f'{", ".join(q.name for q in camp.quantities if q.space == "mismatch")}; '
             f'pass: Wilson 95 % lower bound of P(within band) >= {100 * threshold:g} %, with '
             f'the fault and in the healthy twin')
+
     def why(e: Mapping[str, Any]) -> str:
         s = e[subject]
         nums = (f'P(within band) {100 * s["tracks"][0]:.1f} % [{100 * s["tracks"][1]:.1f}, '
@@ -490,7 +494,7 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
               f'An onset "during a transient" falls within {SETTLE_TIME:g} s after a reference '
               'step.', '']
     groups: List[Tuple[str, Callable[[_Row], bool]]] = [
-        (MODES.get(m, m), (lambda r, m=m: r['fault_mode'] == m)) for m in modes]
+        (MODES.get(m, m), _is('fault_mode', m)) for m in modes]
     if any(m != 'none' for m in modes):
         groups += [('onset during a transient', lambda r: bool(r['onset_in_transient'])),
                    ('onset settled', lambda r: r['fault_mode'] != 'none'

@@ -102,7 +102,7 @@ def batch_complete(path: pathlib.Path, sha256: str) -> bool:
     try:
         md = pq.read_schema(path).metadata or {}
         return bool(json.loads(md[META_KEY]).get('sha256') == sha256)
-    except (OSError, KeyError, ValueError, Exception):    # noqa: B902 - any unreadable file
+    except (OSError, KeyError, ValueError, TypeError):    # unreadable, or not ours
         return False
 
 
@@ -202,7 +202,7 @@ def _git(*args: str) -> str:
 def blas() -> Dict[str, Any]:
     """Return numpy's BLAS and LAPACK as its build configuration names them."""
     try:
-        deps = np.show_config(mode='dicts')['Build Dependencies']   # type: ignore[func-returns-value]
+        deps = np.show_config(mode='dicts')['Build Dependencies']
         return {k: {f: deps[k].get(f) for f in ('name', 'version', 'openblas configuration')
                     if deps[k].get(f) is not None} for k in ('blas', 'lapack') if k in deps}
     except Exception as exc:    # noqa: B902 - only a record

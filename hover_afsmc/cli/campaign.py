@@ -26,7 +26,7 @@ def build_parser():
     r.add_argument('--workers', type=int, help='worker processes of the LocalCluster '
                                                '(default: one per core)')
     r.add_argument('--batch-size', type=int, help='samples per task (default 100; a resume '
-                                                  'keeps the first run\'s)')
+                                                  "keeps the first run's)")
     r.add_argument('--timeout', type=float, default=10.0, help='s to wait for the scheduler')
     r.add_argument('--no-report', action='store_true', help='do not write the report')
     r.add_argument('--threshold', type=float, default=0.9, help='of the verdict (report)')

@@ -262,7 +262,7 @@ class Campaign:
 
     @property
     def cells(self) -> int:
-        """Return the number of grid cells (1 without a grid)."""
+        """Return how many grid cells there are (1 without a grid)."""
         return int(np.prod([len(q.dist.values) for q in self.grid])) if self.grid else 1
 
     @property
@@ -441,8 +441,8 @@ def _typed_values(path: pathlib.Path, key: str, dist: Distribution, kind: type,
                   what: str) -> Distribution:
     """Check that ``dist`` gives values of ``kind`` (int, float or str); convert its list."""
     if kind is str:
-        if dist.kind not in ('choice', 'grid') or not all(isinstance(v, str) for v in
-                                                           dist.values):
+        names = all(isinstance(v, str) for v in dist.values)
+        if dist.kind not in ('choice', 'grid') or not names:
             raise _err(path, key, f'{what} takes names: use dist choice or grid with '
                                   'values')
         return dist
@@ -486,9 +486,6 @@ def _quantity(path: pathlib.Path, name: Any, spec: Any, base: Scenario) -> Quant
                                   'scenario runs the ideal rig (give it rig: hardware)')
         if field == 'level' and min(dist.support()) < 0.0:
             raise _err(path, key, f'a mismatch level is >= 0, got {min(dist.support()):g}')
-        if field != 'level' and min(dist.support()) <= -1.0:
-            raise _err(path, key, f'a relative error is > -1 (the value stays > 0), got '
-                                  f'{min(dist.support()):g}')
     elif space == 'rig':
         if field not in RIG_NUMERIC:
             raise _err(path, key, f'unknown parameter {field!r}; rig takes '
@@ -605,19 +602,26 @@ def _check_bounds(camp: Campaign, path: pathlib.Path) -> None:
                             camp.base.rig, q.field) * factor})
             except ParameterError as exc:
                 raise _err(path, key, f'{v!r} is outside the range: {exc}') from None
-        if q.space == 'fault':
-            if base_fault is None and q.field != 'mode':
-                raise _err(path, key, 'no fault to vary: give fault: {actuator: ..., mode: '
-                                      '...} or a scenario with a fault')
-            modes = _fault_modes(camp, base_fault)
+    fault_qs = [q for q in camp.quantities if q.space == 'fault']
+    if fault_qs:
+        # A representative fault: the base one, each varied field at its first value.
+        rep = dict(base_fault or {})
+        rep.update({q.field: q.dist.support()[0] for q in fault_qs})
+        for need in ('actuator', 'mode'):
+            if need not in rep:
+                raise _err(path, f'vary: {fault_qs[0].name}', f'the fault has no {need}: give '
+                           'fault: {actuator: ..., mode: ...}, vary fault.' + need + ', or '
+                           'start from a scenario with a fault')
+        modes = _fault_modes(camp, rep)
+        for q in fault_qs:
             for v in q.dist.support():
-                for mode in modes:
-                    spec = dict(base_fault or {})
-                    spec.update({'mode': mode, q.field: v})
+                for mode in ([v] if q.field == 'mode' else modes):
+                    spec = {**rep, 'mode': mode, q.field: v}
                     try:
                         _fault(spec, camp.base)
                     except FaultSpecError as exc:
-                        raise _err(path, key, f'{v!r} with mode {mode}: {exc}') from None
+                        raise _err(path, f'vary: {q.name}', f'{v!r} with mode {mode}: {exc}') \
+                            from None
     if camp.fault is not None:
         try:
             _fault(dict(camp.fault), camp.base)
@@ -677,7 +681,7 @@ def _fault(spec: Dict[str, Any], sc: Scenario) -> Optional[ActuatorFault]:
 
 
 def _stream(seed: int, index: int, name: str) -> np.random.Generator:
-    """The PCG64 stream of one quantity of one sample."""
+    """Return the PCG64 stream of one quantity of one sample."""
     ss = np.random.SeedSequence([seed, index, zlib.crc32(name.encode())])
     return np.random.Generator(np.random.PCG64(ss))
 
@@ -840,7 +844,8 @@ def run_batch(camp: Campaign, indices: Sequence[int]) -> List[Dict[str, Any]]:
     return [rows[(s.index, c)] for s in samples for c in camp.controllers]
 
 
-def _edge_windows(t: _Floats, edges: Sequence[float]) -> Tuple[npt.NDArray[np.bool_], _Floats]:
+def _edge_windows(t: npt.NDArray[Any], edges: Sequence[float]
+                  ) -> Tuple[npt.NDArray[np.bool_], _Floats]:
     """Per step: inside a settle window of the latest step edge, and that edge (s, -inf)."""
     latest = np.full(len(t), -math.inf)
     for te in edges:
@@ -882,9 +887,9 @@ def _run_group(camp: Campaign, samples: Sequence[Sample]
     stack = ControllerStack([(make_loop_controller(c, model, rm, dt, design), len(idx))
                              for (c, design, model, _), (rm, idx) in ctrl_groups.items()])
     faults = FaultModel((b,))
-    for row, r in enumerate(order):
-        for fault in runs[r][0].faults:
-            faults.schedule(fault, (row,))
+    for brow, r in enumerate(order):
+        for af in runs[r][0].faults:
+            faults.schedule(af, (brow,))
     plants = [runs[r][0].plant for r in order]
     plant = HoverPlant(plants[0] if all(p == plants[0] for p in plants)
                        else StackedPlantParams(plants))

@@ -1,0 +1,321 @@
+"""Campaigns: the file is strict, a sample is rebuilt from (seed, index), a batch is right.
+
+The engine-free core (hover_afsmc.core.campaign) and the results on disk, without Dask;
+test_campaign_dask.py runs the same on a real cluster.
+"""
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from hover_afsmc.analysis.campaign_report import verdict, wilson, write_report
+from hover_afsmc.analysis.campaign_store import batch_path, done_batches, prepare, read_results
+from hover_afsmc.analysis.campaign_store import StoreError, write_batch
+from hover_afsmc.analysis.claims import worst
+from hover_afsmc.core.campaign import batches, CampaignError, draw, read_campaign, run_batch
+from hover_afsmc.core.campaign import sample
+from hover_afsmc.core.metrics import run_metrics
+from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.simulator import simulate
+
+SMALL = '''
+name: small
+scenario: normal
+controllers: [afsmc, lqr]
+samples: 3
+seed: 11
+duration: 3.0
+traces: 2
+trace_dt: 0.01
+fault: {actuator: 2, mode: loe, effectiveness: 0.5, at: 1.0}
+vary:
+  mismatch.level: {dist: grid, values: [0.0, 0.3]}
+  mismatch.J_phi: {dist: uniform, low: -1.0, high: 1.0}
+  mismatch.K_p: {dist: normal, mean: 0.0, std: 0.5, low: -1.0, high: 1.0}
+  fault.mode: {dist: choice, values: [none, loe, lip]}
+  fault.actuator: {dist: choice, values: [1, 2, 3, 4]}
+  fault.stuck_at: {dist: uniform, low: -0.5, high: 0.5}
+  fault.at: {dist: uniform, low: 0.3, high: 2.7}
+'''
+
+
+def _write(tmp_path, text, name='c.yaml'):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_the_shipped_campaign_reads_and_tests_the_claim_level_by_level():
+    camp = read_campaign('parameter_mismatch')
+    assert camp.controllers == ('afsmc', 'lqr')
+    assert camp.cells == 6 and camp.size == 6 * camp.samples
+    levels = camp.quantity('mismatch.level').dist.values
+    assert levels[0] == 0.0 and max(levels) == 0.5
+    # Every parameter exactly `level` off, in a random direction; the models stay nominal.
+    s = sample(camp, 5)
+    lvl = dict(s.values)['mismatch.level']
+    for f in ('J_phi', 'J_theta', 'J_psi', 'l', 'K_p', 'C_D'):
+        nominal = getattr(camp.base.plant, f)
+        assert abs(abs(getattr(s.scenario.plant, f) / nominal - 1.0) - lvl) < 1e-12
+        assert getattr(s.scenario.model('afsmc'), f) == nominal
+        assert getattr(s.scenario.model('lqr'), f) == nominal
+    onsets = [sample(camp, i).fault.at for i in range(60)]
+    assert min(onsets) >= 2.0 and max(onsets) <= 28.0
+
+
+def test_a_sample_is_rebuilt_from_the_seed_and_the_index(tmp_path):
+    a = read_campaign(_write(tmp_path, SMALL))
+    b = read_campaign(_write(tmp_path, SMALL, 'copy.yaml'))
+    for i in range(a.size):
+        assert draw(a, i) == draw(b, i)
+        assert sample(a, i).scenario == sample(b, i).scenario
+    assert draw(a, 0) != draw(a, 2)
+    # Grid cells: index % cells, the last grid quantity fastest.
+    assert [draw(a, i)['mismatch.level'] for i in range(a.size)] == [0.0, 0.3] * 3
+    # A quantity's draws do not depend on the other quantities.
+    fewer = SMALL.replace('  mismatch.K_p: {dist: normal, mean: 0.0, std: 0.5, low: -1.0, '
+                          'high: 1.0}\n', '')
+    c = read_campaign(_write(tmp_path, fewer, 'fewer.yaml'))
+    for i in range(a.size):
+        assert draw(c, i)['mismatch.J_phi'] == draw(a, i)['mismatch.J_phi']
+        assert draw(c, i)['fault.at'] == draw(a, i)['fault.at']
+    # Another seed, other samples.
+    d = read_campaign(_write(tmp_path, SMALL.replace('seed: 11', 'seed: 12'), 'd.yaml'))
+    assert draw(d, 0)['fault.at'] != draw(a, 0)['fault.at']
+
+
+def test_the_distributions_stay_in_their_bounds(tmp_path):
+    text = '''
+    samples: 400
+    seed: 3
+    duration: 2.0
+    controllers: [lqr]
+    vary:
+      mismatch.J_phi: {dist: normal, mean: 0.25, std: 0.2, low: -0.1, high: 0.3}
+      mismatch.l: {dist: uniform, low: -0.2, high: 0.2}
+      plant.K_fax: {dist: grid, low: 0.004, high: 0.012, n: 3}
+    '''
+    camp = read_campaign(_write(tmp_path, text))
+    assert camp.size == 1200
+    vals = np.array([[draw(camp, i)[k] for k in ('mismatch.J_phi', 'mismatch.l')]
+                     for i in range(0, camp.size, 3)])
+    assert vals[:, 0].min() >= -0.1 and vals[:, 0].max() <= 0.3
+    assert vals[:, 1].min() >= -0.2 and vals[:, 1].max() <= 0.2
+    # Truncated, not clipped: no pile-up at the upper bound (a clip would put ~40 % there).
+    assert np.mean(vals[:, 0] > 0.295) < 0.1
+    assert 0.1 < vals[:, 0].mean() < 0.2          # the truncated normal's mean, ~0.15
+    assert sorted({draw(camp, i)['plant.K_fax'] for i in range(3)}) == \
+        pytest.approx([0.004, 0.008, 0.012])
+
+
+@pytest.mark.parametrize('edit, needle', [
+    (('seed: 11', 'seed: 11\ncolour: red'), "unknown key 'colour'"),
+    (('mismatch.J_phi:', 'mismatch.J_phy:'), "mismatch.J_phy: unknown parameter 'J_phy'"),
+    (('mismatch.J_phi:', 'plant.Jphi:'), "plant.Jphi: unknown parameter 'Jphi'"),
+    (('mismatch.J_phi:', 'wind.J_phi:'), "unknown namespace 'wind'"),
+    (('fault.at:', 'fault.when:'), "unknown fault field 'when'"),
+    (('{dist: uniform, low: -1.0, high: 1.0}', '{dist: gauss, low: -1.0}'),
+     'dist must be one of uniform'),
+    (('{dist: uniform, low: -1.0, high: 1.0}', '{dist: uniform, low: 1.0, high: -1.0}'),
+     'low (1) must be < high (-1)'),
+    (('{dist: uniform, low: -1.0, high: 1.0}', '{dist: uniform, low: -1.0}'),
+     'missing high'),
+    (('{dist: uniform, low: -1.0, high: 1.0}', '{dist: uniform, low: -1, high: 1, std: 2}'),
+     "unknown key 'std' for dist uniform"),
+    (('std: 0.5', 'std: -0.5'), 'std must be > 0'),
+    (('{dist: uniform, low: -1.0, high: 1.0}', '{dist: uniform, low: -5.0, high: 1.0}'),
+     'mismatch.J_phi: -5.0 is outside the range: J_phi must be > 0'),
+    (('mismatch.J_phi: {dist: uniform, low: -1.0, high: 1.0}',
+      'plant.J_phi: {dist: uniform, low: 0.05, high: 200.0}'),
+     'plant.J_phi: 200.0 is outside the range: J_phi must be <= 100'),
+    (('fault.stuck_at: {dist: uniform, low: -0.5, high: 0.5}',
+      'fault.effectiveness: {dist: uniform, low: 0.5, high: 1.2}'),
+     'fault.effectiveness: 1.2 with mode loe: effectiveness: must satisfy 0 < lambda < 1'),
+    (('high: 2.7', 'high: 4.0'), 'lies beyond the end of the run (3 s)'),
+    (('values: [1, 2, 3, 4]', 'values: [1, 2, 5]'), 'actuator: must be 1-4'),
+    (('fault.actuator: {dist: choice, values: [1, 2, 3, 4]}',
+      'fault.actuator: {dist: uniform, low: 1, high: 4}'), 'actuator is an integer'),
+    (('values: [none, loe, lip]', 'values: [none, melt]'), "unknown mode 'melt'"),
+    (('samples: 3', 'samples: 0'), 'samples: must lie in [1,'),
+    (('samples: 3', 'samples: many'), 'samples: must be an integer'),
+    (('controllers: [afsmc, lqr]', 'controllers: [afsmc, pid]'), "unknown controller 'pid'"),
+    (('scenario: normal', 'scenario: nope'), "unknown scenario 'nope'"),
+    (('trace_dt: 0.01', 'trace_dt: 0.0015'), 'trace_dt: must be a multiple of dt'),
+    (('mismatch.J_phi: {dist: uniform, low: -1.0, high: 1.0}',
+      'rig.noise_seed: {dist: seed}'), 'the base scenario has no sensor noise'),
+    (('mismatch.J_phi: {dist: uniform, low: -1.0, high: 1.0}',
+      'mismatch.thrust_per_volt: {dist: uniform, low: -0.2, high: 0.2}'),
+     'thrust_per_volt is a stage of the hardware rig'),
+])
+def test_a_bad_campaign_is_refused_in_one_line_naming_the_key(tmp_path, edit, needle):
+    old, new = edit
+    assert old in SMALL
+    p = _write(tmp_path, SMALL.replace(old, new, 1))
+    with pytest.raises(CampaignError) as e:
+        read_campaign(p)
+    msg = str(e.value)
+    assert needle in msg, msg
+    assert msg.startswith(str(p)) and '\n' not in msg
+
+
+def test_noise_seeds_on_a_noisy_hardware_rig(tmp_path):
+    (tmp_path / 'noisy.yaml').write_text(textwrap.dedent('''
+        name: noisy
+        duration: 0.3
+        rig: hardware
+        rig_overrides: {sensor_noise: 0.001}
+        faults: []
+    '''))
+    text = '''
+    scenario: noisy.yaml
+    controllers: [lqr]
+    samples: 3
+    seed: 5
+    vary:
+      rig.noise_seed: {dist: seed}
+      mismatch.thrust_per_volt: {dist: uniform, low: -0.2, high: 0.2}
+    '''
+    camp = read_campaign(_write(tmp_path, text))
+    seeds = [sample(camp, i).scenario.rig.noise_seed for i in range(3)]
+    assert len(set(seeds)) == 3
+    s = sample(camp, 0).scenario
+    assert s.rig.thrust_per_volt != s.rig_model('lqr').thrust_per_volt     # the mismatch
+    rows = run_batch(camp, [0, 1, 2])
+    for i, row in enumerate(rows):
+        single = simulate(sample(camp, i).scenario, 'lqr')
+        assert row['effort_rms'] == pytest.approx(np.sqrt(np.mean(single.u ** 2)), rel=1e-9)
+
+
+def _expected(camp, row):
+    s = sample(camp, row['index'])
+    sc = s.scenario
+    edges = SquareWave(sc.reference).edges(sc.sim.duration)
+    tr = simulate(sc, row['controller'])
+    if s.fault is None:
+        m = run_metrics(tr, None, None, edges)
+        return {'settled_rms': worst(m, 'settled_rms_all')[0],
+                'settled_peak': worst(m, 'settled_peak_all')[0],
+                'peak_error': worst(m, 'peak_all')[0], 'effort_rms': m['effort_rms_all'],
+                'force_peak': m['force_peak_all']}
+    healthy = simulate(sc.healthy(), row['controller'])
+    m = run_metrics(tr, healthy, s.fault.at, edges)
+    mh = run_metrics(healthy, None, s.fault.at, edges)
+    return {'settled_rms': worst(m, 'settled_rms_post')[0],
+            'settled_peak': worst(m, 'settled_peak_post')[0],
+            'peak_error': worst(m, 'peak_post')[0], 'effort_rms': m['effort_rms_all'],
+            'force_peak': m['force_peak_all'], 'dev_rms': worst(m, 'dev_rms')[0],
+            'dev_peak': worst(m, 'dev_peak')[0], 'recovery': m['recovery_time'],
+            'healthy_settled_rms': worst(mh, 'settled_rms_post')[0]}
+
+
+def test_a_batch_computes_what_simulate_and_run_metrics_compute(tmp_path):
+    camp = read_campaign(_write(tmp_path, SMALL))
+    rows = run_batch(camp, range(camp.size))
+    assert [(r['index'], r['controller']) for r in rows] == \
+        [(i, c) for i in range(camp.size) for c in ('afsmc', 'lqr')]
+    modes = set()
+    for row in rows:
+        modes.add(row['fault_mode'])
+        for key, value in _expected(camp, row).items():
+            got = row[key]
+            if math.isinf(value):
+                assert got == value, (row['index'], key)
+            else:
+                # The batched path agrees with the single one to rounding, which the
+                # loop's sqrt(|F|) near zero force amplifies (docs/campaigns.md).
+                assert got == pytest.approx(value, rel=1e-6, abs=1e-9), (row['index'], key)
+        s = sample(camp, row['index'])
+        assert row['tracks'] == (row['settled_rms'] < math.radians(0.1))
+        if s.fault is None:
+            assert row['recovered'] is None and math.isnan(row['dev_rms'])
+        else:
+            assert row['fault_at'] == s.fault.at
+            assert row['recovered'] == math.isfinite(row['recovery'])
+        traced = row['index'] < camp.traces
+        assert (row['trace_theta'] is not None) == traced
+        if traced:
+            tr = simulate(s.scenario, row['controller'])
+            assert len(row['trace_theta']) == 300
+            assert np.allclose(row['trace_theta'], tr.x[::10, 2], atol=1e-7)
+    assert modes >= {'none', 'loe'}
+
+
+def test_batches_write_atomically_resume_and_report(tmp_path):
+    camp = read_campaign(_write(tmp_path, SMALL))
+    out = tmp_path / 'out'
+    m = prepare(out, camp, 2)
+    assert m.batches == 3 and [list(b) for b in batches(camp, 2)] == [[0, 1], [2, 3], [4, 5]]
+    rows = {b: run_batch(camp, list(r)) for b, r in enumerate(batches(camp, 2))}
+    write_batch(out, camp, 0, rows[0])
+    write_batch(out, camp, 2, rows[2])
+    # A file cut short (a kill while writing) and a stray temporary are not "done".
+    batch_path(out, 1).write_bytes(batch_path(out, 0).read_bytes()[:200])
+    (out / 'batches' / '.batch-000001.parquet.123.tmp').write_bytes(b'PAR1')
+    assert done_batches(out, camp) == {0, 2}
+    # A resume keeps the batch size, and refuses another campaign.
+    assert prepare(out, camp, None).batch_size == 2
+    with pytest.raises(StoreError, match='was run with --batch-size 2'):
+        prepare(out, camp, 3)
+    other = read_campaign(_write(tmp_path, SMALL.replace('seed: 11', 'seed: 1'), 'o.yaml'))
+    with pytest.raises(StoreError, match='holds the results of another campaign'):
+        prepare(out, other, None)
+    write_batch(out, camp, 1, rows[1])
+    back = read_results(out)
+    assert len(back) == camp.runs
+    flat = [r for b in range(3) for r in rows[b]]
+    for a, b in zip(back, sorted(flat, key=lambda r: (r['index'], r['controller']))):
+        for k in ('settled_rms', 'dev_peak', 'recovery', 'tracks', 'recovered', 'fault.at',
+                  'fault.mode'):
+            assert a[k] == b[k] or (isinstance(b[k], float) and math.isnan(b[k])
+                                    and math.isnan(a[k])), k
+    report = write_report(str(out))
+    text = report.read_text()
+    for needle in ('## Verdict: "does not need accurate system parameters"', '## Per controller',
+                   'simulate --campaign', '## Provenance', 'seed **11**', '## Worst samples'):
+        assert needle in text, needle
+    assert (report.parent / 'settled_cdf.png').stat().st_size > 0
+    assert (report.parent / 'envelope_none.png').exists() or \
+        (report.parent / 'envelope_loe.png').exists()
+
+
+def test_wilson_intervals():
+    p, lo, hi = wilson(0, 10)
+    assert p == 0 and lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)
+    p, lo, hi = wilson(50, 100)
+    assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+    assert all(math.isnan(v) for v in wilson(0, 0))
+
+
+def test_the_verdict_says_where_the_claim_breaks(tmp_path):
+    camp = read_campaign(_write(tmp_path, SMALL))
+
+    def rows(level, n, ok):
+        return [{'controller': c, 'mismatch.level': level, 'mismatch': level,
+                 'fault_mode': 'loe', 'tracks': ok if c == 'afsmc' else False,
+                 'healthy_tracks': True, 'recovered': ok} for c in camp.controllers
+                for _ in range(n)]
+    v = verdict(camp, rows(0.0, 60, True) + rows(0.3, 60, False))
+    assert v['verdict'] == 'supported up to 0 %' and 'it breaks at 30 %' in v['text']
+    v = verdict(camp, rows(0.0, 60, True) + rows(0.3, 60, True))
+    assert v['verdict'] == 'supported' and 'the LQR passes at no level' in v['text']
+    assert verdict(camp, rows(0.0, 60, False))['verdict'] == 'not supported'
+    assert verdict(camp, rows(0.0, 3, True))['verdict'] == 'not testable here'
+
+
+def test_simulate_replays_a_sample(tmp_path, capsys):
+    from hover_afsmc.cli.simulate import main
+    from hover_afsmc.core.simulator import Trajectory
+    p = _write(tmp_path, SMALL)
+    camp = read_campaign(p)
+    out = tmp_path / 'x.csv'
+    assert main(['--campaign', str(p), '--sample', '2', '--controller', 'lqr', '--out',
+                 str(out)]) == 0
+    tr = Trajectory.from_csv(out)
+    assert np.array_equal(tr.x, simulate(sample(camp, 2).scenario, 'lqr').x)
+    assert main(['--campaign', str(p), '--sample', '99', '--controller', 'lqr', '--out',
+                 str(out)]) == 2
+    assert 'the campaign has samples 0 .. 5' in capsys.readouterr().err
+    assert main(['--campaign', str(p), '--controller', 'lqr', '--out', str(out)]) == 2
+    assert 'missing --sample' in capsys.readouterr().err
