@@ -18,7 +18,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, TextIO, Tuple
 
-from hover_afsmc.analysis.campaign_store import done_batches, prepare, write_batch
+from hover_afsmc.analysis.campaign_store import check, done_batches, prepare, write_batch
 from hover_afsmc.core.campaign import batches, Campaign, run_batch
 
 
@@ -137,7 +137,7 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None,
             raise SchedulerError(f'cannot reach the scheduler at {scheduler}: {msg}') from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=':0', silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -184,18 +184,19 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
         The output directory holds another campaign.
 
     """
-    manifest = prepare(out, camp, batch_size)
-    ranges = batches(camp, manifest.batch_size)
-    done_before = done_batches(out, camp)
-    todo = [b for b in range(len(ranges)) if b not in done_before]
-    summary = Summary(batches=len(ranges), skipped=len(done_before))
-    if not todo:
-        return summary
+    check(out, camp, batch_size)          # before anything starts: another campaign there?
     own = client is None
     cluster = None
     if own:
         client, cluster = connect(scheduler, workers, timeout)
     try:
+        manifest = prepare(out, camp, batch_size)
+        ranges = batches(camp, manifest.batch_size)
+        done_before = done_batches(out, camp)
+        todo = [b for b in range(len(ranges)) if b not in done_before]
+        summary = Summary(batches=len(ranges), skipped=len(done_before))
+        if not todo:
+            return summary
         from distributed import as_completed
         threads = sum(client.nthreads().values())
         summary.workers, summary.threads = len(client.nthreads()), threads

@@ -283,7 +283,8 @@ def _figure_by_level(v: Mapping[str, Any], camp: Campaign, path: pathlib.Path) -
             lo = np.array([e[c][key][1] for e in bins])
             hi = np.array([e[c][key][2] for e in bins])
             off = (i - (len(camp.controllers) - 1) / 2) * 0.08
-            ax.errorbar(x + off, 100 * p, yerr=[100 * (p - lo), 100 * (hi - p)], fmt='o-',
+            err = np.clip([100 * (p - lo), 100 * (hi - p)], 0.0, None)    # rounding at 0, 1
+            ax.errorbar(x + off, 100 * p, yerr=err, fmt='o-',
                         capsize=3, color=COLOURS.get(c), label=LABELS.get(c, c))
         ax.set_xticks(x, [e['label'] for e in bins], rotation=30, fontsize=8)
         ax.set_xlabel('mismatch (relative error, largest parameter)')

@@ -152,12 +152,8 @@ def read_manifest(out: StrPath) -> Optional[Manifest]:
         raise StoreError(f'{p}: not a campaign manifest ({exc})') from None
 
 
-def prepare(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Manifest:
-    """Make (or check, to resume) the output directory for ``camp``; return its manifest.
-
-    A new directory gets the campaign's text, its manifest and its provenance.  A
-    directory that already holds results must hold this campaign (the same text and
-    seed) at the same batch size (None takes the recorded one).
+def check(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Optional[Manifest]:
+    """Check that ``out`` can take ``camp`` (new, or its own results); write nothing.
 
     Raises
     ------
@@ -174,10 +170,29 @@ def prepare(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Manifest
         if batch_size is not None and batch_size != old.batch_size:
             raise StoreError(f'{out} was run with --batch-size {old.batch_size}; a resume '
                              f'keeps it (got {batch_size})')
+    elif batch_size is not None and batch_size < 1:
+        raise StoreError(f'--batch-size must be >= 1, got {batch_size}')
+    return old
+
+
+def prepare(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Manifest:
+    """Make (or check, to resume) the output directory for ``camp``; return its manifest.
+
+    A new directory gets the campaign's text, its manifest and its provenance.  A
+    directory that already holds results must hold this campaign (the same text and
+    seed) at the same batch size (None takes the recorded one).
+
+    Raises
+    ------
+    StoreError
+        The directory holds another campaign, or another batch size.
+
+    """
+    out = pathlib.Path(out)
+    old = check(out, camp, batch_size)
+    if old is not None:
         return old
     size = batch_size if batch_size is not None else 100
-    if size < 1:
-        raise StoreError(f'--batch-size must be >= 1, got {size}')
     out.mkdir(parents=True, exist_ok=True)
     m = Manifest(name=camp.name, sha256=camp.sha256, seed=camp.seed, samples=camp.size,
                  controllers=list(camp.controllers), batch_size=size,
