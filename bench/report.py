@@ -38,6 +38,9 @@ BENCHES = (
      ['bench_faults.py', '--repeat', '5', '--load']),
     ('sweep', 'The fault sweep: runs per second, batched and one by one.',
      ['bench_sweep.py']),
+    ('campaign', 'Monte-Carlo campaigns: runs per second per core on the embedded Dask '
+                 'cluster against a process pool, and projected wall times.',
+     ['bench_campaign.py']),
     ('cli', 'What a realtime loop in SCHED_FIFO costs other programs: ros2 CLI commands.',
      ['bench_cli.py']),
 )

@@ -18,7 +18,8 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, TextIO, Tuple
 
-from hover_afsmc.analysis.campaign_store import check, done_batches, prepare, write_batch
+from hover_afsmc.analysis.campaign_store import check, done_batches, prepare, worker_provenance
+from hover_afsmc.analysis.campaign_store import write_batch
 from hover_afsmc.core.campaign import batches, Campaign, run_batch
 
 
@@ -64,9 +65,10 @@ class Summary:
         return self.skipped + self.done == self.batches
 
 
-def _task(camp: Campaign, batch: int, indices: List[int]) -> Tuple[int, List[Dict[str, Any]]]:
-    """Run one batch on a worker: its id and its rows."""
-    return batch, run_batch(camp, indices)
+def _task(camp: Campaign, batch: int, indices: List[int]
+          ) -> Tuple[int, List[Dict[str, Any]], Dict[str, Any]]:
+    """Run one batch on a worker: its id, its rows, and what computed them."""
+    return batch, run_batch(camp, indices), worker_provenance()
 
 
 class Progress:
@@ -222,8 +224,8 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
         for fut in ac:
             b = batch_of.pop(fut.key)
             if fut.status == 'finished':
-                bid, rows = fut.result()
-                write_batch(out, camp, bid, rows)
+                bid, rows, who = fut.result()
+                write_batch(out, camp, bid, rows, who)
                 summary.done += 1
                 summary.runs += len(rows)
             else:

@@ -534,10 +534,28 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
                          f'`{replay_command(camp, r["index"], c)}` |')
     lines += ['', '## Provenance', '']
     lines += _provenance(prov)
+    lines += _computed_by(d)
     lines += ['', 'The campaign file:', '', '```yaml', camp.text.rstrip(), '```', '']
     path = rep / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path
+
+
+def _computed_by(out: pathlib.Path) -> List[str]:
+    """Return a line per distinct worker environment that computed the batches on disk."""
+    from hover_afsmc.analysis.campaign_store import BATCH_DIR, batch_meta
+    envs: Dict[str, List[Any]] = {}
+    for p in sorted((out / BATCH_DIR).glob('batch-*.parquet')):
+        meta = batch_meta(p)
+        who = meta.get('computed_by', {})
+        blas = who.get('blas', {}).get('blas', {})
+        pk = who.get('packages', {})
+        key = (f'commit `{meta.get("commit") or "?"}`, numpy {pk.get("numpy", "?")}, '
+               f'BLAS {blas.get("name", "?")} {blas.get("version", "")}, Python '
+               f'{who.get("python", "?")}, {who.get("platform", "?")}')
+        envs.setdefault(key, []).append(who.get('host', '?'))
+    return [f'- {len(v)} batches computed on {", ".join(sorted(set(v)))}: {k}'
+            for k, v in envs.items()]
 
 
 def _settled(r: _Row) -> str:

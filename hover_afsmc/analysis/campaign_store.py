@@ -15,6 +15,7 @@ file exists (and reads), recomputing nothing that is done.
 
 from dataclasses import dataclass
 import datetime
+import functools
 import json
 import os
 import pathlib
@@ -72,17 +73,31 @@ def _schema(camp: Campaign) -> Any:
     return pa.schema(cols)
 
 
-def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping[str, Any]]
-                ) -> pathlib.Path:
+@functools.lru_cache(maxsize=1)
+def worker_provenance() -> Dict[str, Any]:
+    """Return what computed a batch: host, platform, Python, numpy's BLAS, the versions.
+
+    Computed once per process (a worker's), and stored in each batch file it computed.
+    """
+    return {'host': platform.node(), 'platform': platform.platform(),
+            'python': platform.python_version(), 'blas': blas(),
+            'packages': versions(('hover_afsmc', 'numpy', 'scipy', 'dask', 'distributed'))}
+
+
+def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping[str, Any]],
+                computed_by: Optional[Mapping[str, Any]] = None) -> pathlib.Path:
     """Write one batch's rows to its Parquet file, atomically; return the file.
 
-    The file's schema metadata holds the campaign's sha256, its seed and the batch id.
+    The file's schema metadata holds the campaign's sha256, its seed, the batch id, the
+    commit, and what computed it (``computed_by``: :func:`worker_provenance` of the worker;
+    default this process's).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
     schema = _schema(camp)
-    meta = {'sha256': camp.sha256, 'seed': camp.seed, 'batch': batch,
-            'indices': [int(rows[0]['index']), int(rows[-1]['index'])] if rows else []}
+    meta = {'sha256': camp.sha256, 'seed': camp.seed, 'batch': batch, 'commit': commit(),
+            'indices': [int(rows[0]['index']), int(rows[-1]['index'])] if rows else [],
+            'computed_by': dict(computed_by or worker_provenance())}
     schema = schema.with_metadata({META_KEY: json.dumps(meta).encode()})
     data = [{**r, 'batch': batch} for r in rows]
     table = pa.Table.from_pylist(data, schema=schema)
@@ -214,6 +229,19 @@ def _git(*args: str) -> str:
         return ''
 
 
+@functools.lru_cache(maxsize=1)
+def commit() -> str:
+    """Return the git commit of the package source ('' outside a checkout)."""
+    return _git('rev-parse', 'HEAD')
+
+
+def batch_meta(path: StrPath) -> Dict[str, Any]:
+    """Return the metadata a batch file was written with (:func:`write_batch`)."""
+    import pyarrow.parquet as pq
+    md = pq.read_schema(path).metadata or {}
+    return dict(json.loads(md[META_KEY])) if META_KEY in md else {}
+
+
 def blas() -> Dict[str, Any]:
     """Return numpy's BLAS and LAPACK as its build configuration names them."""
     try:
@@ -240,7 +268,7 @@ def provenance(camp: Campaign) -> Dict[str, Any]:
     """Return what a result must record to be reproduced: code, packages, machine, input."""
     status = _git('status', '--porcelain', '--untracked-files=no')
     return {
-        'commit': _git('rev-parse', 'HEAD'), 'dirty': bool(status),
+        'commit': commit(), 'dirty': bool(status),
         'packages': versions(), 'blas': blas(),
         'platform': {'system': platform.platform(), 'machine': platform.machine(),
                      'python': platform.python_version(), 'cpus': os.cpu_count(),
