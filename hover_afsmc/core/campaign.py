@@ -922,35 +922,43 @@ def _run_group(camp: Campaign, samples: Sequence[Sample]
     ti_f = f_of[ti]
     ti_has = ti_f >= 0
 
+    mrow_f = mrow[fi]
+    k0f = k0.astype(float)
+    k0_ff = k0_f.astype(float)
+
     def observe(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
+        # Masks as 0/1 factors: adding 0 leaves a sum as it is, so every accumulation is
+        # the one of the steps inside its window, bit for bit (and cheaper than indexing).
         ang = x[:, 0::2]
-        a_m = ang[mrow]
+        a_m = ang.take(mrow, axis=0)
         e = ref[k] - a_m
-        ae = np.abs(e).max(axis=1)
-        post = k >= k0
+        pm = (k >= k0f).astype(float)
+        ae = np.abs(e).max(axis=1) * pm
         if settled[k]:
-            sq[post] += e[post] ** 2
-            cnt[post] += 1.0
-            np.maximum(speak, np.where(post, ae, 0.0), out=speak)
-        np.maximum(perr, np.where(post, ae, 0.0), out=perr)
-        um = u[mrow]
+            sq[:] += e * e * pm[:, None]
+            cnt[:] += pm
+            np.maximum(speak, ae, out=speak)
+        np.maximum(perr, ae, out=perr)
+        um = u.take(mrow, axis=0)
         usq[:] += (um * um).sum(axis=1)
         np.maximum(upeak, np.abs(um).max(axis=1), out=upeak)
         mag: Optional[_Floats] = None
         if len(fi):
-            a_t = ang[trow]
-            post_f = k >= k0_f
+            a_t = ang.take(trow, axis=0)
+            pf = (k >= k0_ff).astype(float)
             if settled[k]:
                 eh = ref[k] - a_t
-                hsq[post_f] += eh[post_f] ** 2
-                hcnt[post_f] += 1.0
-            dev = a_m[fi] - a_t
-            dsq[post_f] += dev[post_f] ** 2
-            dcnt[post_f] += 1.0
+                hsq[:] += eh * eh * pf[:, None]
+                hcnt[:] += pf
+            dev = ang.take(mrow_f, axis=0) - a_t
+            dsq[:] += dev * dev * pf[:, None]
+            dcnt[:] += pf
             mag = np.abs(dev).max(axis=1)
-            np.maximum(dpeak, np.where(post_f, mag, 0.0), out=dpeak)
-            window = in_win[k] & (latest[k] > at_f + 1e-12)
-            last_out[post_f & (mag > BAND) & ~window] = k
+            np.maximum(dpeak, mag * pf, out=dpeak)
+            out = (mag > BAND) & (pf > 0.0)
+            if in_win[k]:
+                out &= ~(latest[k] > at_f + 1e-12)
+            last_out[out] = k
         if len(ti) and k % every == 0:
             j = k // every
             tr_ang[:, j] = a_m[ti]
