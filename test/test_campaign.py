@@ -319,3 +319,26 @@ def test_simulate_replays_a_sample(tmp_path, capsys):
     assert 'the campaign has samples 0 .. 5' in capsys.readouterr().err
     assert main(['--campaign', str(p), '--controller', 'lqr', '--out', str(out)]) == 2
     assert 'missing --sample' in capsys.readouterr().err
+
+
+def test_the_progress_line_shows_done_running_failed_and_the_time_left():
+    import io
+    from hover_afsmc.analysis.campaign_dask import Progress
+    buf = io.StringIO()
+    p = Progress(total=10, skipped=2, runs_per_batch=200, stream=buf, every=0.0)
+    assert 'ETA ?' in p.line(0, 2, 0)
+    p.t0 -= 30.0                                # 3 batches in 30 s: 5 left, 50 s
+    p.update(3, 2, 0)
+    line = buf.getvalue().strip()
+    assert line.startswith('campaign: 5/10 batches done (50 %), 2 running, 0 failed;')
+    assert '20.0 runs/s' in line and line.endswith('ETA 0:00:50')
+
+
+def test_campaign_check_describes_the_file(capsys):
+    from hover_afsmc.cli.campaign import main
+    assert main(['check', 'parameter_mismatch']) == 0
+    out = capsys.readouterr().out
+    assert 'samples: 900 (150 per cell x 6 cells), seed 20; 1800 runs' in out
+    assert 'mismatch.level: grid {0, 0.1, 0.2, 0.3, 0.4, 0.5}' in out
+    assert main(['check', 'nope']) == 2
+    assert capsys.readouterr().err.startswith("campaign: error: unknown campaign 'nope'")

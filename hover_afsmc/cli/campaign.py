@@ -7,6 +7,7 @@ DIR`` writes DIR/report/report.md and its figures.  ``campaign check FILE`` chec
 and says what it would run.
 """
 
+import os
 import sys
 
 from hover_afsmc.cli import OneLineParser
@@ -75,8 +76,8 @@ def main(argv=None):
 def _run(args, camp):
     from hover_afsmc.analysis.campaign_dask import run_campaign, SchedulerError
     from hover_afsmc.analysis.campaign_store import StoreError
-    where = args.scheduler or f'an embedded LocalCluster ({args.workers or "one per core"} ' \
-                              'workers)'
+    n = args.workers or os.cpu_count() or 1
+    where = args.scheduler or f'an embedded LocalCluster ({n} worker{"s" * (n != 1)})'
     print(f'campaign {camp.name}: {camp.size} samples x {len(camp.controllers)} controllers '
           f'= {camp.runs} runs of {camp.base.sim.duration:g} s, on {where}; results in '
           f'{args.out}', flush=True)
