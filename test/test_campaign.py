@@ -62,7 +62,7 @@ def test_the_shipped_campaign_reads_and_tests_the_claim_level_by_level():
         assert getattr(s.scenario.model('afsmc'), f) == nominal
         assert getattr(s.scenario.model('lqr'), f) == nominal
     onsets = [sample(camp, i).fault.at for i in range(60)]
-    assert min(onsets) >= 2.0 and max(onsets) <= 28.0
+    assert min(onsets) >= 2.0 and max(onsets) <= 20.0      # 10 s at least to recover
 
 
 def test_a_sample_is_rebuilt_from_the_seed_and_the_index(tmp_path):
@@ -293,8 +293,8 @@ def test_the_verdict_says_where_the_claim_breaks(tmp_path):
 
     def rows(level, n, ok):
         return [{'controller': c, 'mismatch.level': level, 'mismatch': level,
-                 'fault_mode': 'loe', 'tracks': ok if c == 'afsmc' else False,
-                 'healthy_tracks': True, 'recovered': ok} for c in camp.controllers
+                 'fault_mode': 'loe', 'tracks': False, 'healthy_tracks': True,
+                 'recovered': ok if c == 'afsmc' else False} for c in camp.controllers
                 for _ in range(n)]
     v = verdict(camp, rows(0.0, 60, True) + rows(0.3, 60, False))
     assert v['verdict'] == 'supported up to 0 %' and 'it breaks at 30 %' in v['text']
@@ -338,7 +338,7 @@ def test_campaign_check_describes_the_file(capsys):
     from hover_afsmc.cli.campaign import main
     assert main(['check', 'parameter_mismatch']) == 0
     out = capsys.readouterr().out
-    assert 'samples: 900 (150 per cell x 6 cells), seed 20; 1800 runs' in out
+    assert 'samples: 600 (100 per cell x 6 cells), seed 20; 1200 runs' in out
     assert 'mismatch.level: grid {0, 0.1, 0.2, 0.3, 0.4, 0.5}' in out
     assert main(['check', 'nope']) == 2
     assert capsys.readouterr().err.startswith("campaign: error: unknown campaign 'nope'")

@@ -3,17 +3,18 @@
 # The plant's inertias, rotor arm, lift and drag coefficients are off from the values the
 # controllers allocate and design with, by a mismatch level of 0 to 50 %, each parameter in a
 # random direction (exactly +level or -level); a random fault (loss of effectiveness or a
-# stuck rotor, on any rotor) arrives at a random time, reference transients included.
+# stuck rotor, on any rotor) arrives at a random time, reference transients included, and
+# at least 10 s before the end, so that a recovery has the time to show.
 # The report judges the claim level by level (campaign report DIR).
 name: parameter_mismatch
 description: >
   The plant's J_phi, J_theta, J_psi, l, K_p and C_D each off by the mismatch level (0-50 %)
   from the controllers' model, in a random direction; one random fault (loss of
   effectiveness 0.25-0.75 or lock-in-place at -0.5..0.5 N, any rotor) at a random time in
-  2-28 s.
+  2-20 s.
 scenario: normal
 controllers: [afsmc, lqr]
-samples: 150            # per mismatch level: 900 samples, 1800 runs (and their healthy twins)
+samples: 100            # per mismatch level: 600 samples, 1200 runs (and their healthy twins)
 seed: 20
 duration: 30.0
 traces: 300             # the first 300 samples keep a trajectory every 10 ms (envelopes)
@@ -30,4 +31,4 @@ vary:
   fault.actuator: {dist: choice, values: [1, 2, 3, 4]}
   fault.effectiveness: {dist: uniform, low: 0.25, high: 0.75}
   fault.stuck_at: {dist: uniform, low: -0.5, high: 0.5}
-  fault.at: {dist: uniform, low: 2.0, high: 28.0}
+  fault.at: {dist: uniform, low: 2.0, high: 20.0}

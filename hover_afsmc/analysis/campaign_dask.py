@@ -236,7 +236,10 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
             if now - last_poll > 1.0:       # one call to the scheduler per second at most
                 last_poll = now
                 proc = client.processing()
-                running = sum(1 for keys in proc.values() for k in keys if k in batch_of)
+                # Assigned to a worker: executing, or next in its queue (a worker
+                # holds up to ~1.1 tasks per thread); at most one per thread runs.
+                running = min(threads, sum(1 for keys in proc.values() for k in keys
+                                           if k in batch_of))
             progress.update(summary.done, running, len(summary.failed))
         summary.wall = time.monotonic() - t0
         progress.update(summary.done, 0, len(summary.failed), final=True)

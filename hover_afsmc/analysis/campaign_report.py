@@ -140,9 +140,12 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
     """Judge the claim on the rows: where the subject keeps tracking under mismatch.
 
     Per mismatch bin, the subject passes when the Wilson 95 % lower bounds of both
-    P(within band) of its faulty runs (or of the healthy ones, in a healthy campaign) and
-    P(within band) of the healthy twins are at least ``threshold``.  The claim holds up
-    to the largest level below which every bin passes.
+    P(within band) of the healthy twins (it tracks without accurate parameters) and
+    P(recovered) of the faulty runs (it repairs itself without them; P(within band) of the
+    healthy samples in a campaign without faults) are at least ``threshold``.  The claim
+    holds up to the largest level below which every bin passes.  P(within band) with the
+    fault is reported beside: it is bounded by the faults themselves (a stuck rotor that
+    no controller holds within the band), at every level alike.
 
     Returns
     -------
@@ -170,10 +173,9 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
             kr, nr = _count(sel, 'recovered')
             entry[c] = {'n': n, 'tracks': wilson(k, n), 'healthy': wilson(kh, nh),
                         'recovered': wilson(kr, nr), 'k': (k, kh, kr), 'ns': (n, nh, nr)}
-        s = entry[subject]
-        entry['pass'] = bool(s['n'] > 0 and s['tracks'][1] >= threshold
-                             and s['healthy'][1] >= threshold)
         table.append(entry)
+    for entry in table:
+        entry['pass'] = _passes(entry[subject], threshold)
     if not table:
         return {'verdict': 'not testable here', 'bins': [], 'threshold': threshold,
                 'text': f'no run of {subject} on disk yet'}
@@ -187,25 +189,27 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
     cond = (f'on {camp.base.name} ({camp.base.sim.duration:g} s), faults: '
             f'{", ".join(MODES.get(f, f) for f in faults)}; mismatch in '
             f'{", ".join(q.name for q in camp.quantities if q.space == "mismatch")}; '
-            f'pass: Wilson 95 % lower bound of P(within band) >= {100 * threshold:g} %, with '
-            f'the fault and in the healthy twin')
+            f'a level passes when the Wilson 95 % lower bounds of P(within band) of the '
+            f'healthy twins and of P(recovered) from the fault are both >= '
+            f'{100 * threshold:g} %')
 
     def why(e: Mapping[str, Any]) -> str:
         s = e[subject]
-        nums = (f'P(within band) {100 * s["tracks"][0]:.1f} % [{100 * s["tracks"][1]:.1f}, '
-                f'{100 * s["tracks"][2]:.1f}], healthy twin {100 * s["healthy"][0]:.1f} % '
-                f'[{100 * s["healthy"][1]:.1f}, {100 * s["healthy"][2]:.1f}], {s["n"]} runs')
-        if s['tracks'][0] >= threshold and s['healthy'][0] >= threshold:
+        key, what = _criterion(s)
+        nums = (f'{what} {100 * s[key][0]:.1f} % [{100 * s[key][1]:.1f}, '
+                f'{100 * s[key][2]:.1f}], healthy twin within band {100 * s["healthy"][0]:.1f} '
+                f'% [{100 * s["healthy"][1]:.1f}, {100 * s["healthy"][2]:.1f}], {s["n"]} runs')
+        if s[key][0] >= threshold and s['healthy'][0] >= threshold:
             return f'too few runs to show it at {e["label"]} ({nums})'
         return f'it breaks at {e["label"]} ({nums})'
 
     if ok_until is None:
         v = 'not supported'
-        first = table[0]
-        if first[subject]['tracks'][0] >= threshold and first[subject]['healthy'][0] >= \
-                threshold:
+        first = table[0][subject]
+        key, _ = _criterion(first)
+        if first[key][0] >= threshold and first['healthy'][0] >= threshold:
             v = 'not testable here'
-        text = f'{name} at the smallest mismatch sampled: {why(first)}; {cond}.'
+        text = f'{name} at the smallest mismatch sampled: {why(table[0])}; {cond}.'
     elif ok_until == table[-1]['level']:
         v = 'supported'
         text = (f'{name} keeps tracking at every mismatch level sampled, up to '
@@ -217,12 +221,21 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
                 f'{why(nxt)}; {cond}.')
     others = [c for c in camp.controllers if c != subject]
     for c in others:
-        passes = [e[c]['n'] > 0 and e[c]['tracks'][1] >= threshold
-                  and e[c]['healthy'][1] >= threshold for e in table]
+        passes = [_passes(e[c], threshold) for e in table]
         where = ('at every level' if all(passes) else 'at no level' if not any(passes)
                  else 'at ' + ', '.join(e['label'] for e, p in zip(table, passes) if p))
         text += f' By the same test the {LABELS.get(c, c)} passes {where}.'
     return {'verdict': v, 'text': text, 'bins': table, 'threshold': threshold}
+
+
+def _criterion(s: Mapping[str, Any]) -> Tuple[str, str]:
+    """Return the key and the name of what a bin's runs are judged by besides the twins."""
+    return ('recovered', 'P(recovered)') if s['ns'][2] > 0 else ('tracks', 'P(within band)')
+
+
+def _passes(s: Mapping[str, Any], threshold: float) -> bool:
+    key, _ = _criterion(s)
+    return bool(s['n'] > 0 and s[key][1] >= threshold and s['healthy'][1] >= threshold)
 
 
 def replay_command(camp: Campaign, index: int, controller: str) -> str:
