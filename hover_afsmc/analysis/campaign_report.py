@@ -212,13 +212,19 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
         text = f'{name} at the smallest mismatch sampled: {why(table[0])}; {cond}.'
     elif ok_until == table[-1]['level']:
         v = 'supported'
-        text = (f'{name} keeps tracking at every mismatch level sampled, up to '
-                f'{table[-1]["label"]}; {cond}.')
+        text = (f'{name} tracks (healthy) and recovers from the fault at every mismatch '
+                f'level sampled, up to {table[-1]["label"]}; {cond}.')
     else:
         nxt = next(e for e in table if not e['pass'])
         v = f'supported up to {100 * ok_until:g} %'
-        text = (f'{name} keeps tracking for mismatch up to {100 * ok_until:g} %; '
-                f'{why(nxt)}; {cond}.')
+        text = (f'{name} tracks (healthy) and recovers from the fault for mismatch up to '
+                f'{100 * ok_until:g} %; {why(nxt)}; {cond}.')
+    lo, hi = table[0][subject], table[-1][subject]
+    if len(table) > 1 and lo['ns'][2] > 0:
+        text += (f' With the fault, P(within band) goes from {100 * lo["tracks"][0]:.0f} % at '
+                 f'{table[0]["label"]} to {100 * hi["tracks"][0]:.0f} % at '
+                 f'{table[-1]["label"]} (not judged: bounded by the faults at every level); '
+                 f'P(diverged) {_pct(rows, subject, "diverged")}.')
     others = [c for c in camp.controllers if c != subject]
     for c in others:
         passes = [_passes(e[c], threshold) for e in table]
@@ -226,6 +232,11 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
                  else 'at ' + ', '.join(e['label'] for e, p in zip(table, passes) if p))
         text += f' By the same test the {LABELS.get(c, c)} passes {where}.'
     return {'verdict': v, 'text': text, 'bins': table, 'threshold': threshold}
+
+
+def _pct(rows: Sequence[_Row], controller: str, key: str) -> str:
+    k, n = _count([r for r in rows if r['controller'] == controller], key)
+    return f'{100 * k / n:.1f} % ({k}/{n})' if n else '-'
 
 
 def _criterion(s: Mapping[str, Any]) -> Tuple[str, str]:
