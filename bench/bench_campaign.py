@@ -97,8 +97,12 @@ def main():
     pool = ProcessPoolExecutor(max_workers=cores)
     list(pool.map(int, range(cores)))
     start_pool = time.perf_counter() - t0
+    # Warm both up (imports, first allocations): one small batch in every process.
+    warm = read_campaign(_write(tempfile.gettempdir(), BENCH.format(samples=2, duration=0.1)))
+    client.run(_job, (warm, [0, 1]))
+    list(pool.map(_job, [(warm, [0, 1])] * (4 * cores)))
     print(f'start-up: LocalCluster {start_dask:.1f} s, process pool {start_pool:.1f} s '
-          '(not in the rates below)')
+          '(not in the rates below; both warmed up with a small batch in every process)')
     print("busy: the share of the workers' time spent inside run_batch (the rest is the "
           'engine: scheduling, transfers, idle)')
     print(f'{"runs/task":>9s} {"runs":>6s} {"dask runs/s/core":>17s} '
