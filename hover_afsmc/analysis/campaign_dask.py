@@ -88,6 +88,7 @@ class Progress:
         self.every = 0.2 if self.tty else every
         self.t0 = time.monotonic()
         self._last = -math.inf
+        self._shown: Tuple[int, int] = (-1, -1)
 
     def line(self, done: int, running: int, failed: int) -> str:
         """Return the progress line for ``done`` batches of this run."""
@@ -108,6 +109,9 @@ class Progress:
             return
         self._last = now
         text = self.line(done, running, failed)
+        if final and not self.tty and (done, failed) == self._shown:
+            return                       # the last line printed said it already
+        self._shown = (done, failed)
         if self.tty:
             self.stream.write('\r' + text + '\x1b[K' + ('\n' if final else ''))
         else:
