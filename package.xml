@@ -33,6 +33,9 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- The live view (live_view) needs foxglove-sdk, which has no rosdep key: on a ROS
        install, pip install foxglove-sdk==0.30.3 (make setup installs it). -->
+  <!-- The campaign tool's engine, dask, distributed and pyarrow, has no rosdep key (not
+       even a pip one): requirements/lock.txt pins it, and nothing but the campaign tool
+       imports it (pip install dask distributed pyarrow on a ROS install). -->
 
   <!-- What the tests import or run: pytest, hypothesis, the lint tools, and the real
        clients (the ros2 command line, launch, and Node.js for Foxglove's decoders). -->

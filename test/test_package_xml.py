@@ -25,9 +25,14 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                'flake8': 'python3-flake8', 'flake8_quotes': 'python3-flake8-quotes',
                'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy'}
-#: Python modules that have no rosdep key (none in rosdistro's rosdep files), and their PyPI
-#: names: pinned in requirements/top.in, and package.xml says how to install them.
-PIP_ONLY = {'foxglove': 'foxglove-sdk'}
+#: Python modules that have no rosdep key (none in rosdistro's rosdep files, not even a pip
+#: one, as python3-rosbags-pip is), and their PyPI names: they cannot be declared in
+#: package.xml; requirements/top.in pins them, package.xml says how to install them, and
+#: only the modules in PIP_ONLY_USERS import them, so that the loop's nodes never need them.
+PIP_ONLY = {'foxglove': 'foxglove-sdk',
+            'dask': 'dask', 'distributed': 'distributed', 'pyarrow': 'pyarrow'}
+PIP_ONLY_USERS = ('live/server.py', 'analysis/campaign_dask.py', 'analysis/campaign_store.py',
+                  'cli/campaign.py')
 #: Modules of a ROS package under another name.
 ROS_MODULES = {'rclpy': 'rclpy', 'launch_ros': 'launch_ros', 'launch': 'launch'}
 
@@ -74,7 +79,7 @@ def _imports(paths):
 def _third_party(mods, packages):
     local = {'hover_afsmc', 'clients', 'graph_helpers', 'graph_bench', 'load'}
     stdlib = set(sys.stdlib_module_names)
-    return {m for m in mods if m not in local and m not in stdlib}
+    return {m for m in mods if m not in local and m not in stdlib and m not in PIP_ONLY}
 
 
 def test_every_dependency_is_a_jazzy_package_or_a_rosdep_key():
@@ -127,11 +132,13 @@ def test_pip_only_modules_are_pinned_and_named():
     packages, keys = _jazzy()
     pinned = (ROOT / 'requirements' / 'top.in').read_text()
     xml = (ROOT / 'package.xml').read_text()
+    installs = ' '.join(re.findall(r'pip install ([^.(]+)', xml)).split()
     for module, name in PIP_ONLY.items():
         assert name not in keys and f'python3-{name}' not in keys, \
             f'{name} has a rosdep key now: declare it in package.xml instead'
         assert re.search(rf'^{re.escape(name)}==\S+', pinned, re.M), f'{name} is not pinned'
-        assert f'pip install {name}' in xml, f'package.xml does not say how to install {name}'
+        assert any(i.split('==')[0] == name for i in installs), \
+            f'package.xml does not say how to install {name}'
 
 
 def test_license_changelog_and_version_agree():
@@ -143,3 +150,16 @@ def test_license_changelog_and_version_agree():
     log = (ROOT / 'CHANGELOG.rst').read_text()
     assert re.search(rf'^{re.escape(__version__)} \(\d{{4}}-\d\d-\d\d\)\n-+$', log, re.M), \
         'CHANGELOG.rst lacks a section for the version, in the ROS format'
+
+
+def test_the_modules_without_a_rosdep_key_are_pinned_and_kept_to_their_users():
+    packages, keys = _jazzy()
+    lock = (ROOT / 'requirements' / 'lock.txt').read_text().lower().splitlines()
+    for mod, dist in PIP_ONLY.items():
+        assert not any(k in keys for k in (f'python3-{dist}', f'python3-{dist}-pip', dist)), \
+            f'{dist} has a rosdep key now: declare it in package.xml'
+        assert any(line.startswith(f'{dist}==') for line in lock), f'{dist} is not pinned'
+    pkg = ROOT / 'hover_afsmc'
+    users = {str(p.relative_to(pkg)) for p in pkg.rglob('*.py')
+             if _imports([p]) & set(PIP_ONLY)}
+    assert users <= set(PIP_ONLY_USERS), users - set(PIP_ONLY_USERS)
