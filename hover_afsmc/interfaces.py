@@ -17,6 +17,10 @@ LOOP_TOPIC_TYPES: Dict[str, str] = {
 #: What each loop's recorder records (relative names).
 RECORDED_TOPICS: Tuple[str, ...] = tuple(LOOP_TOPIC_TYPES)
 
+#: Topics that only the plant of the hardware rig publishes (on the ideal rig the state
+#: is the truth).  ``loop_stats`` is published in realtime only.
+HARDWARE_RIG_TOPICS: Tuple[str, ...] = ('true_state',)
+
 #: ``name`` of the attitude JointStates (state, reference): the angles phi, theta, psi.
 AXIS_NAMES: Tuple[str, str, str] = ('roll', 'pitch', 'yaw')
 #: ``name`` of the rotor JointStates (rotor_command, applied_thrust): u1..u4 of (12).

@@ -115,8 +115,10 @@ def test_ros2_run_live_view_serves_and_stops_cleanly(workspace, tmp_path):
     log = tmp_path / 'live.log'
     proc = shell.start(f'ros2 run hover_afsmc live_view --ros-args -p port:={port} '
                        "-p namespaces:='[/afsmc]'", log)
-    assert wait_for_text(log, rf'serving ws://127\.0\.0\.1:{port}: 7 channels and 2 services',
-                         60), log.read_text(errors='replace')
+    from hover_afsmc.interfaces import RECORDED_TOPICS
+    channels = len(RECORDED_TOPICS)             # every loop topic of the bags, one loop
+    assert wait_for_text(log, rf'serving ws://127\.0\.0\.1:{port}: {channels} channels and '
+                         '2 services', 60), log.read_text(errors='replace')
     time.sleep(1.0)                  # as a user would: signals are the node's once it spins
     code = ctrl_c(proc)
     text = log.read_text(errors='replace')
@@ -344,9 +346,11 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
 
 
 def test_topic_echo_once_of_every_topic(loop):
-    from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
+    from hover_afsmc.interfaces import HARDWARE_RIG_TOPICS, LOOP_TOPIC_TYPES
     shell, _ = loop
-    topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock'] + ['record_progress']
+    # The loop runs the ideal rig: true_state is the hardware rig's alone.
+    topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock' and t not in HARDWARE_RIG_TOPICS
+              ] + ['record_progress']
     # The ros2 daemon learns the graph by discovery: wait until it lists every topic, as a
     # user would look before echoing one.
     end = time.monotonic() + 30
@@ -355,6 +359,8 @@ def test_topic_echo_once_of_every_topic(loop):
         if all(f'/afsmc/{t}' in listed for t in topics):
             break
         time.sleep(1.0)
+    else:
+        pytest.fail(f'ros2 topic list lacks {[t for t in topics if f"/afsmc/{t}" not in listed]}')
     for topic in topics:
         r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
         assert r.returncode == 0, (topic, r.stderr)
