@@ -45,6 +45,10 @@ BENCHES = (
      ['bench_campaign.py']),
     ('cli', 'What a realtime loop in SCHED_FIFO costs other programs: ros2 CLI commands.',
      ['bench_cli.py']),
+    ('cli-stall', 'A realtime loop with and without ten ros2 commands that join the graph '
+                  '(each a new participant): the longest tick period, watchdog trips and '
+                  'fresh commands from its own loop_stats, side by side.',
+     ['bench_cli_stall.py', '--seconds', '20', '--calls', '10']),
     ('live', "The realtime loop without the live view, with Foxglove's client watching "
              'every channel, and with a client that stalls (at the default rates and '
              "with every message), alternately: the loop's figures, the view's CPU and "

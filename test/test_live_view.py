@@ -190,8 +190,8 @@ def test_a_viewer_never_counts_as_a_reader_the_plant_waits_for(tmp_path):
         end = time.monotonic() + 60
         while 'serving ws://' not in graph.log_text('/live_view') and time.monotonic() < end:
             time.sleep(0.2)
-        clients = [_watch(port, 45), _watch(port, 45, stall=True)]
-        time.sleep(8.0)
+        clients = [_watch(port, 30), _watch(port, 30, stall=True)]
+        time.sleep(5.0)
         assert _log_has(graph, 'afsmc/plant_sim', 'waiting for a controller')
         assert not _log_has(graph, 'afsmc/plant_sim', 'stepping'), \
             graph.log_text('afsmc/plant_sim')

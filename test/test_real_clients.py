@@ -292,7 +292,12 @@ def _literal(value):
 def _dump(shell, node):
     """Every parameter of a node as ``ros2 param dump`` prints it (YAML)."""
     import yaml
-    r = shell.run(f'ros2 param dump /afsmc/{node}')
+    for _ in range(5):
+        r = shell.run(f'ros2 param dump /afsmc/{node}')
+        # The CLI's graph can lag (its daemon restarting, a busy machine): look again.
+        if 'Node not found' not in r.stderr:
+            break
+        time.sleep(1.0)
     assert r.returncode == 0, (node, r.stderr)
     return yaml.safe_load(r.stdout)[f'/afsmc/{node}']['ros__parameters']
 
