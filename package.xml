@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>hover_afsmc</name>
-  <version>0.2.0</version>
+  <version>0.3.0</version>
   <description>
     The Quanser 3-DOF Hover real-time loop as rclpy nodes: a plant simulator with an
     actuator fault injector, an adaptive fuzzy sliding-mode controller (AFSMC), an LQR

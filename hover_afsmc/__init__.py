@@ -1,3 +1,3 @@
 """hover_afsmc: the Quanser 3-DOF Hover loop with AFSMC and LQR, as ROS 2 nodes."""
 
-__version__ = '0.2.0'
+__version__ = '0.3.0'
