@@ -103,12 +103,10 @@ def _steps(bag, origin):
 def _run_loop(tmp, topics, recorder=None):
     domain = quiet_domain()
     probe = Probe(domain, topics)
-    specs = plan_graph('afsmc', 'normal', 'realtime', bag_dir=tmp / 'bags',
+    # The probe is one more state reader the plant waits for (observers=1).
+    specs = plan_graph('afsmc', 'normal', 'realtime', bag_dir=tmp / 'bags', run_dir=tmp / 'run',
                        extra={'plant_sim': {'duration': -1.0, 'start_delay': 2.0},
-                              'mcap_recorder': dict(recorder or {})})
-    for s in specs:
-        if s.name == 'plant_sim':
-            s.parameters['wait_for_subscribers'] += 1
+                              'mcap_recorder': dict(recorder or {})}, observers=1)
     graph = Graph(specs, tmp / 'logs', ros_env(domain_id=domain)).start()
     ok = probe.wait_for(lambda: probe.count(f'{NS}/state') > 300, 60)
     if not ok:

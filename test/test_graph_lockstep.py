@@ -4,13 +4,11 @@ The run is read back from its bag: the recorder takes part in the lockstep flow 
 (a test-side subscriber that fell behind the loop would lose samples, not the loop).
 """
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from hover_afsmc.analysis.bags import load_run
-from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
 from hover_afsmc.core.runconfig import Override, resolve
 from hover_afsmc.graph.plan import plan_graph
@@ -49,20 +47,30 @@ def _stamped(bag):
     return out
 
 
+#: loe_u2's fault, brought forward from 10 s to 1 s, so that a short run crosses it.
+EARLY_FAULT = {'faults': ['{actuator: 2, mode: loss_of_effectiveness, effectiveness: 0.5, '
+                          'at: 1.0}']}
+DURATION = 1.5
+
+
+def _offline(controller, plant):
+    """The offline simulator on the configuration the graph ran: loe_u2 with ``plant``."""
+    over = [Override(k, v, 'plant_sim') for k, v in {'duration': DURATION, **plant}.items()]
+    return simulate(resolve('loe_u2', overrides=over).scenario, controller)
+
+
 @pytest.mark.parametrize('controller, composed', [('afsmc', False), ('lqr', True),
                                                   ('lqi', True)])
 def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
-    duration = 10.5                      # across the fault at 10 s
-    x, u, f, _, _ = _run(tmp_path, controller, 'loe_u2', duration, composed)
-    sc = load_scenario('loe_u2')
-    off = simulate(replace(sc, sim=replace(sc.sim, duration=duration)), controller)
+    x, u, f, _, _ = _run(tmp_path, controller, 'loe_u2', DURATION, composed, EARLY_FAULT)
+    off = _offline(controller, EARLY_FAULT)
     assert len(off.t) == len(x)
     # Every step answered exactly once; the graph's numbers are the simulator's.
     assert np.abs(x - off.x).max() <= 1e-9
     np.testing.assert_array_equal(x, off.x)
     np.testing.assert_array_equal(u, off.u)
     np.testing.assert_array_equal(f, off.f)
-    assert np.all(f[10000:, 1] == 0.5 * u[10000:, 1])
+    assert np.all(f[1000:, 1] == 0.5 * u[1000:, 1]) and np.all(f[:1000] == u[:1000])
 
 
 HARDWARE = {'rig': 'hardware', 'motor_tau': 0.02, 'sensor_noise': 0.0003, 'noise_seed': 11,
@@ -73,10 +81,9 @@ HARDWARE = {'rig': 'hardware', 'motor_tau': 0.02, 'sensor_noise': 0.0003, 'noise
 def test_lockstep_equals_the_offline_simulator_on_the_hardware_rig(tmp_path, controller,
                                                                    composed):
     """Volts, amplifier, lag, encoders, filtered rates, noise and delay: still bit for bit."""
-    duration = 10.5
-    x, u, f, _, y = _run(tmp_path, controller, 'loe_u2', duration, composed, HARDWARE)
-    over = [Override(k, v, 'plant_sim') for k, v in {'duration': duration, **HARDWARE}.items()]
-    off = simulate(resolve('loe_u2', overrides=over).scenario, controller)
+    x, u, f, _, y = _run(tmp_path, controller, 'loe_u2', DURATION, composed,
+                         {**HARDWARE, **EARLY_FAULT})
+    off = _offline(controller, {**HARDWARE, **EARLY_FAULT})
     assert y is not None and off.y is not None and len(off.t) == len(x)
     np.testing.assert_array_equal(x, off.x)          # the truth, from true_state
     np.testing.assert_array_equal(y, off.y)          # what the sensors gave, from state
