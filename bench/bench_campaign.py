@@ -23,13 +23,12 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
 
 import argparse  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402
-import logging  # noqa: E402
 import platform  # noqa: E402
 import tempfile  # noqa: E402
 import textwrap  # noqa: E402
 import time  # noqa: E402
 
-from hover_afsmc.analysis.campaign_dask import run_campaign  # noqa: E402
+from hover_afsmc.analysis.campaign_dask import connect, run_campaign  # noqa: E402
 from hover_afsmc.core.campaign import batches, read_campaign, run_batch  # noqa: E402
 
 BENCH = '''
@@ -87,11 +86,8 @@ def main():
     print(f'# campaign engines, {platform.machine()}, {os.cpu_count()} cores, '
           f'{cores} workers of 1 thread each, {time.strftime("%Y-%m-%d")}; AFSMC runs of '
           f'{args.duration:g} s (one run per sample), best of {args.repeat} alternations')
-    from distributed import Client, LocalCluster
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
-                           dashboard_address=':0', silence_logs=logging.ERROR)
-    client = Client(cluster)
+    client, cluster = connect(workers=cores)      # the campaign's own embedded cluster
     start_dask = time.perf_counter() - t0
     t0 = time.perf_counter()
     pool = ProcessPoolExecutor(max_workers=cores)

@@ -182,25 +182,36 @@ def sigint_loss(tmp, seconds, recorder=None):
 
 
 def watchdog_delay(tmp):
-    """Plant time (s) from the last commanded step to the safe input, after a kill."""
+    """Plant time (s) from the last commanded step to the safe input, after a kill.
+
+    Read from the loop's bag, which holds every step (its recorder is ahead of everything
+    at normal priority): a probe at normal priority misses stretches under load, and a
+    gap before the safe input would read as a long hold.
+    """
     topics = {f'{NS}/applied_thrust': JointState, f'{NS}/state': JointState,
               f'{NS}/fault_status': DiagnosticArray}
     graph, probe, origin = _run_loop(tmp, topics)
     try:
         graph.procs['afsmc/afsmc_controller'].kill()
         t_kill = time.monotonic()
-
-        def safe():
-            return [plant_step(m.header.stamp, origin)
-                    for t, m in probe.take(f'{NS}/applied_thrust')
-                    if t > t_kill and list(m.effort) == [0.0] * 4]
-        probe.wait_for(lambda: len(safe()) > 50, 20)
-        applied = sorted((plant_step(m.header.stamp, origin), list(m.effort))
-                         for _, m in probe.take(f'{NS}/applied_thrust'))
+        probe.wait_for(lambda: sum(1 for t, m in probe.take(f'{NS}/applied_thrust')
+                                   if t > t_kill and not any(m.effort)) > 50, 20)
+        time.sleep(0.5)
     finally:
         graph.stop()
         probe.close()
-    k_safe = min(safe())
+    bag = tmp / 'bags' / 'normal_afsmc'
+    applied = sorted((plant_step(m.header.stamp, origin), list(m.effort))
+                     for _, _, m in messages(bag, [f'{NS}/applied_thrust']))
+    steps = [k for k, _ in applied]
+    if steps != list(range(steps[0], steps[0] + len(steps))):
+        raise Unmeasured('the bag misses steps of applied_thrust')
+    # The safe input runs from the watchdog's trip to the end (0 N also before step 0's
+    # first command, which is not the one measured).
+    held = [k for k, eff in applied if any(eff)]
+    if not held or held[-1] == steps[-1]:
+        raise Unmeasured('no safe input in the bag after the kill')
+    k_safe = held[-1] + 1
     # The last command came where the applied forces stopped changing: from there the
     # plant held it (zero-order hold) until the watchdog gave up on it.
     before = [(k, eff) for k, eff in applied if k < k_safe]

@@ -124,6 +124,18 @@ def _hms(seconds: float) -> str:
     return f'{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}'
 
 
+#: Dask settings of the embedded cluster's workers, for batches that only compute.
+#: distributed's defaults set ``MALLOC_TRIM_THRESHOLD_`` in each worker (which also turns
+#: off glibc's adaptive mmap threshold, so NumPy's arrays are mapped and unmapped again)
+#: and sample every worker's stack every 10 ms; together they made a batch 30-45 % slower
+#: than in a process pool (docs/campaigns.md, bench/bench_campaign.py).
+WORKER_CONFIG: Dict[str, Any] = {
+    'distributed.nanny.pre-spawn-environ': {'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1,
+                                            'OPENBLAS_NUM_THREADS': 1},
+    'distributed.worker.profile.enabled': False,
+}
+
+
 def connect(scheduler: Optional[str] = None, workers: Optional[int] = None,
             timeout: float = 10.0) -> Tuple[Any, Any]:
     """Return (client, cluster or None): a LocalCluster of ``workers`` processes, or a scheduler.
@@ -141,9 +153,12 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None,
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise SchedulerError(f'cannot reach the scheduler at {scheduler}: {msg}') from None
+    import dask
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=':0', silence_logs=logging.ERROR)
+    # Read by each nanny when it starts: the workers of this cluster keep these settings.
+    with dask.config.set(WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=':0', silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
