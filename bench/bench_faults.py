@@ -71,7 +71,9 @@ def _measured(fn, *args):
                 return fn(pathlib.Path(d), *args)
         except Unmeasured as exc:
             print(f'  (run discarded: {exc})', flush=True)
-    raise SystemExit('five runs in a row could not be measured: the machine is too busy')
+    print('  (five runs in a row could not be measured: the machine is too busy; this run '
+          'is left out)', flush=True)
+    return None
 
 
 def quiet_domain(listen=1.0):
@@ -261,6 +263,8 @@ def _faults_under(load, args, rng, writers):
                 kills, ints, delays = out[f'{load}{label}']
                 name = f'{load}{label}'
                 k = _measured(sigkill_loss, rng, (lo, hi), rec)
+                if k is None:
+                    continue
                 kills.append(k)
                 print(f'{name} SIGKILL {i + 1}: {k["lost"]} of {k["published"]} states lost '
                       f'({k["lost"] * 1e-3:.3f} s of stamps); the newest readable state was '
@@ -270,6 +274,8 @@ def _faults_under(load, args, rng, writers):
                       + (f'; {k["gaps"]} states missing before it, never received'
                          if k['gaps'] else ''), flush=True)
                 r = _measured(sigint_loss, float(rng.uniform(lo, hi)), rec)
+                if r is None:
+                    continue
                 ints.append(r)
                 c = r['counts']
                 print(f'{name} SIGINT {i + 1}: {r["lost"]} states lost'
@@ -277,7 +283,10 @@ def _faults_under(load, args, rng, writers):
                          f'{c["dropped"]} dropped, {c["missing"]} missing, never received)'
                          if r['lost'] else ''), flush=True)
                 if args.watchdog and not label:
-                    delays.append(_measured(watchdog_delay))
+                    d = _measured(watchdog_delay)
+                    if d is None:
+                        continue
+                    delays.append(d)
                     print(f'{name} watchdog {i + 1}: the last command held '
                           f'{delays[-1] * 1e3:.0f} ms of plant time, then the safe input',
                           flush=True)
@@ -340,6 +349,9 @@ def main(argv=None):
           f'{"never received":>15} {"SIGINT lost":>12} {"not written":>12} '
           f'{"watchdog (ms)":>14}')
     for load, (kills, ints, delays) in results.items():
+        if not kills or not ints:
+            print(f'{load:<18} no run could be measured')
+            continue
         lost = [k['lost'] for k in kills]
         age = [k['received_age'] for k in kills]
         stamp = [k['stamp_age'] for k in kills]

@@ -33,11 +33,11 @@ BENCHES = (
                       "alternately: its loss, and the loop's own figures.",
      ['bench_realtime.py', '--only', 'afsmc', '--repeat', '3', '--load', '--duration', '20',
       '--recorder-priorities', '60,0']),
-    ('faults', 'Process faults under no load, the synthetic load of bench/load.py and its '
-               'heavy disk: what a killed or stopped recorder loses, the watchdog delay, and '
-               "the loop's figures with the recorder's backlog under the CPU-only and the "
-               'heavy-disk load.',
-     ['bench_faults.py', '--repeat', '10']),
+    ('faults', 'Process faults under the heavy-disk load of bench/load.py: what a killed or '
+               "stopped recorder loses, and the loop's figures with the recorder's backlog "
+               'under the CPU-only and the heavy-disk load.  (Without --loads, '
+               'bench_faults.py also runs no load and the default load, and the watchdog.)',
+     ['bench_faults.py', '--repeat', '10', '--loads', 'heavy-disk', '--no-watchdog']),
     ('sweep', 'The fault sweep: runs per second, batched and one by one.',
      ['bench_sweep.py']),
     ('campaign', 'Monte-Carlo campaigns: runs per second per core on the embedded Dask '
