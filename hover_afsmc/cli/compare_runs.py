@@ -67,13 +67,9 @@ def print_verdicts(verdicts, out=None):
             print(f'      {where.replace("`", "")}: {hv.evidence}', file=out)
 
 
-def main(argv=None):
-    """Entry point."""
+def add_report_options(p):
+    """Add the options of the report's offline parts (compare_runs, paper_offline)."""
     from hover_afsmc.analysis.cache import default_dir
-    p = OneLineParser(prog='compare_runs', description=__doc__.split('\n')[0])
-    p.add_argument('bags', nargs='+', help='bag directories, .mcap files or folders of bags')
-    p.add_argument('--out', required=True, help='output directory')
-    p.add_argument('--title', default='hover_afsmc: comparison of runs')
     p.add_argument('--no-offline', action='store_true',
                    help='leave out the offline parts (matrix, rigs, linear analysis, '
                         'baselines)')
@@ -83,6 +79,15 @@ def main(argv=None):
                    help='where the offline parts are kept between reports (default '
                         '%(default)s)')
     p.add_argument('--no-cache', action='store_true', help='compute every offline part')
+
+
+def main(argv=None):
+    """Entry point."""
+    p = OneLineParser(prog='compare_runs', description=__doc__.split('\n')[0])
+    p.add_argument('bags', nargs='+', help='bag directories, .mcap files or folders of bags')
+    p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--title', default='hover_afsmc: comparison of runs')
+    add_report_options(p)
     p.add_argument('--preview', type=float, metavar='SECONDS',
                    help="offline runs of SECONDS instead of the scenarios' 30 s, without "
                         "the matrix: a quick look at the tables, not the claims' tests")

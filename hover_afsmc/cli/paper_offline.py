@@ -10,12 +10,12 @@ import pathlib
 import sys
 import time
 
-from hover_afsmc.analysis.cache import Cache, default_dir
+from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
 from hover_afsmc.analysis.report import compare, OfflineRun
 from hover_afsmc.analysis.tables import markdown_table
 from hover_afsmc.cli import OneLineParser
-from hover_afsmc.cli.compare_runs import print_verdicts
+from hover_afsmc.cli.compare_runs import add_report_options, print_verdicts
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import load_scenario
 
@@ -27,15 +27,7 @@ def main(argv=None):
                                                'runs/demo-offline-<time>)')
     p.add_argument('--controllers', default='afsmc,lqr,lqi',
                    help=f'comma-separated, from {", ".join(sorted(CONTROLLERS))}')
-    p.add_argument('--no-offline', action='store_true',
-                   help='leave out the matrix, the rigs, the linear analysis and the '
-                        'baselines')
-    p.add_argument('--no-sensitivity', action='store_true',
-                   help='leave out the sensitivity sweeps and the perturbation checks')
-    p.add_argument('--cache-dir', default=str(default_dir()),
-                   help='where the offline parts are kept between reports (default '
-                        '%(default)s)')
-    p.add_argument('--no-cache', action='store_true', help='compute every offline part')
+    add_report_options(p)
     args = p.parse_args(argv)
     names = tuple(args.controllers.split(','))
     unknown = [n for n in names if n not in CONTROLLERS]
