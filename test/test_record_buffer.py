@@ -167,6 +167,8 @@ def test_a_failing_disk_stops_the_writer_drops_the_rest_and_finish_says_so(tmp_p
         w.write(TOPIC, _message(k), k)
     w._writer.close_chunk()
     assert _in_thread(lambda: [w.write(TOPIC, _message(k), k) for k in range(100, 200)])
+    # The writer thread meets the failing disk on its own time: wait for it, not a race.
+    assert _in_thread(lambda: _until(lambda: w.error is not None))
     assert isinstance(w.error, OSError) and w.dropped() > 0
     with pytest.raises(OSError, match='No space left'):
         w.finish()
