@@ -11,7 +11,7 @@ from hover_afsmc.core.controllers.afsmc import surface_gains
 from hover_afsmc.core.controllers.lqr import design_model
 from hover_afsmc.core.params import AfsmcParams, LqrParams, PAPER_LQR_GAIN, PLANT_PRESETS
 from hover_afsmc.core.scenario import load_scenario
-from hover_afsmc.core.simulator import build, run_loop
+from hover_afsmc.core.simulator import ExitReason, simulate
 
 DT = 1e-3
 P = PLANT_PRESETS['paper']
@@ -136,11 +136,11 @@ def test_the_nonlinear_loop_agrees_from_a_small_yaw_offset(update, diverges):
     sc = load_scenario('normal')
     sc = replace(sc, afsmc=replace(sc.afsmc, surface='e_plus_k_de', update=update),
                  sim=replace(sc.sim, duration=2.0))
-    plant, ctrl, faults, ref = build(sc, 'afsmc')
     x0 = np.zeros(6)
     x0[4] = math.radians(0.01)
-    _, steps, div = run_loop(plant, ctrl, faults, ref, x0, DT)
-    assert (0 <= div < 300) if diverges else div < 0
+    traj = simulate(sc, 'afsmc', x0)
+    diverged = traj.exit_reason is ExitReason.DIVERGED
+    assert (diverged and len(traj.t) <= 300) if diverges else not diverged
 
 
 def test_the_second_identity_of_38_has_the_wrong_sign():

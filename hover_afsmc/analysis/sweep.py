@@ -2,10 +2,10 @@
 
 A grid point is one run: a controller, an actuator, a fault mode with its value (lambda,
 or a stuck force, or "hold the last force"), an onset and optionally a reference
-amplitude.  Points that share a controller and an amplitude run as one batch, vectorized
-over runs in NumPy (:func:`hover_afsmc.core.simulator.run_loop` with a batch shape), and
-batches are spread over processes.  Metrics are accumulated while the batch runs, so a
-large sweep needs no trajectory storage.
+amplitude.  Points that share a controller and an amplitude run as one batch of the
+engine (:func:`hover_afsmc.core.engine.run_batch`), and batches are spread over
+processes.  The engine streams the metrics while the batch runs, so a large sweep needs
+no trajectory storage.
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -16,11 +16,9 @@ from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import numpy.typing as npt
 
+from hover_afsmc.core.engine import Run, run_batch as run_engine
 from hover_afsmc.core.faults import ActuatorFault, FaultMode, SHORT_MODES
-from hover_afsmc.core.metrics import BAND, recovery_from_last, step_windows
-from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import Scenario
-from hover_afsmc.core.simulator import build, run_loop, simulate
 
 MODES = SHORT_MODES
 
@@ -123,7 +121,9 @@ def scenario_for(base: Scenario, point: GridPoint, duration: float) -> Scenario:
 
 def run_batch(base: Scenario, points: Sequence[GridPoint], duration: float, record: bool = False
               ) -> Dict[str, npt.NDArray[Any]]:
-    """Run grid points that share a controller and an amplitude, as one batch.
+    """Run grid points that share a controller and an amplitude, as one batch of the engine.
+
+    The healthy run rides in the same batch as the twin of every point.
 
     Returns
     -------
@@ -138,56 +138,18 @@ def run_batch(base: Scenario, points: Sequence[GridPoint], duration: float, reco
     ctrl, amp = points[0].controller, points[0].amplitude
     assert all(p.controller == ctrl and p.amplitude == amp for p in points)
     sc = _scenario(base, amp, duration)
-    healthy = simulate(sc, ctrl)
-    b = len(points)
-    plant, controller, faults, ref = build(sc, ctrl, (b,))
-    faults.schedule_arrays(
-        np.array([p.actuator for p in points]),
-        np.array([MODES[p.mode].code for p in points]),
-        np.array([p.value if p.mode == 'loe' else 1.0 for p in points]),
-        np.array([p.value if p.mode == 'lip' else math.nan for p in points]),
-        np.array([p.onset for p in points]))
-    dt = sc.sim.dt
-    onset_k = np.array([int(round(p.onset / dt)) for p in points])
-    y_h = healthy.x[:, 0::2]
-    n = len(ref)
-    t = np.arange(n) * dt
-    edges = SquareWave(sc.reference).edges(duration)
-    # Step windows after each point's onset: left out of the recovery test (metrics).
-    windows = np.column_stack([step_windows(t, edges, p.onset) for p in points])
-    sq = np.zeros((b, 3))
-    peak_dev = np.zeros(b)
-    peak_err = np.zeros(b)
-    last_out = np.full(b, -1)
-    rec = {k: np.empty((n, b, m)) for k, m in (('x', 6), ('u', 4), ('f', 4))} if record else {}
-
-    def observe(k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64],
-                f: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> None:
-        if record:
-            rec['x'][k], rec['u'][k], rec['f'][k] = x, u, f
-        active = k >= onset_k
-        if not active.any():
-            return
-        dev = x[:, 0::2] - y_h[k]
-        sq[active] += dev[active] ** 2
-        mag = np.abs(dev).max(axis=1)
-        np.maximum(peak_dev, np.where(active, mag, 0.0), out=peak_dev)
-        err = np.abs(ref[k] - x[:, 0::2]).max(axis=1)
-        np.maximum(peak_err, np.where(active, err, 0.0), out=peak_err)
-        last_out[active & (mag > BAND) & ~windows[k]] = k
-
-    _, _, div = run_loop(plant, controller, faults, ref, np.zeros((b, 6)), dt, observe,
-                         single=False, rig=sc.rig)
-    counted = np.maximum(n - onset_k, 1)
+    runs = [Run(sc, ctrl, traced=False)]
+    runs += [Run(replace(sc, faults=(p.fault(),)), ctrl, healthy=0, traced=record)
+             for p in points]
+    res = run_engine(runs, stride=1 if record else 0, single=False)
+    m = {k: v[1:] for k, v in res.metrics.items()}
+    div = res.diverged_at[1:]
     bounded = div < 0
-    recovery = np.array([recovery_from_last(t, int(last), p.onset, edges)
-                         for last, p in zip(last_out, points)])
-    out = {'dev_rms': np.sqrt(sq / counted[:, None]).max(axis=1), 'dev_peak': peak_dev,
-           'peak_error': peak_err, 'recovery': recovery, 'bounded': bounded,
-           'diverged_at': np.where(bounded, math.nan, div * dt)}
-    for key in ('dev_rms', 'dev_peak', 'peak_error', 'recovery'):
-        out[key] = np.where(bounded, out[key], math.nan)
-    out.update(rec)
+    out = {'dev_rms': m['dev_rms'].max(axis=1), 'dev_peak': m['dev_peak'].max(axis=1),
+           'peak_error': m['peak_post'].max(axis=1), 'recovery': m['recovery_time'],
+           'bounded': bounded, 'diverged_at': np.where(bounded, math.nan, div * res.dt)}
+    if record:
+        out.update({k: res.traces[k] for k in ('x', 'u', 'f')})
     return out
 
 

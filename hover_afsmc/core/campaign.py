@@ -74,16 +74,15 @@ import numpy.typing as npt
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, read_yaml
-from hover_afsmc.core.controllers import CONTROLLERS, make_loop_controller
-from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultModel, FaultSpecError
+from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.core.engine import BatchResult, Run, run_batch as run_engine
+from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultSpecError
 from hover_afsmc.core.faults import parse_fault, parse_mode
-from hover_afsmc.core.metrics import BAND, recovery_from_last, settled_mask, SETTLE_TIME
+from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 from hover_afsmc.core.params import DESIGNS, ParameterError, PlantParams, SimParams
-from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.scenario import Scenario
-from hover_afsmc.core.simulator import ControllerStack, run_loop
 
 _Floats = npt.NDArray[np.float64]
 
@@ -844,142 +843,31 @@ def run_batch(camp: Campaign, indices: Sequence[int]) -> List[Dict[str, Any]]:
     return [rows[(s.index, c)] for s in samples for c in camp.controllers]
 
 
-def _edge_windows(t: npt.NDArray[Any], edges: Sequence[float]
-                  ) -> Tuple[npt.NDArray[np.bool_], _Floats]:
-    """Per step: inside a settle window of the latest step edge, and that edge (s, -inf)."""
-    latest = np.full(len(t), -math.inf)
-    for te in edges:
-        latest[t >= te - 1e-12] = te
-    return t < latest + SETTLE_TIME - 1e-12, latest
-
-
 def _run_group(camp: Campaign, samples: Sequence[Sample]
                ) -> Dict[Tuple[int, str], Dict[str, Any]]:
-    """Run samples that share the rig stages as one batch; rows by (index, controller)."""
-    sc0 = samples[0].scenario
-    dt, n = sc0.sim.dt, sc0.sim.steps
-    t = np.arange(n) * dt
-    edges = SquareWave(sc0.reference).edges(sc0.sim.duration)
-    settled = settled_mask(t, edges)
-    in_win, latest = _edge_windows(t, edges)
-    runs: List[Tuple[Scenario, str]] = []
+    """Run samples that share the rig stages as one engine batch; rows by (index, controller)."""
+    dt = samples[0].scenario.sim.dt
+    runs: List[Run] = []
     mains: List[Tuple[Sample, str, int, int]] = []      # sample, controller, run, twin run
     for s in samples:
+        traced = s.index < camp.traces
         for c in camp.controllers:
             r = len(runs)
-            runs.append((s.scenario, c))
-            twin = -1
-            if s.scenario.faults:
-                twin = len(runs)
-                runs.append((s.scenario.healthy(), c))
-            mains.append((s, c, r, twin))
-    # One controller object per (controller, design, model, output stage), as simulate_many.
-    ctrl_groups: Dict[Any, Tuple[RigParams, List[int]]] = {}
-    for r, (sc, c) in enumerate(runs):
-        rm = sc.rig_model(c)
-        key = (c, sc.controller_params(c), sc.model(c),
-               tuple(getattr(rm, f) for f in CONTROLLER_RIG_FIELDS))
-        ctrl_groups.setdefault(key, (rm, []))[1].append(r)
-    order = [r for _, idx in ctrl_groups.values() for r in idx]
-    b = len(order)
-    pos = np.empty(b, dtype=np.int64)
-    pos[order] = np.arange(b)
-    stack = ControllerStack([(make_loop_controller(c, model, rm, dt, design), len(idx))
-                             for (c, design, model, _), (rm, idx) in ctrl_groups.items()])
-    faults = FaultModel((b,))
-    for brow, r in enumerate(order):
-        for af in runs[r][0].faults:
-            faults.schedule(af, (brow,))
-    plants = [runs[r][0].plant for r in order]
-    plant = HoverPlant(plants[0] if all(p == plants[0] for p in plants)
-                       else StackedPlantParams(plants))
-    ref = SquareWave(sc0.reference).table(n, dt)
-    seeds = [runs[r][0].rig.noise_seed for r in order]
-
-    m = len(mains)
-    mrow = pos[[r for _, _, r, _ in mains]]
-    at = np.array([s.fault.at if s.fault is not None else 0.0 for s, _, _, _ in mains])
-    k0 = np.searchsorted(t, at - 1e-12, side='left')
-    has = np.array([tw >= 0 for _, _, _, tw in mains])
-    fi = np.nonzero(has)[0]                          # mains with a fault (and a twin)
-    trow = pos[[tw for _, _, _, tw in mains if tw >= 0]]
-    at_f, k0_f = at[fi], k0[fi]
-    sq, cnt = np.zeros((m, 3)), np.zeros(m)
-    speak, perr = np.zeros(m), np.zeros(m)
-    usq, upeak = np.zeros(m), np.zeros(m)
-    hsq, hcnt = np.zeros((len(fi), 3)), np.zeros(len(fi))
-    dsq, dcnt = np.zeros((len(fi), 3)), np.zeros(len(fi))
-    dpeak = np.zeros(len(fi))
-    last_out = np.full(len(fi), -1)
-    every = int(round(camp.trace_dt / dt))
-    traced = np.array([s.index < camp.traces for s, _, _, _ in mains])
-    ti = np.nonzero(traced)[0]
-    n_tr = (n + every - 1) // every
-    tr_ang = np.full((len(ti), n_tr, 3), np.nan, dtype=np.float32)
-    tr_dev = np.full((len(ti), n_tr), np.nan, dtype=np.float32)
-    f_of = np.full(m, -1)
-    f_of[fi] = np.arange(len(fi))
-    ti_f = f_of[ti]
-    ti_has = ti_f >= 0
-
-    mrow_f = mrow[fi]
-    k0f = k0.astype(float)
-    k0_ff = k0_f.astype(float)
-
-    def observe(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
-        # Masks as 0/1 factors: adding 0 leaves a sum as it is, so every accumulation is
-        # the one of the steps inside its window, bit for bit (and cheaper than indexing).
-        ang = x[:, 0::2]
-        a_m = ang.take(mrow, axis=0)
-        e = ref[k] - a_m
-        pm = (k >= k0f).astype(float)
-        ae = np.abs(e).max(axis=1) * pm
-        if settled[k]:
-            sq[:] += e * e * pm[:, None]
-            cnt[:] += pm
-            np.maximum(speak, ae, out=speak)
-        np.maximum(perr, ae, out=perr)
-        um = u.take(mrow, axis=0)
-        usq[:] += (um * um).sum(axis=1)
-        np.maximum(upeak, np.abs(um).max(axis=1), out=upeak)
-        mag: Optional[_Floats] = None
-        if len(fi):
-            a_t = ang.take(trow, axis=0)
-            pf = (k >= k0_ff).astype(float)
-            if settled[k]:
-                eh = ref[k] - a_t
-                hsq[:] += eh * eh * pf[:, None]
-                hcnt[:] += pf
-            dev = ang.take(mrow_f, axis=0) - a_t
-            dsq[:] += dev * dev * pf[:, None]
-            dcnt[:] += pf
-            mag = np.abs(dev).max(axis=1)
-            np.maximum(dpeak, mag * pf, out=dpeak)
-            out = (mag > BAND) & (pf > 0.0)
-            if in_win[k]:
-                out &= ~(latest[k] > at_f + 1e-12)
-            last_out[out] = k
-        if len(ti) and k % every == 0:
-            j = k // every
-            tr_ang[:, j] = a_m[ti]
-            if mag is not None and ti_has.any():
-                tr_dev[ti_has, j] = mag[ti_f[ti_has]]
-
-    _, _, div = run_loop(plant, stack, faults, ref, np.zeros((b, 6)), dt, observe,
-                         single=False, rig=sc0.rig, seeds=seeds)
-    div_m = div[mrow]
-    div_t = div[trow] if len(fi) else np.zeros(0, dtype=np.int64)
-    with np.errstate(invalid='ignore', divide='ignore'):
-        settled_rms = np.sqrt(sq / cnt[:, None]).max(axis=1)
-        h_rms = np.sqrt(hsq / hcnt[:, None]).max(axis=1)
-        d_rms = np.sqrt(dsq / dcnt[:, None]).max(axis=1)
-    effort = np.sqrt(usq / (4.0 * n))
+            fault = s.fault
+            if fault is not None:
+                # The twin's own metrics use the faulty run's window: its healthy RMS.
+                runs.append(Run(s.scenario, c, healthy=r + 1, traced=traced))
+                runs.append(Run(s.scenario.healthy(), c, onset=fault.at, traced=False))
+            else:
+                runs.append(Run(s.scenario, c, traced=traced))
+            mains.append((s, c, r, r + 1 if fault is not None else -1))
+    res = run_engine(runs, stride=int(round(camp.trace_dt / dt)), single=False)
+    m = {k: (v.max(axis=1) if v.ndim == 2 else v) for k, v in res.metrics.items()}
+    div = res.diverged_at
     out: Dict[Tuple[int, str], Dict[str, Any]] = {}
-    tr_of = {int(i): j for j, i in enumerate(ti)}
-    for i, (s, c, _, _) in enumerate(mains):
+    for s, c, r, twin in mains:
         values = dict(s.values)
-        bad = bool(div_m[i] >= 0)
-        nan_if = (lambda v: math.nan if bad else float(v))      # noqa: E731
+        bad = bool(div[r] >= 0)
         fault = s.fault
         row: Dict[str, Any] = {'index': s.index, 'cell': s.cell, 'controller': c}
         row.update(values)
@@ -993,21 +881,18 @@ def _run_group(camp: Campaign, samples: Sequence[Sample]
             'onset_in_transient': bool(fault is not None
                                        and onset_in_transient(s.scenario, fault.at)),
             'mismatch': mismatch_size(camp, values),
-            'settled_rms': nan_if(settled_rms[i]), 'settled_peak': nan_if(speak[i]),
-            'peak_error': nan_if(perr[i]), 'effort_rms': nan_if(effort[i]),
-            'force_peak': nan_if(upeak[i]),
-            'diverged': bad, 'diverged_at': float(div_m[i]) * dt if bad else math.nan,
+            'settled_rms': float(m['settled_rms_post'][r]),
+            'settled_peak': float(m['settled_peak_post'][r]),
+            'peak_error': float(m['peak_post'][r]),
+            'effort_rms': float(m['effort_rms_all'][r]),
+            'force_peak': float(m['force_peak_all'][r]),
+            'diverged': bad, 'diverged_at': float(div[r]) * dt if bad else math.nan,
         })
-        j = int(f_of[i])
-        if j >= 0:
-            twin_bad = bool(div_t[j] >= 0)
-            ok = not bad and not twin_bad
-            rec = (recovery_from_last(t, int(last_out[j]), float(at_f[j]), edges) if ok
-                   else math.nan)
-            row.update({'dev_rms': float(d_rms[j]) if ok else math.nan,
-                        'dev_peak': float(dpeak[j]) if ok else math.nan, 'recovery': rec,
-                        'healthy_settled_rms': math.nan if twin_bad else float(h_rms[j]),
-                        'healthy_diverged': twin_bad})
+        if twin >= 0:
+            row.update({'dev_rms': float(m['dev_rms'][r]), 'dev_peak': float(m['dev_peak'][r]),
+                        'recovery': float(m['recovery_time'][r]),
+                        'healthy_settled_rms': float(m['settled_rms_post'][twin]),
+                        'healthy_diverged': bool(div[twin] >= 0)})
         else:
             row.update({'dev_rms': math.nan, 'dev_peak': math.nan, 'recovery': math.nan,
                         'healthy_settled_rms': row['settled_rms'], 'healthy_diverged': bad})
@@ -1018,20 +903,20 @@ def _run_group(camp: Campaign, samples: Sequence[Sample]
             row['recovered'] = None          # nothing to recover, or no healthy run to meet
         else:
             row['recovered'] = bool(not bad and math.isfinite(row['recovery']))
-        jt = tr_of.get(i)
-        if jt is not None:
-            ang_tr = tr_ang[jt]
-            if bad:      # frozen at rest after the divergence: no data
-                ang_tr[int(div_m[i]) // every + 1:] = np.nan
-            row['trace_phi'] = ang_tr[:, 0].tolist()
-            row['trace_theta'] = ang_tr[:, 1].tolist()
-            row['trace_psi'] = ang_tr[:, 2].tolist()
-            row['trace_dev'] = tr_dev[jt].tolist() if j >= 0 else None
-        else:
-            row['trace_phi'] = row['trace_theta'] = row['trace_psi'] = None
-            row['trace_dev'] = None
+        row.update(_trace_columns(res, r, twin >= 0))
         out[(s.index, c)] = row
     return out
+
+
+def _trace_columns(res: BatchResult, run: int, has_twin: bool) -> Dict[str, Any]:
+    """Return a row's decimated trace columns (float32 precision), None if not traced."""
+    if run not in res.traced:
+        return {'trace_phi': None, 'trace_theta': None, 'trace_psi': None, 'trace_dev': None}
+    col = res.traced.index(run)
+    ang = res.traces['x'][:, col, 0::2].astype(np.float32)
+    dev = res.traces['dev'][:, col, 0].astype(np.float32)
+    return {'trace_phi': ang[:, 0].tolist(), 'trace_theta': ang[:, 1].tolist(),
+            'trace_psi': ang[:, 2].tolist(), 'trace_dev': dev.tolist() if has_twin else None}
 
 
 def describe(camp: Campaign) -> List[str]:

@@ -221,3 +221,153 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
                     out[f'dev_{kind}{stat}_{axis}'] = float(v)
         out['recovery_time'] = recovery_time(tc, dev, t_fault, edges, band, settle)
     return out
+
+
+#: The metrics :class:`MetricStream` streams, each named as :func:`run_metrics` names it
+#: (with ``t_fault`` the run's window start): per axis (``NAME_{axis}``) or one value.
+STREAMED_PER_AXIS: Tuple[str, ...] = (
+    'rms_post', 'peak_post', 'settled_rms_post', 'settled_peak_post', 'dev_rms', 'dev_peak')
+STREAMED_SCALAR: Tuple[str, ...] = ('effort_rms_all', 'force_peak_all', 'recovery_time')
+
+
+class MetricStream:
+    """The metrics of a batch of runs, accumulated one step at a time (no trajectory kept).
+
+    Each metric is the one :func:`run_metrics` computes from the whole trajectory, with
+    ``t_fault`` the row's window start and ``edges`` its reference steps: the error
+    y_d - y over ``post`` (from the window start), the same with the settle window after
+    each step left out, the command over the run, and for a row with a healthy twin the
+    deviation from it over ``post`` and the recovery (:func:`recovery_time`).
+
+    Parameters
+    ----------
+    dt : float
+        s.
+    n : int
+        Steps of the run.
+    ref : ndarray, shape (N, 3) or (N, B, 3)
+        y_d per step (rad), shared or per row.
+    edges : sequence of sequence of float
+        Each row's reference step times (s).
+    start : ndarray, shape (B,)
+        Each row's window start (s).
+    healthy : ndarray of int, shape (B,)
+        Each row's twin row, -1 for none.
+    band, settle : float
+        rad, s (:data:`BAND`, :data:`SETTLE_TIME`).
+
+    """
+
+    def __init__(self, dt: float, n: int, ref: npt.NDArray[np.float64],
+                 edges: Sequence[Sequence[float]], start: npt.NDArray[np.float64],
+                 healthy: npt.NDArray[np.int64], band: float = BAND,
+                 settle: float = SETTLE_TIME) -> None:
+        b = len(start)
+        self.dt, self.n, self.band, self.settle = dt, n, band, settle
+        self.t = np.arange(n) * dt
+        self.ref = ref
+        self.edges = [list(e) for e in edges]
+        self.start = np.asarray(start, dtype=float)
+        keys: Dict[Tuple[float, ...], int] = {}
+        self._edge_of = np.array([keys.setdefault(tuple(e), len(keys)) for e in self.edges])
+        settled, in_win, latest = [], [], []
+        for key in keys:
+            settled.append(settled_mask(self.t, key, settle))
+            last = np.full(n, -math.inf)
+            for te in key:
+                last[self.t >= te - 1e-12] = te
+            latest.append(last)
+            in_win.append(self.t < last + settle - 1e-12)
+        # Per step and edge set: 1.0 where settled; the window of the latest step, its time.
+        self._settled = np.array(settled, dtype=float).T
+        self._in_win = np.array(in_win).T
+        self._latest = np.array(latest).T
+        self._one_edge_set = len(keys) == 1
+        self.k0 = np.searchsorted(self.t, self.start - 1e-12, side='left').astype(float)
+        self.sq, self.cnt = np.zeros((b, 3)), np.zeros(b)
+        self.peak = np.zeros((b, 3))
+        self.ssq, self.scnt = np.zeros((b, 3)), np.zeros(b)
+        self.speak = np.zeros((b, 3))
+        self.usq, self.upeak = np.zeros(b), np.zeros(b)
+        self.healthy = np.asarray(healthy, dtype=np.int64)
+        self.faulty = np.nonzero(self.healthy >= 0)[0]
+        self.twin = self.healthy[self.faulty]
+        f = len(self.faulty)
+        self.k0_f, self.start_f = self.k0[self.faulty], self.start[self.faulty]
+        self._edge_f = self._edge_of[self.faulty]
+        self.dsq, self.dcnt = np.zeros((f, 3)), np.zeros(f)
+        self.dpeak = np.zeros((f, 3))
+        self.last_out = np.full(f, -1, dtype=np.int64)
+
+    def update(self, k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64]
+               ) -> Optional[npt.NDArray[np.float64]]:
+        """Take step k: states (B, 6), commands (B, 4); return |deviation| worst axis (F,)."""
+        # Windows as 0/1 factors: adding 0 leaves a sum as it is, and costs less than masks.
+        ang = x[:, 0::2]
+        e = self.ref[k] - ang
+        ae = np.abs(e)
+        pm = (k >= self.k0).astype(float)
+        e2 = e * e
+        self.sq += e2 * pm[:, None]
+        self.cnt += pm
+        np.maximum(self.peak, ae * pm[:, None], out=self.peak)
+        s_k = self._settled[k]
+        w = pm * (s_k[0] if self._one_edge_set else s_k[self._edge_of])
+        self.ssq += e2 * w[:, None]
+        self.scnt += w
+        np.maximum(self.speak, ae * w[:, None], out=self.speak)
+        self.usq += (u * u).sum(axis=1)
+        np.maximum(self.upeak, np.abs(u).max(axis=1), out=self.upeak)
+        if not len(self.faulty):
+            return None
+        dev = ang[self.faulty] - ang[self.twin]
+        pf = (k >= self.k0_f).astype(float)
+        ad = np.abs(dev)
+        self.dsq += dev * dev * pf[:, None]
+        self.dcnt += pf
+        np.maximum(self.dpeak, ad * pf[:, None], out=self.dpeak)
+        mag = ad.max(axis=1)
+        out = (mag > self.band) & (pf > 0.0)
+        win, latest = self._in_win[k], self._latest[k]
+        if self._one_edge_set:
+            if win[0]:
+                out &= ~(latest[0] > self.start_f + 1e-12)
+        else:
+            out &= ~(win[self._edge_f] & (latest[self._edge_f] > self.start_f + 1e-12))
+        self.last_out[out] = k
+        return mag
+
+    def result(self, diverged_at: npt.NDArray[np.int64], steps: Optional[int] = None
+               ) -> Dict[str, npt.NDArray[np.float64]]:
+        """Return the metrics by name: (B, 3) for :data:`STREAMED_PER_AXIS`, (B,) else.
+
+        A row that diverged (``diverged_at`` >= 0) has NaN metrics, and so have the
+        deviation and recovery of a row whose twin diverged; a row without a twin has NaN
+        deviation and recovery.
+        """
+        steps = self.n if steps is None else steps
+        b = len(self.start)
+        bad = np.asarray(diverged_at) >= 0
+        with np.errstate(invalid='ignore', divide='ignore'):
+            out = {'rms_post': np.sqrt(self.sq / self.cnt[:, None]),
+                   'peak_post': np.where(self.cnt[:, None] > 0, self.peak, math.nan),
+                   'settled_rms_post': np.sqrt(self.ssq / self.scnt[:, None]),
+                   'settled_peak_post': np.where(self.scnt[:, None] > 0, self.speak, math.nan),
+                   'effort_rms_all': np.sqrt(self.usq / (4.0 * steps)),
+                   'force_peak_all': self.upeak.copy()}
+            dev_rms = np.sqrt(self.dsq / self.dcnt[:, None])
+        dev = {'dev_rms': np.full((b, 3), math.nan), 'dev_peak': np.full((b, 3), math.nan),
+               'recovery_time': np.full(b, math.nan)}
+        t = self.t[:steps]
+        for j, row in enumerate(self.faulty):
+            if bad[row] or bad[self.twin[j]]:
+                continue
+            dev['dev_rms'][row] = dev_rms[j]
+            dev['dev_peak'][row] = np.where(self.dcnt[j] > 0, self.dpeak[j], math.nan)
+            dev['recovery_time'][row] = recovery_from_last(
+                t, int(self.last_out[j]), float(self.start_f[j]),
+                self.edges[row], self.settle)
+        out.update(dev)
+        for v in out.values():
+            v[bad] = math.nan
+        return out

@@ -1,35 +1,28 @@
-"""The offline closed-loop simulator: one run, or a batch of runs at once.
+"""The offline closed-loop simulator: one run, or a batch of runs, as full trajectories.
 
 Step k (t_k = k dt): the sensors read x_k (the state itself on the ideal rig), the
 controller computes the command u_k from that and the reference of step k, and the
 plant side (:class:`~hover_afsmc.core.stepper.LoopStepper`: actuators, input limit,
 faults, RK4) moves on to x_(k+1).  The node graph performs exactly the same sequence.
+Both are specifications over the engine (:func:`hover_afsmc.core.engine.run_batch`)
+that keep every step.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import enum
-from typing import Any, Callable, cast, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
-from typing import Union
+from typing import Any, List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.controllers import LoopController, make_loop_controller
-from hover_afsmc.core.faults import FaultModel
-from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
-from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.rig import RigParams
-from hover_afsmc.core.stepper import LoopStepper
+from hover_afsmc.core.engine import BatchResult, Run, run_batch
 
 if TYPE_CHECKING:     # for the annotations only
     from hover_afsmc.core.scenario import Scenario
 
 #: Arrays of floats (shapes in the docstrings).
 _Floats = npt.NDArray[np.float64]
-
-#: ``observer(k, x, u, f, y)`` of :func:`run_loop`.
-Observer = Callable[[int, _Floats, _Floats, _Floats, _Floats], None]
 
 CSV_COLUMNS: Tuple[str, ...] = (
     't', 'phi', 'dphi', 'theta', 'dtheta', 'psi', 'dpsi', 'ref_phi', 'ref_theta', 'ref_psi',
@@ -91,84 +84,25 @@ class Trajectory:
                    ExitReason.COMPLETED, controller, scenario)
 
 
-def run_loop(plant: HoverPlant, controller: Union[LoopController, 'ControllerStack'],
-             faults: FaultModel, ref_table: _Floats, x0: npt.ArrayLike, dt: float,
-             observer: Optional[Observer] = None, single: bool = True,
-             rig: Optional[RigParams] = None, seeds: Optional[Sequence[int]] = None
-             ) -> Tuple[_Floats, int, npt.NDArray[np.int64]]:
-    """Run the closed loop for ``len(ref_table)`` steps.
-
-    Parameters
-    ----------
-    plant : HoverPlant
-    controller : Controller
-        Already reset for the batch shape of ``x0``; on the hardware rig, behind its
-        output stage (:func:`~hover_afsmc.core.controllers.make_loop_controller`).
-    faults : FaultModel
-    ref_table : ndarray, shape (N, 3) or (N, B, 3)
-        y_d per step (rad), shared or per batch member; the rates are zero (square waves).
-    x0 : ndarray, shape (6,) or (B, 6)
-    dt : float
-    observer : callable, optional
-        ``observer(k, x, u, f, y)`` after each step's forces are known: the true state,
-        the command, the applied forces, what the sensors gave.
-    single : bool
-        One run: stop at divergence.  Batch: diverged members are frozen at rest and
-        reported; the others go on.
-    rig : RigParams, optional
-        The stages between the controller and the plant (default: the ideal rig).
-    seeds : sequence of int, optional
-        A batch's sensor noise seed per row.
-
-    Returns
-    -------
-    x : ndarray
-        Final state.
-    steps : int
-        Steps completed (single) or N (batch).
-    diverged_at : ndarray of int, shape (B,) or ()
-        First step whose new state was out of bounds, -1 if none.
-
-    """
-    x0 = np.asarray(x0, dtype=float)
-    batch = () if single else x0.shape[:-1]
-    loop = LoopStepper(plant, faults, dt, x0, batch, rig=rig, seeds=seeds)
-    zero3 = np.zeros(np.shape(ref_table)[1:])
-    n = len(ref_table)
-    for k in range(n):
-        x = loop.state_array() if single else loop.x
-        y = loop.measure()
-        y = np.asarray(y, dtype=float) if single else y
-        u = controller.compute(y, ref_table[k], zero3)
-        f = loop.step(u)
-        if observer is not None:
-            observer(k, x, u, f, y)
-        if loop.diverged:
-            loop.diverged_at[()] = k
-            return np.array(loop.x_bad), k + 1, loop.diverged_at
-    return loop.state_array(), n, loop.diverged_at
-
-
-def build(scenario: 'Scenario', controller_name: str, batch_shape: Sequence[int] = ()
-          ) -> Tuple[HoverPlant, LoopController, FaultModel, _Floats]:
-    """Plant, controller (as the loop runs it), fault model and reference table."""
-    dt = scenario.sim.dt
-    plant = HoverPlant(scenario.plant)
-    controller = make_loop_controller(controller_name, scenario.model(controller_name),
-                                      scenario.rig_model(controller_name), dt,
-                                      scenario.controller_params(controller_name))
-    controller.reset(batch_shape)
-    faults = FaultModel(batch_shape)
-    if not batch_shape:
-        for fault in scenario.faults:
-            faults.schedule(fault)
-    ref_table = SquareWave(scenario.reference).table(scenario.sim.steps, dt)
-    return plant, controller, faults, ref_table
+def _trajectory(result: BatchResult, run: Run, index: int) -> Trajectory:
+    """Return one traced run of a batch as a Trajectory, ending at its divergence."""
+    sc = run.scenario
+    hw = sc.rig.hardware
+    rows = {name: result.trace(index, name) for name in ('x', 'u', 'f', 'ref')}
+    steps = len(rows['x'])
+    div = int(result.diverged_at[index])
+    reason = ExitReason.COMPLETED if div < 0 else ExitReason.DIVERGED
+    return Trajectory(np.arange(steps) * result.dt, rows['x'], rows['ref'], rows['u'],
+                      rows['f'], reason, run.controller, sc.name,
+                      result.trace(index, 'y') if hw else None)
 
 
 def simulate(scenario: 'Scenario', controller_name: str, x0: Optional[npt.ArrayLike] = None
              ) -> Trajectory:
     """Simulate one run of ``scenario`` with controller ``controller_name``.
+
+    It runs on the engine's scalar path, the one ``plant_sim`` steps, so the lockstep
+    graph reproduces it to the bit.
 
     Returns
     -------
@@ -176,59 +110,15 @@ def simulate(scenario: 'Scenario', controller_name: str, x0: Optional[npt.ArrayL
         ``scenario.sim.steps`` rows, fewer if the state diverged.
 
     """
-    plant, controller, faults, ref_table = build(scenario, controller_name)
-    n = len(ref_table)
-    xs, us, fs, ys = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 6))
-
-    def record(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
-        xs[k], us[k], fs[k], ys[k] = x, u, f, y
-
-    x0 = np.zeros(6) if x0 is None else x0
-    _, steps, div = run_loop(plant, controller, faults, ref_table, x0, scenario.sim.dt,
-                             record, rig=scenario.rig)
-    reason = ExitReason.DIVERGED if div >= 0 else ExitReason.COMPLETED
-    t = np.arange(steps) * scenario.sim.dt
-    return Trajectory(t, xs[:steps], ref_table[:steps], us[:steps], fs[:steps], reason,
-                      controller_name, scenario.name,
-                      ys[:steps] if scenario.rig.hardware else None)
-
-
-class ControllerStack:
-    """Several controllers side by side on one batch: controller j drives rows slices[j].
-
-    Parameters
-    ----------
-    controllers : sequence of (Controller, int)
-        Each controller with the number of batch rows it drives, in row order; each is
-        reset to its own batch shape.
-
-    """
-
-    def __init__(self, controllers: Sequence[Tuple[LoopController, int]]) -> None:
-        self.slices: List[slice] = []
-        self.controllers: List[LoopController] = []
-        start = 0
-        for ctrl, n in controllers:
-            ctrl.reset((n,))
-            self.controllers.append(ctrl)
-            self.slices.append(slice(start, start + n))
-            start += n
-        self.size: int = start
-
-    def compute(self, x: _Floats, y_d: _Floats, dy_d: _Floats) -> _Floats:
-        """Rotor forces (B, 4) from states (B, 6) and references (B, 3) or (3,)."""
-        out = np.empty(x.shape[:-1] + (4,))
-        per_row = np.ndim(y_d) == 2
-        for sl, ctrl in zip(self.slices, self.controllers):
-            out[sl] = ctrl.compute(x[sl], y_d[sl] if per_row else y_d, dy_d[sl]
-                                   if np.ndim(dy_d) == 2 else dy_d)
-        return out
+    start = None if x0 is None else tuple(np.asarray(x0, dtype=float).tolist())
+    run = Run(scenario, controller_name, x0=start)
+    return _trajectory(run_batch([run], metrics=False, stride=1, single=True), run, 0)
 
 
 def simulate_many(runs: Sequence[Tuple[Any, ...]],
                   x0: Optional[Sequence[Optional[npt.ArrayLike]]] = None,
                   inverse: Optional[Sequence[str]] = None) -> List[Trajectory]:
-    """Simulate many runs at once on the batched path; they must share the timing.
+    """Simulate many runs at once on the batched engine; they must share the timing.
 
     Parameters
     ----------
@@ -255,59 +145,11 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]],
     agrees with :func:`simulate` to rounding (test_fault_sweep.py).
 
     """
-    runs = [(r[0], r[1], r[2] if len(r) > 2 else r[0].controller_params(r[1])) for r in runs]
-    first = runs[0][0]
-    # One batch shares the timing and the rig's stages; each row has its own noise seed.
-    rig = replace(first.rig, noise_seed=0)
-    for sc, _, _ in runs:
-        if sc.sim != first.sim or replace(sc.rig, noise_seed=0) != rig:
-            raise ValueError(f'simulate_many: {sc.name} differs from {first.name} in timing '
-                             'or rig; run them in separate batches')
-    dt, n = first.sim.dt, first.sim.steps
-    inv = list(inverse) if inverse is not None else ['right_inverse'] * len(runs)
-    groups: Dict[Tuple[str, Any, Any, Any, str], List[int]] = {}
-    for i, (sc, name, design) in enumerate(runs):
-        groups.setdefault((name, design, sc.model(name), sc.rig_model(name), inv[i]),
-                          []).append(i)
-    order = [i for idx in groups.values() for i in idx]
-    stack = ControllerStack([(make_loop_controller(name, model, rig, dt, design, how), len(idx))
-                             for (name, design, model, rig, how), idx in groups.items()])
-    b = len(order)
-    tables: Dict[Any, _Floats] = {}
-    ref = np.empty((n, b, 3))
-    faults = FaultModel((b,))
-    for row, i in enumerate(order):
-        sc = runs[i][0]
-        if sc.reference not in tables:
-            tables[sc.reference] = SquareWave(sc.reference).table(n, dt)
-        ref[:, row] = tables[sc.reference]
-        for fault in sc.faults:
-            faults.schedule(fault, (row,))
-    plants = [runs[i][0].plant for i in order]
-    plant = HoverPlant(first.plant if all(p == first.plant for p in plants)
-                       else StackedPlantParams(plants))
-    xs, us, fs = np.empty((n, b, 6)), np.empty((n, b, 4)), np.empty((n, b, 4))
-    hw = first.rig.hardware
-    ys = np.empty((n, b, 6)) if hw else None
-
-    def record(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
-        xs[k], us[k], fs[k] = x, u, f
-        if ys is not None:
-            ys[k] = y
-
-    start = np.zeros((b, 6))
-    for row, i in enumerate(order):
-        if x0 is not None and x0[i] is not None:
-            start[row] = np.asarray(x0[i], dtype=float)
-    _, _, div = run_loop(plant, stack, faults, ref, start, dt, record,
-                         single=False, rig=first.rig,
-                         seeds=[runs[i][0].rig.noise_seed for i in order])
-    out: List[Optional[Trajectory]] = [None] * len(runs)
-    for row, i in enumerate(order):
-        sc, name, _ = runs[i]
-        steps = n if div[row] < 0 else int(div[row]) + 1
-        reason = ExitReason.COMPLETED if div[row] < 0 else ExitReason.DIVERGED
-        out[i] = Trajectory(np.arange(steps) * dt, xs[:steps, row], ref[:steps, row],
-                            us[:steps, row], fs[:steps, row], reason, name, sc.name,
-                            ys[:steps, row] if ys is not None else None)
-    return cast(List[Trajectory], out)      # every run has its row in ``order``
+    specs = []
+    for i, r in enumerate(runs):
+        start = None if x0 is None or x0[i] is None else tuple(
+            np.asarray(x0[i], dtype=float).tolist())
+        specs.append(Run(r[0], r[1], r[2] if len(r) > 2 else None, start,
+                         inverse[i] if inverse is not None else 'right_inverse'))
+    result = run_batch(specs, metrics=False, stride=1, single=False)
+    return [_trajectory(result, spec, i) for i, spec in enumerate(specs)]
