@@ -28,8 +28,10 @@ import tempfile  # noqa: E402
 import textwrap  # noqa: E402
 import time  # noqa: E402
 
-from hover_afsmc.analysis.campaign_dask import connect, run_campaign  # noqa: E402
-from hover_afsmc.core.campaign import batches, read_campaign, run_batch  # noqa: E402
+from hover_afsmc.campaign.cluster import connect, run_campaign  # noqa: E402
+from hover_afsmc.campaign.sampling import batches  # noqa: E402
+from hover_afsmc.campaign.reader import read_campaign  # noqa: E402
+from hover_afsmc.campaign.runner import run_batch  # noqa: E402
 
 BENCH = '''
 name: bench

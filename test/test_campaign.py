@@ -1,7 +1,7 @@
 """Campaigns: the file is strict, a sample is rebuilt from (seed, index), a batch is right.
 
-The engine-free core (hover_afsmc.core.campaign) and the results on disk, without Dask;
-test_campaign_dask.py runs the same on a real cluster.
+The campaign package (hover_afsmc.campaign) without its Dask runner, and the results on
+disk; test_campaign_dask.py runs the same on a real cluster.
 """
 
 import math
@@ -10,12 +10,15 @@ import textwrap
 import numpy as np
 import pytest
 
-from hover_afsmc.analysis.campaign_report import verdict, wilson, write_report
-from hover_afsmc.analysis.campaign_store import batch_path, done_batches, prepare, read_results
-from hover_afsmc.analysis.campaign_store import StoreError, write_batch
+from hover_afsmc.campaign.report import verdict, wilson, write_report
+from hover_afsmc.campaign.store import batch_path, done_batches, prepare, read_results
+from hover_afsmc.campaign.store import StoreError, write_batch
 from hover_afsmc.analysis.claims import worst
-from hover_afsmc.core.campaign import batches, CampaignError, draw, read_campaign, run_batch
-from hover_afsmc.core.campaign import sample
+from hover_afsmc.campaign.sampling import batches, draw
+from hover_afsmc.campaign.spec import CampaignError
+from hover_afsmc.campaign.reader import read_campaign
+from hover_afsmc.campaign.runner import run_batch
+from hover_afsmc.campaign.sampling import sample
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.simulator import simulate
@@ -324,7 +327,7 @@ def test_simulate_replays_a_sample(tmp_path, capsys):
 
 def test_the_progress_line_shows_done_running_failed_and_the_time_left():
     import io
-    from hover_afsmc.analysis.campaign_dask import Progress
+    from hover_afsmc.campaign.cluster import Progress
     buf = io.StringIO()
     p = Progress(total=10, skipped=2, runs_per_batch=200, stream=buf, every=0.0)
     assert 'ETA ?' in p.line(0, 2, 0)

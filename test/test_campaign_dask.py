@@ -21,9 +21,9 @@ import pytest
 
 pytest.importorskip('distributed', reason='dask distributed is not installed')
 
-from hover_afsmc.analysis.campaign_dask import run_campaign  # noqa: E402
-from hover_afsmc.analysis.campaign_store import batch_path, read_results  # noqa: E402
-from hover_afsmc.core.campaign import read_campaign  # noqa: E402
+from hover_afsmc.campaign.cluster import run_campaign  # noqa: E402
+from hover_afsmc.campaign.store import batch_path, read_results  # noqa: E402
+from hover_afsmc.campaign.reader import read_campaign  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.dask]
 

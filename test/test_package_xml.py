@@ -31,7 +31,7 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
 #: only the modules in PIP_ONLY_USERS import them, so that the loop's nodes never need them.
 PIP_ONLY = {'foxglove': 'foxglove-sdk',
             'dask': 'dask', 'distributed': 'distributed', 'pyarrow': 'pyarrow'}
-PIP_ONLY_USERS = ('live/server.py', 'analysis/campaign_dask.py', 'analysis/campaign_store.py',
+PIP_ONLY_USERS = ('live/server.py', 'campaign/cluster.py', 'campaign/store.py',
                   'cli/campaign.py')
 #: Modules of a ROS package under another name.
 ROS_MODULES = {'rclpy': 'rclpy', 'launch_ros': 'launch_ros', 'launch': 'launch'}

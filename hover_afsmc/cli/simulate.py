@@ -72,7 +72,8 @@ def main(argv=None):
 
 def _campaign_sample(path, index):
     """Return the scenario of sample ``index`` of a campaign file (ConfigError if none)."""
-    from hover_afsmc.core.campaign import read_campaign, sample
+    from hover_afsmc.campaign.reader import read_campaign
+    from hover_afsmc.campaign.sampling import sample
     camp = read_campaign(path)
     if not 0 <= index < camp.size:
         raise ConfigError(f'{camp.path}: --sample {index}: the campaign has samples 0 .. '

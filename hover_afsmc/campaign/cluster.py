@@ -1,10 +1,10 @@
 """Run a campaign on Dask distributed: an embedded LocalCluster, or a cluster's scheduler.
 
 Each task is one batch of samples for the batched simulator
-(:func:`hover_afsmc.core.campaign.run_batch`, a plain function: this module is the only
+(:func:`hover_afsmc.campaign.runner.run_batch`, a plain function: this module is the only
 one that knows Dask).  Tasks are submitted with ``pure=False``, at most a few per worker
 thread at a time; as each completes, the client writes its rows to the output directory
-(:mod:`hover_afsmc.analysis.campaign_store`), so the workers need no shared disk, and a
+(:mod:`hover_afsmc.campaign.store`), so the workers need no shared disk, and a
 campaign stopped or killed resumes where it stopped.  A worker that dies takes its running
 task with it; the scheduler runs that task again elsewhere, and a batch that was written
 is never run again.
@@ -18,9 +18,11 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, TextIO, Tuple
 
-from hover_afsmc.analysis.campaign_store import check, done_batches, prepare, worker_provenance
-from hover_afsmc.analysis.campaign_store import write_batch
-from hover_afsmc.core.campaign import batches, Campaign, run_batch
+from hover_afsmc.campaign.runner import run_batch
+from hover_afsmc.campaign.sampling import batches
+from hover_afsmc.campaign.spec import Campaign
+from hover_afsmc.campaign.store import check, done_batches, prepare, worker_provenance
+from hover_afsmc.campaign.store import write_batch
 
 
 class SchedulerError(RuntimeError):

@@ -26,9 +26,10 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from hover_afsmc.analysis.campaign_store import CAMPAIGN_COPY, PROVENANCE, read_manifest
-from hover_afsmc.analysis.campaign_store import read_results, StoreError
-from hover_afsmc.core.campaign import Campaign, read_campaign
+from hover_afsmc.campaign.reader import describe, read_campaign
+from hover_afsmc.campaign.spec import Campaign
+from hover_afsmc.campaign.store import BATCH_DIR, batch_meta, CAMPAIGN_COPY, PROVENANCE
+from hover_afsmc.campaign.store import read_manifest, read_results, StoreError
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
 
@@ -567,7 +568,6 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
 
 def _computed_by(out: pathlib.Path) -> List[str]:
     """Return a line per distinct worker environment that computed the batches on disk."""
-    from hover_afsmc.analysis.campaign_store import BATCH_DIR, batch_meta
     envs: Dict[str, List[Any]] = {}
     for p in sorted((out / BATCH_DIR).glob('batch-*.parquet')):
         meta = batch_meta(p)
@@ -593,7 +593,6 @@ def _num(v: Optional[float]) -> str:
 
 
 def _describe(camp: Campaign) -> List[str]:
-    from hover_afsmc.core.campaign import describe
     return describe(camp)
 
 

@@ -27,7 +27,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set
 import numpy as np
 
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.campaign import Campaign, METRICS, RIG_NUMERIC
+from hover_afsmc.campaign.spec import Campaign, RIG_NUMERIC
+from hover_afsmc.campaign.runner import METRICS
 
 BATCH_DIR = 'batches'
 MANIFEST = 'manifest.json'
