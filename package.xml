@@ -27,6 +27,8 @@
        it, zstandard and lz4 (the chunk compressions), which have no rosdep key. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- The compiled kernels (optional: without numba the same code runs as Python). -->
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>

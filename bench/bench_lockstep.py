@@ -28,7 +28,7 @@ import numpy as np
 from graph_bench import run_graph
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.params import PLANT_PRESETS
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate
 
 HERE = os.path.dirname(os.path.abspath(__file__))

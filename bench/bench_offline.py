@@ -8,7 +8,7 @@ import argparse
 import platform
 import time
 
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate
 
 

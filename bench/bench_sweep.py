@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from hover_afsmc.analysis.sweep import make_grid, run_batch, run_sweep, scenario_for
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate
 
 

@@ -19,7 +19,7 @@ def root():
 @pytest.fixture(scope='session')
 def scenarios():
     """Load the paper's four scenarios once."""
-    from hover_afsmc.core.scenario import load_scenario
+    from hover_afsmc.core.runconfig import load_scenario
     return {n: load_scenario(n) for n in ('normal', 'loe_u2', 'lip_u2', 'loe_u1')}
 
 

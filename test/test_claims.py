@@ -10,7 +10,7 @@ from hover_afsmc.analysis.claims import CLAIM_BY_KEY, evaluate, judge, NOT_SUPPO
 from hover_afsmc.analysis.claims import NOT_TESTABLE, SUPPORTED
 from hover_afsmc.core.metrics import AXES, BAND
 from hover_afsmc.core.params import AfsmcParams, PLANT_PRESETS
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate, simulate_many
 
 

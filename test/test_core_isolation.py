@@ -21,7 +21,7 @@ def test_core_imports_and_simulates_without_rclpy():
         'import sys\n'
         'sys.modules["rclpy"] = None\n'   # any import of rclpy now raises ImportError
         'import hover_afsmc.core.simulator as s, hover_afsmc.core.metrics\n'
-        'import hover_afsmc.core.scenario as sc\n'
+        'import hover_afsmc.core.runconfig as sc\n'
         'from dataclasses import replace\n'
         'scn = sc.load_scenario("normal")\n'
         'scn = replace(scn, sim=replace(scn.sim, duration=0.05))\n'

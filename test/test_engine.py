@@ -10,7 +10,7 @@ from hover_afsmc.core.engine import reference_edges, Run, run_batch
 from hover_afsmc.core.faults import ActuatorFault, FaultMode
 from hover_afsmc.core.metrics import AXES, run_metrics, STREAMED_PER_AXIS, STREAMED_SCALAR
 from hover_afsmc.core.runconfig import parse_override, resolve
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import _trajectory, simulate
 
 DURATION = 3.0

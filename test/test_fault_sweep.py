@@ -9,7 +9,7 @@ import pytest
 
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_batch
 from hover_afsmc.analysis.sweep import scenario_for
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate
 
 

@@ -10,7 +10,7 @@ from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.controllers.afsmc import surface_gains
 from hover_afsmc.core.controllers.lqr import design_model
 from hover_afsmc.core.params import AfsmcParams, LqrParams, PAPER_LQR_GAIN, PLANT_PRESETS
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
 DT = 1e-3

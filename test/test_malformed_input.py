@@ -15,7 +15,8 @@ import yaml
 
 from hover_afsmc.core.config import ConfigError, read_yaml
 from hover_afsmc.core.faults import ActuatorFault, FAULT_FIELDS, FaultSpecError, parse_fault
-from hover_afsmc.core.scenario import load_scenario, Scenario, SCENARIO_KEYS
+from hover_afsmc.core.scenario import Scenario, SCENARIO_KEYS
+from hover_afsmc.core.runconfig import load_scenario
 
 SETTINGS = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,

@@ -11,7 +11,7 @@ import yaml
 from mcap.reader import make_reader
 
 from hover_afsmc.analysis.bags import load_run
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate
 from hover_afsmc.testing.probe import fresh_domain
 

@@ -162,3 +162,18 @@ def test_the_simulators_allocate_with_the_controllers_model(tmp_path):
         assert not np.array_equal(a.u, b.u)       # the model reached the controller
         (m,) = simulate_many([(mis, c)])
         np.testing.assert_allclose(m.x, a.x, rtol=0, atol=1e-12)
+
+
+def test_resolve_takes_mappings_as_it_takes_files(tmp_path):
+    sections = {'/**/plant_sim': {'input_limit': 2.0}}
+    as_file = resolve('loe_u2', [_file(tmp_path, sections)])
+    as_mapping = resolve('loe_u2', [{k: {'ros__parameters': v} for k, v in sections.items()}])
+    assert as_mapping.parameters == as_file.parameters
+    assert as_mapping.sources['params_files'] == ['parameters[0]']
+    scenario = yaml.safe_load((config_dir() / 'scenarios' / 'loe_u2.yaml').read_text())
+    from_mapping, from_file = resolve(scenario).scenario, resolve('loe_u2').scenario
+    assert from_mapping.faults and from_mapping.source != from_file.source
+    assert dataclasses.replace(from_mapping, source='') == dataclasses.replace(from_file,
+                                                                               source='')
+    with pytest.raises(ConfigError, match=r'parameters\[0\]: section .*no node'):
+        resolve('normal', [{'/**/no_such_node': {'ros__parameters': {'x': 1}}}])

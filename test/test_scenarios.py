@@ -4,7 +4,7 @@ import pytest
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.faults import FaultMode
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 
 
 def test_the_four_paper_scenarios(scenarios):

@@ -22,7 +22,8 @@ from hover_afsmc.core.faults import FaultMode
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.params import PLANT_PRESETS, PlantParams
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario, Scenario
+from hover_afsmc.core.scenario import Scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate_many, Trajectory
 
 #: The ``value`` of a lock-in-place variant that holds the force applied at the fault.

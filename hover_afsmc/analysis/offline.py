@@ -5,7 +5,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 from hover_afsmc.core.controllers import PAPER_PAIR
 from hover_afsmc.core.metrics import run_metrics
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate, Trajectory
 
 PAPER_SCENARIOS = ('normal', 'loe_u2', 'lip_u2', 'loe_u1')

@@ -31,7 +31,9 @@ from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
-from hover_afsmc.core.scenario import load_scenario, Scenario
+from hover_afsmc.core.runconfig import resolve
+from hover_afsmc.core.scenario import Scenario
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import simulate, Trajectory
 
 FIGURE_OF = {'normal': 5, 'yaw_step': 5, 'loe_u2': 6, 'lip_u2': 7, 'lip_u2_hold': 7,
@@ -74,16 +76,11 @@ def run_scenario(run: RunLike) -> Optional[Scenario]:
     """
     params = (getattr(run, 'context', None) or {}).get('parameters')
     if isinstance(params, dict) and params:
-        import tempfile
-        from hover_afsmc.core.runconfig import resolve
-        import yaml
-        with tempfile.NamedTemporaryFile('w', suffix='.yaml') as fh:
-            yaml.safe_dump({f'/**/{n}': {'ros__parameters': v} for n, v in params.items()}, fh)
-            fh.flush()
-            try:
-                return resolve(None, [fh.name]).scenario
-            except Exception:   # noqa: B902 - a bag of another version: the shipped one
-                pass
+        recorded = {f'/**/{n}': {'ros__parameters': v} for n, v in params.items()}
+        try:
+            return resolve(None, [recorded]).scenario
+        except Exception:   # noqa: B902 - a bag of another version: the shipped one
+            pass
     return _scenario(run.scenario)
 
 

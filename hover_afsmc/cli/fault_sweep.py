@@ -14,7 +14,7 @@ from hover_afsmc.cli import OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS, PAPER_PAIR
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 
 
 def build_parser():

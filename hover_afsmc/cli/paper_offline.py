@@ -17,7 +17,7 @@ from hover_afsmc.analysis.tables import markdown_table
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.cli.compare_runs import add_report_options, print_verdicts
 from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 
 
 def main(argv=None):

@@ -6,7 +6,8 @@ import time
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.core.scenario import list_scenarios, load_scenario
+from hover_afsmc.core.scenario import list_scenarios
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
 

@@ -14,11 +14,16 @@ from typing import Any, cast, Dict, Iterable, Mapping, Sequence, Tuple, Union
 import numpy as np
 import numpy.typing as npt
 
+from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS, inline
 from hover_afsmc.core.params import PlantParams
 
 #: A component of the arithmetic below: a float (one run) or an array (B,) (a batch).  Any:
 #: the two paths share every line, and mypy cannot type arithmetic on such a union.
 _Num = Any
+
+#: The coefficients of (17) in the order the arithmetic below takes them (a tuple).
+COEFFICIENTS: Tuple[str, ...] = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8',
+                                 'b1', 'b2', 'b3')
 
 
 class DivergenceError(FloatingPointError):
@@ -56,24 +61,29 @@ def omega_bar(u: npt.ArrayLike, params: Union[PlantParams, 'StackedPlantParams']
     return w[..., 2] + w[..., 0] - w[..., 3] - w[..., 1]
 
 
+@inline
 def _accel(p: _Num, q: _Num, r: _Num, ob: _Num, u1: _Num, u2: _Num, u3: _Num, u4: _Num,
-           c: Mapping[str, _Num], signed: bool) -> Tuple[_Num, _Num, _Num]:
-    """Angular accelerations of (11)/(16) from rates p, q, r (rad/s) and inputs (N)."""
+           c: Tuple[_Num, ...], signed: bool) -> Tuple[_Num, _Num, _Num]:
+    """Angular accelerations of (11)/(16) from rates p, q, r (rad/s) and inputs (N).
+
+    ``c`` holds the coefficients of (17) in the order of :data:`COEFFICIENTS`.
+    """
     if signed:
         dp_sq, dq_sq, dr_sq = p * abs(p), q * abs(q), r * abs(r)
     else:
         dp_sq, dq_sq, dr_sq = p * p, q * q, r * r
-    ddphi = (c['a1'] * q * r + c['a2'] * dp_sq + c['a3'] * ob * q
-             + c['b1'] * (u1 - u3))
-    ddtheta = (c['a4'] * p * r + c['a5'] * dq_sq + c['a6'] * ob * p
-               + c['b2'] * (u2 - u4))
-    ddpsi = (c['a7'] * p * q + c['a8'] * dr_sq
-             + c['b3'] * (u1 - u2 + u3 - u4))
+    ddphi = (c[0] * q * r + c[1] * dp_sq + c[2] * ob * q
+             + c[8] * (u1 - u3))
+    ddtheta = (c[3] * p * r + c[4] * dq_sq + c[5] * ob * p
+               + c[9] * (u2 - u4))
+    ddpsi = (c[6] * p * q + c[7] * dr_sq
+             + c[10] * (u1 - u2 + u3 - u4))
     return ddphi, ddtheta, ddpsi
 
 
+@inline
 def _rk4_components(phi: _Num, p: _Num, th: _Num, q: _Num, psi: _Num, r: _Num, ob: _Num,
-                    u1: _Num, u2: _Num, u3: _Num, u4: _Num, c: Mapping[str, _Num],
+                    u1: _Num, u2: _Num, u3: _Num, u4: _Num, c: Tuple[_Num, ...],
                     signed: bool, dt: float) -> Tuple[_Num, ...]:
     """One classical RK4 step of the 6-state model with the input held (ZOH)."""
     h2 = 0.5 * dt
@@ -93,6 +103,45 @@ def _rk4_components(phi: _Num, p: _Num, th: _Num, q: _Num, psi: _Num, r: _Num, o
         psi + s * (r + 2.0 * r2 + 2.0 * r3 + r4),
         r + s * (a1r + 2.0 * a2r + 2.0 * a3r + a4r),
     )
+
+
+@inline
+def _rotor_speed(f: float, kp: float) -> float:
+    """Return the signed speed of one rotor force, sign(F) sqrt(|F| / K_p) (rad/s)."""
+    return math.copysign(math.sqrt(abs(f) / kp), f)
+
+
+@inline
+def _step_one(x: Sequence[float], u: Sequence[float], kp: float, c: Tuple[float, ...],
+              signed: bool, dt: float) -> Tuple[float, ...]:
+    """One run's RK4 step on floats: x (6), u (4) -> the 6 components of the new state."""
+    ob = (_rotor_speed(u[2], kp) + _rotor_speed(u[0], kp) - _rotor_speed(u[3], kp)
+          - _rotor_speed(u[1], kp))
+    return _rk4_components(x[0], x[1], x[2], x[3], x[4], x[5], ob, u[0], u[1], u[2], u[3],
+                           c, signed, dt)
+
+
+#: :func:`_step_one` compiled (where the kernels are on): a node's and a run's step.
+_step_one_kernel = compiled(_step_one)
+
+
+@compiled
+def _step_rows(x: npt.NDArray[np.float64], u: npt.NDArray[np.float64],
+               kp: npt.NDArray[np.float64], c: npt.NDArray[np.float64], signed: bool,
+               dt: float) -> npt.NDArray[np.float64]:
+    """Step a batch row by row, each row as :func:`_step_one` steps one run.
+
+    x (B, 6), u (B, 4), kp (B,), c (B, 11) in the order of :data:`COEFFICIENTS`;
+    returns the new states (B, 6).
+    """
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        ci = (c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4], c[i, 5], c[i, 6], c[i, 7],
+              c[i, 8], c[i, 9], c[i, 10])
+        nxt = _step_one(x[i], u[i], kp[i], ci, signed, dt)
+        for j in range(6):
+            out[i, j] = nxt[j]
+    return out
 
 
 class StackedPlantParams:
@@ -196,6 +245,11 @@ class HoverPlant:
         self.params: Union[PlantParams, StackedPlantParams] = (
             params if params is not None else PlantParams())
         self._c: Mapping[str, _Num] = self.params.coefficients()
+        #: The coefficients as the arithmetic takes them: floats, or arrays (B,).
+        self._coef: Tuple[_Num, ...] = tuple(self._c[k] for k in COEFFICIENTS)
+        self._rows: Any = None      # (kp (B,), c (B, 11)) of a batch, made at its first step
+        if KERNELS and isinstance(self.params, PlantParams):
+            self.step_list((0.0,) * 6, (0.0,) * 4, 1e-3)    # load the kernel before a loop
         self.limit: InputLimit = InputLimit(self.params)
         self.input_limit: Union[float, npt.NDArray[np.float64]] = self.limit.high
 
@@ -238,7 +292,7 @@ class HoverPlant:
         u = np.asarray(u, dtype=float)
         ob = omega_bar(u, self.params)
         acc = _accel(x[..., 1], x[..., 3], x[..., 5], ob, u[..., 0], u[..., 1], u[..., 2],
-                     u[..., 3], self._c, self.params.signed_drag)
+                     u[..., 3], self._coef, self.params.signed_drag)
         return np.stack([x[..., 1], acc[0], x[..., 3], acc[1], x[..., 5], acc[2]], axis=-1)
 
     def input_matrix(self) -> npt.NDArray[np.float64]:
@@ -266,17 +320,30 @@ class HoverPlant:
         return a, self.input_matrix()
 
     def step_list(self, x: Sequence[float], u: Sequence[float], dt: float) -> Tuple[float, ...]:
-        """:meth:`step` for one run on plain lists: x (6 floats), u (4 floats) -> tuple.
+        """:meth:`step` for one run on plain sequences: x (6 floats), u (4 floats) -> tuple.
 
-        The same operations as the array path, on Python floats (about 10x faster for a
-        single run).  No finiteness check.
+        The same operations as the array path, on floats: compiled where the kernels are
+        on (:mod:`hover_afsmc.core.kernels`), Python floats elsewhere.  No finiteness check.
         """
-        kp = self.params.K_p
-        w = [math.copysign(math.sqrt(abs(f) / kp), f) for f in u]
-        ob = w[2] + w[0] - w[3] - w[1]
-        # mypy cannot count the components of x and u (6 + 4) below.
-        return _rk4_components(  # type: ignore[call-arg]
-            *x, ob, *u, self._c, self.params.signed_drag, dt)  # type: ignore[arg-type]
+        params = cast(PlantParams, self.params)
+        return _step_one_kernel(tuple(x), tuple(u), params.K_p, self._coef,
+                                params.signed_drag, dt)
+
+    def _step_batch(self, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64], dt: float
+                    ) -> npt.NDArray[np.float64]:
+        """:meth:`step` of a batch: the kernel row by row, or the arithmetic on arrays (B,)."""
+        if not KERNELS:
+            # mypy cannot count the components of x.T and u.T (6 + 4).
+            return np.stack(_rk4_components(  # type: ignore[call-arg]
+                *x.T, omega_bar(u, self.params), *u.T, self._coef, self.params.signed_drag,
+                dt), axis=-1)
+        b = x.shape[0]
+        if self._rows is None or len(self._rows[0]) != b:
+            kp = np.broadcast_to(np.ravel(self.params.K_p), (b,)).astype(float)
+            coef = np.column_stack([np.broadcast_to(c, (b,)) for c in self._coef])
+            self._rows = (np.ascontiguousarray(kp), np.ascontiguousarray(coef, dtype=float))
+        return _step_rows(np.ascontiguousarray(x), np.ascontiguousarray(u), self._rows[0],
+                          self._rows[1], self.params.signed_drag, dt)
 
     def step(self, x: npt.ArrayLike, u: npt.ArrayLike, dt: float, check: bool = True
              ) -> npt.NDArray[np.float64]:
@@ -305,11 +372,7 @@ class HoverPlant:
         if x.ndim == 1:
             out = np.array(self.step_list(x.tolist(), np.asarray(u, dtype=float).tolist(), dt))
         else:
-            u = np.asarray(u, dtype=float)
-            # mypy cannot count the components of x.T and u.T (6 + 4).
-            out = np.stack(_rk4_components(  # type: ignore[call-arg]
-                *x.T, omega_bar(u, self.params), *u.T, self._c, self.params.signed_drag, dt),
-                axis=-1)
+            out = self._step_batch(x, np.asarray(u, dtype=float), dt)
         if check and not np.all(np.isfinite(out)):
             raise DivergenceError('plant state is not finite')
         return out

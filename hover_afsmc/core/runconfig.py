@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, field, fields
 import pathlib
 import re
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple
+from typing import Union
 
 import yaml
 
@@ -37,7 +38,7 @@ from hover_afsmc.core.node_params import LOOP_WIDE, NODE_TABLES, NodeParam, PLAN
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams, rotor_force_limit
 from hover_afsmc.core.params import DESIGNS, from_mapping, ParameterError, PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams
-from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile
+from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile, ScenarioSource
 
 #: The package's nodes that are not part of a loop: their sections are theirs to check.
 OUTSIDE_THE_LOOP = ('live_view',)
@@ -86,9 +87,22 @@ def parse_override(text: str) -> Override:
     return Override(name, value, node or None)
 
 
-def _sections(path: pathlib.Path) -> List[Tuple[Optional[str], Dict[str, Any]]]:
+#: A ROS parameter file, or its content as a mapping (``{'/**/NODE': {'ros__parameters':
+#: {...}}}``), with the name it is reported under.
+ParamsSource = Union[StrPath, Mapping[str, Any]]
+
+
+def _params_data(source: ParamsSource, index: int) -> Tuple[str, Mapping[str, Any]]:
+    """Return the name and content of a parameter file, or of a mapping given as one."""
+    if isinstance(source, Mapping):
+        return f'parameters[{index}]', source
+    path = pathlib.Path(source)
+    return str(path), read_yaml(path)
+
+
+def _sections(path: str, data: Mapping[str, Any]
+              ) -> List[Tuple[Optional[str], Dict[str, Any]]]:
     """Return (node or None for ``/**``, values) of each section of a ROS parameter file."""
-    data = read_yaml(path)
     out: List[Tuple[Optional[str], Dict[str, Any]]] = []
     for key, section in data.items():
         if not isinstance(key, str):
@@ -177,13 +191,13 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _apply_file(layers: _Layers, path: pathlib.Path, user: bool) -> None:
-    for node, values in _sections(path):
+def _apply_file(layers: _Layers, path: str, data: Mapping[str, Any], user: bool) -> None:
+    for node, values in _sections(path, data):
         for name, value in values.items():
             if node is None:        # /**: every node that has the parameter, as rcl does
                 _set_everywhere(layers, name, value, f'{path}: /**', user)
             else:
-                layers.set(node, name, value, str(path), user)
+                layers.set(node, name, value, path, user)
 
 
 def _apply_override(layers: _Layers, ov: Override) -> None:
@@ -339,16 +353,17 @@ class RunConfig:
                 'scenario_parameters': self.scenario.as_dict()}
 
 
-def resolve(scenario: Optional[StrPath] = None, params_files: Sequence[StrPath] = (),
-            overrides: Sequence[Override] = (), package: bool = True) -> RunConfig:
+def resolve(scenario: Optional[ScenarioSource] = None,
+            params_files: Sequence[ParamsSource] = (), overrides: Sequence[Override] = (),
+            package: bool = True) -> RunConfig:
     """Resolve a run's configuration (module docstring: the precedence).
 
     Parameters
     ----------
-    scenario : str or path, optional
-        A shipped scenario's name or a YAML file.
-    params_files : sequence of path
-        The user's ROS parameter files, lowest precedence first.
+    scenario : str, path or mapping, optional
+        A shipped scenario's name, a YAML file, or a scenario file's content.
+    params_files : sequence of path or mapping
+        The user's ROS parameter files (or their contents), lowest precedence first.
     overrides : sequence of Override
         ``-p`` overrides, in order (:func:`parse_override`).
     package : bool
@@ -363,10 +378,14 @@ def resolve(scenario: Optional[StrPath] = None, params_files: Sequence[StrPath] 
     layers = _Layers()
     pkg = config_dir() / 'hover.yaml'
     if package:
-        _apply_file(layers, pkg, user=False)
-    for f in params_files:
-        _apply_file(layers, pathlib.Path(f), user=True)
-    sc_file: Optional[ScenarioFile] = read_scenario(scenario) if scenario else None
+        _apply_file(layers, str(pkg), read_yaml(pkg), user=False)
+    names = []
+    for i, f in enumerate(params_files):
+        name, data = _params_data(f, i)
+        names.append(name)
+        _apply_file(layers, name, data, user=True)
+    sc_file: Optional[ScenarioFile] = (read_scenario(scenario) if scenario is not None
+                                       else None)
     if sc_file is not None:
         _apply_scenario(layers, sc_file)
     for ov in overrides:
@@ -374,8 +393,7 @@ def resolve(scenario: Optional[StrPath] = None, params_files: Sequence[StrPath] 
     _tie_the_loop(layers)
     config = _typed(layers, sc_file)
     params = {n: {p.name: layers.get(n, p.name) for p in NODE_TABLES[n]} for n in NODE_TABLES}
-    sources = {'package': str(pkg) if package else '', 'params_files': [str(f) for f in
-                                                                        params_files],
+    sources = {'package': str(pkg) if package else '', 'params_files': names,
                'scenario': str(sc_file.path) if sc_file else '',
                'overrides': [str(o) for o in overrides]}
     return RunConfig(params, config, sources, {n: dict(s) for n, s in layers.source.items()})
@@ -539,3 +557,22 @@ def _typed(layers: _Layers, sc: Optional[ScenarioFile]) -> Scenario:
         figure=sc.figure if sc else 0, source=str(sc.path) if sc else '',
         models=tuple((c, m) for c, m in models if m != plant), rig=rig,
         rig_models=tuple(rig_models), **designs)
+
+
+def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:
+    """Load and validate a scenario over the package's defaults (and a parameter file).
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A shipped scenario's name or a YAML file.
+    params_file : path, optional
+        A ROS parameter file of the user's, below the scenario in precedence.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key that is wrong.
+
+    """
+    return resolve(name_or_path, [params_file] if params_file else []).scenario

@@ -26,12 +26,13 @@ node.  :func:`load_scenario` is that resolution with the package's defaults.
 
 from dataclasses import asdict, dataclass, replace
 import pathlib
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, config_dir, read_yaml
 from hover_afsmc.core.faults import ActuatorFault
-from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PlantParams
+from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PLANT_PRESETS
+from hover_afsmc.core.params import PlantParams
 from hover_afsmc.core.params import ReferenceParams, SimParams
 from hover_afsmc.core.rig import RigParams
 
@@ -167,7 +168,7 @@ def resolve_scenario_path(name_or_path: StrPath) -> pathlib.Path:
     return path
 
 
-def _section(data: Dict[str, Any], key: str, path: pathlib.Path) -> Dict[str, Any]:
+def _section(data: Mapping[str, Any], key: str, path: pathlib.Path) -> Dict[str, Any]:
     value = data.get(key)
     if value is None:
         return {}
@@ -176,8 +177,12 @@ def _section(data: Dict[str, Any], key: str, path: pathlib.Path) -> Dict[str, An
     return value
 
 
-def read_scenario(name_or_path: StrPath) -> ScenarioFile:
-    """Read a scenario file and check its structure (keys, types of the sections).
+#: A scenario: a shipped scenario's name, a file, or a scenario file's content.
+ScenarioSource = Union[StrPath, Mapping[str, Any]]
+
+
+def read_scenario(source: ScenarioSource) -> ScenarioFile:
+    """Read a scenario file (or its content) and check its structure (keys, section types).
 
     Raises
     ------
@@ -185,8 +190,12 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
         Naming the file and the key that is wrong.
 
     """
-    path = resolve_scenario_path(name_or_path)
-    data = read_yaml(path)
+    if isinstance(source, Mapping):
+        path = pathlib.Path(str(source.get('name', 'scenario')))
+        data: Mapping[str, Any] = source
+    else:
+        path = resolve_scenario_path(source)
+        data = read_yaml(path)
     unknown = sorted(map(str, set(data) - set(SCENARIO_KEYS)))
     if unknown:
         raise ConfigError(f'{path}: unknown key {unknown[0]!r}; allowed: '
@@ -202,7 +211,6 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
         raise ConfigError(f'{path}: figure must be an integer, got {figure!r}')
     plant = data.get('plant')
     if plant is not None and not isinstance(plant, str):
-        from hover_afsmc.core.params import PLANT_PRESETS
         raise ConfigError(f'{path}: plant must be one of {sorted(PLANT_PRESETS)}, '
                           f'got {plant!r}')
     raw_faults = data.get('faults')
@@ -224,23 +232,3 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
         rig=data.get('rig'), rig_overrides=_section(data, 'rig_overrides', path),
         reference=_section(data, 'reference', path),
         designs={c: _section(data, c, path) for c in DESIGNS}, faults=faults)
-
-
-def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:
-    """Load and validate a scenario over the package's defaults (and a parameter file).
-
-    Parameters
-    ----------
-    name_or_path : str or path
-        A shipped scenario's name or a YAML file.
-    params_file : path, optional
-        A ROS parameter file of the user's, below the scenario in precedence.
-
-    Raises
-    ------
-    ConfigError
-        Naming the file and the key that is wrong.
-
-    """
-    from hover_afsmc.core.runconfig import resolve
-    return resolve(name_or_path, [params_file] if params_file else []).scenario

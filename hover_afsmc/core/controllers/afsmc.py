@@ -6,6 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.controllers.base import Controller, SmallSignal
+from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS
 from hover_afsmc.core.params import AfsmcParams, PlantParams, SurfaceForm, UpdateOrder
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: angles, then rates.
@@ -46,6 +47,61 @@ def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float
     """Evaluate the raw memberships mu_F(z) of (45), shape (..., M)."""
     d = (np.asarray(z, dtype=float)[..., None] - centers) / sigma
     return np.exp(-0.5 * d * d)
+
+
+@compiled
+def _afsmc_rows(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
+                sdot: npt.NDArray[np.float64], theta: npt.NDArray[np.float64],
+                excess: npt.NDArray[np.float64], cfg: npt.NDArray[np.float64],
+                centers: npt.NDArray[np.float64], has_prev: bool) -> npt.NDArray[np.float64]:
+    """:meth:`AfsmcController.virtual_input` row by row, compiled: the same law, (23)-(32).
+
+    err (B, 6) = [e, de] of (24); s_prev, sdot (B, 3) and theta (B, 3, M, M) are the
+    controller's state, updated in place; excess (B, 3); cfg the constants in the order of
+    :meth:`AfsmcController._kernel_constants`; centers (M,).  Returns nu (B, 3).
+    """
+    k_e, k_de, inv_scale, kg, c = cfg[0:3], cfg[3:6], cfg[6:12], cfg[12:15], cfg[15:18]
+    inv_dt, filt, sigma, rate, decay = cfg[18], cfg[19], cfg[20], cfg[21], cfg[22]
+    standard, anti_windup, before = cfg[23] > 0.0, cfg[24] > 0.0, cfg[25] > 0.0
+    b, m = err.shape[0], centers.shape[0]
+    nu = np.empty((b, 3))
+    mu = np.empty((2, m))
+    for i in range(b):
+        for a in range(3):
+            e, de = err[i, a], err[i, 3 + a]
+            s = de + k_e[a] * e if standard else e + k_de[a] * de
+            if has_prev:
+                raw = (s - s_prev[i, a]) * inv_dt
+                sdot[i, a] = raw if filt == 1.0 else sdot[i, a] + filt * (raw - sdot[i, a])
+            s_prev[i, a] = s
+            for j in range(2):
+                z = (e * inv_scale[a]) if j == 0 else (de * inv_scale[3 + a])
+                low = np.inf
+                for q in range(m):
+                    d = (z - centers[q]) / sigma
+                    mu[j, q] = d * d
+                    low = min(low, mu[j, q])
+                total = 0.0
+                for q in range(m):
+                    mu[j, q] = np.exp(-0.5 * (mu[j, q] - low))
+                    total += mu[j, q]
+                for q in range(m):
+                    mu[j, q] /= total
+            grad = rate * (sdot[i, a] + kg[a] * s)
+            if anti_windup and grad * excess[i, a] > 0.0:
+                grad = 0.0
+            out_before = 0.0
+            out_after = 0.0
+            for q in range(m):
+                for r in range(m):
+                    xi = mu[0, q] * mu[1, r]
+                    th = theta[i, a, q, r]
+                    out_before += xi * th
+                    th = th * decay + grad * xi
+                    theta[i, a, q, r] = th
+                    out_after += xi * th
+            nu[i, a] = c[a] * (out_after if before else out_before)
+    return nu
 
 
 def surface_gains(params: AfsmcParams
@@ -103,6 +159,12 @@ class AfsmcController(Controller[AfsmcParams]):
         self._standard = SurfaceForm(p.surface) is SurfaceForm.STANDARD
         super().__init__(plant_params, dt, p)
         self._anti_windup = p.anti_windup and self.limit.active
+        self._cfg = self._kernel_constants()
+        if KERNELS:     # load (or compile) the kernel now: a node builds this before its loop
+            m = len(self._centers)
+            _afsmc_rows(np.zeros((1, 6)), np.zeros((1, 3)), np.zeros((1, 3)),
+                        np.zeros((1, 3, m, m)), np.zeros((1, 3)), self._cfg, self._centers,
+                        False)
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero theta_hat, forget s and ds/dt."""
@@ -120,11 +182,38 @@ class AfsmcController(Controller[AfsmcParams]):
 
     def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                       dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """Compute nu = c xi theta_hat around the adaptation step (32); shape (..., 3)."""
-        # err = [e, de] of (24) for the three axes in one array, shape (..., 6).
+        """Compute nu = c xi theta_hat around the adaptation step (32); shape (..., 3).
+
+        The compiled kernel where the kernels are on (:mod:`hover_afsmc.core.kernels`),
+        else :meth:`virtual_input_numpy`.
+        """
         if dy_d.shape != y_d.shape:
             dy_d = np.broadcast_to(dy_d, y_d.shape)
         err = np.concatenate((y_d, dy_d), axis=-1) - x[..., _ERR_ORDER]
+        if not KERNELS:
+            return self.virtual_input_numpy(err)
+        shape = err.shape[:-1]
+        if shape != self.batch_shape:
+            raise ValueError(f'afsmc: a state of shape {x.shape} for a batch of '
+                             f'{self.batch_shape}')
+        has_prev = self._s_prev is not None
+        if self._s_prev is None:
+            self._s_prev = np.zeros(shape + (3,))
+        m = len(self._centers)
+        nu = _afsmc_rows(err.reshape(-1, 6), self._s_prev.reshape(-1, 3),
+                         self.sdot.reshape(-1, 3), self.theta_hat.reshape(-1, 3, m, m),
+                         self.excess.reshape(-1, 3), self._cfg, self._centers, has_prev)
+        return nu.reshape(shape + (3,))
+
+    def _kernel_constants(self) -> npt.NDArray[np.float64]:
+        """Return the constants of :func:`_afsmc_rows` as one array (the kernel's layout)."""
+        flags = [float(self._standard), float(self._anti_windup), float(self._before)]
+        return np.concatenate([self._k_e, self._k_de, self._inv_scale, self._kg, self._c,
+                               [self._inv_dt, self._filter, self._sigma, self._rate,
+                                self._decay], flags])
+
+    def virtual_input_numpy(self, err: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """:meth:`virtual_input` vectorized in NumPy, from err (..., 6) = [e, de] of (24)."""
         s = self.sliding_surface(err[..., :3], err[..., 3:])
         if self._s_prev is not None:
             raw = (s - self._s_prev) * self._inv_dt

@@ -1,0 +1,129 @@
+"""The engine's speed side by side: compiled kernels, the NumPy path, and older code.
+
+Each figure is timed in a child process of its own (the kernels are chosen at import),
+the variants interleaved round by round so that the machine's drift hits them alike, and
+the best of ``--rounds`` is printed (process CPU time).  ``--baseline DIR`` adds a checkout
+of older code (``git worktree add DIR REV``), run with the same interpreter.
+
+- ``single``: one 30 s offline run of each controller (loe_u2), microseconds per step and
+  times real time;
+- ``batch``: a campaign batch of 100 samples of 2 s AFSMC runs with parameter mismatch,
+  runs per second per core;
+- the kernels' load (or first compile) time in a fresh process.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+CAMPAIGN = '''
+name: bench
+scenario: normal
+controllers: [afsmc]
+samples: 100
+seed: 1
+duration: 2.0
+traces: 0
+vary:
+  mismatch.J_phi: {dist: uniform, low: -0.2, high: 0.2}
+  mismatch.J_theta: {dist: uniform, low: -0.2, high: 0.2}
+  mismatch.K_p: {dist: uniform, low: -0.2, high: 0.2}
+'''
+
+CHILD = r'''
+import json, sys, time
+from hover_afsmc.core.runconfig import load_scenario
+from hover_afsmc.core.simulator import simulate
+what, arg = sys.argv[1], sys.argv[2]
+out = {}
+t0 = time.perf_counter()
+try:
+    from hover_afsmc.core import kernels
+    out['path'] = kernels.path()
+except ImportError:
+    kernels = None
+    out['path'] = 'baseline'
+if what == 'single':
+    sc = load_scenario('loe_u2')
+    simulate(sc, arg)           # the first run: loads (or compiles) the kernels
+    out['first'] = time.perf_counter() - t0
+    t = time.process_time()
+    simulate(sc, arg)
+    el = time.process_time() - t
+    out['us_per_step'] = el / sc.sim.steps * 1e6
+    out['x_real_time'] = sc.sim.duration / el
+else:
+    try:
+        from hover_afsmc.campaign.reader import read_campaign
+        from hover_afsmc.campaign.runner import run_batch
+    except ImportError:
+        from hover_afsmc.core.campaign import read_campaign, run_batch
+    camp = read_campaign(arg)
+    run_batch(camp, range(5))
+    t = time.process_time()
+    rows = run_batch(camp, range(100))
+    out['runs_per_s'] = len(rows) / (time.process_time() - t)
+if kernels is not None:
+    out['load'] = sum(kernels.compile_seconds().values())
+print(json.dumps(out))
+'''
+
+
+def _child(tree, env_path, what, arg):
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    if env_path:
+        env['HOVER_AFSMC_KERNELS'] = env_path
+    r = subprocess.run([sys.executable, '-c', CHILD, what, arg], capture_output=True,
+                       text=True, env=env, cwd=tree, timeout=1200)
+    if r.returncode != 0:
+        raise SystemExit(f'bench_engine: {what} {arg} in {tree}: {r.stderr.strip()[-400:]}')
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def main():
+    """Time the variants, interleaved, and print the tables."""
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument('--rounds', type=int, default=3)
+    p.add_argument('--baseline', type=pathlib.Path, default=None,
+                   help='a checkout of older code to time beside this one')
+    args = p.parse_args()
+    variants = [('kernels', ROOT, 'numba'), ('numpy', ROOT, 'numpy')]
+    if args.baseline is not None:
+        variants.append((f'baseline {args.baseline.name}', args.baseline.resolve(), None))
+    camp = pathlib.Path(tempfile.mkdtemp()) / 'bench.yaml'
+    camp.write_text(CAMPAIGN)
+    best = {}
+    for _ in range(args.rounds):
+        for name, tree, env in variants:
+            for ctrl in ('afsmc', 'lqr'):
+                r = _child(tree, env, 'single', ctrl)
+                key = (name, ctrl)
+                if key not in best or r['us_per_step'] < best[key]['us_per_step']:
+                    best[key] = r
+            r = _child(tree, env, 'batch', str(camp))
+            key = (name, 'batch')
+            if key not in best or r['runs_per_s'] > best[key]['runs_per_s']:
+                best[key] = r
+    print(f'# engine, best of {args.rounds} interleaved rounds (process CPU time)')
+    print(f'{"variant":22s} {"afsmc us/step":>13s} {"x real":>7s} {"lqr us/step":>12s} '
+          f'{"x real":>7s} {"batch runs/s":>13s} {"load (s)":>9s}')
+    ref = best[(variants[-1][0], 'batch')]['runs_per_s']
+    for name, _, _ in variants:
+        a, q, b = best[(name, 'afsmc')], best[(name, 'lqr')], best[(name, 'batch')]
+        load = a.get('load')
+        print(f'{name:22s} {a["us_per_step"]:13.1f} {a["x_real_time"]:7.1f} '
+              f'{q["us_per_step"]:12.1f} {q["x_real_time"]:7.1f} {b["runs_per_s"]:13.1f} '
+              f'{"-" if load is None else f"{load:.2f}":>9s}')
+    print(f'batch speed-up against {variants[-1][0]}: '
+          + ', '.join(f'{name} {best[(name, "batch")]["runs_per_s"] / ref:.2f}x'
+                      for name, _, _ in variants))
+
+
+if __name__ == '__main__':
+    main()
