@@ -15,6 +15,23 @@ VERSION = re.search(r'<version>([^<]+)</version>', (HERE / 'package.xml').read_t
 #: One console script per executable (``ros2 run hover_afsmc NAME``): the package's own table.
 EXECUTABLES = run_path(str(HERE / PACKAGE / 'executables.py'))['EXECUTABLES']
 
+
+def tree_data_files(folder):
+    """Every file under ``folder`` (hidden ones aside), grouped by its directory under share/.
+
+    Derived from the tree, so that a new folder of config/ is installed without an edit
+    here: a folder cannot be left out of the install.
+    """
+    groups = {}
+    for path in sorted((HERE / folder).rglob('*')):
+        rel = path.relative_to(HERE)
+        if path.is_file() and not any(part.startswith('.') or part == '__pycache__'
+                                      for part in rel.parts):
+            groups.setdefault(f'share/{PACKAGE}/{rel.parent.as_posix()}', []).append(
+                rel.as_posix())
+    return sorted(groups.items())
+
+
 setup(
     name=PACKAGE,
     version=VERSION,
@@ -22,10 +39,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.xml')),
-        (f'share/{PACKAGE}/config/scenarios', glob('config/scenarios/*.yaml')),
-        (f'share/{PACKAGE}/config/foxglove', glob('config/foxglove/*.json')),
-        (f'share/{PACKAGE}/config/rigs', glob('config/rigs/*.yaml')),
+        *tree_data_files('config'),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
