@@ -23,8 +23,10 @@ class ConfigError(ValueError):
 def config_dir() -> pathlib.Path:
     """Find the directory holding ``hover.yaml`` and ``scenarios/``.
 
-    Order: ``$HOVER_AFSMC_CONFIG``; the installed share directory (ament index, as on a
-    Jazzy install or a colcon workspace); the source tree next to this package.
+    Order: ``$HOVER_AFSMC_CONFIG``; the source tree next to this package (a checkout or
+    an editable install, whose files win over an older install the shell has sourced);
+    the installed share directory (ament index, as on a Jazzy install or a colcon
+    workspace).
     """
     env = os.environ.get('HOVER_AFSMC_CONFIG')
     if env:

@@ -1,4 +1,4 @@
-"""Every ROS parameter of every node, as plain data: one table, no rclpy.
+"""Every ROS parameter of the loop's nodes, as plain data: one table, no rclpy.
 
 A :class:`NodeParam` carries what a user sees in ``ros2 param describe``: the type (from
 the default), a description with the unit, the read-only flag and the allowed range
@@ -6,7 +6,8 @@ the default), a description with the unit, the read-only flag and the allowed ra
 nodes declare their parameters from these tables; the run configuration
 (:mod:`hover_afsmc.core.runconfig`) checks a parameter file, a scenario and ``-p``
 overrides against the same tables before any node starts, so that a bad value is refused
-once, in one line, with the same words everywhere.
+once, in one line, with the same words everywhere.  ``live_view``, a viewer outside the
+loop, keeps its own table (:mod:`hover_afsmc.nodes.live_view`).
 """
 
 from dataclasses import dataclass, fields
