@@ -113,7 +113,7 @@ def test_nodes_by_hand_recorders_join_and_leave_and_a_controller_restarts(tmp_pa
 
 
 def test_a_users_sim_time_node_in_the_namespace_follows_plant_time(tmp_path):
-    """The README's remap: ``-r __ns:=/afsmc -r /clock:=clock -p use_sim_time:=true``."""
+    """docs/nodes.md's remap: ``-r __ns:=/afsmc -r /clock:=clock -p use_sim_time:=true``."""
     import threading
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
