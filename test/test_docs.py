@@ -8,8 +8,8 @@ table lives, where the configuration is found and what is installed holds.
 import pathlib
 import re
 import runpy
-
-import setuptools
+import sys
+import types
 
 from hover_afsmc.core import config
 from hover_afsmc.executables import EXECUTABLES, TOOLS
@@ -137,7 +137,10 @@ def test_config_dir_searches_in_the_order_its_docstring_gives(tmp_path, monkeypa
 def _data_files(monkeypatch):
     """setup.py's data_files: {share/... directory: [source files]}."""
     seen = {}
-    monkeypatch.setattr(setuptools, 'setup', lambda **kw: seen.update(kw))
+    # setup.py as setuptools runs it, with setup() only recording what it is given.
+    fake = types.ModuleType('setuptools')
+    fake.setup, fake.find_packages = (lambda **kw: seen.update(kw)), (lambda **kw: [])
+    monkeypatch.setitem(sys.modules, 'setuptools', fake)
     runpy.run_path(str(ROOT / 'setup.py'))
     return {d: sorted(files) for d, files in seen['data_files']}
 

@@ -10,7 +10,7 @@ from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from graph_helpers import running_graph
+from hover_afsmc.testing.graph import running_graph
 from hover_afsmc.testing.probe import parameters, plant_step
 
 pytestmark = pytest.mark.graph

@@ -12,7 +12,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from graph_helpers import running_graph
+from hover_afsmc.testing.graph import running_graph
 from hover_afsmc.testing.probe import plant_step
 
 pytestmark = pytest.mark.graph

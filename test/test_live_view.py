@@ -19,12 +19,12 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from clients import free_port, FOXGLOVE, require_live_client
 from hover_afsmc.graph.live import live_spec
 from hover_afsmc.graph.plan import NodeSpec, plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.live.topics import live_topics
 from hover_afsmc.recording.bag import bag_info, bag_topics, mcap_path, read_raw
+from hover_afsmc.testing.clients import free_port, FOXGLOVE, require_live_client
 from hover_afsmc.testing.probe import fresh_domain, parameters, Probe
 
 pytestmark = pytest.mark.clients

@@ -7,7 +7,7 @@ import pytest
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
-from graph_helpers import running_graph
+from hover_afsmc.testing.graph import running_graph
 from hover_afsmc.graph.plan import NodeSpec
 from hover_afsmc.graph.processes import ros_env
 from hover_afsmc.testing.probe import fresh_domain, parameters

@@ -6,6 +6,7 @@ that need them skip.
 """
 
 import ast
+import functools
 import pathlib
 import re
 import sys
@@ -45,10 +46,17 @@ def _deps():
     return root, out
 
 
+def _load(text):
+    """safe_load, by libyaml where PyYAML has it (ten times faster on these files)."""
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))  # noqa: S506
+
+
+@functools.lru_cache(maxsize=None)
 def _jazzy():
+    """Jazzy's released packages and rosdep keys (read once: the files are large)."""
     if not ROSDISTRO.is_dir():
         pytest.skip(f'no rosdistro data at {ROSDISTRO}')
-    dist = yaml.safe_load((ROSDISTRO / 'jazzy_distribution.yaml').read_text())
+    dist = _load((ROSDISTRO / 'jazzy_distribution.yaml').read_text())
     packages = set()
     for repo in dist['repositories'].values():
         release = repo.get('release') or {}
@@ -57,16 +65,23 @@ def _jazzy():
             packages.add(next(k for k, v in dist['repositories'].items() if v is repo))
     keys = set()
     for name in ('rosdep_base.yaml', 'rosdep_python.yaml'):
-        keys.update(yaml.safe_load((ROSDISTRO / name).read_text()))
-    return packages, keys
+        keys.update(_load((ROSDISTRO / name).read_text()))
+    return frozenset(packages), frozenset(keys)
 
 
-def _imports(paths):
-    """Top-level modules imported by the Python files under ``paths``."""
+#: The package's test support (the tests' helpers): what it imports is declared as the
+#: tests' imports are, pytest among them; nothing of the loop imports it.
+TESTING = ROOT / 'hover_afsmc' / 'testing'
+
+
+def _imports(paths, without=()):
+    """Top-level modules imported by the Python files under ``paths`` (not ``without``)."""
     mods = set()
     for base in paths:
         files = [base] if base.is_file() else sorted(base.rglob('*.py'))
         for f in files:
+            if any(f.is_relative_to(w) for w in without):
+                continue
             tree = ast.parse(f.read_text())
             for node in ast.walk(tree):
                 if isinstance(node, ast.Import):
@@ -77,7 +92,7 @@ def _imports(paths):
 
 
 def _third_party(mods, packages):
-    local = {'hover_afsmc', 'clients', 'graph_helpers', 'graph_bench', 'load'}
+    local = {'hover_afsmc', 'graph_bench', 'load'}
     stdlib = set(sys.stdlib_module_names)
     return {m for m in mods if m not in local and m not in stdlib and m not in PIP_ONLY}
 
@@ -102,8 +117,11 @@ def test_what_the_package_imports_is_declared_as_a_run_dependency():
     packages, _ = _jazzy()
     _, deps = _deps()
     run = set(deps['exec_depend'] + deps['depend'])
-    mods = _third_party(_imports([ROOT / 'hover_afsmc', ROOT / 'launch']), packages)
+    mods = _third_party(_imports([ROOT / 'hover_afsmc', ROOT / 'launch'], without=[TESTING]),
+                        packages)
     mods -= set(PIP_ONLY)                # test_pip_only_modules_are_pinned_and_named
+    loop = [p for p in (ROOT / 'hover_afsmc').rglob('*.py') if not p.is_relative_to(TESTING)]
+    assert not [p for p in loop if 'hover_afsmc.testing' in p.read_text()]
     missing = {m: _declared_for(m, packages) for m in mods
                if _declared_for(m, packages) not in run}
     assert not missing, f'imported but not an exec_depend: {missing}'
@@ -115,7 +133,7 @@ def test_what_the_tests_import_is_declared():
     packages, _ = _jazzy()
     _, deps = _deps()
     declared = set(deps['exec_depend'] + deps['depend'] + deps['test_depend'])
-    mods = _third_party(_imports([ROOT / 'test']), packages)
+    mods = _third_party(_imports([ROOT / 'test', TESTING]), packages)
     missing = {m: _declared_for(m, packages) for m in mods
                if _declared_for(m, packages) not in declared}
     assert not missing, f'imported by the tests but not declared: {missing}'

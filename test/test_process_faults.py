@@ -12,7 +12,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from graph_helpers import running_graph
+from hover_afsmc.testing.graph import running_graph
 from hover_afsmc.analysis.bags import messages
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_info, BagError, check_mcap, read_raw, recover

@@ -14,13 +14,14 @@ import time
 
 import pytest
 
-from clients import assert_foxglove_reads_all as _assert_foxglove_reads_all
-from clients import build_workspace, ctrl_c, group_alive, kill_group
-from clients import readme_commands, require_ros2, Shell, wait_for_text
-from clients import FOXGLOVE, free_port, require_live_client
 from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
 from hover_afsmc.ros.parameters import descriptor
+from hover_afsmc.testing.clients import assert_foxglove_reads_all as _assert_foxglove_reads_all
+from hover_afsmc.testing.clients import FOXGLOVE, free_port, readme_commands
+from hover_afsmc.testing.clients import require_live_client, require_ros2
 from hover_afsmc.testing.probe import fresh_domain
+from hover_afsmc.testing.workspace import build_workspace, ctrl_c, group_alive, kill_group
+from hover_afsmc.testing.workspace import Shell, wait_for_text
 
 pytestmark = pytest.mark.clients
 

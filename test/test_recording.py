@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
+from hover_afsmc.testing.clients import assert_foxglove_reads_all
 from hover_afsmc.testing.probe import fresh_domain
 
 pytestmark = pytest.mark.graph
@@ -71,7 +72,6 @@ def test_bag_layout_and_metadata(bags):
 
 
 def test_foxglove_reads_every_message_of_the_composed_bags(bags):
-    from clients import assert_foxglove_reads_all
     assert_foxglove_reads_all(list(bags.values()))
 
 

@@ -1,4 +1,4 @@
-"""Start a planned graph and a probe together; always clean up."""
+"""A planned graph and a probe started together, for the graph tests; always cleaned up."""
 
 import contextlib
 

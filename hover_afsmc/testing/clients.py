@@ -9,13 +9,13 @@ import json
 import re
 import shlex
 import shutil
+import socket
 import subprocess
 
 import pytest
 
-from hover_afsmc.testing.workspace import build_workspace, colcon_path, ctrl_c  # noqa: F401
-from hover_afsmc.testing.workspace import group_alive, kill_group, ros2_path  # noqa: F401
-from hover_afsmc.testing.workspace import ROOT, Shell, wait_for_text  # noqa: F401
+from hover_afsmc.recording.bag import bag_topics
+from hover_afsmc.testing.workspace import colcon_path, ROOT, ros2_path
 
 FOXGLOVE = ROOT / 'test' / 'foxglove'
 
@@ -49,7 +49,6 @@ def require_live_client():
 
 def free_port():
     """Return a TCP port of 127.0.0.1 that nothing listens on now."""
-    import socket
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         return s.getsockname()[1]
@@ -97,7 +96,6 @@ def foxglove(paths):
 
 def assert_foxglove_reads_all(bags):
     """Foxglove's decoders read every message of every topic of each bag, as ours count."""
-    from hover_afsmc.recording.bag import bag_topics
     decoded = foxglove(bags)
     assert len(decoded) == len(bags)
     for bag in bags:
