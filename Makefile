@@ -42,7 +42,8 @@ demo-offline: setup
 test: setup
 	$(PY) -m pytest -q -p no:cacheprovider test
 
-# The pure tier: no ROS graph, no real client, no subprocess or build (under a minute).
+# The pure tier: no ROS graph, no real client, no subprocess or build (under a minute);
+# test/conftest.py fails an unmarked test that starts a process or an rclpy context.
 test-fast: setup
 	$(PY) -m pytest -q -p no:cacheprovider -m 'not graph and not clients and not slow' test
 

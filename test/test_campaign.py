@@ -245,6 +245,8 @@ def test_a_batch_computes_what_simulate_and_run_metrics_compute(tmp_path):
     assert modes >= {'none', 'loe'}
 
 
+# slow: the campaign's provenance records the source's revision (git, a process).
+@pytest.mark.slow
 def test_batches_write_atomically_resume_and_report(tmp_path):
     camp = read_campaign(_write(tmp_path, SMALL))
     out = tmp_path / 'out'

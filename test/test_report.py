@@ -22,6 +22,8 @@ def _short(sc, duration=10.6):
     return replace(sc, sim=replace(sc.sim, duration=duration))
 
 
+# slow: the report records the source's revision (git, a process).
+@pytest.mark.slow
 def test_report_sections_in_order_without_the_offline_parts(scenarios, tmp_path):
     runs = [_Run(_short(scenarios[n]), c) for n in ('normal', 'lip_u2') for c in ('afsmc', 'lqr')]
     rows, verdicts = compare(runs, tmp_path, offline=False)
