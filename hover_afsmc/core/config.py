@@ -5,6 +5,8 @@ The same file ``config/hover.yaml`` is what the nodes load as ROS parameters (on
 the two can never disagree on a default.
 """
 
+import copy
+import functools
 import os
 import pathlib
 import re
@@ -80,6 +82,15 @@ _Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
+@functools.lru_cache(maxsize=64)
+def _parse(text: str) -> Any:
+    """Parse YAML text, once per distinct text: a run reads the package's files many times.
+
+    Keyed by the text itself, so a file rewritten is parsed again; the caller gets a copy.
+    """
+    return yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
+
+
 def read_yaml(path: StrPath) -> Dict[Any, Any]:
     """Parse a YAML mapping from ``path``; raise :class:`ConfigError` naming the file."""
     path = pathlib.Path(path)
@@ -90,7 +101,7 @@ def read_yaml(path: StrPath) -> Dict[Any, Any]:
     except OSError as exc:
         raise ConfigError(f'{path}: cannot read: {exc.strerror}') from None
     try:
-        data = yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
+        data = copy.deepcopy(_parse(text))
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
