@@ -92,9 +92,8 @@ def _unmarked(item):
     return not any(item.get_closest_marker(m) for m in TIER_MARKERS)
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_setup(item):
-    """Set an unmarked test's fixtures up under the guard."""
+def _under_guard(item):
+    """Run a phase of ``item`` (its setup, its call) under the guard if it is unmarked."""
     _Guard.item = item if _unmarked(item) else None
     try:
         yield
@@ -102,14 +101,8 @@ def pytest_runtest_setup(item):
         _Guard.item = None
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_call(item):
-    """Run an unmarked test under the guard."""
-    _Guard.item = item if _unmarked(item) else None
-    try:
-        yield
-    finally:
-        _Guard.item = None
+pytest_runtest_setup = pytest.hookimpl(hookwrapper=True)(_under_guard)
+pytest_runtest_call = pytest.hookimpl(hookwrapper=True)(_under_guard)
 
 
 @pytest.hookimpl(hookwrapper=True)
