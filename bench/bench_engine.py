@@ -2,8 +2,9 @@
 
 Each figure is timed in a child process of its own (the kernels are chosen at import),
 the variants interleaved round by round so that the machine's drift hits them alike, and
-the best of ``--rounds`` is printed (process CPU time).  ``--baseline DIR`` adds a checkout
-of older code (``git worktree add DIR REV``), run with the same interpreter.
+the best of ``--rounds`` is printed (process CPU time).  ``--baseline REV`` adds older code
+(a git revision, checked out for the run in a temporary worktree, or a directory that
+holds a checkout), run with the same interpreter.
 
 - ``single``: one 30 s offline run of each controller (loe_u2), microseconds per step and
   times real time;
@@ -90,12 +91,29 @@ def main():
     """Time the variants, interleaved, and print the tables."""
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument('--rounds', type=int, default=3)
-    p.add_argument('--baseline', type=pathlib.Path, default=None,
-                   help='a checkout of older code to time beside this one')
+    p.add_argument('--baseline', default=None,
+                   help='older code to time beside this one: a git revision or a checkout')
     args = p.parse_args()
     variants = [('kernels', ROOT, 'numba'), ('numpy', ROOT, 'numpy')]
+    worktree = None
     if args.baseline is not None:
-        variants.append((f'baseline {args.baseline.name}', args.baseline.resolve(), None))
+        tree = pathlib.Path(args.baseline)
+        if not tree.is_dir():
+            worktree = pathlib.Path(tempfile.mkdtemp()) / 'baseline'
+            subprocess.run(['git', 'worktree', 'add', '--detach', '-q', str(worktree),
+                            args.baseline], cwd=ROOT, check=True)
+            tree = worktree
+        variants.append((f'baseline {args.baseline}', tree.resolve(), None))
+    try:
+        _run(args, variants)
+    finally:
+        if worktree is not None:
+            subprocess.run(['git', 'worktree', 'remove', '--force', str(worktree)], cwd=ROOT,
+                           check=False)
+
+
+def _run(args, variants):
+    """Time every variant, interleaved round by round, and print the tables."""
     camp = pathlib.Path(tempfile.mkdtemp()) / 'bench.yaml'
     camp.write_text(CAMPAIGN)
     best = {}
