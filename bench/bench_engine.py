@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import pathlib
+import platform
 import subprocess
 import sys
 import tempfile
@@ -39,7 +40,10 @@ vary:
 
 CHILD = r'''
 import json, sys, time
-from hover_afsmc.core.runconfig import load_scenario
+try:
+    from hover_afsmc.core.runconfig import load_scenario
+except ImportError:             # older code: it lived in scenario
+    from hover_afsmc.core.scenario import load_scenario
 from hover_afsmc.core.simulator import simulate
 what, arg = sys.argv[1], sys.argv[2]
 out = {}
@@ -128,7 +132,8 @@ def _run(args, variants):
             key = (name, 'batch')
             if key not in best or r['runs_per_s'] > best[key]['runs_per_s']:
                 best[key] = r
-    print(f'# engine, best of {args.rounds} interleaved rounds (process CPU time)')
+    print(f'# engine, best of {args.rounds} interleaved rounds (process CPU time), '
+          f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores')
     print(f'{"variant":22s} {"afsmc us/step":>13s} {"x real":>7s} {"lqr us/step":>12s} '
           f'{"x real":>7s} {"batch runs/s":>13s} {"load (s)":>9s}')
     ref = best[(variants[-1][0], 'batch')]['runs_per_s']

@@ -133,18 +133,25 @@ def main(argv=None):
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
     sections = {}
+    here = machine()
+    header_machine = here
     if args.only and out.exists():
-        sections = split_sections(out.read_text(), [b[0] for b in BENCHES])
+        old = out.read_text()
+        sections = split_sections(old, [b[0] for b in BENCHES])
+        header_machine = next((line for line in old.splitlines()
+                               if line.startswith('Machine: ')), here)
     for name, what, cmd in BENCHES:
         if args.only and name != args.only:
             continue
         print(f'bench: {name} ...', flush=True)
         t0 = time.monotonic()
         text = run(cmd)
-        sections[name] = (f'{what}\n\n`python bench/{" ".join(cmd)}` ({time.monotonic() - t0:.0f}'
-                          f' s):\n\n```\n{text}\n```\n\n')
+        # A section run alone on another machine than the others says which.
+        where = '' if here == header_machine else f'{here}\n\n'
+        sections[name] = (f'{what}\n\n{where}`python bench/{" ".join(cmd)}` '
+                          f'({time.monotonic() - t0:.0f} s):\n\n```\n{text}\n```\n\n')
     body = ''.join(f'## {name}\n{sections[name]}' for name, _, _ in BENCHES if name in sections)
-    out.write_text(HEADER + machine() + '\n\n' + body)
+    out.write_text(HEADER + header_machine + '\n\n' + body)
     print(f'bench: wrote {out}')
     return 0
 
