@@ -9,6 +9,7 @@ from typing import Dict
 #: ROS nodes (``ros2 run``, the launch file): name -> ``module:function``.
 NODES: Dict[str, str] = {
     'plant_sim': 'hover_afsmc.nodes.plant_sim:main',
+    'controller': 'hover_afsmc.nodes.controller_node:main',
     'afsmc_controller': 'hover_afsmc.nodes.controller_node:afsmc_main',
     'lqr_controller': 'hover_afsmc.nodes.controller_node:lqr_main',
     'lqi_controller': 'hover_afsmc.nodes.controller_node:lqi_main',

@@ -25,11 +25,10 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_CHOICES, plan_run, TIMING_MODES
+from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_HELP, loops_of, plan_run, TIMING_MODES
 
 ARGUMENTS = (
-    ('controller', 'afsmc', f'closed loops to start: {", ".join(CONTROLLER_CHOICES)}'),
+    ('controller', 'afsmc', CONTROLLER_HELP),
     ('scenario', 'normal', 'scenario name (config/scenarios) or YAML file'),
     ('mode', 'lockstep', f'timing mode: {", ".join(TIMING_MODES)}'),
     ('record', 'true', 'record each loop into an MCAP bag (true or false)'),
@@ -72,8 +71,8 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
     """
     extra = {}
     if realtime_priority:
-        for exe in _PRIORITIZED + tuple(f'{c}_controller' for c in CONTROLLERS):
-            extra[exe] = {'realtime_priority': int(realtime_priority)}
+        for node in _PRIORITIZED + tuple(f'{c}_controller' for c in loops_of(controller)):
+            extra[node] = {'realtime_priority': int(realtime_priority)}
     stem = pathlib.Path(scenario).stem
     run = pathlib.Path(bag_dir or f'runs/{stem}-{time.strftime("%Y%m%d-%H%M%S")}')
     try:
@@ -86,7 +85,6 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
     specs = list(plan.specs)
     if _flag('live', live):
         from hover_afsmc.graph.live import live_spec
-        from hover_afsmc.graph.plan import loops_of
         specs.append(live_spec(loops_of(controller), int(live_port)))
     nodes, loops = [], {}
     for spec in specs:

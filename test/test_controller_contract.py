@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from hover_afsmc.core.controllers import CONTROLLERS, Controller, make_controller
+from hover_afsmc.core.controllers import available_controllers, Controller, make_controller
 from hover_afsmc.core.params import PLANT_PRESETS
 
 DT = 1e-3
 
 
-@pytest.fixture(params=sorted(CONTROLLERS))
+@pytest.fixture(params=available_controllers())
 def controller(request):
     return make_controller(request.param, PLANT_PRESETS['paper'], DT)
 
@@ -25,7 +25,7 @@ def _drive(ctrl, n=20, batch=None):
 
 def test_is_a_controller(controller):
     assert isinstance(controller, Controller)
-    assert controller.name in CONTROLLERS
+    assert controller.name in available_controllers()
 
 
 def test_output_is_four_finite_forces(controller):
@@ -120,7 +120,7 @@ def test_nothing_is_clipped_without_a_limit(controller):
 def test_one_sided_limit_gives_nonnegative_forces_with_the_same_torques():
     from hover_afsmc.core.params import PlantParams
     plant = PlantParams(input_limit=50.0, input_limit_mode='one_sided')
-    for name in sorted(CONTROLLERS):
+    for name in available_controllers():
         free = make_controller(name, PLANT_PRESETS['paper'], DT)
         ctrl = make_controller(name, plant, DT)
         for _ in range(5):

@@ -5,8 +5,12 @@ import re
 import runpy
 
 from hover_afsmc.executables import EXECUTABLES, TOOLS
-from hover_afsmc.graph.plan import CONTROLLER_CHOICES
+from hover_afsmc.core.controllers import available_controllers
+from hover_afsmc.core.controllers.registry import BUILTIN
 from hover_afsmc.interfaces import LOOP_TOPIC_TYPES
+
+#: The controller the docs and examples/ name as the user's own.
+EXAMPLE = 'mine'
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOCS = [ROOT / 'README.md'] + sorted((ROOT / 'docs').glob('*.md'))
@@ -36,7 +40,7 @@ def test_the_readme_lists_every_tool_and_every_launch_argument():
     named = set(re.findall(r'`(\w+)`\s*\(', args))
     assert named == set(LAUNCH_ARGS), (named, LAUNCH_ARGS)
     controllers = re.search(r'`controller`\s*\(([^)]*)\)', args).group(1)
-    assert sorted(re.findall(r'`(\w+)`', controllers)) == sorted(CONTROLLER_CHOICES)
+    assert sorted(re.findall(r'`(\w+)`', controllers)) == sorted(tuple(BUILTIN) + ('both',))
 
 
 def test_every_launch_argument_in_the_docs_exists():
@@ -50,7 +54,7 @@ def test_every_controller_named_in_a_command_exists():
     for name, text in _text().items():
         named = re.findall(r'--controller[ =](\w+)', text)
         for c in named + re.findall(r'controller:=(\w+)', text):
-            assert c in CONTROLLER_CHOICES, (name, c)
+            assert c in available_controllers() + ('both', EXAMPLE), (name, c)
 
 
 def test_the_readme_topic_table_is_the_loop_topics():

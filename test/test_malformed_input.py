@@ -15,7 +15,7 @@ import yaml
 
 from hover_afsmc.core.config import ConfigError, read_yaml
 from hover_afsmc.core.faults import ActuatorFault, FAULT_FIELDS, FaultSpecError, parse_fault
-from hover_afsmc.core.scenario import load_scenario, Scenario, SCENARIO_KEYS
+from hover_afsmc.core.scenario import load_scenario, Scenario, scenario_keys
 
 SETTINGS = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -51,7 +51,7 @@ def _check_scenario(tmp_path, data):
 
 
 @SETTINGS
-@given(data=st.dictionaries(st.sampled_from(SCENARIO_KEYS), VALUES, max_size=6))
+@given(data=st.dictionaries(st.sampled_from(scenario_keys()), VALUES, max_size=6))
 def test_any_value_at_any_scenario_key_loads_or_says_what_is_wrong(tmp_path, data):
     _check_scenario(tmp_path, data)
 

@@ -50,5 +50,5 @@ def test_unwritable_path_is_one_line_and_exit_2(tmp_path):
 
 def test_unknown_controller_exit_2():
     r = _run('--scenario', 'normal', '--controller', 'pid', '--out', 'x.csv')
-    assert r.returncode == 2 and 'invalid choice' in r.stderr
+    assert r.returncode == 2 and "unknown controller 'pid'; installed: afsmc" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1

@@ -28,7 +28,7 @@ from hover_afsmc.analysis.provenance import markdown as provenance_markdown, pro
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.core.controllers import available_controllers
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario, Scenario
@@ -108,7 +108,7 @@ def bag_rows(runs: Sequence[RunLike], offline: bool = True) -> List[_Row]:
             h = confs.get(id(rec)) if rec is not None else None
             if rec is not None and h is not None and _same_but_faults(sc, h):
                 twin = rec.trajectory
-            elif offline and r.controller in CONTROLLERS:
+            elif offline and r.controller in available_controllers():
                 twin = simulate(sc.healthy(), r.controller)
         m = run_metrics(r.trajectory, twin, r.fault_time, edges)
         m['scenario'] = r.scenario

@@ -25,7 +25,7 @@ from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, Verdict
 from hover_afsmc.core.config import config_dir, read_yaml
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
-from hover_afsmc.core.params import DESIGNS
+from hover_afsmc.core.controllers import design_class
 from hover_afsmc.core.runconfig import parse_override, resolve
 from hover_afsmc.core.scenario import Scenario
 
@@ -86,9 +86,9 @@ def ablations() -> List[Ablation]:
     out: List[Ablation] = []
     vals = settings()
     for c in ('afsmc', 'lqi', 'lqr'):
-        default = DESIGNS[c]()
+        default = design_class(c)()
         for name, value in vals.get(f'{c}_controller', {}).items():
-            if name not in {f.name for f in fields(DESIGNS[c])}:
+            if name not in {f.name for f in fields(default)}:
                 continue
             value, base = _value(value), getattr(default, name)
             if value == base:

@@ -10,18 +10,17 @@ import pathlib
 import sys
 import time
 
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.controllers import CONTROLLERS, PAPER_PAIR
 from hover_afsmc.core.scenario import load_scenario
 
 
 def build_parser():
     """Command-line parser of ``fault_sweep``."""
     p = OneLineParser(prog='fault_sweep', description=__doc__.split('\n')[0])
-    p.add_argument('--controller', choices=tuple(sorted(CONTROLLERS)) + ('both',),
-                   default='both')
+    p.add_argument('--controller', type=controllers_arg, default='both',
+                   help='a controller, a comma-separated list, or both (afsmc,lqr)')
     p.add_argument('--out', required=True)
     p.add_argument('--scenario', default='normal', help='base scenario (plant, reference)')
     p.add_argument('--actuators', default='1,2,3,4')
@@ -64,7 +63,7 @@ def main(argv=None):
         except ValueError:
             raise GridError(f'--actuators: expected integers 1-4, got {args.actuators!r}') \
                 from None
-        controllers = list(PAPER_PAIR) if args.controller == 'both' else [args.controller]
+        controllers = list(args.controller)
         points = make_grid(controllers, actuators,
                            [m.strip() for m in args.modes.split(',') if m.strip()],
                            parse_range(args.effectiveness, 'effectiveness'),

@@ -14,9 +14,8 @@ from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
 from hover_afsmc.analysis.report import compare, OfflineRun
 from hover_afsmc.analysis.tables import markdown_table
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.cli.compare_runs import add_report_options, print_verdicts
-from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import load_scenario
 
 
@@ -25,14 +24,11 @@ def main(argv=None):
     p = OneLineParser(prog='paper_offline', description=__doc__.split('\n')[0])
     p.add_argument('--out', default=None, help='output directory (default '
                                                'runs/demo-offline-<time>)')
-    p.add_argument('--controllers', default='afsmc,lqr,lqi',
-                   help=f'comma-separated, from {", ".join(sorted(CONTROLLERS))}')
+    p.add_argument('--controllers', default='afsmc,lqr,lqi', type=controllers_arg,
+                   help='comma-separated names of the controller registry')
     add_report_options(p)
     args = p.parse_args(argv)
-    names = tuple(args.controllers.split(','))
-    unknown = [n for n in names if n not in CONTROLLERS]
-    if unknown:
-        p.error(f'--controllers: unknown {", ".join(unknown)}')
+    names = args.controllers
     out = pathlib.Path(args.out or f'runs/demo-offline-{time.strftime("%Y%m%d-%H%M%S")}')
     t0 = time.monotonic()
     log = lambda m: print(m, file=sys.stderr, flush=True)   # noqa: E731 - a one-liner

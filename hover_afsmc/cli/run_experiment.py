@@ -21,7 +21,7 @@ from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.rig import RIGS
 from hover_afsmc.core.runconfig import parse_override
-from hover_afsmc.graph.plan import bag_name, CONTROLLER_CHOICES, loops_of, plan_run
+from hover_afsmc.graph.plan import bag_name, CONTROLLER_HELP, loops_of, plan_run
 from hover_afsmc.graph.plan import TIMING_MODES
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_info
@@ -31,7 +31,7 @@ def build_parser():
     """Command-line parser of ``run_experiment``."""
     p = OneLineParser(prog='run_experiment', description=__doc__.split('\n')[0])
     p.add_argument('--scenario', required=True, help='scenario name or YAML file')
-    p.add_argument('--controller', choices=CONTROLLER_CHOICES, default='both')
+    p.add_argument('--controller', default='both', help=CONTROLLER_HELP)
     p.add_argument('--mode', choices=TIMING_MODES, default=None,
                    help="timing mode (default: the parameter files', else lockstep)")
     p.add_argument('--rig', choices=RIGS, default=None,
@@ -121,7 +121,11 @@ class _Progress:
 def run(args):
     """Run one experiment; return the exit code."""
     out = pathlib.Path(args.out)
-    loops = loops_of(args.controller)
+    try:
+        loops = loops_of(args.controller)
+    except ConfigError as exc:
+        sys.stderr.write(f'run_experiment: error: --controller: {exc}\n')
+        return 2
     for c in loops:
         bag = out / bag_name(args.scenario, c)
         if bag.exists():

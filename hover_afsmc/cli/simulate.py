@@ -3,9 +3,8 @@
 import sys
 import time
 
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controller_arg, OneLineParser
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.controllers import CONTROLLERS
 from hover_afsmc.core.scenario import list_scenarios, load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
@@ -15,7 +14,9 @@ def build_parser():
     p = OneLineParser(prog='simulate', description='Run a scenario on the offline '
                                                    'simulator and write the trajectory as CSV.')
     p.add_argument('--scenario', help='scenario name (see --list-scenarios) or YAML file')
-    p.add_argument('--controller', choices=sorted(CONTROLLERS), help='controller')
+    p.add_argument('--controller', type=controller_arg,
+                   help='controller: a name of the registry (afsmc, lqr, lqi or one a '
+                        'package of yours registers)')
     p.add_argument('--out', help='CSV file to write')
     p.add_argument('--params-file', help='ROS parameter file with the defaults '
                                          '(default: config/hover.yaml)')

@@ -74,11 +74,12 @@ import numpy.typing as npt
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, read_yaml
-from hover_afsmc.core.controllers import CONTROLLERS, make_loop_controller
+from hover_afsmc.core.controllers import available_controllers, controller_class
+from hover_afsmc.core.controllers import make_loop_controller, RegistryError
 from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultModel, FaultSpecError
 from hover_afsmc.core.faults import parse_fault, parse_mode
 from hover_afsmc.core.metrics import BAND, recovery_from_last, settled_mask, SETTLE_TIME
-from hover_afsmc.core.params import DESIGNS, ParameterError, PlantParams, SimParams
+from hover_afsmc.core.params import ParameterError, PlantParams, SimParams
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
@@ -535,11 +536,13 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
             raise _err(path, 'duration', str(exc)) from None
     ctrls = data.get('controllers', ['afsmc', 'lqr'])
     if not isinstance(ctrls, list) or not ctrls:
-        raise _err(path, 'controllers', f'must be a list of {", ".join(sorted(CONTROLLERS))}')
+        raise _err(path, 'controllers', 'must be a list of '
+                                        f'{", ".join(available_controllers())}')
     for c in ctrls:
-        if c not in CONTROLLERS:
-            raise _err(path, 'controllers', f'unknown controller {c!r}; choose from '
-                                            f'{", ".join(sorted(CONTROLLERS))}')
+        try:
+            controller_class(c)
+        except RegistryError as exc:
+            raise _err(path, 'controllers', str(exc)) from None
     if len(set(ctrls)) != len(ctrls):
         raise _err(path, 'controllers', 'a controller is named twice')
     if 'samples' not in data:
@@ -721,8 +724,8 @@ def build_scenario(camp: Campaign, values: Mapping[str, Any], name: str = '') ->
     """
     base = camp.base
     plant, rig = base.plant, base.rig
-    models = {c: base.model(c) for c in DESIGNS}
-    rig_models = {c: base.rig_model(c) for c in DESIGNS}
+    models = {c: base.model(c) for c in available_controllers()}
+    rig_models = {c: base.rig_model(c) for c in available_controllers()}
     plant_vals = {q.field: values[q.name] for q in camp.quantities if q.space == 'plant'}
     if plant_vals:
         plant = replace(plant, **plant_vals)

@@ -40,6 +40,22 @@ ACCEL_ROWS: Tuple[int, ...] = (1, 3, 5)
 ERR_ORDER: Tuple[int, ...] = (0, 2, 4, 1, 3, 5)
 
 
+#: What the margins say of a controller whose ``small_signal()`` returns None.
+NO_LINEAR_MODEL = 'no linear model given'
+
+
+class NoLinearModel(ValueError):
+    """The controller gives no small-signal model: it has no poles or margins here."""
+
+
+def small_signal_of(controller: 'Controller[Any]') -> 'StateSpace':
+    """Return ``controller.small_signal()``; :class:`NoLinearModel` if it gives none."""
+    model = controller.small_signal()
+    if model is None:
+        raise NoLinearModel(f'{controller.name}: {NO_LINEAR_MODEL}')
+    return model
+
+
 def effectiveness(fault: Optional[Tuple[int, float]] = None) -> npt.NDArray[np.float64]:
     """Return the effectiveness of each rotor, shape (4,), under a fault (actuator, lambda).
 
@@ -129,7 +145,7 @@ def closed_loop(controller: 'Controller[Any]', eff: Optional[npt.ArrayLike] = No
     a, b = plant_model(pp, eff)
     ad, bd = zoh(a, b, controller.dt)
     bnu = bd @ controller.allocator.L_inv
-    ac, bc, cc, dc = controller.small_signal()
+    ac, bc, cc, dc = small_signal_of(controller)
     n = ac.shape[0]
     sel = np.zeros((6, 6))
     sel[np.arange(6), list(ERR_ORDER)] = 1.0          # err = -sel x
@@ -367,7 +383,7 @@ def rig_loop(controller: 'Controller[Any]', parts: LoopParts = LoopParts(),
     chain = series(chain, _lag_ss(parts.motor_tau, controller.dt, 4))
     chain = series(chain, (ad, bd, np.eye(6), np.zeros((6, 4))))
     chain = series(chain, _sensor_ss(parts))
-    ac, bc, cc, dc = controller.small_signal()
+    ac, bc, cc, dc = small_signal_of(controller)
     return series(chain, (ac, -bc, cc, -dc))              # err = -[angles, rates]
 
 

@@ -10,9 +10,11 @@ once, in one line, with the same words everywhere.
 """
 
 from dataclasses import dataclass, fields
-from typing import Any, Dict, Iterable, List, Optional, Tuple
+from typing import Any, Dict, Iterable, Iterator, List, Mapping, Optional, Tuple
 
-from hover_afsmc.core.params import DESIGNS, ParameterError, PLANT_PRESETS, PlantParams
+from hover_afsmc.core.controllers.registry import available_controllers, design_class
+from hover_afsmc.core.controllers.registry import RegistryError
+from hover_afsmc.core.params import ParameterError, PLANT_PRESETS, PlantParams
 from hover_afsmc.core.params import Range, ReferenceParams
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.interfaces import TIMING_MODES
@@ -269,9 +271,32 @@ RECORDER_PARAMS: Tuple[NodeParam, ...] = (
 )
 
 
+def controller_param(controller: str) -> NodeParam:
+    """Return the ``controller`` parameter of the node of ``controller`` (fixed, read-only)."""
+    return NodeParam('controller', controller, 'the controller this node runs, a name of the '
+                                               'registry (built in, or an entry point of a '
+                                               'package); fixed by the node name '
+                                               'NAME_controller', read_only=True,
+                     choices=(controller,))
+
+
 def controller_params(controller: str) -> Tuple[NodeParam, ...]:
-    """Return every parameter of the node of ``controller`` (a name of :data:`DESIGNS`)."""
-    return CONTROLLER_COMMON + tuple(dataclass_params(DESIGNS[controller]))
+    """Return every parameter of the node of ``controller`` (a name of the registry).
+
+    Raises
+    ------
+    RegistryError
+        If the name is unknown, or a field of its design has the name of a parameter
+        every controller node has.
+
+    """
+    common = CONTROLLER_COMMON + (controller_param(controller),)
+    design = tuple(dataclass_params(design_class(controller)))
+    clash = sorted({p.name for p in design} & {p.name for p in common})
+    if clash:
+        raise RegistryError(f'controller {controller!r}: its parameter(s) {", ".join(clash)} '
+                            'clash with those every controller node has; rename them')
+    return common + design
 
 
 def reference_params() -> Tuple[NodeParam, ...]:
@@ -279,13 +304,42 @@ def reference_params() -> Tuple[NodeParam, ...]:
     return REFERENCE_COMMON + tuple(dataclass_params(ReferenceParams))
 
 
+def controller_node(controller: str) -> str:
+    """Return the node name of ``controller``'s node (its section in a parameter file)."""
+    return f'{controller}_controller'
+
+
+class _NodeTables(Mapping[str, Tuple[NodeParam, ...]]):
+    """Every node of a loop, by its node name, with its table; built on first use.
+
+    Lazily, so that importing this module does not load the packages that register
+    controllers (their modules import the core).
+    """
+
+    def __init__(self) -> None:
+        self._built: Optional[Dict[str, Tuple[NodeParam, ...]]] = None
+
+    def _tables(self) -> Dict[str, Tuple[NodeParam, ...]]:
+        if self._built is None:
+            self._built = {'plant_sim': PLANT_PARAMS,
+                           **{controller_node(c): controller_params(c)
+                              for c in available_controllers()},
+                           'reference_generator': reference_params(),
+                           'mcap_recorder': RECORDER_PARAMS}
+        return self._built
+
+    def __getitem__(self, node: str) -> Tuple[NodeParam, ...]:
+        return self._tables()[node]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._tables())
+
+    def __len__(self) -> int:
+        return len(self._tables())
+
+
 #: Every node of a loop, by its node name, with its table.
-NODE_TABLES: Dict[str, Tuple[NodeParam, ...]] = {
-    'plant_sim': PLANT_PARAMS,
-    **{f'{c}_controller': controller_params(c) for c in DESIGNS},
-    'reference_generator': reference_params(),
-    'mcap_recorder': RECORDER_PARAMS,
-}
+NODE_TABLES: Mapping[str, Tuple[NodeParam, ...]] = _NodeTables()
 
 #: The values a whole loop shares: the plant's, which every other node must agree with.
 LOOP_WIDE: Tuple[str, ...] = ('dt', 'timing_mode', 'scenario', 'rig')

@@ -425,8 +425,3 @@ class SimParams:
     def steps(self) -> int:
         """Number of steps, round(duration / dt)."""
         return int(round(self.duration / self.dt))
-
-
-#: The design dataclass of each controller, by its name: its scenario key and its node's
-#: section ``/**/NAME_controller`` of a parameter file.
-DESIGNS: Dict[str, Type[Any]] = {'afsmc': AfsmcParams, 'lqr': LqrParams, 'lqi': LqiParams}

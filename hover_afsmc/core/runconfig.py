@@ -32,17 +32,18 @@ import yaml
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import config_dir, ConfigError, parse_yaml_value, read_yaml
+from hover_afsmc.core.controllers.registry import available_controllers, BUILTIN
+from hover_afsmc.core.controllers.registry import design_class
 from hover_afsmc.core.faults import ActuatorFault, FaultSpecError, parse_fault
-from hover_afsmc.core.node_params import LOOP_WIDE, NODE_TABLES, NodeParam, PLANT_FIELDS
+from hover_afsmc.core.node_params import controller_node, LOOP_WIDE, NODE_TABLES, NodeParam
+from hover_afsmc.core.node_params import PLANT_FIELDS
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams, rotor_force_limit
-from hover_afsmc.core.params import DESIGNS, from_mapping, ParameterError, PLANT_PRESETS
+from hover_afsmc.core.params import from_mapping, ParameterError, PLANT_PRESETS
 from hover_afsmc.core.params import PlantParams, ReferenceParams, SimParams
 from hover_afsmc.core.scenario import read_scenario, Scenario, ScenarioFile
 
 #: The package's nodes that are not part of a loop: their sections are theirs to check.
 OUTSIDE_THE_LOOP = ('live_view',)
-#: Where each design lives: the controller node's section.
-CONTROLLER_NODES: Dict[str, str] = {c: f'{c}_controller' for c in DESIGNS}
 PLANT = 'plant_sim'
 REFERENCE = 'reference_generator'
 #: The duration of a run without one (a plant that runs until stopped), for the offline view.
@@ -414,8 +415,8 @@ def _apply_scenario(layers: _Layers, sc: ScenarioFile) -> None:
                                              **sc.reference}, 'reference')
         for name in sc.reference:
             layers.set(REFERENCE, name, getattr(ref, name), src)
-        for c, cls in DESIGNS.items():
-            node = CONTROLLER_NODES[c]
+        for c in available_controllers():
+            node, cls = controller_node(c), design_class(c)
             design = from_mapping(cls, {**_fields_of(layers, node, cls), **sc.designs[c]}, c)
             for name in sc.designs[c]:
                 layers.set(node, name, getattr(design, name), src)
@@ -468,7 +469,7 @@ def _tie_the_loop(layers: _Layers) -> None:
         raise ConfigError(f'{_blame(layers, PLANT, given)}: {exc}') from None
     for name in PLANT_FIELDS:
         layers.values[PLANT][name] = _plain(getattr(plant, name))
-    for node in CONTROLLER_NODES.values():
+    for node in map(controller_node, available_controllers()):
         # Its model of the rig: the plant's stages unless its section says otherwise.
         for name in CONTROLLER_RIG_FIELDS:
             if (node, name) not in layers.given and name not in LOOP_WIDE:
@@ -523,12 +524,13 @@ def _typed(layers: _Layers, sc: Optional[ScenarioFile]) -> Scenario:
             plant, rig, layers.get(PLANT, 'max_rotor_force')))
     except FaultSpecError as exc:
         raise ConfigError(f'{layers.source[PLANT].get("faults", "faults")}: {exc}') from None
-    designs = {c: build(CONTROLLER_NODES[c], cls) for c, cls in DESIGNS.items()}
-    models = tuple((c, build(CONTROLLER_NODES[c], PlantParams)) for c in DESIGNS)
+    names = available_controllers()
+    designs = {c: build(controller_node(c), design_class(c)) for c in names}
+    models = tuple((c, build(controller_node(c), PlantParams)) for c in names)
     rig_models = []
-    for c in DESIGNS:
-        own = {n: layers.get(CONTROLLER_NODES[c], n) for n in CONTROLLER_RIG_FIELDS}
-        model = from_mapping(RigParams, {**asdict(rig), **own}, CONTROLLER_NODES[c])
+    for c in names:
+        own = {n: layers.get(controller_node(c), n) for n in CONTROLLER_RIG_FIELDS}
+        model = from_mapping(RigParams, {**asdict(rig), **own}, controller_node(c))
         if model != rig:
             rig_models.append((c, model))
     return Scenario(
@@ -538,4 +540,6 @@ def _typed(layers: _Layers, sc: Optional[ScenarioFile]) -> Scenario:
         reference=build(REFERENCE, ReferenceParams), faults=faults,
         figure=sc.figure if sc else 0, source=str(sc.path) if sc else '',
         models=tuple((c, m) for c, m in models if m != plant), rig=rig,
-        rig_models=tuple(rig_models), **designs)
+        rig_models=tuple(rig_models), designs=tuple(
+            (c, d) for c, d in designs.items() if c not in BUILTIN),
+        **{c: d for c, d in designs.items() if c in BUILTIN})

@@ -16,6 +16,7 @@ A scenario file (``config/scenarios/NAME.yaml``) holds::
     afsmc: {}                    # AfsmcParams fields to change
     lqr: {}                      # LqrParams fields to change
     lqi: {}                      # LqiParams fields to change
+    NAME: {}                     # the design of another registered controller
     faults:                      # at most one per actuator, validated by parse_fault
       - {actuator: 2, mode: loss_of_effectiveness, effectiveness: 0.5, at: 10.0}
 
@@ -31,13 +32,20 @@ from typing import Any, Dict, List, Optional, Tuple
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, config_dir, read_yaml
 from hover_afsmc.core.faults import ActuatorFault
-from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PlantParams
+from hover_afsmc.core.controllers.registry import available_controllers, BUILTIN
+from hover_afsmc.core.controllers.registry import design_class
+from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, PlantParams
 from hover_afsmc.core.params import ReferenceParams, SimParams
 from hover_afsmc.core.rig import RigParams
 
-SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
-                 'plant_overrides', 'model_overrides', 'rig', 'rig_overrides',
-                 'reference') + tuple(DESIGNS) + ('faults',)
+#: The keys of a scenario file besides the controllers' sections.
+BASE_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant', 'plant_overrides',
+             'model_overrides', 'rig', 'rig_overrides', 'reference', 'faults')
+
+
+def scenario_keys() -> Tuple[str, ...]:
+    """Return every key a scenario file may have: :data:`BASE_KEYS` and each controller's."""
+    return BASE_KEYS[:-1] + available_controllers() + BASE_KEYS[-1:]
 
 
 @dataclass(frozen=True)
@@ -46,7 +54,9 @@ class Scenario:
 
     ``models`` holds a controller's model of the plant where it differs from ``plant``
     (:meth:`model`); ``rig`` the stages between controllers and plant, ``rig_models`` a
-    controller's model of them where it differs (:meth:`rig_model`).
+    controller's model of them where it differs (:meth:`rig_model`).  ``afsmc``, ``lqr``
+    and ``lqi`` are the built-ins' designs; ``designs`` those of the other registered
+    controllers, by name (:meth:`controller_params` reads both).
     """
 
     name: str
@@ -64,6 +74,7 @@ class Scenario:
     models: Tuple[Tuple[str, PlantParams], ...] = ()
     rig: RigParams = RigParams()
     rig_models: Tuple[Tuple[str, RigParams], ...] = ()
+    designs: Tuple[Tuple[str, Any], ...] = ()
 
     @property
     def fault_time(self) -> Optional[float]:
@@ -77,11 +88,15 @@ class Scenario:
         return replace(self, name=f'{self.name}_healthy', faults=())
 
     def controller_params(self, name: str) -> Any:
-        """Return the design parameters of controller ``name``."""
-        if name not in DESIGNS:
-            raise KeyError(f'no design parameters for controller {name!r}; '
-                           f'known: {", ".join(sorted(DESIGNS))}')
-        return getattr(self, name)
+        """Return the design parameters of controller ``name`` (its defaults if not given).
+
+        Raises RegistryError (a ValueError) naming the installed controllers if ``name``
+        is not one.
+        """
+        cls = design_class(name)
+        if name in BUILTIN:
+            return getattr(self, name)
+        return dict(self.designs).get(name) or cls()
 
     def model(self, name: str) -> PlantParams:
         """Return controller ``name``'s model of the plant (the plant's own by default)."""
@@ -98,6 +113,7 @@ class Scenario:
             'duration': self.sim.duration, 'dt': self.sim.dt, 'plant_set': self.plant_set,
             'plant': asdict(self.plant), 'reference': asdict(self.reference),
             'afsmc': asdict(self.afsmc), 'lqr': asdict(self.lqr), 'lqi': asdict(self.lqi),
+            **{c: asdict(d) for c, d in self.designs},
             'models': {c: asdict(m) for c, m in self.models},
             'rig': asdict(self.rig), 'rig_models': {c: asdict(m) for c, m in self.rig_models},
             'faults': [{'actuator': f.actuator, 'mode': f.mode.value,
@@ -187,10 +203,11 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
     """
     path = resolve_scenario_path(name_or_path)
     data = read_yaml(path)
-    unknown = sorted(map(str, set(data) - set(SCENARIO_KEYS)))
+    keys = scenario_keys()
+    unknown = sorted(map(str, set(data) - set(keys)))
     if unknown:
         raise ConfigError(f'{path}: unknown key {unknown[0]!r}; allowed: '
-                          f'{", ".join(SCENARIO_KEYS)}')
+                          f'{", ".join(keys)}')
     name = data.get('name', path.stem)
     if not isinstance(name, str):
         raise ConfigError(f'{path}: name must be a string, got {name!r}')
@@ -223,7 +240,8 @@ def read_scenario(name_or_path: StrPath) -> ScenarioFile:
         model_overrides=_section(data, 'model_overrides', path),
         rig=data.get('rig'), rig_overrides=_section(data, 'rig_overrides', path),
         reference=_section(data, 'reference', path),
-        designs={c: _section(data, c, path) for c in DESIGNS}, faults=faults)
+        designs={c: _section(data, c, path) for c in available_controllers()},
+        faults=faults)
 
 
 def load_scenario(name_or_path: StrPath, params_file: Optional[StrPath] = None) -> Scenario:

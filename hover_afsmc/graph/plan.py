@@ -14,13 +14,17 @@ import sys
 import tempfile
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from hover_afsmc.core.controllers import CONTROLLERS, PAPER_PAIR
+from hover_afsmc.core.controllers.registry import parse_controllers
+from hover_afsmc.core.node_params import controller_node
 from hover_afsmc.core.runconfig import Override, resolve, RunConfig
 from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
 
-#: The closed loops a run can have: one controller, or the paper's two side by side.
-CONTROLLER_CHOICES = tuple(sorted(CONTROLLERS)) + ('both',)
+#: The closed loops a run can have, as a user writes them.
+CONTROLLER_HELP = ('closed loops to start: a controller of the registry (afsmc, lqr, lqi or '
+                   "a package's), several as a,b,..., or both (afsmc,lqr)")
+#: The one controller executable: ``-p controller:=NAME`` picks the registry's class.
+CONTROLLER_EXECUTABLE = 'controller'
 
 #: The composed executable: several nodes in one process, so no ``__node`` remap.
 COMPOSED = 'hover_loop'
@@ -91,10 +95,11 @@ def bag_name(scenario: str, controller: str) -> str:
 
 
 def loops_of(controller: str) -> Tuple[str, ...]:
-    """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR)."""
-    if controller not in CONTROLLER_CHOICES:
-        raise ValueError(f'controller must be one of {CONTROLLER_CHOICES}, got {controller!r}')
-    return PAPER_PAIR if controller == 'both' else (controller,)
+    """Return the controllers of the loops of ``controller`` (``both``: AFSMC and LQR).
+
+    Raises RegistryError (a ValueError) in one line for a name that is not installed.
+    """
+    return parse_controllers(controller)
 
 
 def run_overrides(mode: Optional[str] = None, duration: Optional[float] = None,
@@ -175,8 +180,9 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
 
     Parameters
     ----------
-    controller : {'afsmc', 'lqr', 'lqi', 'both'}
-        One closed loop per controller, each in its own namespace ``/afsmc``, ``/lqr``.
+    controller : str
+        A controller of the registry, ``a,b,...`` or ``both`` (:func:`loops_of`): one
+        closed loop per controller, each in its own namespace ``/afsmc``, ``/lqr``.
     scenario : str
         Scenario name or YAML path.
     mode : {'lockstep', 'realtime'}, optional
@@ -264,8 +270,11 @@ def plan_run(controller='afsmc', scenario='normal', mode=None, params_files=(),
         if rec:
             specs.append(NodeSpec('mcap_recorder', 'mcap_recorder', ns, {}, files,
                                   list(remaps)))
-        for exe in ('reference_generator', f'{c}_controller', 'plant_sim'):
-            specs.append(NodeSpec(exe, exe, ns, {}, files, list(remaps)))
+        for name in ('reference_generator', controller_node(c), 'plant_sim'):
+            # A controller without an executable of its own runs in the generic one; its
+            # node name (remapped) says which.
+            exe = name if name in NODES else CONTROLLER_EXECUTABLE
+            specs.append(NodeSpec(exe, name, ns, {}, files, list(remaps)))
     return Plan(config, params_path, specs, context)
 
 

@@ -1,4 +1,9 @@
-"""``<name>_controller``: one node class around any controller of the core's registry.
+"""``controller`` and ``<name>_controller``: one node class around any registered controller.
+
+``ros2 run hover_afsmc controller --ros-args -p controller:=NAME`` runs the controller
+called NAME of the registry (built in, or registered by a package of yours), as node
+``NAME_controller``; ``afsmc_controller``, ``lqr_controller`` and ``lqi_controller`` are
+the same node with the name fixed.
 
 Subscribes to ``state`` and ``reference``; publishes ``rotor_command`` stamped with the
 stamp of the state it answers: effort = commanded forces u1..u4 (N) before any fault,
@@ -8,6 +13,12 @@ deterministic); in ``realtime`` it answers every state at once with the latest r
 A repeated state k gets the cached answer, so AFSMC adapts exactly once per step.  A
 plant that starts again (its stamps go back, or jump ahead by more than a second) gets a
 controller reset to its initial state.
+
+A controller that raises, returns forces that are not finite or of the wrong shape
+(:class:`~hover_afsmc.core.controllers.ControllerFault`) is named in one line with what it
+did: in lockstep the node then stops with exit code 1 (the run stops with that reason;
+what the recorder has is kept); in realtime it sends no more commands, so the plant's
+watchdog applies the safe input.  A compute slower than dt in realtime is said once.
 """
 
 import functools
@@ -20,8 +31,10 @@ from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from hover_afsmc.core.controllers import CONTROLLERS, make_loop_controller, VoltOutput
-from hover_afsmc.core.node_params import controller_params, DESIGNS, PLANT_FIELDS
+from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.controllers import available_controllers, ControllerFault
+from hover_afsmc.core.controllers import design_class, make_loop_controller, VoltOutput
+from hover_afsmc.core.node_params import controller_node, controller_params, PLANT_FIELDS
 from hover_afsmc.core.params import from_mapping, ParameterError
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.plant import rotor_speeds
@@ -33,7 +46,7 @@ from hover_afsmc.ros.parameters import build_dataclass, current, declare_params,
 from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.loop_check import LoopCheck, own_config
 from hover_afsmc.ros.qos import BATCH_QOS, LOOP_QOS, PUB_QOS, STATUS_QOS
-from hover_afsmc.ros.runtime import executor_for_mode, run_node
+from hover_afsmc.ros.runtime import executor_for_mode, NodeExit, run_node, RUNTIME
 from hover_afsmc.ros.scheduling import priority_for
 
 
@@ -43,10 +56,13 @@ class ControllerNode(Node):
     NODE_NAME = '{}_controller'
 
     def __init__(self, controller_name):
-        super().__init__(f'{controller_name}_controller')
+        super().__init__(controller_node(controller_name))
         self.controller_name = controller_name
-        self.params_cls = DESIGNS[controller_name]
-        table = controller_params(controller_name)
+        try:
+            self.params_cls = design_class(controller_name)
+            table = controller_params(controller_name)
+        except ConfigError as exc:
+            raise StartupError(str(exc)) from None
         self.field_names = [f for f in self.params_cls.__dataclass_fields__]
         p = declare_params(self, table)
         try:
@@ -91,6 +107,8 @@ class ControllerNode(Node):
         self._last_k = None
         self.answered = 0
         self.errors = 0
+        self.failed = None           # what the controller did, once it misbehaved
+        self._slow_said = False
         self._compute_s = []         # time in the core controller, per step (s)
         what = f'scenario {p["scenario"]}, ' if p['scenario'] else ''
         self.get_logger().info(f'{controller_name} on plant set {self.plant_set}, {what}'
@@ -173,24 +191,46 @@ class ControllerNode(Node):
 
     def _answer(self, k, x, stamp):
         """Compute and publish the command for step k."""
+        if self.failed is not None:
+            return
         if self.mode == 'lockstep':
             self._ref_pos, self._ref_vel = self._refs[k]
         t0 = time.perf_counter()
         try:
             u = self.controller.compute(x, self._ref_pos, self._ref_vel)
-            if len(self._compute_s) < 200000:
-                self._compute_s.append(time.perf_counter() - t0)
+        except ControllerFault as exc:
+            self._contain(k, str(exc))
+            return
         except ValueError as exc:
             self.errors += 1
             self.get_logger().error(f'step {k}: {exc}; no command sent',
                                     throttle_duration_sec=1.0)
             return
+        took = time.perf_counter() - t0
+        if len(self._compute_s) < 200000:
+            self._compute_s.append(took)
+        if took > self.dt and self.mode == 'realtime' and not self._slow_said:
+            self._slow_said = True
+            self.get_logger().warning(
+                f'controller {self.controller_name!r} took {took * 1e3:.2f} ms at step {k}, '
+                f'longer than dt ({self.dt * 1e3:g} ms): its commands come late')
         forces = self.controller.forces if isinstance(self.controller, VoltOutput) else u
         self._last_answer = self._cdr.serialize(stamp, None,
                                                 rotor_speeds(forces, self.plant_params), u)
         self.pub.publish(self._last_answer)
         self._last_k = k
         self.answered += 1
+
+    def _contain(self, k, what):
+        """Say what the controller did, once; stop (lockstep) or fall silent (realtime)."""
+        self.failed = what
+        self.errors += 1
+        if self.mode == 'lockstep':
+            self.get_logger().error(f'step {k}: {what}; stopping the loop')
+            RUNTIME.stop(NodeExit.ERROR)
+        else:
+            self.get_logger().error(f'step {k}: {what}; no more commands: the plant '
+                                    'watchdog applies the safe input')
 
     def on_shutdown(self):
         """Let every reader have the last commands; log how long the core took per step."""
@@ -207,8 +247,44 @@ class ControllerNode(Node):
                              f'{np.percentile(us, 99):.1f} us\n')
 
 
-def main(args=None, controller='afsmc'):
-    """Run the controller node of ``controller`` (a name of the core's registry)."""
+def controller_from_args(argv):
+    """Return the controller a command line names, or None.
+
+    ``-p controller:=NAME`` (or ``--param``) after ``--ros-args``, else the node name of a
+    ``-r __node:=NAME_controller`` remap.
+    """
+    argv = list(argv or ())
+    ros = argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
+    named, node = None, None
+    for flag, value in zip(ros, ros[1:]):
+        key, sep, val = value.partition(':=')
+        if not sep:
+            continue
+        if flag in ('-p', '--param') and key.rpartition(':')[2] == 'controller':
+            named = val.strip().strip('\'"')
+        elif flag in ('-r', '--remap') and key.rpartition(':')[2] in ('__node', '__name'):
+            node = val
+    if named is None and node is not None and node.endswith('_controller'):
+        named = node[:-len('_controller')]
+    return named
+
+
+def main(args=None, controller=None):
+    """Run the controller node of ``controller`` (a name of the registry).
+
+    None: the one the command line names (:func:`controller_from_args`); the entry point
+    of the generic ``controller`` executable.
+    """
+    if controller is None:
+        controller = controller_from_args(sys.argv if args is None else args)
+    if controller is None:
+        try:
+            names = ', '.join(available_controllers())
+        except ConfigError as exc:
+            names = str(exc)
+        sys.stderr.write('[controller] cannot start: name the controller: --ros-args -p '
+                         f'controller:=NAME (installed: {names})\n')
+        return int(NodeExit.BAD_PARAMETER)
     return run_node(functools.partial(ControllerNode, controller), args)
 
 
@@ -228,5 +304,4 @@ def lqi_main(args=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main(None, sys.argv[1] if len(sys.argv) > 1 and sys.argv[1] in CONTROLLERS
-                  else 'afsmc'))
+    sys.exit(main())

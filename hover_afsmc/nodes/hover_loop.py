@@ -1,6 +1,6 @@
 """``hover_loop``: one closed loop's nodes in one process, as ROS 2 composition runs them.
 
-``hover_loop --controller afsmc|lqr [--record] --ros-args ...`` builds
+``hover_loop --controller NAME [--record] --ros-args ...`` builds
 reference_generator, the controller, plant_sim and (with ``--record``) mcap_recorder as
 separate rclpy nodes in one process and one executor.  They keep their names, topics and
 QoS, so every other node and tool sees the same graph as with one process per node; the
@@ -11,8 +11,7 @@ DDS participant is shared, so their samples are delivered inside the process.  E
 import functools
 import sys
 
-from hover_afsmc.cli import OneLineParser
-from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.cli import controller_arg, OneLineParser
 from hover_afsmc.ros.runtime import run_nodes
 
 
@@ -21,7 +20,8 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     split = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     p = OneLineParser(prog='hover_loop', description=__doc__.split('\n')[0])
-    p.add_argument('--controller', choices=sorted(CONTROLLERS), default='afsmc')
+    p.add_argument('--controller', type=controller_arg, default='afsmc',
+                   help='a name of the controller registry')
     p.add_argument('--record', action='store_true',
                    help='record the loop with an mcap_recorder node in this process')
     args = p.parse_args(argv[:split])

@@ -1,6 +1,11 @@
-"""Attitude controllers behind one interface: AFSMC (20)-(32), LQR (44) and LQI."""
+"""Attitude controllers behind one interface: AFSMC (20)-(32), LQR (44), LQI and yours.
 
-from typing import Any, Dict, Sequence, Tuple, Type, Union
+The names are the registry's (:mod:`hover_afsmc.core.controllers.registry`): the built-ins
+and every class another package registers under the entry-point group
+``hover_afsmc.controllers``.
+"""
+
+from typing import Any, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -9,31 +14,22 @@ from hover_afsmc.core.controllers.afsmc import AfsmcController
 from hover_afsmc.core.controllers.base import Controller
 from hover_afsmc.core.controllers.lqi import LqiController
 from hover_afsmc.core.controllers.lqr import LqrController
+from hover_afsmc.core.controllers.registry import available_controllers, BUILTIN
+from hover_afsmc.core.controllers.registry import controller_class
+from hover_afsmc.core.controllers.registry import design_class, GROUP, PAPER_PAIR
+from hover_afsmc.core.controllers.registry import RegistryError
 from hover_afsmc.core.params import PlantParams
 from hover_afsmc.core.rig import command_volts, model_with_limit, RigParams
-
-#: Controller classes by the name used on the command line, in the YAML (a scenario's
-#: key and the ``/**/NAME_controller`` section of config/hover.yaml) and in topics.
-CONTROLLERS: Dict[str, Type[Controller[Any]]] = {
-    'afsmc': AfsmcController, 'lqi': LqiController, 'lqr': LqrController}
-
-#: The paper's comparison: AFSMC against its LQR baseline, side by side ("both").
-PAPER_PAIR: Tuple[str, str] = ('afsmc', 'lqr')
 
 
 def make_controller(name: str, plant_params: PlantParams, dt: float,
                     params: Any = None, inverse: str = 'right_inverse') -> Controller[Any]:
-    """Build the controller called ``name`` (a key of :data:`CONTROLLERS`).
+    """Build the controller called ``name`` (:func:`~.registry.controller_class`).
 
     ``inverse``: how its allocation (19) computes L^- (one of ``allocation.INVERSES``); the
     right inverse by default.
     """
-    try:
-        cls = CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f'unknown controller {name!r}; choose from '
-                         f'{", ".join(sorted(CONTROLLERS))}') from None
-    ctrl = cls(plant_params, dt, params)
+    ctrl = controller_class(name)(plant_params, dt, params)
     if inverse != ctrl.allocator.inverse:
         ctrl.use_inverse(inverse)
     return ctrl
@@ -67,8 +63,53 @@ class VoltOutput:
         return command_volts(self.forces, self.rig)
 
 
-#: A controller as a loop runs it: the core's, or behind the hardware rig's output stage.
-LoopController = Union[Controller[Any], VoltOutput]
+class ControllerFault(ValueError):
+    """A controller raised, or returned forces that are not finite or of the wrong shape."""
+
+
+class Contained:
+    """A registered (not built-in) controller, its misbehaviour turned into one error.
+
+    ``compute`` returns the controller's forces unchanged, or raises :class:`ControllerFault`
+    naming the controller and what it did: raised (which exception), returned a shape other
+    than the state's batch shape + (4,), or a value that is not finite.  The other
+    attributes are the controller's.
+    """
+
+    def __init__(self, controller: Controller[Any]) -> None:
+        self.controller = controller
+
+    def __getattr__(self, name: str) -> Any:
+        if name == 'controller':          # not set yet (unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.controller, name)
+
+    def reset(self, batch_shape: Sequence[int] = ()) -> None:
+        """Reset the controller (its batch shape)."""
+        self.controller.reset(batch_shape)
+
+    def compute(self, x: npt.ArrayLike, y_d: npt.ArrayLike, dy_d: npt.ArrayLike
+                ) -> npt.NDArray[np.float64]:
+        """Return the controller's rotor forces (..., 4) (N), checked."""
+        name = self.controller.name
+        try:
+            u = np.asarray(self.controller.compute(x, y_d, dy_d), dtype=float)
+        except Exception as exc:      # whatever a user's code raises: one line, its name
+            raise ControllerFault(f'controller {name!r} raised {type(exc).__name__}: '
+                                  f'{exc}') from None
+        want = np.shape(x)[:-1] + (4,)
+        if u.shape != want:
+            raise ControllerFault(f'controller {name!r} returned forces of shape {u.shape}, '
+                                  f'expected {want}')
+        if not np.isfinite(u).all():
+            raise ControllerFault(f'controller {name!r} returned forces that are not finite '
+                                  f'({np.array2string(u.reshape(-1)[:8], precision=3)})')
+        return u
+
+
+#: A controller as a loop runs it: the core's, contained if registered by another package,
+#: or behind the hardware rig's output stage.
+LoopController = Union[Controller[Any], Contained, VoltOutput]
 
 
 def make_loop_controller(name: str, model: PlantParams, rig: RigParams, dt: float,
@@ -77,12 +118,17 @@ def make_loop_controller(name: str, model: PlantParams, rig: RigParams, dt: floa
     """Build controller ``name`` as the loop runs it, on its models of the plant and rig.
 
     On the hardware rig its model of the plant knows the voltage limit as a force limit
-    (:func:`~hover_afsmc.core.rig.model_with_limit`) and its output is motor volts.
+    (:func:`~hover_afsmc.core.rig.model_with_limit`) and its output is motor volts.  A
+    controller another package registers runs :class:`Contained`.
     ``inverse``: as :func:`make_controller`.
     """
-    ctrl = make_controller(name, model_with_limit(model, rig), dt, params, inverse)
+    ctrl: Any = make_controller(name, model_with_limit(model, rig), dt, params, inverse)
+    if name not in BUILTIN:
+        ctrl = Contained(ctrl)
     return VoltOutput(ctrl, rig) if rig.hardware else ctrl
 
 
-__all__ = ['AfsmcController', 'CONTROLLERS', 'Controller', 'LqiController', 'LqrController',
-           'LoopController', 'make_controller', 'make_loop_controller', 'VoltOutput']
+__all__ = ['AfsmcController', 'available_controllers', 'Contained', 'Controller',
+           'controller_class', 'ControllerFault', 'design_class', 'GROUP', 'LqiController',
+           'LqrController', 'LoopController', 'make_controller', 'make_loop_controller',
+           'PAPER_PAIR', 'RegistryError', 'VoltOutput']

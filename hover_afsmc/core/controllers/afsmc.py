@@ -80,11 +80,7 @@ class AfsmcController(Controller[AfsmcParams]):
     """
 
     name = 'afsmc'
-
-    @classmethod
-    def default_params(cls) -> AfsmcParams:
-        """(46) with the project's documented choices for what the paper omits."""
-        return AfsmcParams()
+    params_class = AfsmcParams
 
     def __init__(self, plant_params: PlantParams, dt: float,
                  params: Optional[AfsmcParams] = None) -> None:

@@ -2,7 +2,7 @@
 
 import abc
 import math
-from typing import ClassVar, Generic, Optional, Sequence, Tuple, TypeVar
+from typing import Any, ClassVar, Generic, Optional, Sequence, Tuple, Type, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -49,6 +49,10 @@ class Controller(abc.ABC, Generic[ParamsT]):
 
     #: Name used on the command line, in topics and in YAML.
     name: ClassVar[str] = 'controller'
+    #: The frozen dataclass of its design values, each field declared with
+    #: :func:`~hover_afsmc.core.params.param` (default, description, unit, range): they
+    #: become the ROS parameters of its node, a scenario's section and a campaign's keys.
+    params_class: ClassVar[Type[Any]]
 
     def __init__(self, plant_params: PlantParams, dt: float,
                  params: Optional[ParamsT] = None) -> None:
@@ -69,9 +73,9 @@ class Controller(abc.ABC, Generic[ParamsT]):
         self.allocator = Allocator(self.plant_params, method)
 
     @classmethod
-    @abc.abstractmethod
     def default_params(cls) -> ParamsT:
-        """Return the paper's design values."""
+        """Return the default design values (``params_class()``)."""
+        return cls.params_class()
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Forget all internal state (adaptation, filters); set the batch shape."""
@@ -122,26 +126,29 @@ class Controller(abc.ABC, Generic[ParamsT]):
             self.excess = nu - np.clip(nu, -self._nu_max, self._nu_max)
         return u
 
-    @abc.abstractmethod
     def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                       dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """Compute the virtual input nu = [U_phi, U_theta, U_psi] of (12), shape (..., 3)."""
+        """Compute the virtual input nu = [U_phi, U_theta, U_psi] of (12), shape (..., 3).
 
-    @abc.abstractmethod
-    def small_signal(self) -> SmallSignal:
+        A controller implements this (the base allocates nu and applies the limit) or
+        overrides :meth:`compute` itself.
+        """
+        raise NotImplementedError(f'{self.name}: implement virtual_input or override compute')
+
+    def small_signal(self) -> Optional[SmallSignal]:
         """Return the controller's linearization at rest, one control period per step.
 
         Returns
         -------
-        A : ndarray, shape (n, n)
-        B : ndarray, shape (n, 6)
-        C : ndarray, shape (3, n)
-        D : ndarray, shape (3, 6)
+        (A, B, C, D) or None
+            ``A`` (n, n), ``B`` (n, 6), ``C`` (3, n), ``D`` (3, 6):
             ``c_(k+1) = A c_k + B err_k``, ``nu_k = C c_k + D err_k`` with
             ``err = [e_phi, e_theta, e_psi, de_phi, de_theta, de_psi]`` of (24) and nu of
-            (12).  Exact for the linear controllers; for AFSMC see its docstring.
+            (12).  Exact for the linear controllers; for AFSMC see its docstring.  None
+            (the default): no linear model given, so no margins.
 
         """
+        return None
 
     @staticmethod
     def errors(x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],

@@ -59,11 +59,7 @@ class LqiController(Controller[LqiParams]):
     """
 
     name = 'lqi'
-
-    @classmethod
-    def default_params(cls) -> LqiParams:
-        """Weights matched to the AFSMC's small-signal closed loop (docs/paper.md)."""
-        return LqiParams()
+    params_class = LqiParams
 
     def __init__(self, plant_params: PlantParams, dt: float,
                  params: Optional[LqiParams] = None) -> None:

@@ -110,11 +110,7 @@ class LqrController(Controller[LqrParams]):
     """
 
     name = 'lqr'
-
-    @classmethod
-    def default_params(cls) -> LqrParams:
-        """(44) as printed."""
-        return LqrParams()
+    params_class = LqrParams
 
     def __init__(self, plant_params: PlantParams, dt: float,
                  params: Optional[LqrParams] = None) -> None:
