@@ -11,6 +11,10 @@ OUT ?= runs/demo
 # they exist, so that the client tests run; elsewhere those tests skip and say why.
 ROS2_CLIENTS ?= $(abspath ../shared/tools/ros2-jazzy-clients/install.sh)
 FOXGLOVE := test/foxglove
+# The template of a controller of your own: installed (not editable, as a user's package
+# is) so that the tests run it through every path; make test runs its tests too.
+EXAMPLE := examples/hover_mine
+EXAMPLE_FILES := $(EXAMPLE)/pyproject.toml $(wildcard $(EXAMPLE)/hover_mine/*.py)
 # The ROS wheels do not set AMENT_PREFIX_PATH; message definitions live under the venv.
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -21,11 +25,14 @@ export MPLBACKEND := Agg
 
 setup: $(STAMP)
 
-$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/package-lock.json
+$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/package-lock.json \
+          $(EXAMPLE_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/lock.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+	  --force-reinstall $(EXAMPLE)
 	@if [ -f "$(ROS2_CLIENTS)" ]; then bash "$(ROS2_CLIENTS)" $(VENV); \
 	  else echo "setup: no $(ROS2_CLIENTS): the ros2 client tests will skip"; fi
 	@if command -v npm >/dev/null; then npm ci --silent --no-audit --no-fund --prefix $(FOXGLOVE); \
@@ -40,11 +47,11 @@ demo-offline: setup
 	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)-offline
 
 test: setup
-	$(PY) -m pytest -q -p no:cacheprovider test
+	$(PY) -m pytest -q -p no:cacheprovider test $(EXAMPLE)/tests
 
 # The pure tier: no ROS graph, no real client, no subprocess or build (under a minute).
 test-fast: setup
-	$(PY) -m pytest -q -p no:cacheprovider -m 'not graph and not clients and not slow' test
+	$(PY) -m pytest -q -p no:cacheprovider -m 'not graph and not clients and not slow' test $(EXAMPLE)/tests
 
 lint: setup
 	$(PY) -m pytest -q -p no:cacheprovider test/test_lint.py
