@@ -416,3 +416,50 @@ def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
     out, n = recover(bags[0])
     assert n > 0
     _assert_foxglove_reads_all([out])
+
+
+def test_launch_runs_yours_beside_the_afsmc_and_records_both(workspace, tmp_path):
+    """``ros2 launch hover_afsmc hover.launch.py controller:=afsmc,mine``."""
+    pytest.importorskip('hover_mine', reason='examples/hover_mine is not installed')
+    shell = _shell(workspace, tmp_path)
+    r = shell.run('ros2 launch hover_afsmc hover.launch.py controller:=afsmc,mine '
+                  'duration:=1.0 bag_dir:=bags', timeout=300)
+    assert r.returncode == 0, (r.stdout[-3000:], r.stderr[-3000:])
+    assert not CLEAN.search(r.stdout + r.stderr), r.stdout + r.stderr
+    bags = _bags(shell.cwd / 'bags')
+    assert [b.name for b in bags] == ['normal_afsmc', 'normal_mine'], bags
+    for bag in bags:
+        counts = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(bag).items()}
+        assert counts['state'] == counts['rotor_command'] == 1000, (bag, counts)
+    r = shell.run('ros2 launch hover_afsmc hover.launch.py controller:=pid')
+    assert r.returncode != 0 and "unknown controller 'pid'" in r.stdout + r.stderr
+
+
+def test_the_generic_controller_runs_yours_with_described_parameters(workspace, tmp_path):
+    """``ros2 run hover_afsmc controller -p controller:=mine``; ``ros2 param describe``."""
+    pytest.importorskip('hover_mine', reason='examples/hover_mine is not installed')
+    from hover_afsmc.core.node_params import NODE_TABLES
+    shell = _shell(workspace, tmp_path)
+    log = tmp_path / 'mine.log'
+    proc = _started(shell, 'ros2 run hover_afsmc controller --ros-args -r __ns:=/mine '
+                           '-p controller:=mine', log, needle='mine on plant set paper')
+    try:
+        shell.wait_for_nodes(['/mine/mine_controller'])
+        table = {p.name: p for p in NODE_TABLES['mine_controller']}
+        r = shell.run('ros2 param describe /mine/mine_controller kp controller')
+        assert r.returncode == 0, r.stderr
+        got = _describe(r.stdout)
+        assert got['kp']['Description'] == descriptor(table['kp']).description
+        assert 'N/rad' in got['kp']['Description']
+        assert (float(got['kp']['Min value']), float(got['kp']['Max value'])) == (0.0, 1000.0)
+        assert got['controller']['read_only']
+        for _ in range(5):
+            r = shell.run('ros2 param set /mine/mine_controller kd "[1.0, -2.0, 1.0]"')
+            if 'Node not found' not in r.stderr:   # the CLI's graph can lag: look again
+                break
+            time.sleep(1.0)
+        assert 'kd[1] must be >= 0' in r.stdout + r.stderr, r.stdout + r.stderr
+    finally:
+        code = ctrl_c(proc)
+    assert code == 0, log.read_text(errors='replace')
+    assert not CLEAN.search(log.read_text(errors='replace'))

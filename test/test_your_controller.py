@@ -188,7 +188,7 @@ def test_a_registered_controller_runs_contained_and_unchanged():
 @pytest.mark.parametrize('argv, name', [
     (['controller', '--ros-args', '-p', 'controller:=mine'], 'mine'),
     (['x', '--ros-args', '-r', '__node:=lqr_controller', '--params-file', 'f.yaml'], 'lqr'),
-    (['x', '--ros-args', '-r', '__node:=a_controller', '-p', "controller:='mine'"], 'mine'),
+    (['x', '--ros-args', '-r', '__node:=mine_controller', '-p', "controller:='mine'"], 'mine'),
     (['x', '--ros-args', '-r', '__node:=controller'], None),
     (['x', '-p', 'controller:=mine'], None),
 ])
@@ -214,3 +214,44 @@ def test_simulate_and_fault_sweep_take_it_by_name(tmp_path):
     r = _tool('hover_afsmc.cli.simulate', '--scenario', 'normal', '--controller', 'mine,lqr',
               '--out', str(tmp_path / 'x.csv'))
     assert r.returncode == 2 and "one controller, got 'mine,lqr'" in r.stderr
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('composed', [False, True])
+def test_the_lockstep_graph_runs_it_bit_exact_to_offline_and_the_report_reads_it(
+        tmp_path, composed):
+    from test_graph_lockstep import _offline, _run, DURATION, EARLY_FAULT
+    x, u, f, bag, _ = _run(tmp_path, 'mine', 'loe_u2', DURATION, composed, EARLY_FAULT)
+    off = _offline('mine', EARLY_FAULT)
+    assert len(off.t) == len(x)
+    np.testing.assert_array_equal(x, off.x)
+    np.testing.assert_array_equal(u, off.u)
+    np.testing.assert_array_equal(f, off.f)
+    if composed:
+        return
+    r = _tool('hover_afsmc.cli.compare_runs', str(bag), '--out', str(tmp_path / 'report'),
+              '--no-offline')
+    assert r.returncode == 0, r.stderr
+    metrics = (tmp_path / 'report' / 'metrics.csv').read_text()
+    assert 'mine' in metrics
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('params, needle', [
+    ({'kp': [-1.0, 1.0, 1.0]}, 'kp[0] must be >= 0'),
+    ({'controller': 'lqr'}, '-p controller:=lqr but the node is mine_controller'),
+])
+def test_the_generic_executable_refuses_a_bad_value_in_one_line(params, needle):
+    from hover_afsmc.graph.plan import NodeSpec
+    from hover_afsmc.graph.processes import ros_env
+    from hover_afsmc.testing.probe import fresh_domain
+    spec = NodeSpec('controller', 'mine_controller', '/bad', params)
+    r = subprocess.run(spec.command(), capture_output=True, text=True, timeout=60,
+                       env=ros_env(domain_id=fresh_domain()))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert needle in r.stderr and 'Traceback' not in r.stderr, r.stderr
+    unnamed = NodeSpec('controller', 'controller', '/bad')
+    r = subprocess.run(unnamed.command(), capture_output=True, text=True, timeout=60,
+                       env=ros_env(domain_id=fresh_domain()))
+    needle = 'name the controller: --ros-args -p controller:=NAME (installed: afsmc, lqi, lqr'
+    assert r.returncode == 2 and needle in r.stderr, r.stderr

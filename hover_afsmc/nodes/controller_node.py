@@ -250,8 +250,8 @@ class ControllerNode(Node):
 def controller_from_args(argv):
     """Return the controller a command line names, or None.
 
-    ``-p controller:=NAME`` (or ``--param``) after ``--ros-args``, else the node name of a
-    ``-r __node:=NAME_controller`` remap.
+    ``-p controller:=NAME`` (or ``--param``) after ``--ros-args``, or the node name of a
+    ``-r __node:=NAME_controller`` remap; ValueError if the two disagree.
     """
     argv = list(argv or ())
     ros = argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
@@ -264,9 +264,11 @@ def controller_from_args(argv):
             named = val.strip().strip('\'"')
         elif flag in ('-r', '--remap') and key.rpartition(':')[2] in ('__node', '__name'):
             node = val
-    if named is None and node is not None and node.endswith('_controller'):
-        named = node[:-len('_controller')]
-    return named
+    from_node = node[:-len('_controller')] if node and node.endswith('_controller') else None
+    if named is not None and from_node is not None and named != from_node:
+        raise ValueError(f'-p controller:={named} but the node is {node}: the node of '
+                         f'controller {named} is {controller_node(named)}')
+    return named if named is not None else from_node
 
 
 def main(args=None, controller=None):
@@ -276,7 +278,11 @@ def main(args=None, controller=None):
     of the generic ``controller`` executable.
     """
     if controller is None:
-        controller = controller_from_args(sys.argv if args is None else args)
+        try:
+            controller = controller_from_args(sys.argv if args is None else args)
+        except ValueError as exc:
+            sys.stderr.write(f'[controller] cannot start: {exc}\n')
+            return int(NodeExit.BAD_PARAMETER)
     if controller is None:
         try:
             names = ', '.join(available_controllers())
