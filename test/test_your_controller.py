@@ -255,3 +255,49 @@ def test_the_generic_executable_refuses_a_bad_value_in_one_line(params, needle):
                        env=ros_env(domain_id=fresh_domain()))
     needle = 'name the controller: --ros-args -p controller:=NAME (installed: afsmc, lqi, lqr'
     assert r.returncode == 2 and needle in r.stderr, r.stderr
+
+
+def test_the_report_pairs_a_controller_in_the_afsmcs_place_and_as_the_baseline():
+    from hover_afsmc.analysis.any_controller import pairs_of
+    got = [(p.subject, p.baseline, p.how) for p in pairs_of(('afsmc', 'lqr', 'mine'))]
+    assert got == [('afsmc', 'lqr', "the paper's"), ('mine', 'lqr', "in the AFSMC's place"),
+                   ('afsmc', 'mine', 'as the baseline')]
+    assert len(pairs_of(('afsmc', 'lqr'))) == 1
+
+
+class _NoModel(_Ok):
+    name = 'nomodel'
+
+
+def test_margins_from_a_small_signal_model_or_no_linear_model_given():
+    from hover_afsmc.analysis.any_controller import margin_cell, margins_markdown
+    from hover_afsmc.core import linear
+    assert margin_cell(_NoModel(P, 1e-3), linear.LoopParts()) == 'no linear model given'
+    with pytest.raises(linear.NoLinearModel, match='nomodel: no linear model given'):
+        linear.loop_poles(_NoModel(P, 1e-3))
+    rows = {line.split(' | ')[0].strip('| '): line.split(' | ')[1:]
+            for line in margins_markdown(('afsmc', 'mine')).splitlines()[2:]}
+    for cell in rows['mine']:
+        z, pm = cell.strip(' |').split(', ')
+        assert float(z) < 1.0 and 30.0 < float(pm.split(' / ')[0]) < 90.0
+
+
+@pytest.mark.slow
+def test_the_report_judges_the_claims_with_it_on_both_rigs(tmp_path):
+    from dataclasses import replace
+    from hover_afsmc.analysis.cache import Cache
+    from hover_afsmc.analysis.report import compare, OfflineRun
+    sc = resolve('normal').scenario
+    sc = replace(sc, sim=replace(sc.sim, duration=3.0))
+    runs = [OfflineRun(simulate(sc, c), 'normal') for c in ('afsmc', 'lqr', 'mine')]
+    compare(runs, tmp_path, offline=True, duration=3.0, sweeps=False, perturbations=False,
+            controllers=('afsmc', 'lqr', 'mine'), cache=Cache(None))
+    text = (tmp_path / 'report.md').read_text()
+    part = text.split('### The claims with the controllers you named')[1].split('## 2.')[0]
+    head = [line for line in part.splitlines() if line.startswith('| figure')][0]
+    for col in ("mine against LQR (44) (in the AFSMC's place), ideal",
+                "mine against LQR (44) (in the AFSMC's place), hardware",
+                'AFSMC against mine (as the baseline), hardware'):
+        assert col in head
+    track = [line for line in part.splitlines() if 'both controllers track' in line][0]
+    assert track.count('**') == 12 and '| mine |' in part

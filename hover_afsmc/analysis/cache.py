@@ -27,7 +27,7 @@ from hover_afsmc.core.config import config_dir
 CACHE_FORMAT = 1
 #: The package's files (globs under hover_afsmc/) whose code computes what is cached.
 COMPUTING = ('core/**/*.py', 'analysis/matrix.py', 'analysis/rigs.py', 'analysis/cache.py',
-             'analysis/linear_table.py')
+             'analysis/linear_table.py', 'analysis/any_controller.py')
 
 _T = TypeVar('_T')
 

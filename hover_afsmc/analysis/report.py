@@ -16,6 +16,7 @@ import pathlib
 import time
 from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, Union
 
+from hover_afsmc.analysis import any_controller as anyc
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rig_report, rigs
 from hover_afsmc.analysis.cache import Cache
@@ -28,7 +29,7 @@ from hover_afsmc.analysis.provenance import markdown as provenance_markdown, pro
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
 from hover_afsmc.analysis.tables import markdown_table, write_csv
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.controllers import available_controllers
+from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.scenario import load_scenario, Scenario
@@ -311,8 +312,8 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
             title: str = 'hover_afsmc: comparison of runs', source: str = '',
             offline: bool = True, progress: Optional[Callable[[str], None]] = None,
             label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
-            perturbations: bool = True, duration: Optional[float] = None
-            ) -> Tuple[List[_Row], List[Verdict]]:
+            perturbations: bool = True, duration: Optional[float] = None,
+            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
     """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
@@ -334,6 +335,10 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
     duration : float, optional
         Offline runs of this length (s) instead of the scenarios' 30 s, without the
         interpretation matrix (a preview, and the tests).
+    controllers : sequence of str
+        The controllers to judge: any beyond the paper's two adds the claims with each in
+        the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
+        (:mod:`~hover_afsmc.analysis.any_controller`).
 
     """
     out = pathlib.Path(out_dir)
@@ -382,6 +387,9 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
         lines += ['The recorded runs of the hardware rig, judged with one encoder count of '
                   'resolution (*not decidable on the bench*: every deciding margin is below '
                   'one count):', '', verdict_table(on_bench), '']
+    if any(c not in PAPER_PAIR for c in controllers):
+        lines += _your_controllers(controllers, rows, cache if offline else None, progress,
+                                   duration)
     if bench is not None:
         lines += _bench_sections(bench)
     if result is not None:
@@ -442,6 +450,51 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   f'taken from the cache, {time.perf_counter() - t0:.0f} s.', '']
     (out / 'report.md').write_text('\n'.join(lines))
     return rows, verdicts
+
+
+def _your_controllers(names: Sequence[str], rows: Sequence[_Row], cache: Optional[Cache],
+                      progress: Optional[Callable[[str], None]],
+                      duration: Optional[float]) -> List[str]:
+    """Section 1's part on the controllers named: the claims per pair, matrix, margins."""
+    head = ['### The claims with the controllers you named', '']
+    if cache is None:
+        return head + ['Left out: it needs the offline runs (without --no-offline).', '']
+    res = anyc.run_pairs(names, cache, progress, duration)
+    pairs = anyc.pairs_of(names)
+    cols = [f'{p.title} ({p.how}), {rig}' for p in pairs for rig in ('ideal', 'hardware')]
+    lines = head + [
+        'Each claim with the AFSMC replaced by each controller named (against the LQR of '
+        '(44)), and with it as the baseline of the AFSMC; on the ideal rig and on the '
+        'hardware rig (`paper` plant, `config/rigs/hardware.yaml`; one encoder count of '
+        'resolution).  Each cell: the verdict, then the subject and baseline settled RMS '
+        '(deg), and where the verdict on the ideal rig comes from.', '',
+        '| figure | claim | ' + ' | '.join(cols) + ' |', '|---|---|' + '---|' * len(cols)]
+    for claim, per in anyc.claims_rows(res, rows):
+        cells = []
+        for _, ideal, hard in per:
+            for v, src in ((ideal, f', {ideal.source}'), (hard, '')):
+                nums = v.numbers
+                tail = (f' {_deg(nums.get("subject"))}/{_deg(nums.get("baseline"))}'
+                        if nums else '')
+                cells.append(f'**{v.verdict}**{tail}{src}')
+        lines.append(f'| {claim.figure} | {claim.text} | '
+                     + ' | '.join(cells) + ' |')
+    lines.append('')
+    if res.full:
+        mhead = ['pair'] + [f'{c.figure} ({" ".join(v.short() for v in mx.claim_variants(c))})'
+                            if len(mx.claim_variants(c)) > 1 else c.figure for c in CLAIMS]
+        lines += ['The same pairs over every fault size of the interpretation matrix (ideal '
+                  'rig, `paper` plant): the verdict at each size, then the settled RMS at '
+                  "the scenario file's size, as in section 3.", '',
+                  '| ' + ' | '.join(mhead) + ' |', '|' + '---|' * len(mhead)]
+        for p in pairs:
+            cells = [_cell(res.ideal, c, (anyc.PLANT,) + p.designs,
+                           mx.default_variant(c.scenario))[0] for c in CLAIMS]
+            lines.append(f'| {p.title} ({p.how}) | ' + ' | '.join(cells) + ' |')
+        lines.append('')
+    lines += ["Phase margins of each controller's linear loop at rest, from its small-signal "
+              'model (section 4 has the method):', '', anyc.margins_markdown(names), '']
+    return lines
 
 
 def _bench_sections(bench: rigs.RigResults) -> List[str]:

@@ -22,7 +22,7 @@ import sys
 import time
 
 from hover_afsmc.analysis.bags import load_run
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.recording.bag import BagError
 
 
@@ -67,8 +67,8 @@ def print_verdicts(verdicts, out=None):
             print(f'      {where.replace("`", "")}: {hv.evidence}', file=out)
 
 
-def add_report_options(p):
-    """Add the options of the report's offline parts (compare_runs, paper_offline)."""
+def add_report_options(p, controllers='afsmc,lqr'):
+    """Add the options of the report (compare_runs, paper_offline); ``--controllers``' default."""
     from hover_afsmc.analysis.cache import default_dir
     p.add_argument('--no-offline', action='store_true',
                    help='leave out the offline parts (matrix, rigs, linear analysis, '
@@ -79,6 +79,10 @@ def add_report_options(p):
                    help='where the offline parts are kept between reports (default '
                         '%(default)s)')
     p.add_argument('--no-cache', action='store_true', help='compute every offline part')
+    p.add_argument('--controllers', type=controllers_arg, default=controllers,
+                   help='the controllers to judge (comma-separated): any beyond afsmc and lqr '
+                        "is judged in the AFSMC's place and as its baseline, on both rigs, "
+                        'with its matrix and margins (default %(default)s)')
 
 
 def main(argv=None):
@@ -112,7 +116,8 @@ def main(argv=None):
     rows, verdicts = compare(runs, args.out, args.title, source, offline=not args.no_offline,
                              progress=lambda m: print(m, file=sys.stderr, flush=True),
                              cache=cache, sweeps=not args.no_sensitivity,
-                             perturbations=not args.no_sensitivity, duration=args.preview)
+                             perturbations=not args.no_sensitivity, duration=args.preview,
+                             controllers=args.controllers)
     print(open(pathlib.Path(args.out) / 'metrics.md').read())
     print_verdicts(verdicts)
     print(f'report: {pathlib.Path(args.out) / "report.md"} ({time.monotonic() - t0:.0f} s; '

@@ -10,7 +10,7 @@ import sys
 import time
 
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.cli import compare_runs, run_experiment
 
 
@@ -22,13 +22,17 @@ def main(argv=None):
     p.add_argument('--duration', type=float, help='s of plant time per run (default 30)')
     p.add_argument('--domain-id', type=int, default=None)
     p.add_argument('--scenarios', default=','.join(DEMO_SCENARIOS))
+    p.add_argument('--controllers', type=controllers_arg, default='afsmc,lqr',
+                   help='the loops of each run, side by side (comma-separated); any beyond '
+                        "afsmc and lqr is judged in the AFSMC's place and as its baseline")
     args = p.parse_args(argv)
     out = pathlib.Path(args.out or f'runs/demo-{time.strftime("%Y%m%d-%H%M%S")}')
     bags = out / 'bags'
     t0 = time.monotonic()
     for i, scen in enumerate(args.scenarios.split(',')):
         print(f'[{i + 1}/{len(args.scenarios.split(","))}] {scen}', flush=True)
-        argv = ['--scenario', scen, '--controller', 'both', '--mode', args.mode,
+        argv = ['--scenario', scen, '--controller', ','.join(args.controllers),
+                '--mode', args.mode,
                 '--out', str(bags)]
         if args.duration:
             argv += ['--duration', str(args.duration)]
@@ -39,7 +43,8 @@ def main(argv=None):
             print(f'paper_demo: {scen} failed (exit {code}); logs in {bags / "logs"}')
             return code
     code = compare_runs.main([str(bags), '--out', str(out / 'report'),
-                              '--title', "The paper's experiment through the ROS graph"])
+                              '--title', "The paper's experiment through the ROS graph",
+                              '--controllers', ','.join(args.controllers)])
     print(f'paper_demo: {time.monotonic() - t0:.0f} s; bags in {bags}, report in '
           f'{out / "report" / "report.md"}')
     return code

@@ -14,7 +14,7 @@ from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.offline import DEMO_SCENARIOS, paper_runs
 from hover_afsmc.analysis.report import compare, OfflineRun
 from hover_afsmc.analysis.tables import markdown_table
-from hover_afsmc.cli import controllers_arg, OneLineParser
+from hover_afsmc.cli import OneLineParser
 from hover_afsmc.cli.compare_runs import add_report_options, print_verdicts
 from hover_afsmc.core.scenario import load_scenario
 
@@ -24,9 +24,7 @@ def main(argv=None):
     p = OneLineParser(prog='paper_offline', description=__doc__.split('\n')[0])
     p.add_argument('--out', default=None, help='output directory (default '
                                                'runs/demo-offline-<time>)')
-    p.add_argument('--controllers', default='afsmc,lqr,lqi', type=controllers_arg,
-                   help='comma-separated names of the controller registry')
-    add_report_options(p)
+    add_report_options(p, 'afsmc,lqr,lqi')
     args = p.parse_args(argv)
     names = args.controllers
     out = pathlib.Path(args.out or f'runs/demo-offline-{time.strftime("%Y%m%d-%H%M%S")}')
@@ -44,7 +42,7 @@ def main(argv=None):
                           f'{len(runs)} offline runs: ' + ', '.join(r.label for r in runs),
                           offline=not args.no_offline, progress=log, label='offline runs',
                           cache=cache, sweeps=not args.no_sensitivity,
-                          perturbations=not args.no_sensitivity)
+                          perturbations=not args.no_sensitivity, controllers=names)
     if 'afsmc' in names and 'lqr' in names:
         print()
         print_verdicts(verdicts)
