@@ -9,8 +9,8 @@ import pytest
 pytestmark = pytest.mark.slow
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-TARGETS = [str(ROOT / p) for p in ('hover_afsmc', 'test', 'bench', 'launch', 'examples', 'setup.py')
-           if (ROOT / p).exists()]
+TARGETS = [str(ROOT / p) for p in ('hover_afsmc', 'test', 'bench', 'launch', 'examples',
+                                   'setup.py') if (ROOT / p).exists()]
 
 
 def _tool(module):

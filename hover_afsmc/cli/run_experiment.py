@@ -78,7 +78,7 @@ class _Progress:
             from diagnostic_msgs.msg import DiagnosticArray
             self._rclpy = rclpy
             self._ctx = rclpy.Context()
-            rclpy.init(context=self._ctx, domain_id=domain_id)
+            rclpy.init(args=[], context=self._ctx, domain_id=domain_id)  # not our argv
             self._node = rclpy.create_node('run_experiment_progress', context=self._ctx)
             for c in loops:
                 self._node.create_subscription(

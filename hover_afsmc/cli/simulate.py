@@ -5,6 +5,7 @@ import time
 
 from hover_afsmc.cli import controller_arg, OneLineParser
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.controllers import ControllerFault
 from hover_afsmc.core.scenario import list_scenarios, load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
@@ -30,7 +31,10 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point; exit 0 on success, 2 on bad arguments, 3 if the run diverged."""
+    """Entry point; exit 0 on success, 2 on bad arguments, 3 if the run diverged.
+
+    1 if the controller misbehaved (raised, returned non-finite forces or a wrong shape).
+    """
     args = build_parser().parse_args(argv)
     try:
         if args.list_scenarios:
@@ -65,6 +69,9 @@ def main(argv=None):
     except ConfigError as exc:
         sys.stderr.write(f'simulate: error: {exc}\n')
         return 2
+    except ControllerFault as exc:
+        sys.stderr.write(f'simulate: error: {scenario.name}: {exc}; nothing written\n')
+        return 1
     print(f'{scenario.name} / {args.controller}: {len(traj.t)} steps, '
           f'{traj.exit_reason.value}, {scenario.sim.duration / wall:.1f}x real time '
           f'-> {args.out}')
