@@ -39,6 +39,11 @@ def law(angles, rates, y_d, dy_d):
     return nu @ L_INV.T
 
 
+def _key(msg):
+    """Return a message's stamp as (sec, nanosec): how states and references are matched."""
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
+
+
 def _reliable(depth, latched=False):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -56,6 +61,7 @@ class PlainController(Node):
         self.refs = {}                        # stamp -> (y_d, dy_d), lockstep
         self.newest = None                    # (stamp, y_d, dy_d), realtime
         self.waiting = None                   # a state waiting for its reference
+        self.last = None                      # (stamp, command) of the last answer
         self.pub = self.create_publisher(JointState, 'rotor_command', _reliable(1000))
         self.create_subscription(JointState, 'state', self.on_state, _reliable(10))
         self.create_subscription(JointState, 'reference', self.on_reference, _reliable(200))
@@ -77,7 +83,7 @@ class PlainController(Node):
 
     def on_reference(self, msg):
         """Keep each reference by its stamp (lockstep), or the newest (realtime)."""
-        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        key = _key(msg)
         y_d = np.array(msg.position)
         dy_d = np.array(msg.velocity) if len(msg.velocity) == 3 else np.zeros(3)
         if self.mode == 'realtime':
@@ -87,14 +93,17 @@ class PlainController(Node):
         self.refs[key] = (y_d, dy_d)
         if self.waiting is not None and self.waiting[0] in self.refs:
             state, self.waiting = self.waiting[1], None
-            self.answer(state, *self.refs.pop(key))
+            self.answer(state, *self.refs.pop(_key(state)))
 
     def on_state(self, msg):
         """Answer state k with stamp k: with reference k (lockstep) or the newest."""
-        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        key = _key(msg)
         if self.mode == 'realtime':
             if self.newest is not None:
                 self.answer(msg, self.newest[1], self.newest[2])
+            return
+        if self.last is not None and self.last[0] == key:
+            self.pub.publish(self.last[1])    # the plant published step k again
             return
         if key in self.refs:
             self.answer(msg, *self.refs.pop(key))
@@ -109,6 +118,7 @@ class PlainController(Node):
         cmd.name = ['rotor_r', 'rotor_f', 'rotor_l', 'rotor_b']
         cmd.effort = [float(v) for v in u]
         self.pub.publish(cmd)
+        self.last = (_key(state), cmd)
 
 
 def main():

@@ -59,8 +59,20 @@ def _offline(controller, plant):
     return simulate(resolve('loe_u2', overrides=over).scenario, controller)
 
 
-@pytest.mark.parametrize('controller, composed', [('afsmc', False), ('lqr', True),
-                                                  ('lqi', True)])
+def _installed(module):
+    import importlib.util
+    return importlib.util.find_spec(module) is not None
+
+
+#: A controller of the user's (examples/hover_mine, installed by make setup), through the
+#: generic controller executable (one process per node) and composed.
+MINE = pytest.mark.skipif(not _installed('hover_mine'), reason='examples/hover_mine is not '
+                                                               'installed (make setup)')
+
+
+@pytest.mark.parametrize('controller, composed', [
+    ('afsmc', False), ('lqr', True), ('lqi', True),
+    pytest.param('mine', False, marks=MINE), pytest.param('mine', True, marks=MINE)])
 def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
     x, u, f, _, _ = _run(tmp_path, controller, 'loe_u2', DURATION, composed, EARLY_FAULT)
     off = _offline(controller, EARLY_FAULT)

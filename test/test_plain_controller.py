@@ -15,7 +15,9 @@ import pytest
 
 from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.core.runconfig import Override, resolve
-from hover_afsmc.core.simulator import build, run_loop
+from hover_afsmc.core.engine import reference_table, run_loop
+from hover_afsmc.core.faults import FaultModel
+from hover_afsmc.core.plant import HoverPlant
 from hover_afsmc.graph.plan import NodeSpec, plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import read_raw
@@ -70,14 +72,18 @@ def _offline():
     over = [Override('duration', DURATION, 'plant_sim'),
             Override('faults', EARLY_FAULT, 'plant_sim')]
     sc = resolve('normal', overrides=over).scenario
-    plant, _, faults, ref = build(sc, 'lqr')
+    faults = FaultModel(())
+    for fault in sc.faults:
+        faults.schedule(fault)
+    ref = reference_table(sc)
     n = len(ref)
     xs, us, fs = np.empty((n, 6)), np.empty((n, 4)), np.empty((n, 4))
 
     def record(k, x, u, f, y):
         xs[k], us[k], fs[k] = x, u, f
 
-    run_loop(plant, Same(), faults, ref, np.zeros(6), sc.sim.dt, record, rig=sc.rig)
+    run_loop(HoverPlant(sc.plant), Same(), faults, ref, np.zeros(6), sc.sim.dt, record,
+             rig=sc.rig)
     return xs, us, fs
 
 

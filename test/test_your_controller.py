@@ -132,7 +132,9 @@ vary:
 
 
 def test_a_campaign_runs_it_beside_the_afsmc(tmp_path):
-    from hover_afsmc.core.campaign import read_campaign, run_batch, sample
+    from hover_afsmc.campaign.reader import read_campaign
+    from hover_afsmc.campaign.runner import run_batch
+    from hover_afsmc.campaign.sampling import sample
     path = tmp_path / 'c.yaml'
     path.write_text(textwrap.dedent(CAMPAIGN))
     camp = read_campaign(path)
@@ -217,23 +219,19 @@ def test_simulate_and_fault_sweep_take_it_by_name(tmp_path):
 
 
 @pytest.mark.graph
-@pytest.mark.parametrize('composed', [False, True])
-def test_the_lockstep_graph_runs_it_bit_exact_to_offline_and_the_report_reads_it(
-        tmp_path, composed):
-    from test_graph_lockstep import _offline, _run, DURATION, EARLY_FAULT
-    x, u, f, bag, _ = _run(tmp_path, 'mine', 'loe_u2', DURATION, composed, EARLY_FAULT)
-    off = _offline('mine', EARLY_FAULT)
-    assert len(off.t) == len(x)
-    np.testing.assert_array_equal(x, off.x)
-    np.testing.assert_array_equal(u, off.u)
-    np.testing.assert_array_equal(f, off.f)
-    if composed:
-        return
+def test_run_experiment_records_it_and_compare_runs_reports_it(tmp_path):
+    from hover_afsmc.testing.probe import fresh_domain
+    r = _tool('hover_afsmc.cli.run_experiment', '--scenario', 'loe_u2', '--controller', 'mine',
+              '--duration', '1.5', '--out', str(tmp_path / 'run'), '--quiet',
+              '--domain-id', str(fresh_domain()))
+    assert r.returncode == 0, r.stdout + r.stderr
+    bag = tmp_path / 'run' / 'loe_u2_mine'
     r = _tool('hover_afsmc.cli.compare_runs', str(bag), '--out', str(tmp_path / 'report'),
-              '--no-offline')
+              '--no-offline', '--controllers', 'afsmc,lqr,mine')
     assert r.returncode == 0, r.stderr
-    metrics = (tmp_path / 'report' / 'metrics.csv').read_text()
-    assert 'mine' in metrics
+    rows = (tmp_path / 'report' / 'metrics.csv').read_text().splitlines()
+    assert len(rows) == 2 and 'mine' in rows[1]
+    assert 'Left out: it needs the offline runs' in (tmp_path / 'report' / 'report.md').read_text()
 
 
 @pytest.mark.graph
