@@ -26,7 +26,7 @@ export MPLBACKEND := Agg
 setup: $(STAMP)
 
 $(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/package-lock.json \
-          $(EXAMPLE_FILES)
+          hover_afsmc/executables.py $(EXAMPLE_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/lock.txt

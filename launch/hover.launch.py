@@ -67,7 +67,8 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
               live_port='8765'):
     """Return the launch_ros Node actions of the planned graph, and its loops.
 
-    ``loops``: namespace -> [its plant_sim action, its other actions].
+    ``loops``: namespace -> [its plant_sim action, its other actions, its controller's
+    action (None when composed)].
     """
     extra = {}
     if realtime_priority:
@@ -96,11 +97,13 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
         nodes.append(node)
         if spec.executable == 'live_view':           # a viewer, not part of a loop
             continue
-        loop = loops.setdefault(spec.namespace, [None, []])
+        loop = loops.setdefault(spec.namespace, [None, [], None])
         if spec.name == 'plant_sim':
             loop[0] = node
         else:
             loop[1].append(node)
+            if spec.name.endswith('_controller'):
+                loop[2] = node
     return nodes, loops
 
 
@@ -108,10 +111,16 @@ def _end_with_the_plants(loops):
     """Event handlers: a plant's exit ends its loop; the last one ends the launch.
 
     A plant that diverged (exit code 3) stops its own loop's nodes (its recorder finishes
-    the bag); the other loops run on.  When every plant has exited the launch shuts down,
-    with an error naming the loops that diverged or failed, if any.
+    the bag); the other loops run on.  A controller that stops with an error (one that
+    misbehaved: it said why) stops its loop the same way.  When every plant has exited the
+    launch shuts down, with an error naming the loops that diverged or failed, if any.
     """
-    codes = {}
+    codes, failed = {}, {}
+
+    def stop(nodes):
+        return [EmitEvent(event=SignalProcess(signal_number=signal.SIGINT,
+                                              process_matcher=matches_action(n)))
+                for n in nodes]
 
     def on_exit(event, context, ns, others):
         codes[ns] = event.returncode
@@ -119,23 +128,36 @@ def _end_with_the_plants(loops):
         if event.returncode not in (0, None):
             why = 'diverged' if event.returncode == 3 else f'exited with code {event.returncode}'
             actions.append(LogInfo(msg=f'the plant of loop {ns} {why}; stopping that loop'))
-            actions += [EmitEvent(event=SignalProcess(signal_number=signal.SIGINT,
-                                                      process_matcher=matches_action(n)))
-                        for n in others]
+            actions += stop(others)
         if len(codes) < len(loops):
             return actions
-        bad = {n: c for n, c in codes.items() if c not in (0, None)}
+        bad = {n: ('diverged' if c == 3 else f'exit code {c}') for n, c in codes.items()
+               if c not in (0, None)}
+        bad.update(failed)
         if bad:
             # An error is the launch's way to end non-zero; it stops what is left first.
-            raise RuntimeError('loop(s) ' + ', '.join(
-                f'{n} ({"diverged" if c == 3 else f"exit code {c}"})' for n, c in bad.items())
-                + ' did not complete; the others did')
+            raise RuntimeError('loop(s) ' + ', '.join(f'{n} ({why})' for n, why in bad.items())
+                               + ' did not complete; the others did')
         return actions + [LogInfo(msg='every plant has finished its run; stopping the other '
                                       'nodes'), Shutdown(reason='the plants finished')]
-    return [RegisterEventHandler(OnProcessExit(
+
+    def on_controller_exit(event, context, ns, plant, others):
+        if event.returncode in (0, None) or ns in codes:
+            return []
+        failed[ns] = f'its controller exited with code {event.returncode}'
+        return [LogInfo(msg=f'the controller of loop {ns} exited with code '
+                            f'{event.returncode}; stopping that loop')] + stop([plant] + others)
+
+    handlers = [RegisterEventHandler(OnProcessExit(
         target_action=plant,
         on_exit=lambda event, context, ns=ns, others=others: on_exit(event, context, ns, others)))
-        for ns, (plant, others) in loops.items()]
+        for ns, (plant, others, _) in loops.items()]
+    handlers += [RegisterEventHandler(OnProcessExit(
+        target_action=ctrl,
+        on_exit=lambda event, context, ns=ns, plant=plant, others=others: on_controller_exit(
+            event, context, ns, plant, others)))
+        for ns, (plant, others, ctrl) in loops.items() if ctrl is not None]
+    return handlers
 
 
 def _expand(context):

@@ -8,6 +8,7 @@ what works.  Foxglove's own decoders (``@mcap/core``, ``@foxglove/rosmsg``,
 """
 
 import os
+import pathlib
 import re
 import shlex
 import time
@@ -433,6 +434,25 @@ def test_launch_runs_yours_beside_the_afsmc_and_records_both(workspace, tmp_path
         assert counts['state'] == counts['rotor_command'] == 1000, (bag, counts)
     r = shell.run('ros2 launch hover_afsmc hover.launch.py controller:=pid')
     assert r.returncode != 0 and "unknown controller 'pid'" in r.stdout + r.stderr
+
+
+def test_launch_stops_the_loop_of_a_controller_that_misbehaves(workspace, tmp_path):
+    """A registered controller raises in lockstep: its loop stops, the bag is finished."""
+    shell = _shell(workspace, tmp_path)
+    (shell.cwd / 'bad.yaml').write_text('/**/bad_controller:\n  ros__parameters:\n'
+                                        '    what: raise\n    at_step: 300\n')
+    misbehaving = pathlib.Path(__file__).with_name('misbehaving')
+    r = shell.run(f'export PYTHONPATH={shlex.quote(str(misbehaving))}:$PYTHONPATH && '
+                  'ros2 launch hover_afsmc hover.launch.py controller:=bad duration:=2.0 '
+                  'bag_dir:=bags params_file:=bad.yaml', timeout=300)
+    text = r.stdout + r.stderr
+    assert r.returncode != 0, text[-3000:]
+    assert "step 300: controller 'bad' raised RuntimeError: the gain table is empty" in text
+    assert 'the controller of loop /bad exited with code 1; stopping that loop' in text
+    assert 'loop(s) /bad (its controller exited with code 1) did not complete' in text
+    (bag,) = _bags(shell.cwd / 'bags')
+    counts = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(bag).items()}
+    assert counts['rotor_command'] == 300, counts
 
 
 def test_the_generic_controller_runs_yours_with_described_parameters(workspace, tmp_path):
