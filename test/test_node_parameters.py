@@ -78,7 +78,7 @@ def test_bad_parameter_on_set_is_refused_with_a_reason(tmp_path):
 
 
 @pytest.mark.parametrize('args, needle', [
-    (['--controller', 'pid'], "invalid choice: 'pid'"),
+    (['--controller', 'pid'], "--controller: unknown controller 'pid'; installed: afsmc"),
     (['--mode', 'fast'], "invalid choice: 'fast'"),
     (['--scenario', 'nope'], "unknown scenario 'nope'"),
     (['--duration', '-5'], '--duration must be > 0'),
