@@ -299,3 +299,29 @@ def test_the_report_judges_the_claims_with_it_on_both_rigs(tmp_path):
         assert col in head
     track = [line for line in part.splitlines() if 'both controllers track' in line][0]
     assert track.count('**') == 12 and '| mine |' in part
+
+
+@pytest.mark.slow
+def test_two_packages_registering_one_name_is_one_line_in_every_tool(tmp_path):
+    """test/duplicate holds a dist-info that registers 'mine' too (on PYTHONPATH)."""
+    import os
+    import pathlib
+    env = dict(os.environ, PYTHONPATH=str(pathlib.Path(__file__).with_name('duplicate')))
+    needle = ("controller 'mine' is registered more than once: hover-dup (hover_dup:Mine) and "
+              'hover-mine (hover_mine.controller:MineController); uninstall one of them')
+    for args in (['hover_afsmc.cli.simulate', '--scenario', 'normal', '--controller', 'lqr',
+                  '--out', str(tmp_path / 'x.csv')],
+                 ['hover_afsmc.cli.hover_params', '--out', str(tmp_path / 'p.yaml')]):
+        r = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
+                           timeout=120, env=env)
+        assert r.returncode == 2 and needle in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_a_parameter_file_sets_its_design(tmp_path):
+    f = tmp_path / 'mine.yaml'
+    f.write_text('/**/mine_controller:\n  ros__parameters:\n    kd: [1.5, 1.5, 0.5]\n')
+    assert resolve('normal', [f]).scenario.controller_params('mine').kd == (1.5, 1.5, 0.5)
+    f.write_text('/**/mine_controller:\n  ros__parameters:\n    kd: [1.5, 1.5]\n    kq: 1\n')
+    with pytest.raises(ConfigError, match="mine_controller has no parameter 'kq'"):
+        resolve('normal', [f])
