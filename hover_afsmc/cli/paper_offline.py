@@ -16,7 +16,7 @@ from hover_afsmc.analysis.report import compare, OfflineRun
 from hover_afsmc.analysis.tables import markdown_table
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.cli.compare_runs import add_report_options, print_verdicts
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario
 
 
 def main(argv=None):
