@@ -13,7 +13,8 @@ from hover_afsmc.campaign.spec import DISTRIBUTIONS, FAULT_FIELDS, MAX_SAMPLES, 
 from hover_afsmc.campaign.spec import PLANT_NUMERIC, Quantity, RIG_MISMATCH_FIELDS, RIG_NUMERIC
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import config_dir, ConfigError, read_yaml
-from hover_afsmc.core.controllers import CONTROLLERS
+from hover_afsmc.core.controllers import available_controllers, controller_class
+from hover_afsmc.core.controllers import RegistryError
 from hover_afsmc.core.faults import FaultMode, FaultSpecError
 from hover_afsmc.core.faults import parse_mode
 from hover_afsmc.core.params import ParameterError, PlantParams, SimParams
@@ -252,11 +253,13 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
             raise _err(path, 'duration', str(exc)) from None
     ctrls = data.get('controllers', ['afsmc', 'lqr'])
     if not isinstance(ctrls, list) or not ctrls:
-        raise _err(path, 'controllers', f'must be a list of {", ".join(sorted(CONTROLLERS))}')
+        raise _err(path, 'controllers', 'must be a list of '
+                                        f'{", ".join(available_controllers())}')
     for c in ctrls:
-        if c not in CONTROLLERS:
-            raise _err(path, 'controllers', f'unknown controller {c!r}; choose from '
-                                            f'{", ".join(sorted(CONTROLLERS))}')
+        try:
+            controller_class(c)
+        except RegistryError as exc:
+            raise _err(path, 'controllers', str(exc)) from None
     if len(set(ctrls)) != len(ctrls):
         raise _err(path, 'controllers', 'a controller is named twice')
     if 'samples' not in data:

@@ -10,7 +10,7 @@ from hover_afsmc.campaign.spec import Campaign, PLANT_NUMERIC, Sample
 from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultSpecError
 from hover_afsmc.core.faults import parse_fault, parse_mode
 from hover_afsmc.core.metrics import SETTLE_TIME
-from hover_afsmc.core.params import DESIGNS
+from hover_afsmc.core.controllers import available_controllers
 from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS
 from hover_afsmc.core.scenario import Scenario
@@ -88,8 +88,8 @@ def build_scenario(camp: Campaign, values: Mapping[str, Any], name: str = '') ->
     """
     base = camp.base
     plant, rig = base.plant, base.rig
-    models = {c: base.model(c) for c in DESIGNS}
-    rig_models = {c: base.rig_model(c) for c in DESIGNS}
+    models = {c: base.model(c) for c in available_controllers()}
+    rig_models = {c: base.rig_model(c) for c in available_controllers()}
     plant_vals = {q.field: values[q.name] for q in camp.quantities if q.space == 'plant'}
     if plant_vals:
         plant = replace(plant, **plant_vals)

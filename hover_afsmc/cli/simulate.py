@@ -3,11 +3,11 @@
 import sys
 import time
 
-from hover_afsmc.cli import OneLineParser
+from hover_afsmc.cli import controller_arg, OneLineParser
 from hover_afsmc.core.config import ConfigError
-from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.core.scenario import list_scenarios
+from hover_afsmc.core.controllers import ControllerFault
 from hover_afsmc.core.runconfig import load_scenario
+from hover_afsmc.core.scenario import list_scenarios
 from hover_afsmc.core.simulator import ExitReason, simulate
 
 
@@ -16,7 +16,9 @@ def build_parser():
     p = OneLineParser(prog='simulate', description='Run a scenario on the offline '
                                                    'simulator and write the trajectory as CSV.')
     p.add_argument('--scenario', help='scenario name (see --list-scenarios) or YAML file')
-    p.add_argument('--controller', choices=sorted(CONTROLLERS), help='controller')
+    p.add_argument('--controller', type=controller_arg,
+                   help='controller: a name of the registry (afsmc, lqr, lqi or one a '
+                        'package of yours registers)')
     p.add_argument('--out', help='CSV file to write')
     p.add_argument('--params-file', help='ROS parameter file with the defaults '
                                          '(default: config/hover.yaml)')
@@ -30,7 +32,10 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point; exit 0 on success, 2 on bad arguments, 3 if the run diverged."""
+    """Entry point; exit 0 on success, 2 on bad arguments, 3 if the run diverged.
+
+    1 if the controller misbehaved (raised, returned non-finite forces or a wrong shape).
+    """
     args = build_parser().parse_args(argv)
     try:
         if args.list_scenarios:
@@ -65,6 +70,9 @@ def main(argv=None):
     except ConfigError as exc:
         sys.stderr.write(f'simulate: error: {exc}\n')
         return 2
+    except ControllerFault as exc:
+        sys.stderr.write(f'simulate: error: {scenario.name}: {exc}; nothing written\n')
+        return 1
     print(f'{scenario.name} / {args.controller}: {len(traj.t)} steps, '
           f'{traj.exit_reason.value}, {scenario.sim.duration / wall:.1f}x real time '
           f'-> {args.out}')
