@@ -4,6 +4,11 @@ Reference, plant, one controller and the recorder run for --duration s (default 
 realtime mode, once with AFSMC and once with LQR, then both loops side by side; every
 figure is printed against its target.  ``--executor`` picks the rclpy
 executor of every node (events, single), to compare the lever side by side.
+
+``--loads none,cpu,heavy-disk`` runs each configuration under each load of
+bench/load.py in turn and ends with how the plant kept time under each, side by side:
+the drift of the states' stamps from their publish times, the overruns the plant caught
+up, the gaps between states and the watchdog trips.
 """
 
 import argparse
@@ -14,9 +19,12 @@ import time
 import numpy as np
 
 from graph_bench import run_graph
-from load import with_load
+from load import PROFILE_TEXT, PROFILES, profile_load, with_load
 
 TARGETS = {'fresh': 99.5, 'period_p99': 1.2, 'rtt_p99': 1.0, 'cpu': 1.5}
+#: What the plant's timekeeping must meet: |drift| (ms) quiet and under a disk writer,
+#: the stamps' rate (relative), gaps of 20 ms or more between states, watchdog trips.
+CLOCK_TARGETS = {'drift': 5.0, 'drift_disk': 20.0, 'rate': 1e-4, 'gaps': 0, 'trips': 0}
 
 
 def recorder_loss(counts, steps):
@@ -30,6 +38,42 @@ def recorder_loss(counts, steps):
     topics = ('state', 'applied_thrust', 'reference') + (('clock',) if counts.get('clock')
                                                          else ())
     return {t: steps - counts.get(t, 0) for t in topics}
+
+
+def clock_row(res):
+    """Timekeeping figures of one run (its first loop): a column of the side-by-side table."""
+    timing = next(iter(res['timing'].values()), {}) or {}
+    stats = next(iter(res['stats'].values()), {}) or {}
+    drift = timing.get('drift_ms', np.full(1, np.nan))
+    nan = float('nan')
+    return {'drift p50 (ms)': np.percentile(drift, 50),
+            'drift p99 (ms)': np.percentile(drift, 99),
+            'drift max |.| (ms)': np.abs(drift).max(),
+            'caught-up drift (ms)': timing.get('caught_up_drift_max_ms', nan),
+            'stamp rate (Hz)': timing.get('stamp_rate_hz', nan),
+            'overruns': stats.get('overruns', nan),
+            'longest overrun (ms)': stats.get('overrun_max_ms', nan),
+            'steps caught up': stats.get('overrun_steps', nan),
+            'gaps >= 20 ms': timing.get('gaps', nan),
+            'longest gap (ms)': timing.get('gap_max_ms', nan),
+            'watchdog trips': stats.get('watchdog_trips', nan)}
+
+
+def clock_table(label, columns):
+    """Print the timekeeping of the runs side by side: {load name: clock_row}."""
+    print(f'\n## timekeeping, {label}: publish time minus stamp of each state in the bag '
+          '(drift: the timed ones; caught-up drift: the most of those an overrun caught up)')
+    names = list(columns)
+    print('  ' + ' ' * 22 + ''.join(f'{n:>12}' for n in names))
+    for key in next(iter(columns.values())):
+        fmt = '12.3f' if ('ms' in key or 'Hz' in key) else '12.0f'
+        print(f'  {key:22}' + ''.join(format(columns[n][key], fmt) for n in names))
+    for n in names:
+        print(f'  {n}: {PROFILE_TEXT.get(n, n)}')
+    t = CLOCK_TARGETS
+    print(f'  targets: |drift| <= {t["drift"]:g} ms ({t["drift_disk"]:g} ms under a disk '
+          f'writer, or its missed ticks caught up and counted), stamp rate 1000 Hz '
+          f'+- {t["rate"] * 100:g} %, {t["gaps"]} gaps, {t["trips"]} watchdog trips')
 
 
 def report(label, res, duration):
@@ -49,6 +93,21 @@ def report(label, res, duration):
               f'{st["late_ticks"]}, missing {st["missing_ticks"]}, watchdog '
               f'{st["watchdog_ticks"]} ticks')
     steps = int(round(duration * 1000))
+    for bag, timing in res['timing'].items():
+        if timing:
+            drift = timing['drift_ms']
+            print(f'  {bag} timekeeping: publish time - stamp of the timed states p50 '
+                  f'{np.percentile(drift, 50):.3f} / p99 {np.percentile(drift, 99):.3f} / '
+                  f'max {drift.max():.3f} ms (caught-up states: max '
+                  f'{timing["caught_up_drift_max_ms"]:.1f} ms); stamps at '
+                  f'{timing["stamp_rate_hz"]:.3f} Hz; {timing["gaps"]} gaps >= 20 ms '
+                  f'(longest {timing["gap_max_ms"]:.1f} ms); {timing["missing"]} steps '
+                  'without a state')
+    for plant, st in res['stats'].items():
+        if st:
+            print(f'  {plant}: {st["overruns"]} overruns caught up {st["overrun_steps"]} '
+                  f'steps (longest {st["overrun_max_ms"]:.0f} ms); watchdog trips '
+                  f'{st["watchdog_trips"]}')
     for bag, counts in res['bags'].items():
         lost = recorder_loss(counts, steps)
         total = sum(v for k, v in counts.items() if not k.startswith('_'))
@@ -97,12 +156,30 @@ def main():
                    help='e.g. 60,0: run each configuration with the recorder at each '
                         'SCHED_FIFO priority in turn (0 = normal), side by side')
     p.add_argument('--load', action='store_true', help="bench/load.py's load beside")
+    p.add_argument('--loads', default='',
+                   help='e.g. none,cpu,heavy-disk: each configuration under each profile '
+                        'of bench/load.py in turn, then their timekeeping side by side')
     args = p.parse_args()
+    loads = [v for v in args.loads.split(',') if v]
+    unknown = [v for v in loads if v not in PROFILES]
+    if unknown:
+        p.error(f'--loads: no load profile {unknown[0]!r} (one of {", ".join(PROFILES)})')
     print(f'# realtime graph, {args.duration:g} s, executor {args.executor or "default"}, '
           f'{"composed loop (1 process + recorder)" if args.composed else "1 process per node"}, '
           f'{platform.machine()}, {os.cpu_count()} cores, {time.strftime("%Y-%m-%d")}')
     env = {'HOVER_EXECUTOR': args.executor} if args.executor else {}
     priorities = [int(v) for v in args.recorder_priorities.split(',') if v] or [None]
+    if loads:
+        for c in ([args.only] if args.only else ['afsmc', 'lqr', 'both']):
+            columns = {}
+            for name in loads:
+                with profile_load(name):
+                    res = run_graph(c, 'normal', 'realtime', args.duration, args.domain_id,
+                                    env, composed=args.composed)
+                report(f'{c} loop(s) + recorder(s), load {name}', res, args.duration)
+                columns[name] = clock_row(res)
+            clock_table(f'{c} loop(s) + recorder(s), {args.duration:g} s each', columns)
+        return
     if args.load:
         print('# with the synthetic load of bench/load.py beside')
     with (with_load() if args.load else with_load(busy=0, spawn_rate=0, disk_mb=0)):

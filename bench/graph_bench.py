@@ -4,12 +4,15 @@ import json
 import os
 import pathlib
 import re
+import struct
 import tempfile
 import time
 
+import numpy as np
+
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
-from hover_afsmc.recording.bag import bag_topics
+from hover_afsmc.recording.bag import bag_topics, mcap_path
 
 
 def cpu_seconds(pid):
@@ -32,7 +35,8 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
     ``stepping``: s from the plants' first step to their last ('controller found' to 'run
     complete' in their logs); ``whole``: s from starting the processes to their exit;
     ``cpu``: cores used by each process over the stepping (whole-run CPU minus start-up);
-    ``tail``: s from the plants' last step to their exit (within the 20 ms of polling).
+    ``tail``: s from the plants' last step to their exit (within the 20 ms of polling);
+    ``timing``: :func:`state_timing` of each realtime bag.
     ``extra_specs`` are started before the loop (a viewer); ``sample(graph)`` is called
     every 20 ms while the plants step.
     """
@@ -86,14 +90,65 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
         if m:
             compute[f'{s.namespace.strip("/")}/{m.group(1)}_controller'] = (
                 float(m.group(2)), float(m.group(3)))
-    bags = {}
+    bags, timing = {}, {}
     if record:
         for d in sorted((tmp / 'bags').iterdir()):
             if (d / 'metadata.yaml').exists():
                 bags[d.name] = {t.rsplit('/', 1)[-1]: n for t, (_, n) in bag_topics(d).items()}
                 bags[d.name]['_bytes'] = sum(f.stat().st_size for f in d.glob('*.mcap'))
+                if mode == 'realtime':
+                    timing[d.name] = state_timing(d)
     span = stepping if stepping == stepping else whole
     tail = t_exit - t_complete if t_complete is not None else float('nan')
     return {'stepping': stepping, 'whole': whole, 'wall': span, 'tail': tail,
             'cpu': {k: (cpu1[k] - cpu0[k]) / span for k in cpu0},
-            'stats': stats, 'bags': bags, 'compute': compute, 'dir': tmp}
+            'stats': stats, 'bags': bags, 'timing': timing, 'compute': compute, 'dir': tmp}
+
+
+def caught_up_steps(bag_dir):
+    """Return the steps that the overruns caught up, as loop_stats in the bag names them."""
+    from hover_afsmc.analysis.bags import messages
+    topics = [t for t in bag_topics(bag_dir) if t.endswith('/loop_stats')]
+    steps = set()
+    for _, _, msg in messages(mcap_path(bag_dir), topics):
+        for kv in msg.status[0].values:
+            if kv.key == 'overrun_at':
+                for item in kv.value.split():
+                    first, n = (int(v) for v in item.split('+'))
+                    steps.update(range(first, first + n))
+    return steps
+
+
+def state_timing(bag_dir, gap_ms=20.0):
+    """How a realtime bag's states kept time: each stamp against its DDS publish time.
+
+    Returns dict: ``drift_ms`` (publish time minus stamp of the timed states, sorted: the
+    ones an overrun caught up, named in loop_stats, are published late by design),
+    ``caught_up_drift_max_ms`` (theirs), ``gaps`` (publish-time gaps of ``gap_ms`` or
+    more between consecutive states) and ``gap_max_ms``, ``stamp_rate_hz`` (steps per
+    second of publish time, first to last state) and ``missing`` (steps without a state).
+    """
+    from mcap.reader import make_reader
+    from hover_afsmc.analysis.bags import time_origin
+    stamps, published = [], []
+    status = [t for t in bag_topics(bag_dir) if t.endswith('/fault_status')]
+    origin = time_origin(mcap_path(bag_dir), status[0] if status else None)
+    with open(mcap_path(bag_dir), 'rb') as fh:
+        for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if channel.topic.endswith('/state'):
+                sec, nsec = struct.unpack_from('<iI', message.data, 4)   # after the CDR header
+                stamps.append(sec * 1_000_000_000 + nsec)
+                published.append(message.publish_time)
+    if len(stamps) < 2:
+        return {}
+    order = np.argsort(stamps)
+    st, pub = np.array(stamps)[order], np.array(published)[order]
+    gaps = np.diff(pub) / 1e6
+    ks = np.round((st - origin) / 1e6).astype(np.int64)     # dt 1 ms
+    caught = np.isin(ks, sorted(caught_up_steps(bag_dir)))
+    drift = (pub - st) / 1e6
+    return {'drift_ms': np.sort(drift[~caught]),
+            'caught_up_drift_max_ms': float(drift[caught].max()) if caught.any() else 0.0,
+            'gaps': int((gaps >= gap_ms).sum()), 'gap_max_ms': float(gaps.max()),
+            'stamp_rate_hz': float((ks[-1] - ks[0]) / ((pub[-1] - pub[0]) * 1e-9)),
+            'missing': int(ks[-1] - ks[0] + 1 - len(st))}

@@ -29,7 +29,8 @@ def test_realtime_loop_steps_answers_and_reports(tmp_path):
             graph.log_text('afsmc/plant_sim')
         origin = probe.time_origin(f'{NS}/fault_status')
         assert probe.wait_for(lambda: probe.count(f'{NS}/loop_stats') >= 2, 10)
-        stats = probe.take(f'{NS}/loop_stats')[-1][1]
+        windows = [m for _, m in probe.take(f'{NS}/loop_stats')]
+        stats = windows[-1]
         assert all(code is None for code in graph.poll().values()), graph.poll()
         # Stop the plant, then let this probe take what is on its way.
         graph.stop_one('afsmc/plant_sim')
@@ -40,7 +41,15 @@ def test_realtime_loop_steps_answers_and_reports(tmp_path):
         states = probe.take(f'{NS}/state')
         cmds = probe.take(f'{NS}/rotor_command')
     ks = np.array([plant_step(m.header.stamp, origin) for _, m in states])
-    assert ks[0] >= 0 and np.all(np.diff(ks) == 1)        # one state per plant step
+    # One state per plant step, the ones an overrun caught up included.
+    assert ks[0] >= 0 and np.all(np.diff(ks) == 1)
+    # Overruns counted in the windows are named in them (the last LISTED of each).
+    for msg in windows:
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        named = [tuple(int(v) for v in item.split('+')) for item in values['overrun_at'].split()]
+        assert len(named) == min(int(values['overruns']), 20)
+        assert sum(n for _, n in named) <= int(values['overrun_steps'])
+        assert all(0 < first <= int(values['step']) for first, _ in named)
     answered = [plant_step(m.header.stamp, origin) for _, m in cmds]
     # Every command answers a state the plant published, once (this probe may miss the
     # last states: the plant stopped while they were on their way).
@@ -60,7 +69,9 @@ def test_realtime_loop_steps_answers_and_reports(tmp_path):
     for key in ('achieved_rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
                 'period_jitter_ms', 'fresh_share', 'late_ticks', 'missing_ticks',
                 'watchdog_ticks', 'command_age_p50_ms', 'command_age_p99_ms',
-                'round_trip_p50_ms', 'round_trip_p99_ms', 'fresh_share_run', 'step'):
+                'round_trip_p50_ms', 'round_trip_p99_ms', 'fresh_share_run', 'step',
+                'tick_rate_hz', 'overruns', 'overrun_steps', 'overrun_max_ms', 'overrun_at',
+                'watchdog_trips'):
         assert key in values, key
     assert float(values['achieved_rate_hz']) > 0
     assert 0.0 <= float(values['fresh_share']) <= 1.0

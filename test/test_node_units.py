@@ -90,11 +90,19 @@ def test_loop_stats_percentiles_are_numpys():
 def test_loop_stats_summary_counts_ticks_by_kind():
     s = LoopSamples()
     s.counts.update(fresh=7, late=2, missing=1)
-    s.periods.extend([0.001] * 10)
+    for _ in range(10):
+        s.period(0.001)
     out = s.summary(0.001)
     assert out['ticks'] == 10 and out['fresh_share'] == 0.7
     assert out['late_ticks'] == 2 and out['missing_ticks'] == 1
-    assert out['achieved_rate_hz'] == pytest.approx(1000.0)
+    assert out['achieved_rate_hz'] == pytest.approx(1000.0) == out['tick_rate_hz']
+    s.period(0.003)                      # a tick 2 steps late: 3 steps, 1 overrun
+    s.counts.update(fresh=1)
+    s.overrun(11, 2)
+    out = s.summary(0.001)
+    assert out['achieved_rate_hz'] == pytest.approx(1000.0)     # the plant kept time
+    assert out['tick_rate_hz'] == pytest.approx(11 / 0.013)
+    assert (out['overruns'], out['overrun_steps'], out['overrun_at']) == (1, 2, '11+2')
 
 
 class _FakePort:
@@ -106,7 +114,9 @@ class _FakePort:
         self.loop = LoopStepper(HoverPlant(), FaultModel(), 0.001)
         self.settings = {'watchdog_timeout': 0.05, 'stats_period': 1.0}
         self.running, self.watchdog_active = True, False
-        self.applied, self.warnings = [], []
+        self.applied, self.warnings, self.published = [], [], []
+        self.now = 0                   # ROS time (ns), moved on by the test
+        self.driver = None
         outer = self
 
         class Log:
@@ -116,6 +126,9 @@ class _FakePort:
             def info(self, text):
                 pass
         self.log = Log()
+
+    def now_ns(self):
+        return self.now
 
     def setting(self, name):
         return self.settings[name]
@@ -132,7 +145,9 @@ class _FakePort:
         return True
 
     def publish_state(self):
-        pass
+        self.published.append(self.loop.k)
+        if self.driver is not None:
+            self.driver.state_published(self.loop.k)
 
     def slowest_recorder(self):
         return None
@@ -172,25 +187,94 @@ def test_the_fake_port_is_the_whole_protocol():
     assert members <= set(dir(_FakePort())), members - set(dir(_FakePort()))
 
 
-def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
+def _realtime(monkeypatch, origin_ns=5_000_000):
+    """A realtime driver on a fake port whose wall clocks (ROS, monotonic) the test moves."""
     import hover_afsmc.nodes.plant_realtime as rt
-    now = [100.0]
-    monkeypatch.setattr(rt.time, 'monotonic', lambda: now[0])
     plant = _FakePort()
-    driver = RealtimeDriver(plant)
+    plant.now = origin_ns
+    monkeypatch.setattr(rt.time, 'monotonic', lambda: plant.now * 1e-9)
+    monkeypatch.setattr(rt.time, 'perf_counter', lambda: plant.now * 1e-9)
+    driver = plant.driver = RealtimeDriver(plant)
+    driver.align()
     driver.start()
-    now[0] += 0.002                      # the first ticks, before any command
-    driver._tick()
+
+    def tick_at(ms):
+        plant.now = origin_ns + int(ms * 1e6)
+        driver._tick()
+    return plant, driver, tick_at
+
+
+def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
+    plant, driver, tick_at = _realtime(monkeypatch)
+    tick_at(1.02)                        # the first tick, before any command
     assert not plant.watchdog_active and not plant.warnings
     assert driver.run.counts['missing'] == 1
-    driver.on_command(1, np.ones(4))      # answers the state of the first tick
-    now[0] += 0.001
-    driver._tick()
+    driver.on_command(1, np.ones(4))     # answers the state of the first tick
+    tick_at(2.02)
     assert driver.run.counts['fresh'] == 1 and list(plant.applied[-1]) == [1.0] * 4
-    now[0] += 0.06                       # no command for longer than the watchdog
-    driver._tick()
+    tick_at(3.02)                        # state 3 published: it waits for its command
+    for ms in range(4, 55):
+        tick_at(ms + 0.02)               # 51 ticks without any command
     assert plant.watchdog_active and 'no command for 50 ms' in plant.warnings[0]
     assert list(plant.applied[-1]) == [0.0] * 4
+    assert driver.run.watchdog_trips == 1 and plant.loop.k == 54
+
+
+def test_a_plant_stalled_30_ms_integrates_30_steps_and_counts_one_overrun(monkeypatch):
+    plant, driver, tick_at = _realtime(monkeypatch)
+    for ms in range(1, 11):
+        tick_at(ms + 0.05)
+        driver.on_command(plant.loop.k, np.full(4, 0.5))
+    assert plant.loop.k == 10 and plant.published == list(range(11))
+    tick_at(40.3)                        # the process did not run for 30 ms
+    assert plant.loop.k == 40 and len(plant.applied) == 40   # 30 steps, the held command
+    assert all(list(u) == [0.5] * 4 for u in plant.applied[10:])
+    assert plant.published == list(range(41))   # every state, the last one that of now
+    assert not plant.watchdog_active     # the plant stalled, not the controller
+    stats = driver.run.summary(plant.loop.dt)
+    assert stats['overruns'] == 1 and stats['overrun_steps'] == 29
+    assert stats['overrun_at'] == '11+29' and abs(stats['overrun_max_ms'] - 29.0) < 1e-9
+    assert stats['ticks'] == 11          # 11 ticks stepped 40 steps in 40.3 ms of wall time
+    assert abs(stats['achieved_rate_hz'] - 40 / 0.0403) < 1e-6
+    tick_at(41.02)                       # on time again: one step, no overrun
+    assert plant.loop.k == 41 and driver.run.overrun_count == 1
+
+
+def test_step_k_is_due_at_origin_plus_k_dt_a_tick_slightly_early_included():
+    from hover_afsmc.core.stepper import StepClock
+    from hover_afsmc.nodes.plant_realtime import WallSchedule
+    clock = StepClock(0.001)
+    sched = WallSchedule(clock, early_ns=100_000)
+    assert sched.align(1_234_567_890) == 1_235_000_000 == clock.origin_ns
+    assert sched.align(1_235_000_000) == 1_235_000_000      # already on the grid
+    o = clock.origin_ns
+    assert sched.owed(0, o) == 0 and sched.owed(0, o + 899_999) == 0
+    assert sched.owed(0, o + 900_000) == 1                  # 100 us early: its step
+    assert sched.owed(0, o + 1_899_999) == 1 and sched.owed(0, o + 2_000_000) == 2
+    assert sched.owed(5, o + 2_000_000) == 0                # never backwards
+    assert sched.owed(7, o + 1_000_000_000) == 993
+
+
+def test_the_step_window_settles_half_a_period_from_where_the_ticks_land():
+    from hover_afsmc.core.stepper import StepClock
+    from hover_afsmc.nodes.plant_realtime import WallSchedule
+    clock = StepClock(0.001)
+    sched = WallSchedule(clock, early_ns=100_000, settle_ticks=10)
+    o = sched.align(0)
+    late = [650_000 + 40_000 * (-1) ** k for k in range(1, 11)]    # 0.61-0.69 ms late
+    for k, lateness in enumerate(late, 1):
+        assert sched.owed(k - 1, o + k * 1_000_000 + lateness) == 1
+        sched.settle(k, o + k * 1_000_000 + lateness)
+    assert sched.offset_ns == 650_000 - 500_000
+    # Jitter of +-0.45 ms around 0.65 ms is one step a tick; a missed period is two.
+    assert sched.owed(10, o + 11_000_000 + 1_100_000) == 1
+    assert sched.owed(10, o + 11_000_000 + 200_000) == 1
+    assert sched.owed(10, o + 12_000_000 + 650_000) == 2
+    # Ticks that land on the steps' time: the window opens at most early_ns before them.
+    sched = WallSchedule(clock, early_ns=100_000, settle_ticks=3)
+    for k in (1, 2, 3):
+        sched.settle(k, o + k * 1_000_000 + 20_000)
+    assert sched.offset_ns == -100_000
 
 
 def test_the_package_dds_profile_is_used_only_where_the_user_names_none():
@@ -206,3 +290,21 @@ def test_the_package_dds_profile_is_used_only_where_the_user_names_none():
         assert use_package_dds_profile(env) is None and env == own
     env = {'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}
     assert use_package_dds_profile(env) == path
+
+
+def test_the_loop_log_writes_its_lines_from_a_thread_of_its_own():
+    import os
+    from hover_afsmc.ros.loop_log import LoopLog
+    read, write = os.pipe()
+    log = LoopLog('afsmc.plant_sim', fd=write)
+    log.info('controller found; stepping')
+    log.warning('no command for 50 ms')
+    log.close()                          # every queued line written, the thread ended
+    os.close(write)
+    text = os.read(read, 4096).decode()
+    os.close(read)
+    lines = text.splitlines()
+    assert lines[0].startswith('[INFO] [') and \
+        lines[0].endswith('] [afsmc.plant_sim]: controller found; stepping')
+    assert lines[1].startswith('[WARN] [') and lines[1].endswith(': no command for 50 ms')
+    assert not log._thread.is_alive()

@@ -24,6 +24,9 @@ class PlantPort(Protocol):
     def running(self) -> bool:
         """Tell whether the loop is stepping (started, not finished)."""
 
+    def now_ns(self) -> int:
+        """Return the ROS time now (ns), the clock of the stamps in realtime."""
+
     def setting(self, name: str) -> Any:
         """Return the current value of one of the plant's parameters."""
 

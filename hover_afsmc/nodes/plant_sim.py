@@ -47,6 +47,7 @@ from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES
 from hover_afsmc.nodes.plant_lockstep import RecorderProgress
 from hover_afsmc.recording.cdr import ClockWriter, JointStateWriter, try_read_joint_state
 from hover_afsmc.ros import diagnostics
+from hover_afsmc.ros.loop_log import LoopLog
 from hover_afsmc.ros.parameters import declare_params, given_names, parameter_to_python
 from hover_afsmc.ros.parameters import StartupError, validating_callback
 from hover_afsmc.ros.qos import LOOP_QOS, PUB_QOS, SLOW_QOS, STATUS_QOS
@@ -100,6 +101,8 @@ class PlantSim(Node):
                                           f'({self.duration:g} s): it will not happen')
         self.params = p
         self.mode = p['timing_mode']
+        self._log = LoopLog(self.get_logger().name) if self.mode == 'realtime' else \
+            self.get_logger()
         self.realtime_priority = priority_for(p['realtime_priority'], self.mode)
         self.executor_kind = executor_for_mode(self.mode)
         self.dt = p['dt']
@@ -171,13 +174,17 @@ class PlantSim(Node):
     # -- what the timing drivers use (PlantPort) ----------------------------------------
     @property
     def log(self):
-        """The node's logger."""
-        return self.get_logger()
+        """The node's logger; in realtime, one whose lines a thread writes (ros/loop_log.py)."""
+        return self._log
 
     @property
     def running(self) -> bool:
         """Tell whether the loop is stepping (started, not finished)."""
         return self.started and not self.finished
+
+    def now_ns(self) -> int:
+        """Return the ROS time now (ns): the clock of the realtime stamps."""
+        return self.get_clock().now().nanoseconds
 
     def setting(self, name: str) -> Any:
         """Return the current value of a parameter (runtime ones change while running)."""
@@ -204,11 +211,11 @@ class PlantSim(Node):
             return
         self.watchdog_active = active
         if active:
-            self.get_logger().warning(
+            self.log.warning(
                 f'no command for {self.params["watchdog_timeout"] * 1e3:g} ms: applying the '
                 'safe input (0 N on every rotor)')
         else:
-            self.get_logger().info('commands are back; watchdog released')
+            self.log.info('commands are back; watchdog released')
         self.publish_status()
 
     def publish_stats(self, stats: dict) -> None:
@@ -230,7 +237,7 @@ class PlantSim(Node):
                 self._status_timer = self.create_timer(prm.value, self.status_due)
         self.driver.parameters_changed(names)
         for name in sorted(names):
-            self.get_logger().info(f'{name} = {self.params[name]!r} from now on')
+            self.log.info(f'{name} = {self.params[name]!r} from now on')
 
     # -- start ------------------------------------------------------------------------
     def _try_start(self):
@@ -255,8 +262,8 @@ class PlantSim(Node):
                 self._waiting_since = now
             elif now - self._waiting_since > 1.0 and now - self._wait_logged > 1.0:
                 self._wait_logged = now
-                self.get_logger().info(f'waiting {now - self._waiting_since:.0f} s for '
-                                       + ', '.join(missing))
+                self.log.info(f'waiting {now - self._waiting_since:.0f} s for '
+                              + ', '.join(missing))
             return
         if self._first_seen is None:
             self._first_seen = now
@@ -266,10 +273,8 @@ class PlantSim(Node):
         self._wait_timer.cancel()
         if self.mode == 'realtime':
             # Step 0 at the next multiple of dt of ROS time: stamps stay on the dt grid.
-            now_ns = self.get_clock().now().nanoseconds
-            dt_ns = self.loop.clock.dt_ns
-            self.loop.clock.origin_ns = -(-now_ns // dt_ns) * dt_ns
-        self.get_logger().info('controller found; stepping')
+            self.driver.align()
+        self.log.info('controller found; stepping')
         self.publish_status()
         self.driver.start()
 
@@ -340,7 +345,7 @@ class PlantSim(Node):
         """Stop stepping, publish why, and exit with the distinct code."""
         self.finished = True
         why = self.loop.why_diverged()
-        self.get_logger().error(why)
+        self.log.error(why)
         self.publish_status(error=why)
         self.stop(NodeExit.DIVERGED)
 
@@ -350,9 +355,9 @@ class PlantSim(Node):
             return False
         self.finished = True
         self.flush_applied()
-        self.get_logger().info(f'run complete: {self.loop.k} steps, '
-                               f't = {self.loop.clock.time(self.loop.k):g} s')
-        self.get_logger().info('loop statistics: ' + self.driver.summary())
+        self.log.info(f'run complete: {self.loop.k} steps, '
+                      f't = {self.loop.clock.time(self.loop.k):g} s')
+        self.log.info('loop statistics: ' + self.driver.summary())
         self.publish_status()
         self._drain_deadline = time.monotonic() + 30.0
         self.create_timer(0.01, self._stop_when_recorded)
@@ -394,8 +399,8 @@ class PlantSim(Node):
             return
         if self.recorder_lag() <= 0 or time.monotonic() > self._drain_deadline:
             if self.recorder_lag() > 0:
-                self.get_logger().warning(f'the recorder lags {self.recorder_lag()} steps '
-                                          'after 30 s; stopping anyway')
+                self.log.warning(f'the recorder lags {self.recorder_lag()} steps '
+                                 'after 30 s; stopping anyway')
             self.stop()
 
     def stop(self, code=NodeExit.OK):
@@ -420,6 +425,8 @@ class PlantSim(Node):
         if self.malformed:
             sys.stderr.write(f'[{self.get_name()}] dropped {self.malformed} malformed or '
                              'non-finite rotor_command message(s)\n')
+        if isinstance(self._log, LoopLog):
+            self._log.close()
 
     # -- faults -----------------------------------------------------------------------
     def _on_inject(self, request, response):
@@ -441,13 +448,13 @@ class PlantSim(Node):
         except FaultSpecError as exc:
             # Every result carries the reason: the field at fault may be one not given.
             reason = f'refused, nothing changed: {exc}'
-            self.get_logger().warning(f'inject_fault {spec}: {reason}')
+            self.log.warning(f'inject_fault {spec}: {reason}')
             response.results = [Result(successful=False, reason=reason)
                                 for _ in names or [None]]
             return response
         self.faults.schedule(fault)
         text = f'scheduled {fault.describe()} (plant time now {now:.3f} s)'
-        self.get_logger().info(text)
+        self.log.info(text)
         response.results = [Result(successful=True, reason=text) for _ in names]
         self.publish_status()
         return response
@@ -458,7 +465,7 @@ class PlantSim(Node):
         response.success = True
         now = self.loop.clock.time(self.loop.k)
         response.message = f'all actuators normal from t = {now:.3f} s'
-        self.get_logger().info(response.message)
+        self.log.info(response.message)
         self.publish_status()
         return response
 

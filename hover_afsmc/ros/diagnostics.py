@@ -3,7 +3,7 @@
 Pure functions from values to a ``diagnostic_msgs/DiagnosticArray``: no node, no DDS.
 """
 
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -116,16 +116,23 @@ def fault_status(stamp_ns: int, actuators: List[Dict], *, started: bool,
     return arr
 
 
-def loop_stats(stamp_ns: int, stats: Dict[str, float]) -> DiagnosticArray:
-    """Build ``loop_stats`` from :meth:`LoopSamples.summary` (plus window figures)."""
+def loop_stats(stamp_ns: int, stats: Dict[str, Any]) -> DiagnosticArray:
+    """Build ``loop_stats`` from :meth:`LoopSamples.summary` (plus window figures).
+
+    WARN when fewer than 99 % of the ticks were fresh or a tick overran (caught up).
+    """
     arr = _stamp(DiagnosticArray(), stamp_ns)
     status = DiagnosticStatus(name='plant_sim: realtime loop', hardware_id='hover')
-    status.level = DiagnosticStatus.OK if stats['fresh_share'] > 0.99 else \
-        DiagnosticStatus.WARN
+    overruns = stats.get('overruns', 0)
+    status.level = DiagnosticStatus.OK if stats['fresh_share'] > 0.99 and not overruns \
+        else DiagnosticStatus.WARN
     status.message = (f'last {stats.get("window_s", 0.0):.1f} s: '
                       f'{stats["achieved_rate_hz"]:.1f} Hz, p99 period '
                       f'{stats["period_p99_ms"]:.3f} ms, fresh '
                       f'{stats["fresh_share"] * 100:.2f} %')
+    if overruns:
+        status.message += (f', {overruns} overrun(s) caught up {stats["overrun_steps"]} '
+                           f'steps, longest {stats["overrun_max_ms"]:.0f} ms')
     status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
                      for k, v in stats.items()]
     arr.status = [status]
