@@ -146,7 +146,7 @@ def main():
     p.add_argument('--duration', type=float, default=30.0)
     p.add_argument('--executor', default='', choices=('', 'loop', 'events', 'single'),
                    help="the loop nodes' executor (default: their own choice)")
-    p.add_argument('--domain-id', type=int, default=77)
+    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID') or 77))
     p.add_argument('--only', choices=('afsmc', 'lqr', 'both'))
     p.add_argument('--repeat', type=int, default=1,
                    help='runs of each configuration, then their median and range')

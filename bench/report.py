@@ -24,8 +24,11 @@ BENCHES = (
                  'ping-pong floor; the CPU per step of each process.',
      ['bench_lockstep.py']),
     ('realtime', 'The realtime loop at 1 kHz, one loop with its recorder, one process per '
-                 'node: rate, period, round trip, fresh commands, recorder loss, CPU.',
-     ['bench_realtime.py', '--only', 'afsmc', '--repeat', '3']),
+                 'node, quiet, CPU-loaded and disk-loaded (bench/load.py) in one run: rate, '
+                 'period, round trip, fresh commands, recorder loss, CPU, and side by side '
+                 'how the plant kept time (drift of the stamps from the publish times, '
+                 'overruns caught up, gaps, watchdog trips).',
+     ['bench_realtime.py', '--only', 'afsmc', '--loads', 'none,cpu,heavy-disk']),
     ('realtime-both', 'Both realtime loops side by side on the same two cores.',
      ['bench_realtime.py', '--only', 'both']),
     ('realtime-load', 'One realtime loop under the synthetic load of bench/load.py, the '

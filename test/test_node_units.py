@@ -255,28 +255,6 @@ def test_step_k_is_due_at_origin_plus_k_dt_a_tick_slightly_early_included():
     assert sched.owed(7, o + 1_000_000_000) == 993
 
 
-def test_the_step_window_settles_half_a_period_from_where_the_ticks_land():
-    from hover_afsmc.core.stepper import StepClock
-    from hover_afsmc.nodes.plant_realtime import WallSchedule
-    clock = StepClock(0.001)
-    sched = WallSchedule(clock, early_ns=100_000, settle_ticks=10)
-    o = sched.align(0)
-    late = [650_000 + 40_000 * (-1) ** k for k in range(1, 11)]    # 0.61-0.69 ms late
-    for k, lateness in enumerate(late, 1):
-        assert sched.owed(k - 1, o + k * 1_000_000 + lateness) == 1
-        sched.settle(k, o + k * 1_000_000 + lateness)
-    assert sched.offset_ns == 650_000 - 500_000
-    # Jitter of +-0.45 ms around 0.65 ms is one step a tick; a missed period is two.
-    assert sched.owed(10, o + 11_000_000 + 1_100_000) == 1
-    assert sched.owed(10, o + 11_000_000 + 200_000) == 1
-    assert sched.owed(10, o + 12_000_000 + 650_000) == 2
-    # Ticks that land on the steps' time: the window opens at most early_ns before them.
-    sched = WallSchedule(clock, early_ns=100_000, settle_ticks=3)
-    for k in (1, 2, 3):
-        sched.settle(k, o + k * 1_000_000 + 20_000)
-    assert sched.offset_ns == -100_000
-
-
 def test_the_package_dds_profile_is_used_only_where_the_user_names_none():
     from hover_afsmc.ros.runtime import use_package_dds_profile
     env = {}

@@ -1,13 +1,13 @@
 """The plant's realtime mode: the plant keeps wall time, stepping with the latest command held.
 
-Step k is the plant at wall (ROS) time ``origin + k dt``, always.  A wall-clock timer ticks
-every dt; at a tick, :class:`WallSchedule` says how many steps the time that passed owes
-the plant: one when the tick came on time, more when ticks were missed (the process did
-not run: a stall, a busy machine).  The plant integrates all of them with the command it
-holds, as a physical plant does while its controller is late, publishing each state as
-it goes (late), up to the state of now; such a tick is an *overrun*, counted with its
-length (``overruns``, ``overrun_steps``, ``overrun_max_ms`` and ``overrun_at`` in
-``loop_stats``), which names the caught-up steps.
+Step k is the plant at wall (ROS) time ``origin + k dt``, always.  A wall-clock timer wakes
+the plant twice a step; at a wake-up, :class:`WallSchedule` says how many steps the time
+that passed owes the plant: none (the step is not due yet), one (a tick on time), or more
+when ticks were missed (the process did not run: a stall, a busy machine).  The plant
+integrates all of them with the command it holds, as a physical plant does while its
+controller is late, publishing each state as it goes (late), up to the state of now; such
+a tick is an *overrun*, counted with its length (``overruns``, ``overrun_steps``,
+``overrun_max_ms`` and ``overrun_at`` in ``loop_stats``, which names the caught-up steps).
 
 Each tick is counted: ``fresh`` (the command answered the state published at the last
 tick), ``late`` (an older one), ``missing`` (no command yet) or ``watchdog`` (a state has
@@ -20,7 +20,7 @@ the controller computes: built at a random moment, they delayed ticks and comman
 
 import json
 import time
-from typing import Any, Callable, List
+from typing import Any, Callable
 
 import numpy as np
 
@@ -35,31 +35,18 @@ SAFE_INPUT = np.zeros(4)
 class WallSchedule:
     """Which step the plant must be at, at a wall time: the one whose time has come.
 
-    A tick counts for step k when it lands in ``[stamp(k) + offset, stamp(k) + offset +
-    dt)``.  The timer ticks on a grid of its own, some fixed time after the steps' (the
-    executor's wake-up), with jitter either side: :meth:`settle` puts the window's edges
-    half a period away from where the ticks land, so that jitter is not an overrun and
-    only a tick that misses its period is.  No window opens more than ``early_ns``
-    before its step: no state is published long before its time.
-
     Parameters
     ----------
     clock : StepClock
         The loop's stamps: step k is due at ``clock.stamp_ns(k)`` (ns of ROS time).
     early_ns : int
-        The most a tick may come before a step's time and still count for it (ns).
-    settle_ticks : int
-        On-time ticks whose median lateness places the window.
+        A wake-up this much before a step's time still counts for that step (ns).
 
     """
 
-    def __init__(self, clock: StepClock, early_ns: int = 100_000,
-                 settle_ticks: int = 100) -> None:
+    def __init__(self, clock: StepClock, early_ns: int = 100_000) -> None:
         self.clock = clock
         self.early_ns = int(early_ns)
-        self.offset_ns = -self.early_ns
-        self._lateness: List[int] = []
-        self._settle = int(settle_ticks)
 
     def align(self, now_ns: int) -> int:
         """Put step 0 at the next multiple of dt of ``now_ns``; return that origin (ns)."""
@@ -69,17 +56,14 @@ class WallSchedule:
 
     def owed(self, k: int, now_ns: int) -> int:
         """Return the steps from step k to the step due at ``now_ns`` (0: nothing yet)."""
-        due = (now_ns - self.clock.origin_ns - self.offset_ns) // self.clock.dt_ns
+        due = (now_ns - self.clock.origin_ns + self.early_ns) // self.clock.dt_ns
         return max(0, due - k)
 
-    def settle(self, k: int, now_ns: int) -> None:
-        """Note how late an on-time tick for step k came; place the window once known."""
-        if len(self._lateness) >= self._settle:
-            return
-        self._lateness.append(now_ns - self.clock.stamp_ns(k))
-        if len(self._lateness) == self._settle:
-            typical = int(np.median(self._lateness))
-            self.offset_ns = max(-self.early_ns, typical - self.clock.dt_ns // 2)
+
+#: Wake-ups per step: the executor's timer drifts (each period starts when the last call
+#: ran); at two per step, a step is late by at most half a period plus the wake-up, and
+#: only a process that did not run for a whole step misses one.
+WAKES_PER_STEP = 2
 
 
 class RealtimeDriver:
@@ -108,11 +92,11 @@ class RealtimeDriver:
         p = self.p
         wait = p.loop.clock.origin_ns - p.now_ns()
         if wait > 0:
-            # The timer made now ticks on its own grid: this puts it on the steps'.
+            # The first wake-ups then fall on the steps' times.
             time.sleep(wait * 1e-9)
         p.publish_state()
         self._last_tick = time.perf_counter()
-        p.timer(p.loop.dt, self._tick)
+        p.timer(p.loop.dt / WAKES_PER_STEP, self._tick)
         self._stats_timer = p.timer(p.setting('stats_period'), self._stats_due)
 
     def state_published(self, k: int) -> None:
@@ -140,8 +124,6 @@ class RealtimeDriver:
         owed = self.schedule.owed(k, now_ns)
         if owed == 0:
             return                  # early: the tick before took this step
-        if owed == 1:
-            self.schedule.settle(k + 1, now_ns)
         now = time.perf_counter()
         for samples in (self.run, self.window):
             samples.period(now - self._last_tick)
