@@ -66,7 +66,7 @@ def clock_table(label, columns):
     names = list(columns)
     print('  ' + ' ' * 22 + ''.join(f'{n:>12}' for n in names))
     for key in next(iter(columns.values())):
-        fmt = '12.3f' if ('ms' in key or 'Hz' in key) else '12.0f'
+        fmt = '12.3f' if key.endswith(('(ms)', '(Hz)')) else '12.0f'
         print(f'  {key:22}' + ''.join(format(columns[n][key], fmt) for n in names))
     for n in names:
         print(f'  {n}: {PROFILE_TEXT.get(n, n)}')

@@ -222,6 +222,9 @@ def test_no_watchdog_before_a_command_could_have_come(monkeypatch):
 
 def test_a_plant_stalled_30_ms_integrates_30_steps_and_counts_one_overrun(monkeypatch):
     plant, driver, tick_at = _realtime(monkeypatch)
+    # A fault at plant time 20 ms lands at wall time origin + 20 ms, inside the stall.
+    plant.loop.faults.schedule(parse_fault({'actuator': 1, 'mode': 'loss_of_effectiveness',
+                                            'effectiveness': 0.5, 'at': 0.020}))
     for ms in range(1, 11):
         tick_at(ms + 0.05)
         driver.on_command(plant.loop.k, np.full(4, 0.5))
@@ -230,6 +233,7 @@ def test_a_plant_stalled_30_ms_integrates_30_steps_and_counts_one_overrun(monkey
     assert plant.loop.k == 40 and len(plant.applied) == 40   # 30 steps, the held command
     assert all(list(u) == [0.5] * 4 for u in plant.applied[10:])
     assert plant.published == list(range(41))   # every state, the last one that of now
+    assert plant.loop.f_prev[0] == 0.25 and plant.loop.faults.status()[0]['since'] == 0.020
     assert not plant.watchdog_active     # the plant stalled, not the controller
     stats = driver.run.summary(plant.loop.dt)
     assert stats['overruns'] == 1 and stats['overrun_steps'] == 29
