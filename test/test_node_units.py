@@ -242,6 +242,14 @@ def test_a_plant_stalled_30_ms_integrates_30_steps_and_counts_one_overrun(monkey
     assert abs(stats['achieved_rate_hz'] - 40 / 0.0403) < 1e-6
     tick_at(41.02)                       # on time again: one step, no overrun
     assert plant.loop.k == 41 and driver.run.overrun_count == 1
+    # The whole machine stalls 60 ms right after state 41 went out, before its command:
+    tick_at(101.2)
+    assert plant.loop.k == 101 and not plant.watchdog_active   # it may queue behind
+    assert driver.run.summary(plant.loop.dt)['overrun_at'] == '11+29 42+59'
+    for ms in range(102, 151):           # on time, and no command: the controller is silent
+        tick_at(ms + 0.02)
+        assert plant.watchdog_active == (ms >= 150)   # 50 ms of waiting, stalls not counted
+    assert driver.run.watchdog_trips == 1
 
 
 def test_step_k_is_due_at_origin_plus_k_dt_a_tick_slightly_early_included():

@@ -60,10 +60,14 @@ class WallSchedule:
         return max(0, due - k)
 
 
-#: Wake-ups per step: the executor's timer drifts (each period starts when the last call
-#: ran); at two per step, a step is late by at most half a period plus the wake-up, and
-#: only a process that did not run for a whole step misses one.
+#: Wake-ups per step: with one, the executor's late timer calls put a fifth of the ticks
+#: past a step boundary on a loaded machine; with two, a step is late by at most half a
+#: period plus the wake-up, and only a process that did not run for a whole step misses
+#: one.
 WAKES_PER_STEP = 2
+#: A catch-up looks again at the clock at most this often before it returns (the time it
+#: took may have made the next step due): the executor must get its turn.
+CATCH_UP_ROUNDS = 4
 
 
 class RealtimeDriver:
@@ -88,7 +92,7 @@ class RealtimeDriver:
         self.schedule.align(self.p.now_ns())
 
     def start(self) -> None:
-        """Wait for the time of step 0 (under 1 dt), publish it, then tick every dt."""
+        """Wait for the time of step 0 (under 1 dt), publish it, then wake twice a step."""
         p = self.p
         wait = p.loop.clock.origin_ns - p.now_ns()
         if wait > 0:
@@ -129,6 +133,10 @@ class RealtimeDriver:
             samples.period(now - self._last_tick)
         self._last_tick = now
         since = self._waiting_since
+        if since is not None and owed > 1:
+            # The ticks missed are time the plant (or the machine) did not run: a command
+            # may be queued behind them, so a state was not waiting then.
+            since = self._waiting_since = since + (owed - 1) * p.loop.dt
         stale = since is not None and time.monotonic() - since > p.setting('watchdog_timeout')
         if stale and not self._stale:
             self.run.watchdog_trips += 1
@@ -147,7 +155,7 @@ class RealtimeDriver:
             self._tally('fresh' if age == 0 else 'late')
             self._sample('ages', age)
         stepped = 0
-        while owed:
+        for _ in range(CATCH_UP_ROUNDS):
             # After missed ticks the plant went on meanwhile: every step, then its state
             # (late: the overrun); until the step of now, which a catch-up itself delays.
             for _ in range(owed):
@@ -156,6 +164,8 @@ class RealtimeDriver:
                 p.publish_state()
             stepped += owed
             owed = self.schedule.owed(p.loop.k, p.now_ns())
+            if not owed:
+                break
         if stepped > 1:
             for samples in (self.run, self.window):
                 samples.overrun(k + 1, stepped - 1)
