@@ -4,6 +4,7 @@ The run is read back from its bag: the recorder takes part in the lockstep flow 
 (a test-side subscriber that fell behind the loop would lose samples, not the loop).
 """
 
+import math
 
 import numpy as np
 import pytest
@@ -75,21 +76,33 @@ def test_lockstep_equals_the_offline_simulator(tmp_path, controller, composed):
 
 HARDWARE = {'rig': 'hardware', 'motor_tau': 0.02, 'sensor_noise': 0.0003, 'noise_seed': 11,
             'compute_delay': True}
+#: The bench's other stages: (14) with its current limit, the physical thrust map, K_f per
+#: rotor, the yaw bearing's friction and the encoders' zeros (the bias and the rate limit
+#: are on by default).
+BENCH = {'rig': 'hardware', 'motor_model': 'electrical', 'prop_inertia': 4e-6,
+         'thrust_map': 'physical', 'thrust_scale': [1.03, 0.97, 1.0, 1.01],
+         'yaw_viscous': 0.002, 'yaw_coulomb': 0.001, 'encoder_offset': [0.3, -0.2, 0.45]}
 
 
-@pytest.mark.parametrize('controller, composed', [('afsmc', True), ('lqr', False)])
+@pytest.mark.parametrize('controller, composed, stages', [('afsmc', True, HARDWARE),
+                                                          ('lqr', False, HARDWARE),
+                                                          ('lqi', True, BENCH)])
 def test_lockstep_equals_the_offline_simulator_on_the_hardware_rig(tmp_path, controller,
-                                                                   composed):
-    """Volts, amplifier, lag, encoders, filtered rates, noise and delay: still bit for bit."""
-    x, u, f, _, y = _run(tmp_path, controller, 'loe_u2', DURATION, composed,
-                         {**HARDWARE, **EARLY_FAULT})
-    off = _offline(controller, {**HARDWARE, **EARLY_FAULT})
+                                                                   composed, stages):
+    """Volts, amplifier, motor, encoders, filtered rates, noise and delay: bit for bit."""
+    x, u, f, bag, y = _run(tmp_path, controller, 'loe_u2', DURATION, composed,
+                           {**stages, **EARLY_FAULT})
+    off = _offline(controller, {**stages, **EARLY_FAULT})
     assert y is not None and off.y is not None and len(off.t) == len(x)
     np.testing.assert_array_equal(x, off.x)          # the truth, from true_state
     np.testing.assert_array_equal(y, off.y)          # what the sensors gave, from state
     np.testing.assert_array_equal(u, off.u)          # motor volts
     np.testing.assert_array_equal(f, off.f)
-    assert np.abs(f).max() <= 24.0 * 0.1188 + 1e-12 and np.abs(u).max() > 24.0
+    # The reference topic carries the rate-limited reference the controller followed.
+    np.testing.assert_array_equal(load_run(bag).trajectory.ref, off.ref)
+    assert np.abs(np.diff(off.ref, axis=0)).max() <= math.radians(60.0) * 1e-3 * (1 + 1e-12)
+    if stages is HARDWARE:
+        assert np.abs(f).max() <= 24.0 * 0.1188 + 1e-12 and np.abs(u).max() > 24.0
 
 
 def test_per_node_and_composed_runs_record_the_same_messages(tmp_path):

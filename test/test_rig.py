@@ -44,9 +44,10 @@ def test_the_amplifier_clips_at_24_volts_after_the_dac():
 def test_the_motor_lag_reaches_63_percent_of_a_step_at_tau():
     tau = 0.02
     a = Actuators(dataclasses.replace(HW, motor_tau=tau), DT)
-    out = [a.forces([1.0] * 4)[0] / 0.1188 for _ in range(int(round(tau / DT)))]
+    # The motors start at the bias (2 V): a 1 V step above it.
+    out = [a.forces([3.0] * 4)[0] / 0.1188 - 2.0 for _ in range(int(round(tau / DT)))]
     assert out[-1] == pytest.approx(1.0 - math.exp(-1.0), rel=1e-12)
-    assert out[0] == pytest.approx(1.0 - math.exp(-DT / tau), rel=1e-12)
+    assert out[0] == pytest.approx(1.0 - math.exp(-DT / tau), rel=1e-9)
     assert all(b > a for a, b in zip(out, out[1:]))
 
 
@@ -86,9 +87,12 @@ def test_a_computation_delay_applies_each_command_one_step_later():
 
 
 def test_the_output_stage_in_volts_and_the_limit_the_controller_knows():
-    np.testing.assert_allclose(command_volts([1.188, -0.1188, 0, 0], HW), [10.0, -1.0, 0, 0])
+    # About the 2 V bias; the nearer side of the limit, 24 - 2 V, is the force limit.
+    np.testing.assert_allclose(command_volts([1.188, -0.1188, 0, 0], HW), [12.0, 1.0, 2, 2])
+    np.testing.assert_allclose(command_volts([1.188, -0.1188, 0, 0], dataclasses.replace(
+        HW, bias_voltage=0.0)), [10.0, -1.0, 0, 0])
     model = model_with_limit(PlantParams(), HW)
-    assert model.input_limit == pytest.approx(24.0 * 0.1188)
+    assert model.input_limit == pytest.approx(22.0 * 0.1188)
     assert model_with_limit(PlantParams(input_limit=1.0), HW).input_limit == 1.0
     assert model_with_limit(PlantParams(), RigParams()) == PlantParams()
 

@@ -205,8 +205,12 @@ CONTROLLER_COMMON: Tuple[NodeParam, ...] = (
     priority_param(80),
 )
 
+#: The stages of the rig the reference generator applies (the rate limit), the plant's.
+REFERENCE_RIG: Tuple[NodeParam, ...] = tuple(p for p in RIG_STAGES
+                                             if p.name in ('rig', 'command_rate_limit'))
+
 REFERENCE_COMMON: Tuple[NodeParam, ...] = (
-    SCENARIO_LABEL, DT,
+    SCENARIO_LABEL, DT) + REFERENCE_RIG + (
     timing_mode_param('lockstep (clocked by clock) or realtime (clocked by state)'),
     NodeParam('lead_steps', -1, 'samples published ahead of the plant; -1: 50 in lockstep '
                                 '(off the critical path), 0 in realtime', 'steps', True,
@@ -288,7 +292,7 @@ NODE_TABLES: Dict[str, Tuple[NodeParam, ...]] = {
 }
 
 #: The values a whole loop shares: the plant's, which every other node must agree with.
-LOOP_WIDE: Tuple[str, ...] = ('dt', 'timing_mode', 'scenario', 'rig')
+LOOP_WIDE: Tuple[str, ...] = ('dt', 'timing_mode', 'scenario', 'rig', 'command_rate_limit')
 
 
 def table(node: str) -> Dict[str, NodeParam]:

@@ -28,11 +28,15 @@ from dataclasses import asdict, dataclass, replace
 import pathlib
 from typing import Any, Dict, List, Optional, Tuple
 
+import numpy as np
+import numpy.typing as npt
+
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.config import ConfigError, config_dir, read_yaml
 from hover_afsmc.core.faults import ActuatorFault
 from hover_afsmc.core.params import AfsmcParams, DESIGNS, LqiParams, LqrParams, PlantParams
 from hover_afsmc.core.params import ReferenceParams, SimParams
+from hover_afsmc.core.reference import reference_table
 from hover_afsmc.core.rig import RigParams
 
 SCENARIO_KEYS = ('name', 'description', 'figure', 'duration', 'dt', 'plant',
@@ -90,6 +94,15 @@ class Scenario:
     def rig_model(self, name: str) -> RigParams:
         """Return controller ``name``'s model of the rig (the plant's own by default)."""
         return dict(self.rig_models).get(name, self.rig)
+
+    def reference_table(self, n: Optional[int] = None) -> npt.NDArray[np.float64]:
+        """Return the reference the controllers follow, shape (n, 3) (rad; n: the run's steps).
+
+        The square wave, rate-limited on the hardware rig
+        (:func:`~hover_afsmc.core.reference.reference_table`).
+        """
+        return reference_table(self.reference, self.sim.steps if n is None else n,
+                               self.sim.dt, self.rig.reference_rate_limit)
 
     def as_dict(self) -> Dict[str, Any]:
         """Return a plain nested dict of every parameter, for metadata and reports."""

@@ -18,7 +18,6 @@ from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import LoopController, make_loop_controller
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
-from hover_afsmc.core.reference import SquareWave
 from hover_afsmc.core.rig import RigParams
 from hover_afsmc.core.stepper import LoopStepper
 
@@ -162,7 +161,7 @@ def build(scenario: 'Scenario', controller_name: str, batch_shape: Sequence[int]
     if not batch_shape:
         for fault in scenario.faults:
             faults.schedule(fault)
-    ref_table = SquareWave(scenario.reference).table(scenario.sim.steps, dt)
+    ref_table = scenario.reference_table()
     return plant, controller, faults, ref_table
 
 
@@ -279,7 +278,7 @@ def simulate_many(runs: Sequence[Tuple[Any, ...]],
     for row, i in enumerate(order):
         sc = runs[i][0]
         if sc.reference not in tables:
-            tables[sc.reference] = SquareWave(sc.reference).table(n, dt)
+            tables[sc.reference] = sc.reference_table(n)
         ref[:, row] = tables[sc.reference]
         for fault in sc.faults:
             faults.schedule(fault, (row,))

@@ -166,9 +166,19 @@ class LoopStepper:
         hw = self.rig.hardware
         self.actuators = Actuators(self.rig, dt, self.batch_shape) if hw else None
         self.sensors = Sensors(self.rig, dt, self.batch_shape, seeds) if hw else None
-        #: The command of the step before, applied now (a computation delay): at rest first.
-        self._held: Optional[_Floats] = (np.zeros(self.batch_shape + (4,))
-                                         if self.rig.compute_delay else None)
+        #: The command of the step before, applied now (a computation delay): at rest first
+        #: (the bias on the hardware rig).
+        self._held: Optional[_Floats] = (
+            np.full(self.batch_shape + (4,), self.rig.bias_voltage if hw else 0.0)
+            if self.rig.compute_delay else None)
+        #: The yaw bearing's friction (hardware rig): per step, viscous decay, then Coulomb.
+        self._yaw: Optional[Tuple[Any, float]] = None
+        if hw and (self.rig.yaw_viscous > 0.0 or self.rig.yaw_coulomb > 0.0):
+            sets = getattr(plant.params, 'sets', None) or [plant.params]
+            j_psi: Any = np.array([p.J_psi for p in sets])
+            j_psi = j_psi if self.batch_shape else float(j_psi[0])
+            self._yaw = (np.exp(-self.rig.yaw_viscous * self.dt / j_psi),
+                         self.rig.yaw_coulomb * self.dt / j_psi)
         self._measured: Tuple[int, Any] = (-1, None)
 
     def measure(self) -> Any:
@@ -212,6 +222,8 @@ class LoopStepper:
         if self.batch_shape:
             with np.errstate(all='ignore'):
                 x = self.plant.step(self.x, f, self.dt, check=False)
+            if self._yaw is not None:
+                x[..., 5] = self._bearing(x[..., 5])
             bad = out_of_bounds(x)
             if bad.any():
                 self.diverged_at[bad & (self.diverged_at < 0)] = self.k
@@ -219,6 +231,8 @@ class LoopStepper:
             self.x = x
         else:
             nxt = self.plant.step_list(self.x, f.tolist(), self.dt)
+            if self._yaw is not None:
+                nxt = nxt[:5] + (float(self._bearing(nxt[5])),)
             if out_of_bounds(nxt):
                 self.f_prev = f
                 self.diverged, self.x_bad = True, nxt
@@ -227,6 +241,17 @@ class LoopStepper:
         self.f_prev = f
         self.k += 1
         return f
+
+    def _bearing(self, r: Any) -> Any:
+        """Return the yaw rate r (rad/s) after the bearing's friction over one step.
+
+        The viscous part decays r exactly, ``exp(-b dt / J_psi)``; the Coulomb part takes
+        ``tau_c dt / J_psi`` off its size and stops the yaw, never turns it back (a
+        split step after RK4: friction is discontinuous at rest).
+        """
+        decay, stop = self._yaw if self._yaw is not None else (1.0, 0.0)
+        r = np.asarray(r, dtype=float) * decay
+        return np.sign(r) * np.maximum(np.abs(r) - stop, 0.0)
 
     def state_array(self) -> _Floats:
         """Return the state at step k as an array, shape (6,) or (B, 6)."""

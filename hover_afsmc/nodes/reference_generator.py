@@ -3,11 +3,13 @@
 Clocked by the plant: by ``clock`` in lockstep, by the stamps of ``state`` in realtime
 (where the plant publishes no ``clock`` unless asked).  On every tick it publishes
 ``reference`` (sensor_msgs/JointState, [roll, pitch, yaw], position y_d in rad, velocity
-dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped like the plant's step.  The
-sample of step k is computed from t = k dt exactly as the offline simulator does; in
+dy_d in rad/s, effort = feed-forward torque, 0 N m) stamped like the plant's step.  On the
+hardware rig the angles are rate-limited (``command_rate_limit``), as the controller
+follows them.  The sample of step k is computed exactly as the offline simulator does; in
 realtime, k counts from the plant's time origin (its ``fault_status``).
 """
 
+import math
 import sys
 
 import numpy as np
@@ -19,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 from hover_afsmc.core.node_params import reference_params
 from hover_afsmc.core.params import ReferenceParams
-from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.reference import LimitedWave
 from hover_afsmc.core.stepper import StepClock
 from hover_afsmc.interfaces import AXIS_NAMES
 from hover_afsmc.recording.cdr import CdrError, JointStateWriter, read_clock
@@ -45,7 +47,9 @@ class ReferenceGenerator(Node):
         self.dt = p['dt']
         params = build_dataclass(ReferenceParams, current(self, self.field_names),
                                  'parameters')
-        self.wave = SquareWave(params)
+        # The bench's rate limit on the desired angles (the plant's, a loop-wide value).
+        self.rate = (math.radians(p['command_rate_limit']) if p['rig'] == 'hardware' else 0.0)
+        self.wave = LimitedWave(params, self.dt, self.rate)
         self.mode = p['timing_mode']
         lockstep = self.mode == 'lockstep'
         self.lead = p['lead_steps'] if p['lead_steps'] >= 0 else (50 if lockstep else 0)
@@ -72,8 +76,9 @@ class ReferenceGenerator(Node):
             self.create_subscription(Clock, 'clock', self._on_tick, LOOP_QOS, raw=True)
         self._cdr = JointStateWriter(AXIS_NAMES)
         self._zeros = np.zeros(3)
+        limit = (f', rate limit {p["command_rate_limit"]:g} deg/s' if self.rate > 0.0 else '')
         self.get_logger().info(f'square waves: amplitude {params.amplitude} deg, period '
-                               f'{params.period} s, dt {self.dt * 1e3:g} ms')
+                               f'{params.period} s, dt {self.dt * 1e3:g} ms{limit}')
 
     def _check(self, changes):
         """Validate a change by building ReferenceParams with it."""
@@ -84,8 +89,9 @@ class ReferenceGenerator(Node):
     def _rebuild(self, params):
         """Use the new wave parameters from the next sample on."""
         if any(p.name in self.field_names for p in params):
-            self.wave = SquareWave(build_dataclass(
-                ReferenceParams, current(self, self.field_names), 'parameters'))
+            self.wave = LimitedWave(build_dataclass(
+                ReferenceParams, current(self, self.field_names), 'parameters'), self.dt,
+                self.rate)
             for p in params:
                 if p.name in self.field_names:
                     self.get_logger().info(f'{p.name} = {getattr(self.wave.params, p.name)!r} '
@@ -128,10 +134,9 @@ class ReferenceGenerator(Node):
 
     def _publish(self, first, end):
         """Publish the samples of steps first .. end - 1."""
-        for j in range(first, end):
-            self.pub.publish(self._cdr.serialize(self.clock.stamp_ns(j),
-                                                 self.wave.position(self.clock.time(j)),
-                                                 self._zeros, self._zeros))
+        for j, y in zip(range(first, end), self.wave.samples(first, end)):
+            self.pub.publish(self._cdr.serialize(self.clock.stamp_ns(j), y, self._zeros,
+                                                 self._zeros))
 
     def on_shutdown(self):
         """Let every reader have the last samples published."""
