@@ -497,6 +497,12 @@ def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
                   'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
                   'rounding).  Bold: a result that flips under it.', '',
                   rig_report.perturbation_markdown(bench), '']
+        for plant in rigs.PLANTS:
+            table = rig_report.bench_perturbation_markdown(bench, plant)
+            if table:
+                lines += [f'On the bench, `{plant}` plant: its asymmetries, none published '
+                          "(K_f per rotor, J_φ ≠ J_θ, the yaw bearing, the encoders' zeros).  "
+                          'Bold: a verdict that flips under it.', '', table, '']
     return lines
 
 

@@ -284,6 +284,25 @@ def perturbation_markdown(res: rigs.RigResults) -> str:
     return '\n'.join(lines)
 
 
+def bench_perturbation_markdown(res: rigs.RigResults, plant: str) -> str:
+    """Format the bench's verdicts under each of its asymmetries on ``plant``; a flip in bold."""
+    cases = [c for c in rigs.BENCH_PERTURBATION_CASES if c.key in res.sweeps]
+    if not cases:
+        return ''
+    head = ['check', 'hardware'] + [
+        f'{c.key} ({", ".join(o.split(":", 1)[1] for o in c.overrides)})' for c in cases]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for base in (rigs.BENCH_LQR, mx.LQI):
+        for c in CLAIMS:
+            outs = []
+            for case in [rigs.HARDWARE] + cases:
+                v = res.verdict(c, case, plant, mx.AFSMC, base)
+                outs.append((v.verdict, _short(res, c, case, plant, base)))
+            lines.append(_flag_row(f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
+                                   f'against the {base.label}', outs))
+    return '\n'.join(lines)
+
+
 def _benefit(a: Optional[Dict[str, Any]], b: Optional[Dict[str, Any]], key: str
              ) -> Tuple[str, str]:
     if a is None or b is None:

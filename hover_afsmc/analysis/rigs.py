@@ -9,7 +9,8 @@ plant sets, with the designs asked for.  The ideal rig's runs are the interpreta
 matrix's (:func:`~hover_afsmc.analysis.matrix.run_matrix`).
 
 Beside the rigs, :func:`run_perturbations` runs the ideal rig's claims again with small
-perturbations that break the exact cancellations some results rest on, and the settle
+perturbations that break the exact cancellations some results rest on (on the bench: its
+asymmetries, :data:`BENCH_PERTURBATIONS`), and the settle
 window and band of the metrics are varied on the runs already made
 (:data:`WINDOWS`).  Every job goes through a :class:`~hover_afsmc.analysis.cache.Cache`.
 """
@@ -198,6 +199,16 @@ PERTURBATIONS: Dict[str, str] = {
     'psi0': 'ψ₀ = 1e-6 rad at the start',
     'pinv': 'L⁻ of (19) by numpy.linalg.pinv instead of Lᵀ(LLᵀ)⁻¹',
 }
+#: The bench's perturbation checks: its asymmetries, each a stage of the rig (core/rig.py),
+#: none published: K_f per rotor, J_phi != J_theta (plant and model), the yaw bearing's
+#: friction, the encoders' zeros.
+BENCH_PERTURBATIONS: Dict[str, Tuple[str, ...]] = {
+    'K_f ±5 %': ('plant_sim:thrust_scale:=[1.05, 0.95, 0.95, 1.05]',),
+    'J_φ = J_θ + 1e-3': ('plant_sim:J_phi:=0.0562',),
+    'yaw friction': ('plant_sim:yaw_viscous:=0.002', 'plant_sim:yaw_coulomb:=0.001'),
+    'encoder zeros': ('plant_sim:encoder_offset:=[0.3, -0.2, 0.45]',),
+}
+BENCH_PERTURBATION_CASES = tuple(RigCase(k, v) for k, v in BENCH_PERTURBATIONS.items())
 #: The designs of the perturbation checks, on the claims' scenarios.
 PERTURBED_DESIGNS: Tuple[mx.Design, ...] = (mx.AFSMC, mx.LQR, mx.LQI)
 
@@ -305,7 +316,8 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
         Told what is being computed.
     sweeps, perturbations : bool
         Include the sensitivity sweeps (motor lag, rate filter cutoff; eight batches) and
-        the perturbation checks (one batch).
+        the perturbation checks (one batch on the ideal rig, one per
+        :data:`BENCH_PERTURBATIONS` on the bench).
     ideal : MatrixResult, optional
         The interpretation matrix, if already at hand (:func:`ideal_matrix`).
     duration : float, optional
@@ -345,12 +357,15 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
             return run_perturbations(duration)
         out.perturbed = cache.get('perturbed', (tuple(PERTURBATIONS), PERTURBED_DESIGNS,
                                                 duration), perturb)
+        for case in BENCH_PERTURBATION_CASES:
+            out.sweeps[case.key] = job(replace(case, duration=duration), SWEEP_DESIGNS, False)
     out.seconds = time.perf_counter() - t0
     out.cache_hits, out.cache_misses = cache.hits - hits, cache.misses - misses
     return out
 
 
-__all__ = ['Ablation', 'BENCH_LQR', 'CLAIMS', 'CLAIM_SCENARIOS', 'CUTOFF_CASES',
+__all__ = ['Ablation', 'BENCH_LQR', 'BENCH_PERTURBATIONS', 'BENCH_PERTURBATION_CASES',
+           'CLAIMS', 'CLAIM_SCENARIOS', 'CUTOFF_CASES',
            'ENCODER_COUNT', 'HARDWARE', 'IDEAL', 'LQR_FORCE', 'PERTURBATIONS', 'PLANTS',
            'RigCase', 'RigResults', 'SETTLE_TIME', 'TAU_CASES', 'WINDOWS', 'ablations',
            'ideal_matrix', 'run_case', 'run_perturbations', 'run_rigs', 'settings',
