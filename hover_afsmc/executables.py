@@ -31,6 +31,7 @@ TOOLS: Dict[str, str] = {
     'simulate': 'hover_afsmc.cli.simulate:main',
     'hover_fault': 'hover_afsmc.cli.hover_fault:main',
     'hover_params': 'hover_afsmc.cli.hover_params:main',
+    'hover_identify': 'hover_afsmc.cli.hover_identify:main',
 }
 
 EXECUTABLES: Dict[str, str] = {**NODES, **TOOLS}
