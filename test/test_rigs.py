@@ -117,7 +117,8 @@ def tiny():
 
 
 def test_the_rig_tables_on_tiny_runs(tiny):
-    assert set(tiny.sweeps) == {c.key for c in rigs.TAU_CASES + rigs.CUTOFF_CASES}
+    assert set(tiny.sweeps) == {c.key for c in rigs.TAU_CASES + rigs.CUTOFF_CASES
+                                + rigs.OPERATING_CASES + rigs.BENCH_PERTURBATION_CASES}
     claims = rig_report.claims_markdown(tiny)
     assert claims.count('\n') == 2 * len(rigs.CLAIMS) + 1
     assert 'hardware, `quanser` plant' in claims
@@ -125,6 +126,15 @@ def test_the_rig_tables_on_tiny_runs(tiny):
         table = rig_report.sensitivity_markdown(tiny, plant)
         assert table.count('\n') == 1 + 1 + len(rigs.TAUS) + len(rigs.CUTOFFS)
         assert 'τ = 50 ms' in table and 'rate filter 5 Hz' in table
+        # The AFSMC's loop is unstable at 30 ms behind the filter: flagged, never a ✓.
+        row = next(line for line in table.splitlines() if line.startswith('| τ = 30 ms'))
+        assert '✓' not in row.split('|')[2] and '⚠' in row or '✗' in row.split('|')[2]
+        ops = rig_report.operating_markdown(tiny, plant)
+        assert ops.count('\n') == 1 + 1 + len(rigs.OPERATING_CASES)
+        assert 'bias 0 V' in ops and '(14), 5 A, J_p = 3 J_m' in ops
+        bench = rig_report.bench_perturbation_markdown(tiny, plant)
+        assert bench.count('\n') == 1 + 2 * len(rigs.CLAIMS)
+        assert all(c.key in bench for c in rigs.BENCH_PERTURBATION_CASES)
     window = rig_report.window_markdown(tiny)
     assert window.count('\n') == 1 + len(rigs.WINDOWS)
     assert '| 0.5 s | 0.05° |' in window and '| 2 s | 0.2° |' in window

@@ -279,6 +279,29 @@ def _pm(m: linear.Margins) -> str:
     return '-' if math.isnan(m.phase_margin) else f'{m.phase_margin:.0f}'
 
 
+#: The smallest phase margin (deg) at which a sweep point's verdict is scored as it is.
+MIN_MARGIN = 10.0
+
+
+def thin_margin(cutoff: float, tau: float, label: str = 'AFSMC, bench settings'
+                ) -> Optional[str]:
+    """Return why a bench case is near instability for design ``label``, or None.
+
+    ``unstable (abs(z) ...)`` if the linear loop with the rate filter at ``cutoff`` (Hz)
+    and the lag ``tau`` (s) has a pole outside the unit circle; ``PM x°`` if its smallest
+    phase margin is under :data:`MIN_MARGIN`.
+    """
+    from hover_afsmc.core.rig import RigParams
+    parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
+                                              motor_tau=tau), DT)
+    name, params = next((n, p) for lab, n, p in margin_designs() if lab == label)
+    max_z, ms = loop_margins(name, params, parts)
+    if max_z >= 1.0:
+        return f'unstable, abs(z) {max_z:.4f}'
+    pm = min((m.phase_margin for m in ms if not math.isnan(m.phase_margin)), default=math.nan)
+    return f'PM {pm:.0f}°' if pm < MIN_MARGIN else None
+
+
 def margin_cell(max_z: float, ms: List[linear.Margins]) -> str:
     """Format roll / yaw phase margins (deg), bold and marked when the loop is unstable."""
     text = f'{_pm(ms[0])} / {_pm(ms[2])}'

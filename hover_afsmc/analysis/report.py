@@ -22,6 +22,7 @@ from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
 from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_TESTABLE, SUPPORTED, Verdict, worst
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
+from hover_afsmc.analysis.linear_table import MIN_MARGIN
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
@@ -482,8 +483,15 @@ def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
             lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
                       'The hardware rig with one stage changed; each claim against the LQR of '
                       "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
-                      'margins roll / yaw (deg) of the linear loop with the same stages.', '',
-                      rig_report.sensitivity_markdown(bench, plant), '']
+                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
+                      "point where the bench AFSMC's loop is unstable or its phase margin is "
+                      f'under {MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
+                      rig_report.sensitivity_markdown(bench, plant), '',
+                      f'### The operating point, `{plant}` plant', '',
+                      'The bias voltage, the rate limit on the desired angles, and the motor '
+                      'as (14) with the 5 A current limit (the margins: its linearization, '
+                      'a lag R J / K_m²).', '',
+                      rig_report.operating_markdown(bench, plant), '']
     lines += ['### The settle window and the band', '',
               f'The verdicts with other settle windows (s left out after each reference step; '
               f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '

@@ -179,6 +179,28 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
              + [(rigs.HARDWARE, 0.0048, 20.0)]
              + [(c, t, 20.0) for c, t in zip(rigs.TAU_CASES[1:], rigs.TAUS[1:])]
              + [(c, 0.0048, f) for c, f in zip(rigs.CUTOFF_CASES, rigs.CUTOFFS)])
+    return _sweep_table(res, plant, cases)
+
+
+def operating_markdown(res: rigs.RigResults, plant: str) -> str:
+    """Format the verdicts against the bias, the rate limit and (14)'s current limit.
+
+    The margins of (14) are those of its linearization, the lag R J / K_m^2 (the current
+    limit and the drag are not in a linear loop).
+    """
+    def tau_of(case: rigs.RigCase) -> float:
+        rig = case.scenario('normal').rig
+        if rig.motor_model == 'electrical':
+            j = rig.motor_inertia + rig.prop_inertia
+            return rig.motor_resistance * j / rig.motor_constant ** 2
+        return rig.motor_tau
+    return _sweep_table(res, plant, [(rigs.HARDWARE, 0.0048, 20.0)] + [
+        (c, tau_of(c), 20.0) for c in rigs.OPERATING_CASES])
+
+
+def _sweep_table(res: rigs.RigResults, plant: str,
+                 cases: Sequence[Tuple[rigs.RigCase, float, float]]) -> str:
+    """Format the claims' verdicts of sweep cases (case, lag (s), cutoff (Hz)), margins."""
     head = (['case'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} vs LQR volts'
                         for c in CLAIMS] + ['Fig. 7 vs LQI', 'AFSMC PM roll / yaw',
                                             'LQI PM roll / yaw', 'LQR volts PM roll / yaw'])
@@ -189,8 +211,10 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
                else 'hardware (τ = 4.8 ms, rate filter 20 Hz)')
         if case.hardware and case is not rigs.HARDWARE and case.key not in res.sweeps:
             continue
-        cells = [_short(res, c, case, plant, rigs.BENCH_LQR) for c in CLAIMS]
-        cells.append(_short(res, fig7, case, plant, mx.LQI))
+        # Near instability a settled RMS says little: such a point is flagged, not scored.
+        flag = lt.thin_margin(cutoff, tau)
+        cells = [_short(res, c, case, plant, rigs.BENCH_LQR, flag) for c in CLAIMS]
+        cells.append(_short(res, fig7, case, plant, mx.LQI, flag))
         pm = lt.cutoff_margins(cutoff, tau)
         cells += [pm['AFSMC, bench settings'], pm['LQI, bench settings'], pm['LQR (44), volts']]
         lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
@@ -198,10 +222,17 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
 
 
 def _short(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
-           baseline: mx.Design) -> str:
-    """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS."""
+           baseline: mx.Design, flag: Optional[str] = None) -> str:
+    """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS.
+
+    ``flag``: why the AFSMC's loop is near instability there; a ✓ is then shown as
+    ``⚠ (flag)``, not scored.
+    """
     v = res.verdict(claim, case, plant, mx.AFSMC, baseline)
-    return f'{SYMBOL.get(v.verdict, "?")} {_nums(v, res, case, plant, mx.AFSMC, baseline)}'
+    symbol = SYMBOL.get(v.verdict, '?')
+    if flag and v.verdict == SUPPORTED:
+        symbol = f'⚠ ({flag})'
+    return f'{symbol} {_nums(v, res, case, plant, mx.AFSMC, baseline)}'
 
 
 def window_markdown(res: rigs.RigResults) -> str:

@@ -164,6 +164,19 @@ TAU_CASES = tuple(RigCase(f'τ = {t * 1e3:g} ms', (f'plant_sim:motor_tau:={t!r}'
 CUTOFF_CASES = tuple(RigCase(f'rate filter {f:g} Hz', (f'plant_sim:rate_cutoff:={f!r}',))
                      for f in CUTOFFS)
 
+#: The operating point swept: the bias, the rate limit, and (14) with its current limit
+#: in place of the lag (the propeller's inertia not published: the motor's alone, and
+#: three times it added).
+OPERATING_CASES = (
+    RigCase('bias 0 V', ('plant_sim:bias_voltage:=0.0',)),
+    RigCase('bias 1 V', ('plant_sim:bias_voltage:=1.0',)),
+    RigCase('bias 3 V', ('plant_sim:bias_voltage:=3.0',)),
+    RigCase('no rate limit', ('plant_sim:command_rate_limit:=0.0',)),
+    RigCase('(14), 5 A', ('plant_sim:motor_model:=electrical',)),
+    RigCase('(14), 5 A, J_p = 3 J_m', ('plant_sim:motor_model:=electrical',
+                                       'plant_sim:prop_inertia:=5.73e-06')),
+)
+
 
 def claim_variant(name: str) -> mx.Variant:
     """Return the variant of a claim's scenario at the scenario file's fault size."""
@@ -315,7 +328,8 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     progress : callable, optional
         Told what is being computed.
     sweeps, perturbations : bool
-        Include the sensitivity sweeps (motor lag, rate filter cutoff; eight batches) and
+        Include the sensitivity sweeps (motor lag, rate filter cutoff, the operating
+        point; fourteen batches) and
         the perturbation checks (one batch on the ideal rig, one per
         :data:`BENCH_PERTURBATIONS` on the bench).
     ideal : MatrixResult, optional
@@ -349,7 +363,7 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
 
     out = RigResults(ideal, job(replace(HARDWARE, duration=duration), hw_designs, True))
     if sweeps:
-        for case in TAU_CASES + CUTOFF_CASES:
+        for case in TAU_CASES + CUTOFF_CASES + OPERATING_CASES:
             out.sweeps[case.key] = job(replace(case, duration=duration), SWEEP_DESIGNS, False)
     if perturbations:
         def perturb() -> mx.MatrixResult:
@@ -366,7 +380,8 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
 
 __all__ = ['Ablation', 'BENCH_LQR', 'BENCH_PERTURBATIONS', 'BENCH_PERTURBATION_CASES',
            'CLAIMS', 'CLAIM_SCENARIOS', 'CUTOFF_CASES',
-           'ENCODER_COUNT', 'HARDWARE', 'IDEAL', 'LQR_FORCE', 'PERTURBATIONS', 'PLANTS',
+           'ENCODER_COUNT', 'HARDWARE', 'IDEAL', 'LQR_FORCE', 'OPERATING_CASES',
+           'PERTURBATIONS', 'PLANTS',
            'RigCase', 'RigResults', 'SETTLE_TIME', 'TAU_CASES', 'WINDOWS', 'ablations',
            'ideal_matrix', 'run_case', 'run_perturbations', 'run_rigs', 'settings',
            'settings_path']
