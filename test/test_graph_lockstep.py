@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hover_afsmc.analysis.bags import load_run
+from hover_afsmc.analysis.identify import read_step_test
 from hover_afsmc.core.simulator import simulate
 from hover_afsmc.core.runconfig import Override, resolve
 from hover_afsmc.graph.plan import plan_graph
@@ -100,6 +101,10 @@ def test_lockstep_equals_the_offline_simulator_on_the_hardware_rig(tmp_path, con
     np.testing.assert_array_equal(f, off.f)
     # The reference topic carries the rate-limited reference the controller followed.
     np.testing.assert_array_equal(load_run(bag).trajectory.ref, off.ref)
+    # hover_identify reads the bag as a step test: the volts and the encoder angles.
+    test = read_step_test(bag)
+    np.testing.assert_array_equal(test.volts, off.u)
+    np.testing.assert_array_equal(test.angles, off.y[:, 0::2])
     assert np.abs(np.diff(off.ref, axis=0)).max() <= math.radians(60.0) * 1e-3 * (1 + 1e-12)
     if stages is HARDWARE:
         assert np.abs(f).max() <= 24.0 * 0.1188 + 1e-12 and np.abs(u).max() > 24.0

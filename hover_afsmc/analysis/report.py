@@ -496,7 +496,8 @@ def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
               f'The verdicts with other settle windows (s left out after each reference step; '
               f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
               'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
-              'hardware rig (`paper` plant, against the LQR in volts).  Bold: a verdict that '
+              'hardware rig (`quanser` and `paper` plants, against the LQR in volts).  Bold: '
+              'a verdict that '
               "differs from the default window and band's.", '',
               rig_report.window_markdown(bench), '']
     if bench.perturbed is not None:

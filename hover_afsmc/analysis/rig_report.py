@@ -18,10 +18,13 @@ from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 SYMBOL = {SUPPORTED: '✓', NOT_SUPPORTED: '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 
 #: The columns of the claims table: (title, case, plant, baseline on that rig).
+#: The bench's headline is the `quanser` plant (the Hover's own constants); the `paper`
+#: plant is the paper's constants on the bench's parts.
 COLUMNS: Tuple[Tuple[str, rigs.RigCase, str, mx.Design], ...] = (
     ('ideal (R1: LQR (44) in N)', rigs.IDEAL, 'paper', mx.LQR),
-    ('hardware, `paper` plant', rigs.HARDWARE, 'paper', rigs.BENCH_LQR),
-    ('hardware, `quanser` plant', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+    ('hardware, `quanser` plant (the bench)', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+    ("hardware, `paper` plant (the paper's constants on the bench's parts)", rigs.HARDWARE,
+     'paper', rigs.BENCH_LQR),
 )
 
 
@@ -47,14 +50,38 @@ def _nums(v: Verdict, res: rigs.RigResults, case: rigs.RigCase, plant: str,
 
 def verdict_cell(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
                  subject: mx.Design, baseline: mx.Design, band: float = BAND) -> str:
-    """Return ``**verdict** a/b`` for one claim under one case and plant."""
+    """Return ``**verdict** a/b``, then its two parts, for one claim under one case and plant.
+
+    The two parts: whether the subject is within the band, and how many times lower its
+    error is than the baseline's (a clear win that misses the band reads as one).
+    """
     v = res.verdict(claim, case, plant, subject, baseline, band)
     note = ''
-    if v.numbers and not any(math.isnan(x) for x in (v.numbers.get('subject', math.nan),
-                                                     v.numbers.get('baseline', math.nan))):
-        if abs(v.numbers['subject'] - v.numbers['baseline']) < ENCODER_COUNT:
+    s, b = v.numbers.get('subject', math.nan), v.numbers.get('baseline', math.nan)
+    if v.numbers and not any(math.isnan(x) for x in (s, b)):
+        if abs(s - b) < ENCODER_COUNT:
             note = ' (within one count)'
-    return f'**{v.verdict}** {_nums(v, res, case, plant, subject, baseline)}{note}'
+    return (f'**{v.verdict}** {_nums(v, res, case, plant, subject, baseline)}{note}'
+            f'{_two_parts(res, claim, case, plant, subject, baseline, s, b, band)}')
+
+
+def _two_parts(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
+               subject: mx.Design, baseline: mx.Design, s: float, b: float,
+               band: float) -> str:
+    """Return ``; band ✓|✗; N× lower than the baseline`` (empty without numbers)."""
+    if math.isnan(s):
+        return ''
+    var = rigs.claim_variant(claim.scenario)
+    brow = res.row(case, plant, baseline, var)
+    inside = 'within the band' if s < band else 'outside the band'
+    if brow is not None and brow['exit_reason'] != 'completed':
+        return f'; {inside}; the baseline diverges'
+    if math.isnan(b) or abs(s - b) < max(case.resolution, 1e-12):
+        return f'; {inside}'
+    ratio = b / s if s > 0 else math.inf
+    better = (f'{ratio:.3g}× lower than the baseline' if ratio >= 1
+              else f'{1 / ratio:.3g}× higher than the baseline')
+    return f'; {inside}; {better}'
 
 
 def _changes(verdicts: Sequence[Verdict]) -> str:
@@ -238,7 +265,8 @@ def _short(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
 def window_markdown(res: rigs.RigResults) -> str:
     """Format the claims' verdicts for other settle windows and bands, on both rigs."""
     cols = [('ideal', rigs.IDEAL, 'paper', mx.LQR),
-            ('hardware', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
+            ('bench `quanser`', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+            ('bench `paper`', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
     head = ['settle window', 'band'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
                                         f'{rig}' for c in CLAIMS for rig, _, _, _ in cols]
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
