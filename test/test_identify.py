@@ -35,9 +35,9 @@ def _record(noise_seed=3, **over):
     return StepTest(np.arange(len(v)) * DT, v, np.array(angles))
 
 
-@pytest.fixture(scope='module')
-def recording():
-    return _record()
+@pytest.fixture(scope='module', params=[3, 5])
+def recording(request):
+    return _record(noise_seed=request.param)
 
 
 def _write_csv(path, test, names=('time', 'V1', 'V2', 'V3', 'V4', 'roll', 'pitch', 'yaw')):
@@ -54,9 +54,11 @@ def test_each_stage_is_recovered_within_5_percent_or_its_interval(recording):
         lo, hi = fit.intervals[name]
         true = TRUE[name]
         assert abs(fit.values[name] / true - 1) <= 0.05 or lo <= true <= hi, (name, fit)
-    # The intervals say something: the lag and the drag to within a factor.
-    lo, hi = fit.intervals['motor_tau']
-    assert hi - lo < TRUE['motor_tau']
+    # The intervals say something: the lag to within +-50 %, the drag to a few decades,
+    # the yaw bearing's friction to within +-50 %.
+    for name in ('motor_tau', 'yaw_viscous', 'yaw_coulomb'):
+        lo, hi = fit.intervals[name]
+        assert hi - lo < TRUE[name], (name, lo, hi)
     lo, hi = fit.intervals['prop_drag']
     assert hi / lo < 1000.0
 

@@ -274,44 +274,53 @@ def _half_widths(sol: Any, window: int) -> _Floats:
     return out
 
 
-def _fit_yaw(test: StepTest, plant_params: PlantParams, rate: _Floats
+def _fit_yaw(test: StepTest, plant_params: PlantParams, rate: _Floats, tau: float
              ) -> Tuple[float, float, _Floats]:
     """Fit the yaw bearing's friction to the coast-downs: every motor at one voltage.
 
-    The yaw rate is integrated as the rig does (the drag of (11), then the bearing: the
-    viscous decay and the Coulomb step) from the smoothed rate at the coast's start, and
-    compared with the smoothed rate over the coast (output error).
+    Yaw is integrated as the rig does (the drag of (11), then the bearing: the viscous
+    decay and the Coulomb step) from the coast's start, its angle and rate there parameters
+    of their own, and compared with the encoder's yaw angle over the coast (output error:
+    the angle, not its noisier derivatives).  A coast starts ten motor
+    lags ``tau`` (s) after the voltages became equal, when the thrusts are.
     """
     from scipy.optimize import least_squares
     v = test.volts
     coast = np.all(np.abs(v - v[:, :1]) < 1e-9, axis=1) & (np.abs(rate) > 0.02)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], coast.astype(int), [0]])))
-    runs = [(a + WINDOW, b - WINDOW) for a, b in zip(edges[::2], edges[1::2])
-            if b - a > 4 * WINDOW]
+    skip = max(WINDOW, int(math.ceil(10.0 * tau / test.dt)))
+    runs = [(a + skip, b - WINDOW) for a, b in zip(edges[::2], edges[1::2])
+            if b - a - skip > int(round(1.0 / test.dt))]
     if not runs:
         raise IdentifyError('the step test has no yaw coast-down (every motor at one '
                             'voltage while the yaw turns): the yaw friction needs one')
     dt, j_psi = test.dt, plant_params.J_psi
     a8 = plant_params.coefficients()['a8']
     signed = plant_params.signed_drag
+    yaw = test.angles[:, 2]
 
     def residual(theta: _Floats) -> _Floats:
-        visc, coul = theta
+        visc, coul = theta[:2]
+        decay, stop = math.exp(-visc * dt / j_psi), coul * dt / j_psi
         out = []
-        for a, b in runs:
-            r = np.empty(b - a)
-            r[0] = rate[a]
-            decay, stop = math.exp(-visc * dt / j_psi), coul * dt / j_psi
+        for j, (a, b) in enumerate(runs):
+            psi = np.empty(b - a)
+            psi[0], x = theta[2 + 2 * j], theta[3 + 2 * j]
             for i in range(1, b - a):
-                x = r[i - 1]
+                # RK4's angle step at a slowly changing rate, then the bearing on the rate.
+                psi[i] = psi[i - 1] + dt * x
                 x = (x + dt * a8 * x * (abs(x) if signed else x)) * decay
-                r[i] = math.copysign(max(abs(x) - stop, 0.0), x)
-            out.append(r - rate[a:b])
-        return np.concatenate(out) / max(float(np.abs(rate).max()), 1e-9)
+                x = math.copysign(max(abs(x) - stop, 0.0), x)
+            out.append(psi - yaw[a:b])
+        return np.concatenate(out)
 
-    sol = least_squares(residual, [1e-3, 1e-3], bounds=([0.0, 0.0], [1.0, 1.0]),
-                        x_scale=[1e-3, 1e-3])
-    return float(sol.x[0]), float(sol.x[1]), _half_widths(sol, WINDOW)
+    x0 = np.concatenate([[1e-3, 1e-3], [y for a, _ in runs for y in (yaw[a], rate[a])]])
+    lo = np.concatenate([[0.0, 0.0], [-math.inf, -20.0] * len(runs)])
+    hi = np.concatenate([[1.0, 1.0], [math.inf, 20.0] * len(runs)])
+    sol = least_squares(residual, x0, bounds=(lo, hi),
+                        x_scale=np.concatenate([[1e-3, 1e-3], [1e-3, 0.01] * len(runs)]))
+    # The encoder's error is white over samples: no window to count.
+    return float(sol.x[0]), float(sol.x[1]), _half_widths(sol, 1)[:2]
 
 
 def identify(test: StepTest, plant_params: PlantParams, rig: RigParams) -> Fit:
@@ -358,7 +367,7 @@ def identify(test: StepTest, plant_params: PlantParams, rig: RigParams) -> Fit:
     sol = least_squares(residual, np.clip(x0, lo, hi), bounds=(lo, hi),
                         x_scale=[0.01, 0.1, 1.0], diff_step=1e-4)
     half_m = _half_widths(sol, WINDOW)
-    visc, coul, half_y = _fit_yaw(test, plant_params, rates[:, 2])
+    visc, coul, half_y = _fit_yaw(test, plant_params, rates[:, 2], float(sol.x[0]))
     half = np.concatenate([half_m, half_y])
     tau, dead, log_drag = sol.x
     values = {'motor_tau': float(tau), 'deadband_voltage': float(dead),
@@ -369,7 +378,8 @@ def identify(test: StepTest, plant_params: PlantParams, rig: RigParams) -> Fit:
                  'prop_drag': (10.0 ** (log_drag - half[2]), 10.0 ** (log_drag + half[2])),
                  'yaw_viscous': (visc - half[3], visc + half[3]),
                  'yaw_coulomb': (coul - half[4], coul + half[4])}
-    intervals = {k: (float(a), float(b)) for k, (a, b) in intervals.items()}
+    # Every fitted stage is >= 0: the interval too.
+    intervals = {k: (max(float(a), 0.0), float(b)) for k, (a, b) in intervals.items()}
     fitted = replace(rig, thrust_map='physical', deadband_voltage=values['deadband_voltage'],
                      prop_drag=values['prop_drag'])
     m, h = ThrustMap(fitted), 1e-3
