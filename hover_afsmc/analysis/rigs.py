@@ -172,6 +172,8 @@ OPERATING_CASES = (
     RigCase('bias 1 V', ('plant_sim:bias_voltage:=1.0',)),
     RigCase('bias 3 V', ('plant_sim:bias_voltage:=3.0',)),
     RigCase('no rate limit', ('plant_sim:command_rate_limit:=0.0',)),
+    RigCase('(14), no current limit', ('plant_sim:motor_model:=electrical',
+                                       'plant_sim:current_limit:=0.0')),
     RigCase('(14), 5 A', ('plant_sim:motor_model:=electrical',)),
     RigCase('(14), 5 A, J_p = 3 J_m', ('plant_sim:motor_model:=electrical',
                                        'plant_sim:prop_inertia:=5.73e-06')),
@@ -329,7 +331,7 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
         Told what is being computed.
     sweeps, perturbations : bool
         Include the sensitivity sweeps (motor lag, rate filter cutoff, the operating
-        point; fourteen batches) and
+        point; fifteen batches) and
         the perturbation checks (one batch on the ideal rig, one per
         :data:`BENCH_PERTURBATIONS` on the bench).
     ideal : MatrixResult, optional

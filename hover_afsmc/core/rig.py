@@ -101,8 +101,9 @@ class RigParams:
                                          'static friction R_m C_s / K_m of (14); physical map '
                                          'and electrical motor (not published)', 'V', 0.0,
                                     10.0)
-    prop_drag: float = param(1e-6, 'drag torque of a propeller per w|w|, K_r of (14); '
-                                   'physical map and electrical motor (not published)',
+    prop_drag: float = param(4e-8, 'drag torque of a propeller per w|w|, K_r of (14); '
+                                   'physical map and electrical motor (not published: '
+                                   'by default a motor draws its continuous 3 A at 24 V)',
                              'N m s^2', 0.0, 1e-3)
     motor_model: str = param('lag', 'the motor from voltage to thrust: lag = first-order '
                                     'lag motor_tau; electrical = (14): current from voltage '
