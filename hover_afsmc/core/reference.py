@@ -128,22 +128,32 @@ class LimitedWave:
         self.wave = SquareWave(params)
         self.params = self.wave.params
         self.dt, self.rate, self.keep = dt, rate, keep
-        self._first = 0                                  # the step of self._samples[0]
-        self._samples: npt.NDArray[np.float64] = np.zeros((0, 3))
+        self._first = 0                                  # the step of self._buf[0]
+        self._n = 0                                      # samples held
+        self._buf: npt.NDArray[np.float64] = np.zeros((2 * keep + 64, 3))
 
     def samples(self, first: int, end: int) -> npt.NDArray[np.float64]:
         """Return the samples of steps first .. end - 1, shape (end - first, 3) (rad)."""
         if self.rate <= 0.0:
             return np.array([self.wave.position(k * self.dt) for k in range(first, end)])
         if first < self._first:                          # asked again from before the window
-            self._first, self._samples = 0, np.zeros((0, 3))
-        have = self._first + len(self._samples)
+            self._first, self._n = 0, 0
+        have = self._first + self._n
         if end > have:
             raw = np.array([self.wave.position(k * self.dt) for k in range(have, end)])
-            start = self._samples[-1] if len(self._samples) else None
-            self._samples = np.concatenate([self._samples,
-                                            rate_limit(raw, self.rate, self.dt, start)])
-            drop = max(0, len(self._samples) - self.keep - (end - first))
-            self._first += drop
-            self._samples = self._samples[drop:]
-        return self._samples[first - self._first:end - self._first]
+            start = self._buf[self._n - 1] if self._n else None
+            new = rate_limit(raw, self.rate, self.dt, start)
+            # Keep the newest ``keep`` samples before ``first`` and what is asked for.
+            drop = max(0, min(first - self._first - self.keep, self._n))
+            if self._n - drop + len(new) > len(self._buf):   # keep only what is asked for
+                drop = max(0, min(first - self._first, self._n))
+            if drop:
+                self._buf[:self._n - drop] = self._buf[drop:self._n].copy()
+                self._first += drop
+                self._n -= drop
+            if self._n + len(new) > len(self._buf):      # a range larger than the buffer
+                self._buf = np.concatenate([self._buf[:self._n], new])
+            else:
+                self._buf[self._n:self._n + len(new)] = new
+            self._n += len(new)
+        return self._buf[first - self._first:end - self._first].copy()
