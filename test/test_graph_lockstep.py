@@ -80,7 +80,7 @@ HARDWARE = {'rig': 'hardware', 'motor_tau': 0.02, 'sensor_noise': 0.0003, 'noise
 #: The bench's other stages: (14) with its current limit, the physical thrust map, K_f per
 #: rotor, the yaw bearing's friction and the encoders' zeros (the bias and the rate limit
 #: are on by default).
-BENCH = {'rig': 'hardware', 'motor_model': 'electrical', 'prop_inertia': 4e-6,
+BENCH = {'rig': 'hardware', 'motor_model': 'electrical', 'prop_inertia': 4e-6, 'prop_drag': 1e-5,
          'thrust_map': 'physical', 'thrust_scale': [1.03, 0.97, 1.0, 1.01],
          'yaw_viscous': 0.002, 'yaw_coulomb': 0.001, 'encoder_offset': [0.3, -0.2, 0.45]}
 
