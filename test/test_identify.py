@@ -13,8 +13,7 @@ from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.plant import HoverPlant
 from hover_afsmc.core.rig import RigParams
-from hover_afsmc.core.runconfig import resolve
-from hover_afsmc.core.scenario import load_scenario
+from hover_afsmc.core.runconfig import load_scenario, resolve
 
 DT = 0.001
 TRUE = dict(thrust_map='physical', motor_tau=0.015, deadband_voltage=0.4, prop_drag=3e-6,

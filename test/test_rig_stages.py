@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from hover_afsmc.core import engine
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.faults import FaultModel, parse_fault
 from hover_afsmc.core.params import ParameterError, PLANT_PRESETS
@@ -178,8 +179,9 @@ def test_the_rate_limit_is_the_benchs_and_the_scenario_follows_it():
     assert hw.rig.reference_rate_limit == pytest.approx(math.radians(60.0))
     ideal = resolve('normal').scenario
     assert ideal.rig.reference_rate_limit == 0.0
-    assert np.array_equal(ideal.reference_table(10), reference_table(ideal.reference, 10, DT))
-    assert np.abs(np.diff(hw.reference_table(9000), axis=0)).max() == pytest.approx(
+    assert np.array_equal(engine.reference_table(ideal, 10),
+                          reference_table(ideal.reference, 10, DT))
+    assert np.abs(np.diff(engine.reference_table(hw, 9000), axis=0)).max() == pytest.approx(
         math.radians(60.0) * DT, rel=1e-9)
     ref = resolve('normal', overrides=[parse_override('rig:=hardware')]).node(
         'reference_generator')

@@ -6,7 +6,8 @@ import time
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import CONTROLLERS
-from hover_afsmc.core.scenario import list_scenarios, load_scenario
+from hover_afsmc.core.scenario import list_scenarios
+from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
 
@@ -72,7 +73,8 @@ def main(argv=None):
 
 def _campaign_sample(path, index):
     """Return the scenario of sample ``index`` of a campaign file (ConfigError if none)."""
-    from hover_afsmc.core.campaign import read_campaign, sample
+    from hover_afsmc.campaign.reader import read_campaign
+    from hover_afsmc.campaign.sampling import sample
     camp = read_campaign(path)
     if not 0 <= index < camp.size:
         raise ConfigError(f'{camp.path}: --sample {index}: the campaign has samples 0 .. '

@@ -7,7 +7,7 @@ stage a parameter with its unit, range and source):
 
 - **Reference**: the desired angles are rate-limited (``command_rate_limit``, 60 deg/s:
   Quanser's ``CMD_RATE_LIMIT``) before the controller
-  (:func:`hover_afsmc.core.reference.reference_table`).
+  (:func:`hover_afsmc.core.reference.rate_limit`).
 - **Output stage** (a controller's): the rotor forces u_i (N) of the control law become
   motor voltages about the bias, ``V_i = V_bias + u_i / K_f`` (:func:`command_volts`;
   ``bias_voltage``, 2 V, Quanser's ``setup_lab_hover.m``), and the controller's model of
