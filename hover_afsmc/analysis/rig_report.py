@@ -74,13 +74,16 @@ def _two_parts(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: st
     var = rigs.claim_variant(claim.scenario)
     brow = res.row(case, plant, baseline, var)
     inside = 'within the band' if s < band else 'outside the band'
+    if abs(s - band) < case.resolution:
+        inside = 'within one count of the band'
     if brow is not None and brow['exit_reason'] != 'completed':
         return f'; {inside}; the baseline diverges'
-    if math.isnan(b) or abs(s - b) < max(case.resolution, 1e-12):
+    if math.isnan(b) or abs(s - b) < ENCODER_COUNT:     # no ratio between equals
         return f'; {inside}'
     ratio = b / s if s > 0 else math.inf
-    better = (f'{ratio:.3g}× lower than the baseline' if ratio >= 1
-              else f'{1 / ratio:.3g}× higher than the baseline')
+    r = ratio if ratio >= 1 else 1 / ratio
+    times = f'{r:.0f}' if r >= 100 else f'{r:.3g}'
+    better = f'{times}× {"lower" if ratio >= 1 else "higher"} than the baseline'
     return f'; {inside}; {better}'
 
 
