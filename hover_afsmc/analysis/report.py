@@ -23,6 +23,7 @@ from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
 from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_TESTABLE, SUPPORTED, Verdict, worst
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
+from hover_afsmc.analysis.linear_table import MIN_MARGIN
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
@@ -532,13 +533,21 @@ def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
             lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
                       'The hardware rig with one stage changed; each claim against the LQR of '
                       "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
-                      'margins roll / yaw (deg) of the linear loop with the same stages.', '',
-                      rig_report.sensitivity_markdown(bench, plant), '']
+                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
+                      "point where the bench AFSMC's loop is unstable or its phase margin is "
+                      f'under {MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
+                      rig_report.sensitivity_markdown(bench, plant), '',
+                      f'### The operating point, `{plant}` plant', '',
+                      'The bias voltage, the rate limit on the desired angles, and the motor '
+                      'as (14) with the 5 A current limit (the margins: its linearization, '
+                      'a lag R J / K_m²).', '',
+                      rig_report.operating_markdown(bench, plant), '']
     lines += ['### The settle window and the band', '',
               f'The verdicts with other settle windows (s left out after each reference step; '
               f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
               'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
-              'hardware rig (`paper` plant, against the LQR in volts).  Bold: a verdict that '
+              'hardware rig (`quanser` and `paper` plants, against the LQR in volts).  Bold: '
+              'a verdict that '
               "differs from the default window and band's.", '',
               rig_report.window_markdown(bench), '']
     if bench.perturbed is not None:
@@ -547,6 +556,12 @@ def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
                   'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
                   'rounding).  Bold: a result that flips under it.', '',
                   rig_report.perturbation_markdown(bench), '']
+        for plant in rigs.PLANTS:
+            table = rig_report.bench_perturbation_markdown(bench, plant)
+            if table:
+                lines += [f'On the bench, `{plant}` plant: its asymmetries, none published '
+                          "(K_f per rotor, J_φ ≠ J_θ, the yaw bearing, the encoders' zeros).  "
+                          'Bold: a verdict that flips under it.', '', table, '']
     return lines
 
 

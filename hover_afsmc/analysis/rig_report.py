@@ -18,10 +18,13 @@ from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 SYMBOL = {SUPPORTED: '✓', NOT_SUPPORTED: '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 
 #: The columns of the claims table: (title, case, plant, baseline on that rig).
+#: The bench's headline is the `quanser` plant (the Hover's own constants); the `paper`
+#: plant is the paper's constants on the bench's parts.
 COLUMNS: Tuple[Tuple[str, rigs.RigCase, str, mx.Design], ...] = (
     ('ideal (R1: LQR (44) in N)', rigs.IDEAL, 'paper', mx.LQR),
-    ('hardware, `paper` plant', rigs.HARDWARE, 'paper', rigs.BENCH_LQR),
-    ('hardware, `quanser` plant', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+    ('hardware, `quanser` plant (the bench)', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+    ("hardware, `paper` plant (the paper's constants on the bench's parts)", rigs.HARDWARE,
+     'paper', rigs.BENCH_LQR),
 )
 
 
@@ -47,14 +50,41 @@ def _nums(v: Verdict, res: rigs.RigResults, case: rigs.RigCase, plant: str,
 
 def verdict_cell(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
                  subject: mx.Design, baseline: mx.Design, band: float = BAND) -> str:
-    """Return ``**verdict** a/b`` for one claim under one case and plant."""
+    """Return ``**verdict** a/b``, then its two parts, for one claim under one case and plant.
+
+    The two parts: whether the subject is within the band, and how many times lower its
+    error is than the baseline's (a clear win that misses the band reads as one).
+    """
     v = res.verdict(claim, case, plant, subject, baseline, band)
     note = ''
-    if v.numbers and not any(math.isnan(x) for x in (v.numbers.get('subject', math.nan),
-                                                     v.numbers.get('baseline', math.nan))):
-        if abs(v.numbers['subject'] - v.numbers['baseline']) < ENCODER_COUNT:
+    s, b = v.numbers.get('subject', math.nan), v.numbers.get('baseline', math.nan)
+    if v.numbers and not any(math.isnan(x) for x in (s, b)):
+        if abs(s - b) < ENCODER_COUNT:
             note = ' (within one count)'
-    return f'**{v.verdict}** {_nums(v, res, case, plant, subject, baseline)}{note}'
+    return (f'**{v.verdict}** {_nums(v, res, case, plant, subject, baseline)}{note}'
+            f'{_two_parts(res, claim, case, plant, subject, baseline, s, b, band)}')
+
+
+def _two_parts(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
+               subject: mx.Design, baseline: mx.Design, s: float, b: float,
+               band: float) -> str:
+    """Return ``; band ✓|✗; N× lower than the baseline`` (empty without numbers)."""
+    if math.isnan(s):
+        return ''
+    var = rigs.claim_variant(claim.scenario)
+    brow = res.row(case, plant, baseline, var)
+    inside = 'within the band' if s < band else 'outside the band'
+    if abs(s - band) < case.resolution:
+        inside = 'within one count of the band'
+    if brow is not None and brow['exit_reason'] != 'completed':
+        return f'; {inside}; the baseline diverges'
+    if math.isnan(b) or abs(s - b) < ENCODER_COUNT:     # no ratio between equals
+        return f'; {inside}'
+    ratio = b / s if s > 0 else math.inf
+    r = ratio if ratio >= 1 else 1 / ratio
+    times = f'{r:.0f}' if r >= 100 else f'{r:.3g}'
+    better = f'{times}× {"lower" if ratio >= 1 else "higher"} than the baseline'
+    return f'; {inside}; {better}'
 
 
 def _changes(verdicts: Sequence[Verdict]) -> str:
@@ -179,6 +209,28 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
              + [(rigs.HARDWARE, 0.0048, 20.0)]
              + [(c, t, 20.0) for c, t in zip(rigs.TAU_CASES[1:], rigs.TAUS[1:])]
              + [(c, 0.0048, f) for c, f in zip(rigs.CUTOFF_CASES, rigs.CUTOFFS)])
+    return _sweep_table(res, plant, cases)
+
+
+def operating_markdown(res: rigs.RigResults, plant: str) -> str:
+    """Format the verdicts against the bias, the rate limit and (14)'s current limit.
+
+    The margins of (14) are those of its linearization, the lag R J / K_m^2 (the current
+    limit and the drag are not in a linear loop).
+    """
+    def tau_of(case: rigs.RigCase) -> float:
+        rig = case.scenario('normal').rig
+        if rig.motor_model == 'electrical':
+            j = rig.motor_inertia + rig.prop_inertia
+            return rig.motor_resistance * j / rig.motor_constant ** 2
+        return rig.motor_tau
+    return _sweep_table(res, plant, [(rigs.HARDWARE, 0.0048, 20.0)] + [
+        (c, tau_of(c), 20.0) for c in rigs.OPERATING_CASES])
+
+
+def _sweep_table(res: rigs.RigResults, plant: str,
+                 cases: Sequence[Tuple[rigs.RigCase, float, float]]) -> str:
+    """Format the claims' verdicts of sweep cases (case, lag (s), cutoff (Hz)), margins."""
     head = (['case'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} vs LQR volts'
                         for c in CLAIMS] + ['Fig. 7 vs LQI', 'AFSMC PM roll / yaw',
                                             'LQI PM roll / yaw', 'LQR volts PM roll / yaw'])
@@ -189,8 +241,10 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
                else 'hardware (τ = 4.8 ms, rate filter 20 Hz)')
         if case.hardware and case is not rigs.HARDWARE and case.key not in res.sweeps:
             continue
-        cells = [_short(res, c, case, plant, rigs.BENCH_LQR) for c in CLAIMS]
-        cells.append(_short(res, fig7, case, plant, mx.LQI))
+        # Near instability a settled RMS says little: such a point is flagged, not scored.
+        flag = lt.thin_margin(cutoff, tau)
+        cells = [_short(res, c, case, plant, rigs.BENCH_LQR, flag) for c in CLAIMS]
+        cells.append(_short(res, fig7, case, plant, mx.LQI, flag))
         pm = lt.cutoff_margins(cutoff, tau)
         cells += [pm['AFSMC, bench settings'], pm['LQI, bench settings'], pm['LQR (44), volts']]
         lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
@@ -198,16 +252,24 @@ def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
 
 
 def _short(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
-           baseline: mx.Design) -> str:
-    """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS."""
+           baseline: mx.Design, flag: Optional[str] = None) -> str:
+    """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS.
+
+    ``flag``: why the AFSMC's loop is near instability there; a ✓ is then shown as
+    ``⚠ (flag)``, not scored.
+    """
     v = res.verdict(claim, case, plant, mx.AFSMC, baseline)
-    return f'{SYMBOL.get(v.verdict, "?")} {_nums(v, res, case, plant, mx.AFSMC, baseline)}'
+    symbol = SYMBOL.get(v.verdict, '?')
+    if flag and v.verdict == SUPPORTED:
+        symbol = f'⚠ ({flag})'
+    return f'{symbol} {_nums(v, res, case, plant, mx.AFSMC, baseline)}'
 
 
 def window_markdown(res: rigs.RigResults) -> str:
     """Format the claims' verdicts for other settle windows and bands, on both rigs."""
     cols = [('ideal', rigs.IDEAL, 'paper', mx.LQR),
-            ('hardware', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
+            ('bench `quanser`', rigs.HARDWARE, 'quanser', rigs.BENCH_LQR),
+            ('bench `paper`', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
     head = ['settle window', 'band'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
                                         f'{rig}' for c in CLAIMS for rig, _, _, _ in cols]
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
@@ -281,6 +343,25 @@ def perturbation_markdown(res: rigs.RigResults) -> str:
                 s, _ = worst(row, 'settled_rms_all')
                 outs.append(('finite', f'finite, {_deg(s)}'))
         lines.append(_flag_row(f'R7 (s = e + k ė, update after the output), {name}', outs))
+    return '\n'.join(lines)
+
+
+def bench_perturbation_markdown(res: rigs.RigResults, plant: str) -> str:
+    """Format the bench's verdicts under each of its asymmetries on ``plant``; a flip in bold."""
+    cases = [c for c in rigs.BENCH_PERTURBATION_CASES if c.key in res.sweeps]
+    if not cases:
+        return ''
+    head = ['check', 'hardware'] + [
+        f'{c.key} ({", ".join(o.split(":", 1)[1] for o in c.overrides)})' for c in cases]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for base in (rigs.BENCH_LQR, mx.LQI):
+        for c in CLAIMS:
+            outs = []
+            for case in [rigs.HARDWARE] + cases:
+                v = res.verdict(c, case, plant, mx.AFSMC, base)
+                outs.append((v.verdict, _short(res, c, case, plant, base)))
+            lines.append(_flag_row(f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
+                                   f'against the {base.label}', outs))
     return '\n'.join(lines)
 
 

@@ -25,7 +25,7 @@ from hover_afsmc.core.controllers import LoopController, make_loop_controller
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.metrics import MetricStream
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
-from hover_afsmc.core.reference import SquareWave
+from hover_afsmc.core.reference import reference_table as limited_table, SquareWave
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.stepper import LoopStepper
 
@@ -76,9 +76,14 @@ class ControllerStack:
 
 
 def reference_table(scenario: 'Scenario', steps: Optional[int] = None) -> _Floats:
-    """Return y_d of every step of a scenario, shape (N, 3) (rad): the one offline source."""
+    """Return y_d of every step of a scenario, shape (N, 3) (rad): the one offline source.
+
+    The square wave, rate-limited on the hardware rig
+    (:func:`hover_afsmc.core.reference.reference_table`, as the reference generator).
+    """
     n = scenario.sim.steps if steps is None else steps
-    return SquareWave(scenario.reference).table(n, scenario.sim.dt)
+    return limited_table(scenario.reference, n, scenario.sim.dt,
+                         scenario.rig.reference_rate_limit)
 
 
 def reference_edges(scenario: 'Scenario') -> List[float]:

@@ -38,7 +38,7 @@ def make_controller(name: str, plant_params: PlantParams, dt: float,
 class VoltOutput:
     """A controller behind the hardware rig's output stage: its forces become motor volts.
 
-    ``compute`` returns ``u / K_f`` (V) of the controller's rotor forces u
+    ``compute`` returns ``V_bias + u / K_f`` (V) of the controller's rotor forces u
     (:func:`~hover_afsmc.core.rig.command_volts`); ``forces`` keeps the last u (N).
     """
 
