@@ -348,3 +348,41 @@ def test_campaign_check_describes_the_file(capsys):
     assert 'mismatch.level: grid {0, 0.1, 0.2, 0.3, 0.4, 0.5}' in out
     assert main(['check', 'nope']) == 2
     assert capsys.readouterr().err.startswith("campaign: error: unknown campaign 'nope'")
+
+
+def test_a_campaign_names_parameter_files_and_says_when_a_rig_runs_the_others_settings(
+        tmp_path):
+    from hover_afsmc.campaign.reader import describe, settings_note
+    bench = SMALL.replace('scenario: normal\n', 'scenario: normal\n'
+                          'params_files: [rigs/hardware.yaml]\n')
+    camp = read_campaign(_write(tmp_path, bench))
+    assert camp.base.rig.hardware and camp.params_files
+    assert camp.base.afsmc.c[2] == pytest.approx(0.393)       # the bench's own settings
+    assert settings_note(camp) is None
+    paper_gains = SMALL.replace('scenario: normal\n', "scenario: normal\n"
+                                "overrides: ['rig:=hardware']\n")
+    other = read_campaign(_write(tmp_path, paper_gains, 'other.yaml'))
+    assert other.base.rig.hardware
+    assert 'other than the bench' in settings_note(other)
+    assert any('other than the bench' in line for line in describe(other))
+    assert settings_note(read_campaign(_write(tmp_path, SMALL, 'ideal.yaml'))) is None
+    # A parameter file is part of what the campaign is: another text, another campaign.
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('/**/afsmc_controller:\n  ros__parameters:\n    tau: 0.05\n')
+    with_mine = bench.replace('[rigs/hardware.yaml]', '[rigs/hardware.yaml, mine.yaml]')
+    a = read_campaign(_write(tmp_path, with_mine, 'a.yaml'))
+    mine.write_text('/**/afsmc_controller:\n  ros__parameters:\n    tau: 0.06\n')
+    b = read_campaign(_write(tmp_path, with_mine, 'a.yaml'))
+    assert a.sha256 != b.sha256 and b.base.afsmc.tau == 0.06
+    with pytest.raises(CampaignError, match="params_files: no file 'nope.yaml'"):
+        read_campaign(_write(tmp_path, bench.replace('rigs/hardware.yaml', 'nope.yaml'),
+                             'bad.yaml'))
+
+
+def test_the_shipped_bench_campaign_runs_the_bench_as_tuned():
+    from hover_afsmc.campaign.reader import settings_note
+    camp = read_campaign('parameter_mismatch_bench')
+    plain = read_campaign('parameter_mismatch')
+    assert camp.base.rig.hardware and not plain.base.rig.hardware
+    assert settings_note(camp) is None
+    assert camp.quantities == plain.quantities and camp.controllers == plain.controllers

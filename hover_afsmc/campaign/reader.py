@@ -3,7 +3,7 @@
 from dataclasses import replace
 import math
 import pathlib
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from hover_afsmc.core.controllers import RegistryError
 from hover_afsmc.core.faults import FaultMode, FaultSpecError
 from hover_afsmc.core.faults import parse_mode
 from hover_afsmc.core.params import ParameterError, PlantParams, SimParams
+from hover_afsmc.core.runconfig import parse_override, resolve
 from hover_afsmc.core.scenario import Scenario
 
 
@@ -80,8 +81,21 @@ def _number(path: pathlib.Path, key: str, value: Any) -> float:
     return v
 
 
-def _base_scenario(path: pathlib.Path, data: Mapping[str, Any]) -> Scenario:
-    from hover_afsmc.core.runconfig import parse_override, resolve
+def params_file_path(path: pathlib.Path, name: Any) -> pathlib.Path:
+    """Return a campaign's parameter file: absolute, beside the campaign, or under config/."""
+    if not isinstance(name, str) or not name:
+        raise _err(path, 'params_files', f'must be a list of file names, got {name!r}')
+    p = pathlib.Path(name)
+    for candidate in ([p] if p.is_absolute() else [path.parent / p, config_dir() / p]):
+        if candidate.is_file():
+            return candidate.resolve()
+    raise _err(path, 'params_files', f'no file {name!r} (beside the campaign file or under '
+                                     f'{config_dir()})')
+
+
+def _base_scenario(path: pathlib.Path, data: Mapping[str, Any]
+                   ) -> Tuple[Scenario, Tuple[pathlib.Path, ...]]:
+    """Return the base scenario, resolved over the campaign's parameter files, and those."""
     sc = data.get('scenario', 'normal')
     if not isinstance(sc, str) or not sc:
         raise _err(path, 'scenario', f'must be a scenario name or a file, got {sc!r}')
@@ -89,11 +103,15 @@ def _base_scenario(path: pathlib.Path, data: Mapping[str, Any]) -> Scenario:
         p = pathlib.Path(sc)
         if not p.is_absolute() and (path.parent / p).is_file():
             sc = str(path.parent / p)
+    raw_files = data.get('params_files') or []
+    if not isinstance(raw_files, list):
+        raise _err(path, 'params_files', f'must be a list of file names, got {raw_files!r}')
+    files = tuple(params_file_path(path, f) for f in raw_files)
     raw = data.get('overrides') or []
     if not isinstance(raw, list) or not all(isinstance(o, str) for o in raw):
         raise _err(path, 'overrides', "must be a list of 'node:name:=value' strings")
     try:
-        return resolve(sc, [], [parse_override(o) for o in raw]).scenario
+        return resolve(sc, files, [parse_override(o) for o in raw]).scenario, files
     except ConfigError as exc:
         raise _err(path, 'scenario', str(exc)) from None
 
@@ -244,7 +262,7 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
     description = data.get('description', '')
     if not isinstance(description, str):
         raise _err(path, 'description', 'must be a string')
-    base = _base_scenario(path, data)
+    base, params_files = _base_scenario(path, data)
     if 'duration' in data:
         try:
             base = replace(base, sim=SimParams(dt=base.sim.dt, duration=_number(
@@ -291,7 +309,9 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
                     quantities=quantities,
                     fault=tuple(fault.items()) if fault is not None else None,
                     traces=traces, trace_dt=trace_dt,
-                    overrides=tuple(data.get('overrides') or ()))
+                    overrides=tuple(data.get('overrides') or ()),
+                    params_files=tuple(str(f) for f in params_files),
+                    params_text=tuple(f.read_text() for f in params_files))
     if camp.size > MAX_SAMPLES:
         raise _err(path, 'samples', f'{camp.size} samples ({samples} per cell x '
                                     f'{camp.cells} cells) is more than {MAX_SAMPLES}')
@@ -378,6 +398,46 @@ def describe(camp: Campaign) -> List[str]:
         lines.append('base fault: ' + ', '.join(f'{k} {v}' for k, v in base_fault.items()))
     for q in camp.quantities:
         lines.append(f'{q.name}: {q.dist.describe()}')
+    if camp.params_files:
+        lines.append('parameter files: ' + ', '.join(camp.params_files))
     if camp.overrides:
         lines.append('overrides: ' + ' '.join(camp.overrides))
+    note = settings_note(camp)
+    if note:
+        lines.append(note)
     return lines
+
+
+#: The bench's controller settings (the retuned AFSMC, the volts of the output stage).
+BENCH_SETTINGS = pathlib.Path('rigs') / 'hardware.yaml'
+
+
+def settings_note(camp: Campaign) -> Optional[str]:
+    """Say when the campaign runs one rig with the other rig's controller settings.
+
+    The bench's settings are ``config/rigs/hardware.yaml``; the ideal rig's are the
+    package's.  Returns None when the designs are those of the campaign's own rig.
+    """
+    bench_file = (config_dir() / BENCH_SETTINGS).resolve()
+    if not bench_file.is_file():
+        return None
+    ours = {c: camp.base.controller_params(c) for c in camp.controllers}
+    given = [pathlib.Path(f) for f in camp.params_files if pathlib.Path(f) != bench_file]
+    overrides = [parse_override(o) for o in camp.overrides]
+    try:
+        sc = camp.base.source or camp.base.name
+        bench = resolve(sc, [bench_file, *given], overrides).scenario
+    except ConfigError:
+        return None
+    bench_designs = {c: bench.controller_params(c) for c in camp.controllers}
+    if camp.base.rig.hardware and ours != bench_designs:
+        return ('note: this campaign runs the hardware rig with controller settings other '
+                f"than the bench's ({BENCH_SETTINGS}): the ideal rig's, unless a parameter "
+                f'file of its own sets them; add params_files: [{BENCH_SETTINGS}] to run '
+                'the bench as it is tuned')
+    if not camp.base.rig.hardware and ours == bench_designs and bench_designs != {
+            c: resolve(sc, given, overrides).scenario.controller_params(c)
+            for c in camp.controllers}:
+        return ("note: this campaign runs the ideal rig with the bench's controller "
+                f'settings ({BENCH_SETTINGS})')
+    return None

@@ -14,9 +14,9 @@ from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.scenario import Scenario
 
 
-CAMPAIGN_KEYS: Tuple[str, ...] = ('name', 'description', 'scenario', 'overrides',
-                                  'controllers', 'samples', 'seed', 'duration', 'traces',
-                                  'trace_dt', 'fault', 'vary')
+CAMPAIGN_KEYS: Tuple[str, ...] = ('name', 'description', 'scenario', 'params_files',
+                                  'overrides', 'controllers', 'samples', 'seed', 'duration',
+                                  'traces', 'trace_dt', 'fault', 'vary')
 
 
 #: The keys of each distribution besides ``dist`` (required, then optional).
@@ -192,11 +192,17 @@ class Campaign:
     traces: int
     trace_dt: float
     overrides: Tuple[str, ...] = ()
+    #: The ROS parameter files the base scenario is resolved over (paths), and their texts.
+    params_files: Tuple[str, ...] = ()
+    params_text: Tuple[str, ...] = ()
 
     @property
     def sha256(self) -> str:
-        """Return the sha256 of the file's text (hex)."""
-        return hashlib.sha256(self.text.encode()).hexdigest()
+        """Return the sha256 of the file's text and its parameter files' texts (hex)."""
+        h = hashlib.sha256(self.text.encode())
+        for text in self.params_text:
+            h.update(b'\0' + text.encode())
+        return h.hexdigest()
 
     @property
     def grid(self) -> Tuple[Quantity, ...]:
