@@ -359,7 +359,7 @@ def test_a_campaign_names_parameter_files_and_says_when_a_rig_runs_the_others_se
     assert camp.base.rig.hardware and camp.params_files
     assert camp.base.afsmc.c[2] == pytest.approx(0.393)       # the bench's own settings
     assert settings_note(camp) is None
-    paper_gains = SMALL.replace('scenario: normal\n', "scenario: normal\n"
+    paper_gains = SMALL.replace('scenario: normal\n', 'scenario: normal\n'
                                 "overrides: ['rig:=hardware']\n")
     other = read_campaign(_write(tmp_path, paper_gains, 'other.yaml'))
     assert other.base.rig.hardware

@@ -184,7 +184,7 @@ def test_param_get_shows_what_the_users_parameter_file_set(loop):
                               ('plant_sim', 'K_faz', '0.0092'),          # a /** section
                               ('afsmc_controller', 'K_faz', '0.0092'),   # its model
                               ('plant_sim', 'dt', '0.001')):
-        r = shell.run(f'ros2 param get /afsmc/{node} {name}')
+        r = shell.run_on_node(f'ros2 param get /afsmc/{node} {name}')
         assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
 
 
@@ -246,7 +246,7 @@ def test_param_describe_of_every_parameter_of_every_node(loop):
     shell, _ = loop
     for node, table in _expected_parameters().items():
         names = [p.name for p in table]
-        r = shell.run(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
+        r = shell.run_on_node(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
         assert r.returncode == 0, (node, r.stderr)
         got = _describe(r.stdout)
         assert list(got) == names, (node, list(got))
@@ -294,12 +294,7 @@ def _literal(value):
 def _dump(shell, node):
     """Every parameter of a node as ``ros2 param dump`` prints it (YAML)."""
     import yaml
-    for _ in range(5):
-        r = shell.run(f'ros2 param dump /afsmc/{node}')
-        # The CLI's graph can lag (its daemon restarting, a busy machine): look again.
-        if 'Node not found' not in r.stderr:
-            break
-        time.sleep(1.0)
+    r = shell.run_on_node(f'ros2 param dump /afsmc/{node}')
     assert r.returncode == 0, (node, r.stderr)
     return yaml.safe_load(r.stdout)[f'/afsmc/{node}']['ros__parameters']
 
@@ -337,7 +332,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
             if p.read_only:
                 continue
             value = expect[p.name] = _new_value(p, before[p.name])
-            r = shell.run(f'ros2 param set /afsmc/{node} {p.name} '
+            r = shell.run_on_node(f'ros2 param set /afsmc/{node} {p.name} '
                           f'{shlex.quote(_literal(value))}')
             assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
                 (node, p.name, value, r.stdout, r.stderr)
@@ -347,7 +342,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
         for name, value in expect.items():
             assert after[name] == pytest.approx(value), (node, name, after[name], value)
         ro = next(p for p in table if p.read_only)
-        r = shell.run(f'ros2 param set /afsmc/{node} {ro.name} '
+        r = shell.run_on_node(f'ros2 param set /afsmc/{node} {ro.name} '
                       f'{shlex.quote(_literal(before[ro.name]))}')
         assert 'read-only' in r.stdout + r.stderr, (node, ro.name, r.stdout)
 
@@ -467,18 +462,14 @@ def test_the_generic_controller_runs_yours_with_described_parameters(workspace, 
     try:
         shell.wait_for_nodes(['/mine/mine_controller'])
         table = {p.name: p for p in NODE_TABLES['mine_controller']}
-        r = shell.run('ros2 param describe /mine/mine_controller kp controller')
+        r = shell.run_on_node('ros2 param describe /mine/mine_controller kp controller')
         assert r.returncode == 0, r.stderr
         got = _describe(r.stdout)
         assert got['kp']['Description'] == descriptor(table['kp']).description
         assert 'N/rad' in got['kp']['Description']
         assert (float(got['kp']['Min value']), float(got['kp']['Max value'])) == (0.0, 1000.0)
         assert got['controller']['read_only']
-        for _ in range(5):
-            r = shell.run('ros2 param set /mine/mine_controller kd "[1.0, -2.0, 1.0]"')
-            if 'Node not found' not in r.stderr:   # the CLI's graph can lag: look again
-                break
-            time.sleep(1.0)
+        r = shell.run_on_node('ros2 param set /mine/mine_controller kd "[1.0, -2.0, 1.0]"')
         assert 'kd[1] must be >= 0' in r.stdout + r.stderr, r.stdout + r.stderr
     finally:
         code = ctrl_c(proc)

@@ -27,12 +27,15 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+from hover_afsmc.analysis.tables import deg
 from hover_afsmc.core.metrics import AXES, BAND
 
 SUPPORTED = 'supported'
 NOT_SUPPORTED = 'not supported'
 NOT_TESTABLE = 'not testable here'
 NOT_DECIDABLE = 'not decidable on the bench'
+#: A verdict as the reports' tables show it.
+SYMBOL = {SUPPORTED: '✓', NOT_SUPPORTED: '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 
 #: One count of the Hover's encoders (rad): 2 pi / 8192, 0.044 deg.
 ENCODER_COUNT: float = 2.0 * math.pi / 8192
@@ -88,7 +91,8 @@ class Verdict:
 
 
 def _deg(v: Optional[float]) -> str:
-    return '-' if v is None or math.isnan(v) else f'{math.degrees(v):.3f}°'
+    """Format an angle (rad) in degrees, with its unit, as the evidence lines give it."""
+    return deg(v, '°')
 
 
 def worst(row: Mapping[str, Any], key: str) -> Tuple[float, str]:

@@ -21,14 +21,14 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rig_report, rigs
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
-from hover_afsmc.analysis.claims import NOT_DECIDABLE, NOT_TESTABLE, SUPPORTED, Verdict, worst
+from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict, worst
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
 from hover_afsmc.analysis.linear_table import MIN_MARGIN
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
-from hover_afsmc.analysis.tables import markdown_table, write_csv
+from hover_afsmc.analysis.tables import deg, markdown_table, write_csv
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -41,7 +41,6 @@ from hover_afsmc.core.simulator import simulate, Trajectory
 FIGURE_OF = {'normal': 5, 'yaw_step': 5, 'loe_u2': 6, 'lip_u2': 7, 'lip_u2_hold': 7,
              'lip_u2_limited': 7, 'loe_u1': 8}
 ORDER = ('normal', 'yaw_step', 'loe_u2', 'lip_u2', 'lip_u2_hold', 'loe_u1', 'lip_u2_limited')
-SYMBOL = {SUPPORTED: '✓', 'not supported': '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 SCENARIO_LABELS = {'normal': 'normal', 'yaw_step': 'yaw_step'}
 
 #: A metrics row (:func:`~hover_afsmc.core.metrics.run_metrics`).
@@ -62,11 +61,6 @@ def _scenario(name: str) -> Optional[Scenario]:
         return load_scenario(name)
     except Exception:   # noqa: B902 - a user's scenario file may be gone
         return None
-
-
-def _deg(v: Optional[float]) -> str:
-    return '-' if v is None or (isinstance(v, float) and math.isnan(v)) \
-        else f'{math.degrees(v):.3f}'
 
 
 def run_scenario(run: RunLike) -> Optional[Scenario]:
@@ -234,7 +228,7 @@ def _cell(result: mx.MatrixResult, claim: Claim, pair: Tuple[str, mx.Design, mx.
     for side, design in (('subject', pair[1]), ('baseline', pair[2])):
         row = result.row(pair[0], design, default)
         num.append('div.' if row is not None and row['exit_reason'] != 'completed'
-                   else _deg(nums.get(side)))
+                   else deg(nums.get(side)))
     tail = f' {num[0]}/{num[1]}' if nums else ''
     return ''.join(syms) + tail, v.verdict == SUPPORTED
 
@@ -303,7 +297,7 @@ def _summary(row: Optional[_Row], faulty: bool) -> str:
         return 'diverged'
     s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
     p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
-    return f'{_deg(s)} / {_deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
+    return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
 def compare(runs: Sequence[RunLike], out_dir: StrPath,
@@ -472,7 +466,7 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row], cache: Optiona
         for _, ideal, hard in per:
             for v, src in ((ideal, f', {ideal.source}'), (hard, '')):
                 nums = v.numbers
-                tail = (f' {_deg(nums.get("subject"))}/{_deg(nums.get("baseline"))}'
+                tail = (f' {deg(nums.get("subject"))}/{deg(nums.get("baseline"))}'
                         if nums else '')
                 cells.append(f'**{v.verdict}**{tail}{src}')
         lines.append(f'| {claim.figure} | {claim.text} | '

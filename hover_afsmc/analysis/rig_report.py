@@ -11,11 +11,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 from hover_afsmc.analysis import linear_table as lt
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
-from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, NOT_DECIDABLE
-from hover_afsmc.analysis.claims import NOT_SUPPORTED, NOT_TESTABLE, SUPPORTED, Verdict, worst
+from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, SUPPORTED
+from hover_afsmc.analysis.claims import SYMBOL, Verdict, worst
+from hover_afsmc.analysis.tables import deg
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 
-SYMBOL = {SUPPORTED: '✓', NOT_SUPPORTED: '✗', NOT_TESTABLE: '–', NOT_DECIDABLE: '–?'}
 
 #: The columns of the claims table: (title, case, plant, baseline on that rig).
 #: The bench's headline is the `quanser` plant (the Hover's own constants); the `paper`
@@ -28,12 +28,6 @@ COLUMNS: Tuple[Tuple[str, rigs.RigCase, str, mx.Design], ...] = (
 )
 
 
-def _deg(v: Optional[float]) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return '-'
-    return f'{math.degrees(v):.3f}'
-
-
 def _nums(v: Verdict, res: rigs.RigResults, case: rigs.RigCase, plant: str,
           subject: mx.Design, baseline: mx.Design) -> str:
     """Return ``subject/baseline`` settled RMS (deg), ``div.`` for a diverged run."""
@@ -44,7 +38,7 @@ def _nums(v: Verdict, res: rigs.RigResults, case: rigs.RigCase, plant: str,
         if row is not None and row['exit_reason'] != 'completed':
             out.append('div.')
         else:
-            out.append(_deg(v.numbers.get(side)))
+            out.append(deg(v.numbers.get(side)))
     return '/'.join(out)
 
 
@@ -155,7 +149,7 @@ def _summary(row: Optional[Dict[str, Any]], faulty: bool) -> str:
         return 'diverged'
     s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
     p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
-    return f'{_deg(s)} / {_deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
+    return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
 def designs_markdown(res: rigs.RigResults) -> str:
@@ -200,7 +194,7 @@ def _settled(row: Optional[Dict[str, Any]], var: mx.Variant) -> str:
     if row['exit_reason'] != 'completed':
         return 'div.'
     v, _ = worst(row, 'settled_rms_post' if var.value is not None else 'settled_rms_all')
-    return _deg(v)
+    return deg(v)
 
 
 def sensitivity_markdown(res: rigs.RigResults, plant: str) -> str:
@@ -284,8 +278,8 @@ def window_markdown(res: rigs.RigResults) -> str:
                 b = src.window_rows.get((lab, base.label, var.label, settle, band))
                 v = judge(c, a, b, (mx.AFSMC.label, base.label), band, case.resolution)
                 default = settle == SETTLE_TIME and band == BAND
-                text = f'{SYMBOL.get(v.verdict)} {_deg(v.numbers.get("subject"))}/' \
-                       f'{_deg(v.numbers.get("baseline"))}'
+                text = f'{SYMBOL.get(v.verdict)} {deg(v.numbers.get("subject"))}/' \
+                       f'{deg(v.numbers.get("baseline"))}'
                 ref = res.verdict(c, case, plant, mx.AFSMC, base).verdict
                 cells.append(f'**{text}**' if v.verdict != ref and not default else text)
         lines.append(f'| {settle:g} s | {math.degrees(band):g}° | ' + ' | '.join(cells) + ' |')
@@ -312,8 +306,8 @@ def perturbation_markdown(res: rigs.RigResults) -> str:
             for label in ('',) + tuple(rigs.PERTURBATIONS):
                 v = judge(c, row_of(label, mx.AFSMC, var), row_of(label, base, var),
                           (mx.AFSMC.label, base.label))
-                outs.append((v.verdict, f'{SYMBOL.get(v.verdict)} {_deg(v.numbers.get("subject"))}'
-                             f'/{_deg(v.numbers.get("baseline"))}'))
+                outs.append((v.verdict, f'{SYMBOL.get(v.verdict)} {deg(v.numbers.get("subject"))}'
+                             f'/{deg(v.numbers.get("baseline"))}'))
             lines.append(_flag_row(f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
                                    f'against the {base.label}', outs))
     lim = mx.Variant('lip_u2_limited')
@@ -341,7 +335,7 @@ def perturbation_markdown(res: rigs.RigResults) -> str:
                 outs.append(('diverged', f'diverges at {row["duration"]:.2f} s'))
             else:
                 s, _ = worst(row, 'settled_rms_all')
-                outs.append(('finite', f'finite, {_deg(s)}'))
+                outs.append(('finite', f'finite, {deg(s)}'))
         lines.append(_flag_row(f'R7 (s = e + k ė, update after the output), {name}', outs))
     return '\n'.join(lines)
 
@@ -371,13 +365,13 @@ def _benefit(a: Optional[Dict[str, Any]], b: Optional[Dict[str, Any]], key: str
         return ('-', '-')
     if b['exit_reason'] != 'completed':
         va, _ = worst(a, key)
-        return ('yes', f'yes ({_deg(va)} against diverged)')
+        return ('yes', f'yes ({deg(va)} against diverged)')
     if a['exit_reason'] != 'completed':
         return ('no', 'no (diverges)')
     va, _ = worst(a, key)
     vb, _ = worst(b, key)
-    return ('yes' if va < vb else 'no', f'{"yes" if va < vb else "no"} ({_deg(va)} against '
-                                        f'{_deg(vb)})')
+    return ('yes' if va < vb else 'no', f'{"yes" if va < vb else "no"} ({deg(va)} against '
+                                        f'{deg(vb)})')
 
 
 def _flag_row(label: str, outs: List[Tuple[str, str]]) -> str:

@@ -16,6 +16,7 @@ window and band of the metrics are varied on the runs already made
 """
 
 from dataclasses import dataclass, field, fields, replace
+import functools
 import math
 import pathlib
 import time
@@ -126,17 +127,9 @@ class RigCase:
     #: Shorter runs than the scenarios' (s), for tests; None = the scenarios' own.
     duration: Optional[float] = None
 
-    def scenario(self, name: str, _cache: Dict[Tuple[Any, ...], Scenario] = {}) -> Scenario:
+    def scenario(self, name: str) -> Scenario:
         """Return scenario ``name`` resolved for this case (the package's defaults below)."""
-        k = (self, name)
-        if k not in _cache:
-            files = [settings_path()] if self.hardware else []
-            ovs = [parse_override(o) for o in self.overrides]
-            sc = resolve(name, files, ovs).scenario
-            if self.duration is not None:
-                sc = replace(sc, sim=replace(sc.sim, duration=self.duration))
-            _cache[k] = sc
-        return _cache[k]
+        return _case_scenario(self, name)
 
     @property
     def resolution(self) -> float:
@@ -151,6 +144,16 @@ class RigCase:
         The ideal rig's rows are labelled as the interpretation matrix labels them.
         """
         return f'{self.key}:{plant}' if self.hardware else plant
+
+
+@functools.lru_cache(maxsize=None)
+def _case_scenario(case: RigCase, name: str) -> Scenario:
+    """Resolve scenario ``name`` for a case, once per (case, name) in a process."""
+    files = [settings_path()] if case.hardware else []
+    sc = resolve(name, files, [parse_override(o) for o in case.overrides]).scenario
+    if case.duration is not None:
+        sc = replace(sc, sim=replace(sc.sim, duration=case.duration))
+    return sc
 
 
 IDEAL = RigCase('ideal', hardware=False)

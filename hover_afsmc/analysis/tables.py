@@ -1,4 +1,4 @@
-"""Metrics tables in Markdown and CSV."""
+"""Metrics tables in Markdown and CSV, and the formatting every report shares."""
 
 import csv
 import math
@@ -6,6 +6,13 @@ from typing import Any, Callable, List, Mapping, Optional, Sequence, Tuple
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.metrics import AXES
+
+
+def deg(v: Optional[float], suffix: str = '') -> str:
+    """Format an angle in rad as degrees with 3 decimals, ``-`` for none or NaN."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return '-'
+    return f'{math.degrees(v):.3f}{suffix}'
 
 
 def _first(row: Mapping[str, Any], *keys: str) -> Optional[float]:

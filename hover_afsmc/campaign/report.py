@@ -26,6 +26,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from hover_afsmc.analysis.tables import deg
 from hover_afsmc.campaign.reader import describe, read_campaign
 from hover_afsmc.campaign.spec import Campaign
 from hover_afsmc.campaign.store import BATCH_DIR, batch_meta, CAMPAIGN_COPY, PROVENANCE
@@ -59,14 +60,6 @@ def _fmt_p(k: int, n: int) -> str:
     if n == 0:
         return '-'
     return f'{100 * p:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({k}/{n})'
-
-
-def _deg(v: float) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return '-'
-    if math.isinf(v):
-        return 'inf'
-    return f'{math.degrees(v):.3f}'
 
 
 def percentiles(values: Sequence[float]) -> Tuple[float, float, float, float]:
@@ -501,9 +494,9 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
                   f'as the RMS of the command in {unit}, the recovery in s):', '',
               '| controller | metric | p50 | p95 | p99 | worst |', '|---|---|---|---|---|---|']
     for c, sel in by_c.items():
-        for key, label, conv in (('settled_rms', 'settled RMS error', _deg),
-                                 ('settled_peak', 'settled peak error', _deg),
-                                 ('dev_peak', 'peak deviation', _deg),
+        for key, label, conv in (('settled_rms', 'settled RMS error', deg),
+                                 ('settled_peak', 'settled peak error', deg),
+                                 ('dev_peak', 'peak deviation', deg),
                                  ('effort_rms', f'effort ({unit} RMS)', _num),
                                  ('force_peak', f'peak command ({unit})', _num),
                                  ('recovery', 'recovery time (s)', _num)):
@@ -544,7 +537,7 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
                   '|---|---|---|---|---|---|']
         for diff, ra, rb in differences(camp, rows, a, b):
             lines.append(f'| {ra["index"]} | {_settled(ra)} | {_settled(rb)} | '
-                         f'{"inf" if math.isinf(diff) else _deg(diff)} | '
+                         f'{"inf" if math.isinf(diff) else deg(diff)} | '
                          f'{_params(camp, ra)} | `{replay_command(camp, ra["index"], a)}`, '
                          f'`--controller {b}` |')
         lines.append('')
@@ -555,7 +548,7 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
         for r in sorted(sel, key=_settled_key, reverse=True)[:5]:
             rec = r['recovery']
             lines.append(f'| {LABELS.get(c, c)} | {r["index"]} | {_settled(r)} | '
-                         f'{_deg(r["dev_peak"])} | {_num(rec)} | {_params(camp, r)} | '
+                         f'{deg(r["dev_peak"])} | {_num(rec)} | {_params(camp, r)} | '
                          f'`{replay_command(camp, r["index"], c)}` |')
     lines += ['', '## Provenance', '']
     lines += _provenance(prov)
@@ -583,7 +576,7 @@ def _computed_by(out: pathlib.Path) -> List[str]:
 
 
 def _settled(r: _Row) -> str:
-    return 'diverged' if r['diverged'] else _deg(r['settled_rms'])
+    return 'diverged' if r['diverged'] else deg(r['settled_rms'])
 
 
 def _num(v: Optional[float]) -> str:

@@ -78,6 +78,19 @@ class Shell:
         return subprocess.run(['bash', '-c', self._script(command)], cwd=self.cwd,
                               env=self.env, capture_output=True, text=True, timeout=timeout)
 
+    def run_on_node(self, command, attempts=5, timeout=120):
+        """Run a ``ros2`` command that names a node; look again while it says it is not found.
+
+        The CLI's graph can lag a node that ``ros2 node list`` already showed (its daemon
+        restarting, a busy machine), as a user who retries sees.
+        """
+        for _ in range(attempts):
+            r = self.run(command, timeout)
+            if 'Node not found' not in r.stderr:
+                break
+            time.sleep(1.0)
+        return r
+
     def wait_for_nodes(self, names, timeout=60):
         """Wait until ``ros2 node list`` shows every node of ``names``, as a user looks.
 
