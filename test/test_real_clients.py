@@ -333,7 +333,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
                 continue
             value = expect[p.name] = _new_value(p, before[p.name])
             r = shell.run_on_node(f'ros2 param set /afsmc/{node} {p.name} '
-                          f'{shlex.quote(_literal(value))}')
+                                  f'{shlex.quote(_literal(value))}')
             assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
                 (node, p.name, value, r.stdout, r.stderr)
             # The node says what it took into use (read back from what it runs with).
@@ -343,7 +343,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
             assert after[name] == pytest.approx(value), (node, name, after[name], value)
         ro = next(p for p in table if p.read_only)
         r = shell.run_on_node(f'ros2 param set /afsmc/{node} {ro.name} '
-                      f'{shlex.quote(_literal(before[ro.name]))}')
+                              f'{shlex.quote(_literal(before[ro.name]))}')
         assert 'read-only' in r.stdout + r.stderr, (node, ro.name, r.stdout)
 
 
