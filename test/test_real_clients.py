@@ -160,7 +160,7 @@ def test_ctrl_c_stops_a_realtime_launch_cleanly(workspace, tmp_path):
     _assert_foxglove_reads_all(bags)
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope='class')
 def loop(workspace, tmp_path_factory):
     """A realtime loop without end (normal scheduling, so the CLI stays responsive)."""
     tmp = tmp_path_factory.mktemp('loop')
@@ -178,38 +178,81 @@ def loop(workspace, tmp_path_factory):
     assert code == 0, log.read_text(errors='replace')[-3000:]
 
 
-def test_param_get_shows_what_the_users_parameter_file_set(loop):
-    shell, _ = loop
-    for node, name, value in (('plant_sim', 'start_delay', '0.6'),
-                              ('plant_sim', 'K_faz', '0.0092'),          # a /** section
-                              ('afsmc_controller', 'K_faz', '0.0092'),   # its model
-                              ('plant_sim', 'dt', '0.001')):
-        r = shell.run_on_node(f'ros2 param get /afsmc/{node} {name}')
-        assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
+class TestARunningRealtimeLoop:
+    """The real CLI against one realtime loop, which ends when these tests do."""
 
+    def test_param_get_shows_what_the_users_parameter_file_set(self, loop):
+        shell, _ = loop
+        for node, name, value in (('plant_sim', 'start_delay', '0.6'),
+                                  ('plant_sim', 'K_faz', '0.0092'),          # a /** section
+                                  ('afsmc_controller', 'K_faz', '0.0092'),   # its model
+                                  ('plant_sim', 'dt', '0.001')):
+            r = shell.run_on_node(f'ros2 param get /afsmc/{node} {name}')
+            assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
 
-def test_readme_service_calls_succeed_on_a_running_loop(loop):
-    shell, log = loop
-    commands = readme_commands(['ros2 service call'])
-    assert len(commands) >= 3
-    for command in commands:
-        r = shell.run(command, timeout=120)
-        assert r.returncode == 0, (command, r.stdout, r.stderr)
-        assert 'successful=False' not in r.stdout and 'success=False' not in r.stdout, \
-            (command, r.stdout)
-        assert 'successful=True' in r.stdout or 'success=True' in r.stdout, r.stdout
+    def test_readme_service_calls_succeed_on_a_running_loop(self, loop):
+        shell, log = loop
+        commands = readme_commands(['ros2 service call'])
+        assert len(commands) >= 3
+        for command in commands:
+            r = shell.run(command, timeout=120)
+            assert r.returncode == 0, (command, r.stdout, r.stderr)
+            assert 'successful=False' not in r.stdout and 'success=False' not in r.stdout, \
+                (command, r.stdout)
+            assert 'successful=True' in r.stdout or 'success=True' in r.stdout, r.stdout
 
+    def test_a_refused_service_call_says_so_in_every_result(self, loop):
+        shell, _ = loop
+        request = ('{parameters: [{name: actuator, value: {type: 2, integer_value: 9}}, '
+                   '{name: mode, value: {type: 4, string_value: none}}]}')
+        r = shell.run('ros2 service call /afsmc/plant_sim/inject_fault '
+                      f'rcl_interfaces/srv/SetParameters {shlex.quote(request)}')
+        assert r.returncode == 0, r.stderr
+        reasons = re.findall(r"reason='([^']*)'", r.stdout)
+        assert len(reasons) == 2 and all(x.startswith('refused, nothing changed') for x in reasons)
+        assert 'actuator: must be 1-4' in reasons[0], reasons
 
-def test_a_refused_service_call_says_so_in_every_result(loop):
-    shell, _ = loop
-    request = ('{parameters: [{name: actuator, value: {type: 2, integer_value: 9}}, '
-               '{name: mode, value: {type: 4, string_value: none}}]}')
-    r = shell.run('ros2 service call /afsmc/plant_sim/inject_fault '
-                  f'rcl_interfaces/srv/SetParameters {shlex.quote(request)}')
-    assert r.returncode == 0, r.stderr
-    reasons = re.findall(r"reason='([^']*)'", r.stdout)
-    assert len(reasons) == 2 and all(x.startswith('refused, nothing changed') for x in reasons)
-    assert 'actuator: must be 1-4' in reasons[0], reasons
+    def test_param_describe_of_every_parameter_of_every_node(self, loop):
+        shell, _ = loop
+        for node, table in _expected_parameters().items():
+            names = [p.name for p in table]
+            r = shell.run_on_node(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
+            assert r.returncode == 0, (node, r.stderr)
+            got = _describe(r.stdout)
+            assert list(got) == names, (node, list(got))
+            for p in table:
+                d = got[p.name]
+                desc = descriptor(p)
+                assert d['Type'] == _type_name(p.default), (node, p.name, d)
+                assert d['Description'] == desc.description and desc.description, (node, p.name)
+                assert d['read_only'] == p.read_only, (node, p.name)
+                if p.range is not None:
+                    assert float(d['Min value']) == p.range.low, (node, p.name, d)
+                    assert float(d['Max value']) == p.range.high, (node, p.name, d)
+                elif isinstance(p.default, (int, float)) and not isinstance(p.default, bool):
+                    pytest.fail(f'{node} {p.name}: a number without a range')
+
+    def test_topic_echo_once_of_every_topic(self, loop):
+        from hover_afsmc.interfaces import HARDWARE_RIG_TOPICS, LOOP_TOPIC_TYPES
+        shell, _ = loop
+        # The loop runs the ideal rig: true_state is the hardware rig's alone.
+        topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock' and t not in HARDWARE_RIG_TOPICS
+                  ] + ['record_progress']
+        # The ros2 daemon learns the graph by discovery: wait until it lists every topic, as a
+        # user would look before echoing one.
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            listed = shell.run('ros2 topic list').stdout.split()
+            if all(f'/afsmc/{t}' in listed for t in topics):
+                break
+            time.sleep(1.0)
+        else:
+            missing = [t for t in topics if f'/afsmc/{t}' not in listed]
+            pytest.fail(f'ros2 topic list lacks {missing}')
+        for topic in topics:
+            r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
+            assert r.returncode == 0, (topic, r.stderr)
+            assert r.stdout.strip() and 'Traceback' not in r.stderr, (topic, r.stdout, r.stderr)
 
 
 def _expected_parameters():
@@ -240,27 +283,6 @@ def _describe(text):
         elif current is not None and line.strip() == 'Read only: true':
             current['read_only'] = True
     return out
-
-
-def test_param_describe_of_every_parameter_of_every_node(loop):
-    shell, _ = loop
-    for node, table in _expected_parameters().items():
-        names = [p.name for p in table]
-        r = shell.run_on_node(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
-        assert r.returncode == 0, (node, r.stderr)
-        got = _describe(r.stdout)
-        assert list(got) == names, (node, list(got))
-        for p in table:
-            d = got[p.name]
-            desc = descriptor(p)
-            assert d['Type'] == _type_name(p.default), (node, p.name, d)
-            assert d['Description'] == desc.description and desc.description, (node, p.name)
-            assert d['read_only'] == p.read_only, (node, p.name)
-            if p.range is not None:
-                assert float(d['Min value']) == p.range.low, (node, p.name, d)
-                assert float(d['Max value']) == p.range.high, (node, p.name, d)
-            elif isinstance(p.default, (int, float)) and not isinstance(p.default, bool):
-                pytest.fail(f'{node} {p.name}: a number without a range')
 
 
 def _new_value(p, current):
@@ -347,28 +369,6 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
         assert 'read-only' in r.stdout + r.stderr, (node, ro.name, r.stdout)
 
 
-def test_topic_echo_once_of_every_topic(loop):
-    from hover_afsmc.interfaces import HARDWARE_RIG_TOPICS, LOOP_TOPIC_TYPES
-    shell, _ = loop
-    # The loop runs the ideal rig: true_state is the hardware rig's alone.
-    topics = [t for t in LOOP_TOPIC_TYPES if t != 'clock' and t not in HARDWARE_RIG_TOPICS
-              ] + ['record_progress']
-    # The ros2 daemon learns the graph by discovery: wait until it lists every topic, as a
-    # user would look before echoing one.
-    end = time.monotonic() + 30
-    while time.monotonic() < end:
-        listed = shell.run('ros2 topic list').stdout.split()
-        if all(f'/afsmc/{t}' in listed for t in topics):
-            break
-        time.sleep(1.0)
-    else:
-        pytest.fail(f'ros2 topic list lacks {[t for t in topics if f"/afsmc/{t}" not in listed]}')
-    for topic in topics:
-        r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
-        assert r.returncode == 0, (topic, r.stderr)
-        assert r.stdout.strip() and 'Traceback' not in r.stderr, (topic, r.stdout, r.stderr)
-
-
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
     shell = _shell(workspace, tmp_path)
     commands = readme_commands(['ros2 run hover_afsmc'])
@@ -404,7 +404,8 @@ def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
             cmd = open(f'/proc/{pid}/cmdline', 'rb').read()
         except OSError:
             continue
-        if b'mcap_recorder' in cmd and str(shell.workspace).encode() in cmd:
+        # Only this launch's recorder (its parameter file is under this test's folder).
+        if b'mcap_recorder' in cmd and str(shell.cwd).encode() in cmd:
             os.kill(pid, 9)
     time.sleep(0.5)
     ctrl_c(proc, timeout=60)

@@ -148,7 +148,9 @@ def test_compare_runs_writes_the_table_every_image_and_the_report(bags, tmp_path
     report = (tmp_path / 'report.md').read_text()
     assert 'Fig. 6' in report and '![' in report and 'loe_u2' in r.stdout
     assert 'On the bench: the claims under both rigs' in report
-    assert 'hardware, paper plant: [' in r.stdout and '## 10. What made this report' in report
+    assert 'hardware, quanser plant (the bench): [' in r.stdout
+    assert "hardware, paper plant (the paper's constants on the bench's parts): [" in r.stdout
+    assert '## 10. What made this report' in report
 
 
 def test_compare_runs_reports_the_good_bags_and_names_the_bad_ones(bags, tmp_path):

@@ -12,6 +12,7 @@ import pathlib
 from typing import Any, Dict, Iterable, Iterator, Optional, Tuple
 
 import numpy as np
+from rosbags.typesys import get_typestore, Stores
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.simulator import ExitReason, Trajectory
@@ -42,7 +43,6 @@ class RecordedRun:
 
 
 def _typestore() -> Any:
-    from rosbags.typesys import get_typestore, Stores
     return get_typestore(Stores.ROS2_JAZZY)
 
 

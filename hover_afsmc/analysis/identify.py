@@ -16,6 +16,7 @@ same smoothing, so that both sides carry the same lag.  The confidence intervals
 linearized 95 % ones, with the residuals' correlation over the smoothing window counted.
 """
 
+import csv
 from dataclasses import dataclass, replace
 import math
 import pathlib
@@ -23,7 +24,11 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 import numpy.typing as npt
+from scipy.io import loadmat
+from scipy.optimize import least_squares
+from scipy.signal import lfilter, savgol_filter
 
+from hover_afsmc.analysis.bags import load_run
 from hover_afsmc.core.params import ParameterError, PlantParams
 from hover_afsmc.core.plant import HoverPlant
 from hover_afsmc.core.rig import RigParams, ThrustMap
@@ -159,7 +164,6 @@ def read_step_test(path: Any) -> StepTest:
 
 
 def _read_mat(p: pathlib.Path) -> StepTest:
-    from scipy.io import loadmat
     try:
         data = {k: v for k, v in loadmat(str(p)).items() if not k.startswith('__')}
     except (ValueError, NotImplementedError, OSError) as exc:
@@ -178,7 +182,6 @@ def _read_mat(p: pathlib.Path) -> StepTest:
 
 
 def _read_csv(p: pathlib.Path) -> StepTest:
-    import csv
     with open(p, newline='') as fh:
         rows = list(csv.reader(fh))
     if not rows:
@@ -192,7 +195,6 @@ def _read_csv(p: pathlib.Path) -> StepTest:
 
 
 def _read_bag(p: pathlib.Path) -> StepTest:
-    from hover_afsmc.analysis.bags import load_run
     try:
         tr = load_run(p).trajectory
     except Exception as exc:      # a reader error of any kind: one line
@@ -236,7 +238,6 @@ class Fit:
 def _model(theta: _Floats, test: StepTest, plant: HoverPlant, rig: RigParams,
            rates: _Floats) -> _Floats:
     """Return the smoothed angular accelerations the stages ``theta`` predict, (N, 3)."""
-    from scipy.signal import lfilter, savgol_filter
     tau, dead, log_drag, visc, coul = theta
     trial = replace(rig, thrust_map='physical', motor_tau=max(tau, 0.0),
                     deadband_voltage=dead, prop_drag=10.0 ** log_drag)
@@ -284,7 +285,6 @@ def _fit_yaw(test: StepTest, plant_params: PlantParams, rate: _Floats, tau: floa
     the angle, not its noisier derivatives).  A coast starts ten motor
     lags ``tau`` (s) after the voltages became equal, when the thrusts are.
     """
-    from scipy.optimize import least_squares
     v = test.volts
     coast = np.all(np.abs(v - v[:, :1]) < 1e-9, axis=1) & (np.abs(rate) > 0.02)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], coast.astype(int), [0]])))
@@ -341,8 +341,6 @@ def identify(test: StepTest, plant_params: PlantParams, rig: RigParams) -> Fit:
         If the fit fails (a test without excitation).
 
     """
-    from scipy.optimize import least_squares
-    from scipy.signal import savgol_filter
     dt = test.dt
     rates = savgol_filter(test.angles, WINDOW, ORDER, deriv=1, delta=dt, axis=0)
     meas = savgol_filter(test.angles, WINDOW, ORDER, deriv=2, delta=dt, axis=0)

@@ -15,11 +15,15 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import numpy.typing as npt
 
+from hover_afsmc.analysis import rigs
+from hover_afsmc.analysis.rigs import HARDWARE
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.controllers.afsmc import AfsmcController, surface_gains
 from hover_afsmc.core.controllers.lqr import design_model, output_map
+from hover_afsmc.core.controllers.lqr import design_gain
 from hover_afsmc.core.params import AfsmcParams, LqiParams, LqrParams, PLANT_PRESETS, PlantParams
+from hover_afsmc.core.rig import RigParams
 
 DT = 1e-3
 
@@ -144,7 +148,6 @@ def linear_rows() -> List[LinearRow]:
     """Every line of the table, design models first."""
     lq = LqrParams()
     a, b = design_model(lq)
-    from hover_afsmc.core.controllers.lqr import design_gain
     rows = [LinearRow('LQR design model (Quanser, volts)', '-', 'healthy', '1 / 1 / 1', '0',
                       fmt_poles(linear.continuous_poles(a, b, design_gain(lq))), math.nan)]
     ap = AfsmcParams()
@@ -225,7 +228,6 @@ def margin_designs() -> List[Tuple[str, str, Any]]:
     The bench's designs are those of the hardware settings file
     (:func:`hover_afsmc.analysis.rigs.settings_path`).
     """
-    from hover_afsmc.analysis.rigs import HARDWARE
     bench = HARDWARE.scenario('normal')
     return [('AFSMC (46)', 'afsmc', AfsmcParams()),
             ('AFSMC, bench settings', 'afsmc', bench.afsmc),
@@ -264,7 +266,6 @@ def seed_margins(memo: Dict[Tuple[Any, ...], Tuple[float, List[linear.Margins]]]
 
 def all_margins() -> Dict[Tuple[Any, ...], Tuple[float, List[linear.Margins]]]:
     """Compute every margin of the report's tables; return the memo (to keep it)."""
-    from hover_afsmc.analysis import rigs
     lag_margin_markdown(False)
     lag_margin_markdown(True)
     rate_margin_markdown()
@@ -291,7 +292,6 @@ def thin_margin(cutoff: float, tau: float, label: str = 'AFSMC, bench settings'
     and the lag ``tau`` (s) has a pole outside the unit circle; ``PM x°`` if its smallest
     phase margin is under :data:`MIN_MARGIN`.
     """
-    from hover_afsmc.core.rig import RigParams
     parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
                                               motor_tau=tau), DT)
     name, params = next((n, p) for lab, n, p in margin_designs() if lab == label)
@@ -314,7 +314,6 @@ def lag_margin_markdown(rate_filter: bool, taus: Sequence[float] = MARGIN_TAUS) 
     ``rate_filter``: with Quanser's second-order 20 Hz filter on the encoder angles (the
     hardware rig's default), or with the exact rates (the lag alone).
     """
-    from hover_afsmc.core.rig import RigParams
     head = ['design'] + [f'τ = {t * 1e3:g} ms' for t in taus]
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for label, name, params in margin_designs():
@@ -333,7 +332,6 @@ def rate_margin_markdown() -> str:
     On the ideal rig (the controller's timing alone) and on the hardware rig's default
     stages (4.8 ms lag, Quanser's filter).
     """
-    from hover_afsmc.core.rig import RigParams
     cols = [(rig, dt, delay) for rig in ('ideal', 'hardware') for dt in (1e-3, 2e-3)
             for delay in (False, True)]
     head = ['design'] + [f'{rig}, {1 / dt:g} Hz{", delay" if delay else ""}'
@@ -352,7 +350,6 @@ def rate_margin_markdown() -> str:
 
 def cutoff_margins(cutoff: float, tau: float = 0.0048) -> Dict[str, str]:
     """Return {design label: roll / yaw phase margins} with the rate filter at ``cutoff`` (Hz)."""
-    from hover_afsmc.core.rig import RigParams
     parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
                                               motor_tau=tau), DT)
     return {label: margin_cell(*loop_margins(name, params, parts))

@@ -7,6 +7,10 @@ import subprocess
 import sys
 from typing import Any, Dict, List
 
+import numpy as np
+
+from hover_afsmc.recording.bag import source_revision
+
 #: The distributions whose versions a report records (those installed).
 DISTRIBUTIONS = ('hover_afsmc', 'numpy', 'scipy', 'matplotlib', 'mcap', 'rosbags', 'rclpy')
 
@@ -22,7 +26,6 @@ def _git(*args: str) -> str:
 
 def blas() -> str:
     """Return NumPy's BLAS and LAPACK as its build configuration names them."""
-    import numpy as np
     try:
         show: Any = getattr(np, 'show_config')
         deps = show(mode='dicts')['Build Dependencies']
@@ -38,7 +41,6 @@ def blas() -> str:
 
 def provenance() -> Dict[str, str]:
     """Return what a report was made with: commit, versions, BLAS, platform."""
-    from hover_afsmc.recording.bag import source_revision
     rev = source_revision()
     dirty = _git('status', '--porcelain', '--untracked-files=no') if rev else ''
     info = {'commit': (rev or 'unknown (not a git checkout)')

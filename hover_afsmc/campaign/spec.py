@@ -6,6 +6,7 @@ import math
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
+from scipy.special import ndtr, ndtri
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.faults import ActuatorFault, FaultMode
@@ -117,7 +118,6 @@ class Distribution:
         if self.kind == 'uniform':
             return float(rng.uniform(self.low, self.high))
         if self.kind == 'normal':
-            from scipy.special import ndtr, ndtri
             a = ndtr((self.low - self.mean) / self.std)
             b = ndtr((self.high - self.mean) / self.std)
             v = self.mean + self.std * float(ndtri(a + (b - a) * rng.uniform()))

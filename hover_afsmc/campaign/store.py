@@ -16,6 +16,7 @@ file exists (and reads), recomputing nothing that is done.
 from dataclasses import dataclass
 import datetime
 import functools
+from importlib.metadata import PackageNotFoundError, version
 import json
 import os
 import pathlib
@@ -26,9 +27,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set
 
 import numpy as np
 
-from hover_afsmc.core._types import StrPath
-from hover_afsmc.campaign.spec import Campaign, RIG_NUMERIC
 from hover_afsmc.campaign.runner import METRICS
+from hover_afsmc.campaign.spec import Campaign, RIG_NUMERIC
+from hover_afsmc.core._types import StrPath
 
 BATCH_DIR = 'batches'
 MANIFEST = 'manifest.json'
@@ -255,7 +256,6 @@ def blas() -> Dict[str, Any]:
 
 def versions(names: Iterable[str] = PACKAGES) -> Dict[str, str]:
     """Return the installed version of each package ('' if absent)."""
-    from importlib.metadata import PackageNotFoundError, version
     out = {}
     for n in names:
         try:

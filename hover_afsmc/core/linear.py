@@ -21,6 +21,8 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import block_diag, expm
+from scipy.signal import tf2ss
 
 from hover_afsmc.core.allocation import Allocator
 from hover_afsmc.core.params import PlantParams
@@ -108,8 +110,6 @@ def input_gains(plant_params: PlantParams, eff: Optional[npt.ArrayLike] = None,
 
 def zoh(a: npt.ArrayLike, b: npt.ArrayLike, dt: float) -> _Pair:
     """Discretize dx/dt = A x + B u with the input held over dt: (A_d, B_d)."""
-    from scipy.linalg import expm
-
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     n, m = b.shape
@@ -256,14 +256,12 @@ def series(first: StateSpace, second: StateSpace) -> StateSpace:
 
 def block_diagonal(*systems: StateSpace) -> StateSpace:
     """Return the systems side by side: inputs and outputs stacked in order."""
-    from scipy.linalg import block_diag
     return (block_diag(*[s[0] for s in systems]), block_diag(*[s[1] for s in systems]),
             block_diag(*[s[2] for s in systems]), block_diag(*[s[3] for s in systems]))
 
 
 def transfer_ss(num: npt.ArrayLike, den: npt.ArrayLike) -> StateSpace:
     """Realize ``H(z) = sum num_i z^-i / sum den_i z^-i`` (den[0] = 1) as one SISO system."""
-    from scipy.signal import tf2ss
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
     n = max(len(num), len(den))

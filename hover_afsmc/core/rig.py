@@ -46,11 +46,13 @@ either rig, noise included.
 """
 
 from dataclasses import dataclass
+from dataclasses import replace
 import math
 from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
+from scipy.signal import bilinear
 
 from hover_afsmc.core.params import check_fields, param, ParameterError, PlantParams
 
@@ -243,7 +245,6 @@ def model_with_limit(plant: PlantParams, rig: RigParams) -> PlantParams:
     """
     if not rig.hardware:
         return plant
-    from dataclasses import replace
     limit = (rig.volt_limit - rig.bias_voltage) * rig.thrust_per_volt
     if plant.input_limit > 0.0:
         limit = min(limit, plant.input_limit)
@@ -496,7 +497,6 @@ def rate_filter_coefficients(rig: RigParams, dt: float) -> Tuple[_Floats, _Float
     """
     if rig.rate_filter == 'difference':
         return np.array([1.0, -1.0]) / dt, np.array([1.0, 0.0])
-    from scipy.signal import bilinear
     w = 2.0 * math.pi * rig.rate_cutoff
     if rig.rate_filter == 'quanser':
         num, den = [w * w, 0.0], [1.0, 2.0 * rig.rate_zeta * w, w * w]

@@ -4,6 +4,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import solve_continuous_are
 
 from hover_afsmc.core.controllers.base import Controller, SmallSignal
 from hover_afsmc.core.controllers.lqr import ERR_ORDER
@@ -31,8 +32,6 @@ def lqi_gain(params: LqiParams, plant_params: PlantParams
         Gain on x_d - x, our state order.
 
     """
-    from scipy.linalg import solve_continuous_are
-
     a, b = plant_input_model(plant_params)
     aa = np.zeros((9, 9))
     aa[0:3, 3:] = np.eye(6)[0::2]          # dz/dt = the angles (at y_d = 0)

@@ -4,6 +4,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import solve_continuous_are
 
 from hover_afsmc.core.controllers.base import Controller, SmallSignal
 from hover_afsmc.core.linear import plant_input_model
@@ -71,8 +72,6 @@ def design_gain(params: LqrParams) -> npt.NDArray[np.float64]:
         K with rows [U_phi, U_theta, U_psi], columns in the order of (44).
 
     """
-    from scipy.linalg import solve_continuous_are
-
     a, b = design_model(params)
     q = np.diag(params.Q)
     r = np.diag(params.R)
@@ -92,8 +91,6 @@ def plant_gain(params: LqrParams, plant_params: PlantParams) -> npt.NDArray[np.f
         K in our state order [phi, dphi, theta, dtheta, psi, dpsi].
 
     """
-    from scipy.linalg import solve_continuous_are
-
     a, b_nu = plant_input_model(plant_params)
     b = b_nu @ output_map(params)
     r = np.diag(params.R)
