@@ -435,9 +435,10 @@ def settings_note(camp: Campaign) -> Optional[str]:
                 f"than the bench's ({BENCH_SETTINGS}): the ideal rig's, unless a parameter "
                 f'file of its own sets them; add params_files: [{BENCH_SETTINGS}] to run '
                 'the bench as it is tuned')
-    if not camp.base.rig.hardware and ours == bench_designs and bench_designs != {
-            c: resolve(sc, given, overrides).scenario.controller_params(c)
-            for c in camp.controllers}:
+    if camp.base.rig.hardware or ours != bench_designs:
+        return None
+    plain = resolve(sc, given, overrides).scenario
+    if bench_designs != {c: plain.controller_params(c) for c in camp.controllers}:
         return ("note: this campaign runs the ideal rig with the bench's controller "
                 f'settings ({BENCH_SETTINGS})')
     return None

@@ -355,11 +355,13 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
     b = len(order)
     faults = FaultModel(() if single else (b,))
     tables: Dict[Any, _Floats] = {}
+    edges: Dict[Any, List[float]] = {}
     ref_keys: List[Any] = []
     for row, i in enumerate(order):
         sc = runs[i].scenario
         if sc.reference not in tables:
             tables[sc.reference] = reference_table(sc, n)
+            edges[sc.reference] = reference_edges(sc)
         ref_keys.append(sc.reference)
         for fault in sc.faults:
             faults.schedule(fault, () if single else (row,))
@@ -379,7 +381,6 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
                             for i in order], dtype=np.int64)
     stream = None
     if metrics:
-        edges = {key: SquareWave(key).edges(sc0.sim.duration) for key in tables}
         stream = MetricStream(dt, n, ref, [edges[key] for key in ref_keys],
                               np.array([runs[i].window_start() for i in order]),
                               healthy_row)

@@ -49,8 +49,7 @@ def rotor_speeds(u: npt.ArrayLike, params: Union[PlantParams, 'StackedPlantParam
     """
     u = np.asarray(u, dtype=float)
     if u.ndim == 1:     # one run (a node's per-step path): floats, as step_list computes them
-        kp = params.K_p
-        return np.array([math.copysign(math.sqrt(abs(f) / kp), f) for f in u.tolist()])
+        return np.array([_rotor_speed(f, float(params.K_p)) for f in u.tolist()])
     return np.sign(u) * np.sqrt(np.abs(u) / params.K_p)
 
 
