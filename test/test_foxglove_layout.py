@@ -4,7 +4,8 @@
 (``configById`` and a ``layout`` tree).  Each message path of its panels is evaluated, as
 Foxglove's message path syntax reads it (``.field``, ``[i]``, ``[:]``,
 ``{field=="value"}``), on the messages of bags recorded by ``run_experiment`` in realtime
-(where ``loop_stats`` exists too): the same layout opens a recorded bag and the live view.
+(where ``loop_stats`` exists too), one loop at a time: the same layout opens a recorded bag
+and the live view.
 """
 
 import json
@@ -107,17 +108,23 @@ def layout():
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """Both loops, realtime, 3 s: {topic: [messages]} over the two bags."""
+    """Each loop, realtime, 3 s: {topic: [messages]} over the two bags.
+
+    One loop at a time: two realtime loops with their recorders need more than two cores
+    (docs/performance.md), and a starved recorder may lose a topic it subscribed to.
+    """
     out = tmp_path_factory.mktemp('layout') / 'run'
     from hover_afsmc.graph.processes import ros_env
-    domain = fresh_domain()
-    r = subprocess.run([sys.executable, '-m', 'hover_afsmc.cli.run_experiment', '--scenario',
-                        'loe_u2', '--controller', 'both', '--mode', 'realtime', '--duration',
-                        '3', '--out', str(out), '--quiet', '--domain-id', str(domain)],
-                       capture_output=True, text=True, timeout=300, env=ros_env(domain))
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     messages, types = {}, {}
-    for bag in (out / 'loe_u2_afsmc', out / 'loe_u2_lqr'):
+    for controller in ('afsmc', 'lqr'):
+        domain = fresh_domain()
+        r = subprocess.run([sys.executable, '-m', 'hover_afsmc.cli.run_experiment',
+                            '--scenario', 'loe_u2', '--controller', controller, '--mode',
+                            'realtime', '--duration', '3', '--out', str(out), '--quiet',
+                            '--domain-id', str(domain)],
+                           capture_output=True, text=True, timeout=300, env=ros_env(domain))
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        bag = out / f'loe_u2_{controller}'
         types.update({t: ty for t, (ty, _) in bag_topics(bag).items()})
         for topic, type_name, _, data in read_raw(bag):
             messages.setdefault(topic, []).append(
