@@ -4,12 +4,14 @@ import math
 
 import numpy as np
 import pytest
+from scipy.signal import bilinear, tf2ss
 
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.controllers.afsmc import surface_gains
 from hover_afsmc.core.controllers.lqr import design_model
 from hover_afsmc.core.params import AfsmcParams, LqrParams, PAPER_LQR_GAIN, PLANT_PRESETS
+from hover_afsmc.core.rig import tustin
 from hover_afsmc.core.runconfig import load_scenario
 from hover_afsmc.core.simulator import ExitReason, simulate
 
@@ -162,3 +164,24 @@ def test_proof_conditions():
     assert rows[('paper', 'LIP u2')]['asymmetry'] > 0.1
     q = rows[('quanser', 'LOE u2, λ = 0.5')]
     assert q['eig_min'] < 0.0 and not q['holds']
+
+
+@pytest.mark.parametrize('num, den', [([1.0, -1.0], [1.0, 0.0]),
+                                      ([37.7, 0.0, -37.7], [1.0, -1.8, 0.81]),
+                                      ([0.2], [1.0, -0.8]),
+                                      ([1.0, 2.0, 3.0, 4.0], [2.0, 0.1, 0.2, 0.3])])
+def test_transfer_ss_is_scipys_controllable_canonical_form(num, den):
+    n = max(len(num), len(den))
+    want = tf2ss(np.r_[num, np.zeros(n - len(num))], np.r_[den, np.zeros(n - len(den))])
+    for w, got in zip(want, linear.transfer_ss(num, den)):
+        np.testing.assert_allclose(got, np.atleast_2d(w), rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize('num, den', [([1.0], [1.0, 3.0, 2.0]), ([2.0, 3.0, 4.0], [1.0, 5.0, 6.0]),
+                                      ([314.0, 0.0], [1.0, 314.0]),
+                                      ([9.9e4, 0.0], [1.0, 560.0, 9.9e4])])
+def test_tustin_is_scipys_bilinear(num, den):
+    b, a = bilinear(num, den, fs=1e3)
+    got_b, got_a = tustin(num, den, 1e-3)
+    np.testing.assert_allclose(got_b / got_a[0], b / a[0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got_a / got_a[0], a / a[0], rtol=1e-12, atol=1e-12)

@@ -22,7 +22,6 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple, TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg import block_diag, expm
-from scipy.signal import tf2ss
 
 from hover_afsmc.core.allocation import Allocator
 from hover_afsmc.core.params import PlantParams
@@ -269,9 +268,15 @@ def transfer_ss(num: npt.ArrayLike, den: npt.ArrayLike) -> StateSpace:
     den = np.concatenate([den, np.zeros(n - len(den))])
     if n == 1 or not np.any(den[1:]) and not np.any(num[1:]):
         return static_gain([[num[0] / den[0]]])
-    a, b, c, d = tf2ss(num, den)        # the same polynomials read in z: H(z) = N(z)/D(z)
-    return (np.atleast_2d(a).astype(float), np.atleast_2d(b).astype(float),
-            np.atleast_2d(c).astype(float), np.atleast_2d(d).astype(float))
+    # Controllable canonical form of N(z)/D(z), the same polynomials read in z.
+    num, den = num / den[0], den / den[0]
+    a = np.zeros((n - 1, n - 1))
+    a[0] = -den[1:]
+    a[1:, :-1] = np.eye(n - 2)
+    b = np.zeros((n - 1, 1))
+    b[0, 0] = 1.0
+    c = (num[1:] - num[0] * den[1:])[None, :]
+    return a, b, c, np.array([[num[0]]])
 
 
 def frequency_response(system: StateSpace, z: npt.ArrayLike) -> npt.NDArray[np.complex128]:

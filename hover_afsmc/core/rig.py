@@ -52,7 +52,6 @@ from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.signal import bilinear
 
 from hover_afsmc.core.params import check_fields, param, ParameterError, PlantParams
 
@@ -482,6 +481,36 @@ class Sensors:
         return out
 
 
+def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> Tuple[_Floats, _Floats]:
+    """Return ``H(s) = N(s) / D(s)`` in ``z^-1`` by the bilinear (Tustin) transform at ``dt``.
+
+    ``s = (2 / dt) (z - 1) / (z + 1)``; both polynomials are multiplied out by
+    ``(z + 1)^n``, n the order of ``D``.  (scipy.signal's ``bilinear`` gives the same
+    coefficients; it is not imported for it, a second of start-up for every process.)
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Coefficients in descending powers of s, ``len(num) <= len(den)``.
+
+    Returns
+    -------
+    b, a : ndarray, shape (n + 1,)
+        Coefficients in ascending powers of ``z^-1``, not normalized.
+
+    """
+    n = len(den) - 1
+    k = 2.0 / dt
+
+    def poly(coeffs: Sequence[float]) -> _Floats:
+        out = np.zeros(n + 1)
+        for i, c in enumerate(coeffs[::-1]):         # c s^i -> c k^i (z - 1)^i (z + 1)^(n - i)
+            out += c * k ** i * np.polymul(np.poly(np.ones(i)), np.poly(-np.ones(n - i)))
+        return out
+
+    return poly(num), poly(den)
+
+
 def rate_filter_coefficients(rig: RigParams, dt: float) -> Tuple[_Floats, _Floats]:
     """Return the digital rate filter ``r_k = sum b_i theta_(k-i) - sum_(i>0) a_i r_(k-i)``.
 
@@ -502,8 +531,7 @@ def rate_filter_coefficients(rig: RigParams, dt: float) -> Tuple[_Floats, _Float
         num, den = [w * w, 0.0], [1.0, 2.0 * rig.rate_zeta * w, w * w]
     else:
         num, den = [w, 0.0], [1.0, w]
-    b, a = bilinear(num, den, fs=1.0 / dt)
-    b = np.concatenate([b, np.zeros(len(a) - len(b))])
+    b, a = tustin(num, den, dt)
     return b / a[0], a / a[0]
 
 
