@@ -25,6 +25,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.graph.live import live_spec
 from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_HELP, loops_of, plan_run, TIMING_MODES
 
 ARGUMENTS = (
@@ -85,7 +86,6 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
         raise ValueError(str(exc)) from None
     specs = list(plan.specs)
     if _flag('live', live):
-        from hover_afsmc.graph.live import live_spec
         specs.append(live_spec(loops_of(controller), int(live_port)))
     nodes, loops = [], {}
     for spec in specs:

@@ -1,8 +1,10 @@
 """Ament-style lint: flake8 (99 columns, single quotes), pep257 docstrings, and mypy.
 
-And no file of the tree keeps a merge's conflict markers.
+And no file of the tree keeps a merge's conflict markers, and no import hides in a
+function without saying why.
 """
 
+import ast
 import pathlib
 import re
 import subprocess
@@ -114,3 +116,47 @@ def test_the_marker_check_finds_a_merge_and_spares_headings():
     headings = ('Unreleased\n=======\n\nChanges\n=======\n\n'
                 'Title12\n>>>>>>>\n\nTitle34\n<<<<<<<\n\n=======\nOverline\n=======\n')
     assert conflict_markers(headings) == []
+
+
+#: What an import inside a function says on its line: why it is not at the module's top.
+#: heavy: a large optional dependency (dask, pyarrow, matplotlib); optional: one that may
+#: be absent (foxglove, numba, the ament index); cost: a measured price for the callers
+#: that do not need it; cycle: an import circle it breaks.
+REASON = re.compile(r'#\s*(heavy|optional|cost|cycle):\s*\S')
+
+
+def unexplained_imports(source):
+    """Return the 1-based lines of the imports inside a function without a reason comment.
+
+    A module's imports belong at its top, where they say what it depends on.  One inside a
+    function (or a method) is kept only with ``# heavy: ...``, ``# optional: ...``,
+    ``# cost: ...`` or ``# cycle: ...`` on one of its lines.
+    """
+    lines = source.splitlines()
+    found = set()
+    for fn in ast.walk(ast.parse(source)):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        for node in ast.walk(fn):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                span = lines[node.lineno - 1:(node.end_lineno or node.lineno)]
+                if not any(REASON.search(line) for line in span):
+                    found.add(node.lineno)
+    return sorted(found)
+
+
+def test_imports_inside_functions_say_why():
+    bad = {}
+    for path in sorted([*(ROOT / 'hover_afsmc').rglob('*.py'), *(ROOT / 'launch').glob('*.py')]):
+        lines = unexplained_imports(path.read_text())
+        if lines:
+            bad[str(path.relative_to(ROOT))] = lines
+    assert not bad, ('imports inside functions without a "# heavy|optional|cost|cycle: why" '
+                     f'comment (file: lines); move them to the top: {bad}')
+
+
+def test_the_import_check_finds_a_bare_import_and_spares_a_reason():
+    src = ('import os\n\n\ndef f():\n    import json\n    return json\n\n\n'
+           'class A:\n    def g(self):\n        from x import (a,\n'
+           '                       b)  # heavy: x only here\n        import y  # why not\n')
+    assert unexplained_imports(src) == [5, 13]

@@ -148,14 +148,14 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None,
         The scheduler at ``scheduler`` does not answer within ``timeout`` s (one line).
 
     """
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # heavy: dask, the campaign tool only
     if scheduler:
         try:
             return Client(scheduler, timeout=timeout), None
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise SchedulerError(f'cannot reach the scheduler at {scheduler}: {msg}') from None
-    import dask
+    import dask  # heavy: the campaign tool only
     n = workers or os.cpu_count() or 1
     # Read by each nanny when it starts: the workers of this cluster keep these settings.
     with dask.config.set(WORKER_CONFIG):
@@ -220,7 +220,7 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
         summary = Summary(batches=len(ranges), skipped=len(done_before))
         if not todo:
             return summary
-        from distributed import as_completed
+        from distributed import as_completed  # heavy: dask, the campaign tool only
         threads = sum(client.nthreads().values())
         summary.workers, summary.threads = len(client.nthreads()), threads
         window = in_flight or max(2 * threads, 4)

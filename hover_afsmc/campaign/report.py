@@ -289,7 +289,7 @@ def differences(camp: Campaign, rows: Sequence[_Row], a: str, b: str, top: int =
 
 
 def _figure_by_level(v: Mapping[str, Any], camp: Campaign, path: pathlib.Path) -> None:
-    from hover_afsmc.analysis.plots import plt
+    from hover_afsmc.analysis.plots import plt  # heavy: matplotlib only for the figures
     bins = v['bins']
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     x = np.arange(len(bins))
@@ -317,7 +317,7 @@ def _figure_by_level(v: Mapping[str, Any], camp: Campaign, path: pathlib.Path) -
 
 
 def _figure_cdf(camp: Campaign, rows: Sequence[_Row], path: pathlib.Path) -> None:
-    from hover_afsmc.analysis.plots import plt
+    from hover_afsmc.analysis.plots import plt  # heavy: matplotlib only for the figures
     fig, ax = plt.subplots(figsize=(7, 4))
     for c, sel in _by_controller(rows, camp).items():
         vals = np.sort([math.degrees(r['settled_rms']) for r in sel if not r['diverged']])
@@ -339,7 +339,7 @@ def _figure_cdf(camp: Campaign, rows: Sequence[_Row], path: pathlib.Path) -> Non
 
 def _envelopes(camp: Campaign, traced: Sequence[_Row], out: pathlib.Path) -> List[str]:
     """Write the p5-p95 envelopes per fault mode; return the image names."""
-    from hover_afsmc.analysis.plots import plt
+    from hover_afsmc.analysis.plots import plt  # heavy: matplotlib only for the figures
     names: List[str] = []
     dt = camp.trace_dt
     wave = SquareWave(camp.base.reference)

@@ -53,7 +53,7 @@ def batch_path(out: StrPath, batch: int) -> pathlib.Path:
 
 
 def _schema(camp: Campaign) -> Any:
-    import pyarrow as pa
+    import pyarrow as pa  # heavy: the campaign store only
     cols: List[Any] = [('index', pa.int64()), ('cell', pa.int64()), ('batch', pa.int64()),
                        ('controller', pa.string())]
     for q in camp.quantities:
@@ -94,8 +94,8 @@ def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping
     commit, and what computed it (``computed_by``: :func:`worker_provenance` of the worker;
     default this process's).
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow as pa  # heavy: the campaign store only
+    import pyarrow.parquet as pq  # heavy: the campaign store only
     schema = _schema(camp)
     meta = {'sha256': camp.sha256, 'seed': camp.seed, 'batch': batch, 'commit': commit(),
             'indices': [int(rows[0]['index']), int(rows[-1]['index'])] if rows else [],
@@ -115,7 +115,7 @@ def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping
 
 def batch_complete(path: pathlib.Path, sha256: str) -> bool:
     """Tell whether a batch file is complete and belongs to the campaign ``sha256``."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # heavy: the campaign store only
     try:
         md = pq.read_schema(path).metadata or {}
         return bool(json.loads(md[META_KEY]).get('sha256') == sha256)
@@ -239,7 +239,7 @@ def commit() -> str:
 
 def batch_meta(path: StrPath) -> Dict[str, Any]:
     """Return the metadata a batch file was written with (:func:`write_batch`)."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # heavy: the campaign store only
     md = pq.read_schema(path).metadata or {}
     return dict(json.loads(md[META_KEY])) if META_KEY in md else {}
 
@@ -290,7 +290,7 @@ def read_results(out: StrPath, traces: bool = False) -> List[Dict[str, Any]]:
         Keep the trace columns (lists); without, they are left out (less memory).
 
     """
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # heavy: the campaign store only
     folder = pathlib.Path(out) / BATCH_DIR
     rows: List[Dict[str, Any]] = []
     for p in sorted(folder.glob('batch-*.parquet')):

@@ -19,8 +19,8 @@ def controllers_arg(text):
     Names come from the controller registry (built in, or a package's entry point); a bad
     one is the parser's one-line error.
     """
-    from hover_afsmc.core.controllers import RegistryError
-    from hover_afsmc.core.controllers.registry import parse_controllers
+    from hover_afsmc.core.controllers import RegistryError  # cost: scipy, for the CLIs taking one
+    from hover_afsmc.core.controllers.registry import parse_controllers  # cost: as above
     try:
         return parse_controllers(text)
     except RegistryError as exc:

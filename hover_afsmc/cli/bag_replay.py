@@ -11,6 +11,10 @@ import sys
 import time
 
 import numpy as np
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.recording.bag import bag_topics, BagError, read_raw
@@ -57,11 +61,6 @@ def main(argv=None):
             sys.stderr.write(f'bag_replay: {args.bag}: no topic {unknown[0]} in the bag '
                              f'(it has {", ".join(sorted(topics))})\n')
             return 2
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-
     rclpy.init()
     node = rclpy.create_node('bag_replay')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

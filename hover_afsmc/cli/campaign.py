@@ -10,6 +10,10 @@ and says what it would run.
 import os
 import sys
 
+from hover_afsmc.campaign.cluster import run_campaign, SchedulerError
+from hover_afsmc.campaign.reader import describe, read_campaign
+from hover_afsmc.campaign.report import write_report
+from hover_afsmc.campaign.store import StoreError
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 
@@ -51,7 +55,6 @@ def _fail(msg, code=2):
 def main(argv=None):
     """Entry point: 0 done, 1 some batches failed, 2 bad input, 130 interrupted."""
     args = build_parser().parse_args(argv)
-    from hover_afsmc.campaign.reader import describe, read_campaign
     try:
         if args.command == 'check':
             camp = read_campaign(args.file)
@@ -74,8 +77,6 @@ def main(argv=None):
 
 
 def _run(args, camp):
-    from hover_afsmc.campaign.cluster import run_campaign, SchedulerError
-    from hover_afsmc.campaign.store import StoreError
     n = args.workers or os.cpu_count() or 1
     where = args.scheduler or f'an embedded LocalCluster ({n} worker{"s" * (n != 1)})'
     print(f'campaign {camp.name}: {camp.size} samples x {len(camp.controllers)} controllers '
@@ -105,8 +106,6 @@ def _run(args, camp):
 
 
 def _report(out, threshold):
-    from hover_afsmc.campaign.report import write_report
-    from hover_afsmc.campaign.store import StoreError
     if not 0.0 < threshold < 1.0:
         return _fail(f'--threshold must lie in (0, 1), got {threshold:g}')
     try:

@@ -22,6 +22,7 @@ import sys
 import time
 
 from hover_afsmc.analysis.bags import load_run
+from hover_afsmc.analysis.cache import Cache, default_dir
 from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.recording.bag import BagError
 
@@ -69,7 +70,6 @@ def print_verdicts(verdicts, out=None):
 
 def add_report_options(p, controllers='afsmc,lqr'):
     """Add the options of the report (compare_runs, paper_offline); ``--controllers``' default."""
-    from hover_afsmc.analysis.cache import default_dir
     p.add_argument('--no-offline', action='store_true',
                    help='leave out the offline parts (matrix, rigs, linear analysis, '
                         'baselines)')
@@ -107,8 +107,7 @@ def main(argv=None):
     if bad:
         sys.stderr.write(f'compare_runs: left out {len(bad)} file(s); the report covers the '
                          f'{len(runs)} readable bag(s)\n')
-    from hover_afsmc.analysis.cache import Cache
-    from hover_afsmc.analysis.report import compare
+    from hover_afsmc.analysis.report import compare  # heavy: matplotlib, once bags are read
     cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir))
     source = f'{len(runs)} runs: ' + ', '.join(r.label for r in runs)
     if bad:

@@ -12,6 +12,7 @@ import time
 
 from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
+from hover_afsmc.analysis.sweep_report import difference_maps, heatmaps, summary, write_csv
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.runconfig import load_scenario
 
@@ -85,8 +86,6 @@ def main(argv=None):
         sys.stderr.flush()
 
     rows = run_sweep(base, points, args.duration, jobs=args.jobs, progress=progress)
-    from hover_afsmc.analysis.sweep_report import difference_maps, heatmaps, summary
-    from hover_afsmc.analysis.sweep_report import write_csv
     write_csv(rows, out / 'sweep.csv')
     images = heatmaps(rows, out) + difference_maps(rows, out)
     opts = (f'controllers {",".join(controllers)}; actuators {args.actuators}; modes '

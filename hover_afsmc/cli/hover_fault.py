@@ -16,8 +16,16 @@ answered), 1 if it refused (its reason is printed), 2 on bad arguments or no ans
 """
 
 import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
 
 from hover_afsmc.cli import OneLineParser
+from hover_afsmc.ros.qos import STATUS_QOS
 
 
 def build_parser():
@@ -53,10 +61,6 @@ def status_lines(msg) -> list:
 
 def _print_status(node, ns, timeout):
     """Print the newest fault_status (latched: it comes at once); return the exit code."""
-    import time
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from hover_afsmc.ros.qos import STATUS_QOS
     got = []
     node.create_subscription(DiagnosticArray, f'{ns}/fault_status', got.append, STATUS_QOS)
     end = time.monotonic() + timeout
@@ -73,11 +77,6 @@ def _print_status(node, ns, timeout):
 def main(argv=None):
     """Call the service and print the plant's answer."""
     args = build_parser().parse_args(argv)
-    import rclpy
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    from std_srvs.srv import Trigger
-
     rclpy.init()
     node = rclpy.create_node('hover_fault_client')
     try:

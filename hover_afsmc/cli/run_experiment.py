@@ -15,12 +15,16 @@ import signal
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
 import yaml
 
 from hover_afsmc.cli import OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.rig import RIGS
 from hover_afsmc.core.runconfig import parse_override
+from hover_afsmc.graph.live import live_spec
 from hover_afsmc.graph.plan import bag_name, CONTROLLER_HELP, loops_of, plan_run
 from hover_afsmc.graph.plan import TIMING_MODES
 from hover_afsmc.graph.processes import Graph, ros_env
@@ -74,8 +78,6 @@ class _Progress:
         self._last = 0.0
         self._node = None
         try:
-            import rclpy
-            from diagnostic_msgs.msg import DiagnosticArray
             self._rclpy = rclpy
             self._ctx = rclpy.Context()
             rclpy.init(args=[], context=self._ctx, domain_id=domain_id)  # not our argv
@@ -84,7 +86,6 @@ class _Progress:
                 self._node.create_subscription(
                     DiagnosticArray, f'/{c}/fault_status',
                     lambda m, c=c: self._on_status(c, m), 10)
-            from rclpy.executors import SingleThreadedExecutor
             self._ex = SingleThreadedExecutor(context=self._ctx)
             self._ex.add_node(self._node)
         except Exception:   # noqa: B902 - progress is optional, never fatal
@@ -155,7 +156,6 @@ def run(args):
     specs = plan.specs
     mode = plan.config.parameters['plant_sim']['timing_mode']
     if args.live is not None:
-        from hover_afsmc.graph.live import live_spec
         specs.insert(0, live_spec(loops, args.live))
     graph = Graph(specs, log_dir, ros_env(domain_id=domain))
     progress = _Progress(loops, domain, duration, args.quiet)

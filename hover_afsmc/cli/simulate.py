@@ -3,6 +3,8 @@
 import sys
 import time
 
+from hover_afsmc.campaign.reader import read_campaign
+from hover_afsmc.campaign.sampling import sample
 from hover_afsmc.cli import controller_arg, OneLineParser
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import ControllerFault
@@ -81,8 +83,6 @@ def main(argv=None):
 
 def _campaign_sample(path, index):
     """Return the scenario of sample ``index`` of a campaign file (ConfigError if none)."""
-    from hover_afsmc.campaign.reader import read_campaign
-    from hover_afsmc.campaign.sampling import sample
     camp = read_campaign(path)
     if not 0 <= index < camp.size:
         raise ConfigError(f'{camp.path}: --sample {index}: the campaign has samples 0 .. '

@@ -37,7 +37,7 @@ def config_dir() -> pathlib.Path:
     if (src / 'hover.yaml').is_file():
         return src
     try:
-        from ament_index_python.packages import get_package_share_directory
+        from ament_index_python.packages import get_package_share_directory  # optional: ROS
         share = pathlib.Path(get_package_share_directory('hover_afsmc')) / 'config'
         if (share / 'hover.yaml').is_file():
             return share

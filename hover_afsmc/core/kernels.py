@@ -75,5 +75,5 @@ def inline(fn: F) -> F:
     """
     if not ENABLED:
         return fn
-    from numba.extending import register_jitable     # numba's optional part, here only
+    from numba.extending import register_jitable  # optional: numba's part, here only
     return register_jitable(fn)

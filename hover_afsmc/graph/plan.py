@@ -9,16 +9,23 @@ with the same command-line arguments.
 """
 
 from dataclasses import dataclass, field
+import json
 import pathlib
 import sys
 import tempfile
+import time
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+import yaml
+
+from hover_afsmc import __version__
 from hover_afsmc.core.controllers.registry import parse_controllers
 from hover_afsmc.core.node_params import controller_node
+from hover_afsmc.core.rig import command_unit
 from hover_afsmc.core.runconfig import Override, resolve, RunConfig
 from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
+from hover_afsmc.recording.bag import source_revision
 
 #: The closed loops a run can have, as a user writes them.
 CONTROLLER_HELP = ('closed loops to start: a controller of the registry (afsmc, lqr, lqi or '
@@ -149,13 +156,8 @@ def write_context(path, config: RunConfig, controller: str, duration) -> pathlib
         s of plant time, or None (until stopped).
 
     """
-    import json
-    import time
-    from hover_afsmc import __version__
-    from hover_afsmc.recording.bag import source_revision
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    from hover_afsmc.core.rig import command_unit
     path.write_text(json.dumps({
         **config.as_dict(), 'package_version': __version__, 'loops': controller,
         'rotor_command_unit': command_unit(config.scenario.rig),
@@ -166,7 +168,6 @@ def write_context(path, config: RunConfig, controller: str, duration) -> pathlib
 
 def _write_loop_file(path: pathlib.Path, values: Dict[str, Dict[str, Any]]) -> pathlib.Path:
     """Write one loop's own parameters (``/**/NODE`` sections); return the absolute path."""
-    import yaml
     path.write_text("# This loop's own parameters, over the run's parameters.yaml.\n"
                     + yaml.safe_dump({f'/**/{n}': {'ros__parameters': v}
                                       for n, v in values.items()}, sort_keys=False))

@@ -23,8 +23,8 @@ class SdkMissing(ImportError):
 
 def _sdk():
     try:
-        import foxglove
-        from foxglove.websocket import Capability
+        import foxglove  # optional: the Foxglove SDK, the live view only
+        from foxglove.websocket import Capability  # optional: as above
     except ImportError as exc:
         raise SdkMissing(f'the live view needs the Python package foxglove-sdk '
                          f'(pip install {REQUIREMENT}): {exc}') from None
@@ -81,7 +81,7 @@ class LiveServer:
 
     def _service(self, service: LiveService):
         """Build the SDK's service: ros2msg request and response schemas, CDR both ways."""
-        import foxglove
+        import foxglove  # optional: the Foxglove SDK, the live view only
         request_text, response_text = service_definitions(service.srv_type)
         schema = foxglove.ServiceSchema(
             service.srv_type,

@@ -10,8 +10,13 @@ do not decode are refused here and never reach the plant.
 No DDS here: :mod:`rclpy.serialization` decodes and encodes.
 """
 
+import concurrent.futures
 from dataclasses import dataclass
+import importlib
+import queue
 from typing import Any, List, Set, Tuple
+
+from rclpy.serialization import deserialize_message, serialize_message
 
 from hover_afsmc.recording.msgdefs import _dependencies, _find, _msg_text, SEPARATOR
 
@@ -88,7 +93,6 @@ class LiveService:
 
     def srv_class(self) -> Any:
         """Import the service's Python class (needs the ROS interfaces)."""
-        import importlib
         pkg, _, name = self.srv_type.split('/')
         return getattr(importlib.import_module(f'{pkg}.srv'), name)
 
@@ -105,7 +109,6 @@ def decode_request(srv_class, payload: bytes, encoding: str):
     A request without fields (std_srvs/Trigger) takes any payload: there is nothing in it
     to get wrong.
     """
-    from rclpy.serialization import deserialize_message
     if encoding != ENCODING:
         raise ServiceCallError(f'request encoding must be {ENCODING!r}, got {encoding!r}')
     request_class = srv_class.Request
@@ -120,7 +123,6 @@ def decode_request(srv_class, payload: bytes, encoding: str):
 
 def encode_response(response) -> bytes:
     """Return the CDR bytes of a response message (the plant's answer, as it gave it)."""
-    from rclpy.serialization import serialize_message
     return bytes(serialize_message(response))
 
 
@@ -139,13 +141,11 @@ class CallRelay:
     """
 
     def __init__(self, timeout: float):
-        import queue
         self.timeout = timeout
         self._inbox: 'queue.SimpleQueue' = queue.SimpleQueue()
 
     def forward(self, service: LiveService, request) -> Any:
         """Hand ``request`` over and wait for the answer (a server thread only)."""
-        import concurrent.futures
         future: concurrent.futures.Future = concurrent.futures.Future()
         self._inbox.put((service, request, future))
         try:
@@ -156,7 +156,6 @@ class CallRelay:
 
     def take(self) -> List[Tuple[LiveService, Any, Any]]:
         """Return the calls waiting: (service, request, future), oldest first."""
-        import queue
         out = []
         while True:
             try:

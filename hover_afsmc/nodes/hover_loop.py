@@ -12,6 +12,10 @@ import functools
 import sys
 
 from hover_afsmc.cli import controller_arg, OneLineParser
+from hover_afsmc.nodes.controller_node import ControllerNode
+from hover_afsmc.nodes.mcap_recorder import McapRecorder
+from hover_afsmc.nodes.plant_sim import PlantSim
+from hover_afsmc.nodes.reference_generator import ReferenceGenerator
 from hover_afsmc.ros.runtime import run_nodes
 
 
@@ -25,10 +29,6 @@ def main(argv=None):
     p.add_argument('--record', action='store_true',
                    help='record the loop with an mcap_recorder node in this process')
     args = p.parse_args(argv[:split])
-    from hover_afsmc.nodes.controller_node import ControllerNode
-    from hover_afsmc.nodes.mcap_recorder import McapRecorder
-    from hover_afsmc.nodes.plant_sim import PlantSim
-    from hover_afsmc.nodes.reference_generator import ReferenceGenerator
     factories = [ReferenceGenerator, functools.partial(ControllerNode, args.controller),
                  PlantSim]
     if args.record:

@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from hover_afsmc.core.params import Range
+from hover_afsmc.live.server import LiveServer, SdkMissing
 from hover_afsmc.live.services import CallRelay, loop_services, ServiceCallError
 from hover_afsmc.live.topics import check_namespaces, Decimator, DEFAULT_NAMESPACES
 from hover_afsmc.live.topics import DEFAULT_RATES, live_topics, LoopGate, plant_started
@@ -105,7 +106,6 @@ class LiveView(Node):
         self._sent_time = None
         self._graph_due = 0.0
         self._time_due = 0.0
-        from hover_afsmc.live.server import LiveServer, SdkMissing
         try:
             self.server = LiveServer(p['host'], p['port'], list(self.topics.values()),
                                      services, self.relay.forward, p['message_backlog'])

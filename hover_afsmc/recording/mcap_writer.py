@@ -404,10 +404,10 @@ class McapWriter:
 
 def _compressor(name: str) -> Callable[[bytearray], bytes]:
     if name == 'zstd':
-        import zstandard
+        import zstandard  # cost: only the codec of the chosen compression
         return zstandard.ZstdCompressor(level=1).compress
     if name == 'lz4':
-        import lz4.frame
+        import lz4.frame  # cost: only the codec of the chosen compression
         return lz4.frame.compress
     if name in ('', 'none'):
         return bytes

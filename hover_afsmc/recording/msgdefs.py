@@ -5,6 +5,7 @@ Jazzy wheels put them under the venv).  The text is what rosbag2's message defin
 source writes: Foxglove and PlotJuggler parse it to decode the messages.
 """
 
+import importlib
 import json
 import os
 import pathlib
@@ -94,7 +95,6 @@ def message_definition(type_name: str) -> str:
 
 def message_class(type_name: str) -> Any:
     """Import the Python class of a ROS type ``pkg/msg/Type`` (needs the ROS install)."""
-    import importlib
     pkg, kind, name = _split(type_name)
     return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 

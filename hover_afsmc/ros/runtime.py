@@ -16,10 +16,12 @@ from typing import Callable, List, Optional, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from hover_afsmc.core.config import ConfigError, config_dir
+from hover_afsmc.ros.executor import LoopExecutor
 from hover_afsmc.ros.parameters import StartupError
 from hover_afsmc.ros.scheduling import apply_priority
 
@@ -80,9 +82,7 @@ def make_executor(kind: Optional[str] = None, min_period: float = 0.0):
     if kind == 'single':
         return SingleThreadedExecutor()
     if kind == 'loop':
-        from hover_afsmc.ros.executor import LoopExecutor
         return LoopExecutor(min_period=min_period)
-    from rclpy.experimental import EventsExecutor
     return EventsExecutor()
 
 

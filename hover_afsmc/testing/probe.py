@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hover_afsmc.recording.cdr import read_clock
+from hover_afsmc.ros.diagnostics import time_origin as status_origin
 from hover_afsmc.ros.qos import SLOW_QOS
 
 _DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
@@ -108,11 +109,9 @@ class Probe:
 
     def time_origin(self, topic, timeout=10.0):
         """Return the plant's time origin (ns) from the latest fault_status message."""
-        from hover_afsmc.ros.diagnostics import time_origin
-
         def origin():
             for _, msg in reversed(self.take(topic)):
-                value = time_origin(msg)
+                value = status_origin(msg)
                 if value is not None:
                     return value
             return None
