@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import yaml
 
-from hover_afsmc.core.config import ConfigError, config_dir, node_parameters
+from hover_afsmc.core.config import ConfigError, config_dir
 from hover_afsmc.core.faults import parse_fault
 from hover_afsmc.core.node_params import NODE_TABLES, PLANT_FIELDS
 from hover_afsmc.core.params import PLANT_PRESETS
 from hover_afsmc.core.runconfig import fault_text, parse_fault_entries, parse_override
-from hover_afsmc.core.runconfig import plant_from_values, resolve
+from hover_afsmc.core.runconfig import plant_from_values, read_params_file, resolve
 
 
 def _file(tmp_path, sections, name='mine.yaml'):
@@ -45,7 +45,7 @@ def test_every_node_gets_every_parameter_and_the_file_reads_back(tmp_path):
     c = resolve('lip_u2', overrides=[parse_override('afsmc_controller:eta:=40.0')])
     path = c.write(tmp_path / 'p.yaml')
     for node, table in NODE_TABLES.items():
-        back = node_parameters(node, path)
+        back = read_params_file(path)[node]
         assert list(back) == [p.name for p in table]
         assert back == c.parameters[node]
     assert c.parameters['afsmc_controller']['eta'] == 40.0
@@ -55,10 +55,7 @@ def test_every_node_gets_every_parameter_and_the_file_reads_back(tmp_path):
 def test_the_package_file_holds_the_node_defaults():
     """config/hover.yaml is the lowest layer: what it says is each node's declared default."""
     for node, table in NODE_TABLES.items():
-        try:
-            section = node_parameters(node, config_dir() / 'hover.yaml')
-        except ConfigError:
-            section = {}
+        section = read_params_file(config_dir() / 'hover.yaml').get(node, {})
         defaults = {p.name: p.default for p in table}
         for name, value in section.items():
             assert defaults[name] == value, (node, name)
@@ -177,3 +174,12 @@ def test_resolve_takes_mappings_as_it_takes_files(tmp_path):
                                                                                source='')
     with pytest.raises(ConfigError, match=r'parameters\[0\]: section .*no node'):
         resolve('normal', [{'/**/no_such_node': {'ros__parameters': {'x': 1}}}])
+
+
+def test_a_parameter_file_reads_by_node_with_the_checks_of_resolve(tmp_path):
+    path = _file(tmp_path, {'/**': {'dt': 0.001}, '/**/plant_sim': {'rig': 'hardware'}})
+    assert read_params_file(path) == {'/**': {'dt': 0.001}, 'plant_sim': {'rig': 'hardware'}}
+    assert read_params_file({'lqr_controller': {'ros__parameters': {'output': 'volts'}}}) == {
+        'lqr_controller': {'output': 'volts'}}
+    with pytest.raises(ConfigError, match="no node 'plant'"):
+        read_params_file(_file(tmp_path, {'/**/plant': {'rig': 'hardware'}}, 'bad.yaml'))

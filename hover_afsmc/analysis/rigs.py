@@ -25,10 +25,10 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, Verdict
-from hover_afsmc.core.config import config_dir, read_yaml
+from hover_afsmc.core.config import config_dir
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 from hover_afsmc.core.controllers import design_class
-from hover_afsmc.core.runconfig import parse_override, resolve
+from hover_afsmc.core.runconfig import parse_override, read_params_file, resolve
 from hover_afsmc.core.scenario import Scenario
 
 #: The plant sets each rig case runs on: the scenarios' own, and the bench's constants.
@@ -57,10 +57,7 @@ def settings_path() -> pathlib.Path:
 
 def settings() -> Dict[str, Dict[str, Any]]:
     """Return the settings file's values: node -> {parameter: value}."""
-    out: Dict[str, Dict[str, Any]] = {}
-    for key, section in read_yaml(settings_path()).items():
-        out[str(key).rsplit('/', 1)[-1]] = dict((section or {}).get('ros__parameters') or {})
-    return out
+    return read_params_file(settings_path())
 
 
 def _value(v: Any) -> Any:

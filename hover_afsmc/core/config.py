@@ -1,8 +1,9 @@
-"""Load the project's YAML: the ROS parameter file and the scenario files.
+"""Where the configuration lives, and the one strict YAML reader of every file in it.
 
-The same file ``config/hover.yaml`` is what the nodes load as ROS parameters (one
-``/**/NODE: ros__parameters:`` section per node) and what the offline simulator reads, so
-the two can never disagree on a default.
+What the files mean is read elsewhere, once each: a ROS parameter file's sections and the
+resolution of a run by :mod:`hover_afsmc.core.runconfig`, a scenario file by
+:mod:`hover_afsmc.core.scenario`.  The same ``config/hover.yaml`` is what the nodes load
+as ROS parameters and what the offline simulator reads, so the two never disagree.
 """
 
 import copy
@@ -10,7 +11,7 @@ import functools
 import os
 import pathlib
 import re
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict
 
 import yaml
 
@@ -125,39 +126,4 @@ def parse_yaml_value(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
 
 
-def node_parameters(node: str, path: Optional[StrPath] = None) -> Dict[str, Any]:
-    """Return the ``ros__parameters`` mapping of ``node`` in the ROS parameter file.
-
-    Parameters
-    ----------
-    node : str
-        Node name, e.g. ``'plant_sim'``; matched against keys ``/**/NODE``, ``NODE`` or
-        ``/NODE``.
-    path : path-like, optional
-        Defaults to ``config_dir() / 'hover.yaml'``.
-
-    """
-    path = pathlib.Path(path) if path else config_dir() / 'hover.yaml'
-    data = read_yaml(path)
-    for key in (f'/**/{node}', node, f'/{node}'):
-        if key in data:
-            section = data[key]
-            if not isinstance(section, dict) or 'ros__parameters' not in section:
-                raise ConfigError(f'{path}: {key} has no ros__parameters mapping')
-            params = section['ros__parameters'] or {}
-            if not isinstance(params, dict):
-                raise ConfigError(f'{path}: {key}.ros__parameters must be a mapping')
-            return dict(params)
-    raise ConfigError(f'{path}: no section for node {node!r}')
-
-
-def split_known(mapping: Dict[str, Any], cls: type) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    """Split ``mapping`` into (fields of dataclass ``cls``, the rest)."""
-    names = set(getattr(cls, '__dataclass_fields__'))
-    inside = {k: v for k, v in mapping.items() if k in names}
-    rest = {k: v for k, v in mapping.items() if k not in names}
-    return inside, rest
-
-
-__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'node_parameters',
-           'parse_yaml_value', 'read_yaml', 'split_known']
+__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'parse_yaml_value', 'read_yaml']

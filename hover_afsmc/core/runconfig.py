@@ -132,6 +132,29 @@ def _sections(path: str, data: Mapping[str, Any]
     return out
 
 
+def read_params_file(source: ParamsSource) -> Dict[str, Dict[str, Any]]:
+    """Return a ROS parameter file's values by node, its sections checked as resolve does.
+
+    Parameters
+    ----------
+    source : path or mapping
+        The file, or its content.
+
+    Returns
+    -------
+    dict
+        node name -> {parameter: value}; a ``/**`` section (every node) is the key ``/**``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the section that is wrong.
+
+    """
+    name, data = _params_data(source, 0)
+    return {node or '/**': values for node, values in _sections(name, data)}
+
+
 @dataclass
 class _Layers:
     """The values of each node as the layers set them, and where each came from."""
