@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from hover_afsmc.analysis.tables import deg
-from hover_afsmc.core.metrics import AXES, BAND
+from hover_afsmc.analysis.tables import deg, num, worst
+from hover_afsmc.core.metrics import BAND
 
 SUPPORTED = 'supported'
 NOT_SUPPORTED = 'not supported'
@@ -93,13 +93,6 @@ class Verdict:
 def _deg(v: Optional[float]) -> str:
     """Format an angle (rad) in degrees, with its unit, as the evidence lines give it."""
     return deg(v, '°')
-
-
-def worst(row: Mapping[str, Any], key: str) -> Tuple[float, str]:
-    """Return (max over axes of ``row[key_axis]``, its axis); NaN and '' if absent."""
-    vals = [(row.get(f'{key}_{a}', math.nan), a) for a in AXES]
-    vals = [(v, a) for v, a in vals if not math.isnan(v)]
-    return max(vals) if vals else (math.nan, '')
 
 
 class _Test:
@@ -262,7 +255,4 @@ def evaluate(rows: Sequence[Mapping[str, Any]], subject: str = 'afsmc', baseline
 
 def fmt_recovery(row: Mapping[str, Any]) -> str:
     """Format a row's recovery time: ``1.23 s``, ``never`` or ``-``."""
-    v = row.get('recovery_time')
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return '-'
-    return 'never' if math.isinf(v) else f'{v:.2f} s'
+    return num(row.get('recovery_time'), '.2f', ' s')

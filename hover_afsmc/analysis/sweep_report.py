@@ -1,6 +1,11 @@
-"""Outputs of a fault sweep: CSV, heatmaps, the AFSMC-LQR difference map, a summary."""
+"""Outputs of a fault sweep: CSV, heatmaps, the AFSMC-LQR difference map, a summary.
+
+As every report: :func:`compute` makes the summary's data from the rows, :func:`render`
+its Markdown, :func:`figures` its images.
+"""
 
 import csv
+from dataclasses import dataclass, field
 import math
 import pathlib
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -9,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.analysis.plots import plt
+from hover_afsmc.analysis.tables import head, row
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.metrics import BAND
 
@@ -122,37 +128,58 @@ def difference_maps(rows: Sequence[_Row], out_dir: StrPath) -> List[str]:
     return names
 
 
-def summary(rows: Sequence[_Row], images: Sequence[str], options: str) -> str:
-    """Markdown: the fault region each controller survives, and where one beats the other."""
-    band = math.degrees(BAND)
-    lines = ['# Fault sweep', '', f'Grid: {options}', '',
-             f'"Holds" means the loop stayed bounded and its deviation from the healthy run '
-             f'stayed under {band:g} deg RMS after the fault.', '',
-             '| controller | mode | points | bounded | holds | worst deviation (deg) |',
-             '|---|---|---|---|---|---|']
-    for ctrl in sorted({r['controller'] for r in rows}):
-        for mode in sorted({r['mode'] for r in rows}):
+@dataclass
+class SweepSummary:
+    """What a sweep's summary says, computed from its rows (:func:`compute`).
+
+    Attributes
+    ----------
+    band : float
+        The band a fault is held within, deviation RMS after the fault (rad).
+    totals : list of tuple
+        Per controller and mode: (controller, mode, points, bounded, holds, worst
+        deviation RMS of the bounded points (rad; NaN if none)).
+    ranges : list of tuple
+        Per controller, mode and actuator: (controller, mode, actuator, points, the fault
+        values it holds at, sorted; NaN: "hold").
+    versus : tuple of int, optional
+        (faults run with both, AFSMC deviates less, LQR less), if both were run.
+
+    """
+
+    band: float
+    totals: List[Tuple[str, str, int, int, int, float]] = field(default_factory=list)
+    ranges: List[Tuple[str, str, int, int, List[float]]] = field(default_factory=list)
+    versus: Optional[Tuple[int, int, int]] = None
+
+
+def _holds(r: _Row, band: float) -> bool:
+    return bool(r['bounded'] and math.degrees(r['dev_rms']) < math.degrees(band))
+
+
+def compute(rows: Sequence[_Row]) -> SweepSummary:
+    """Return the fault region each controller survives, and where one beats the other."""
+    out = SweepSummary(BAND)
+    controllers = sorted({r['controller'] for r in rows})
+    modes = sorted({r['mode'] for r in rows})
+    for ctrl in controllers:
+        for mode in modes:
             sel = [r for r in rows if r['controller'] == ctrl and r['mode'] == mode]
             if not sel:
                 continue
             bounded = [r for r in sel if r['bounded']]
-            holds = [r for r in bounded if math.degrees(r['dev_rms']) < band]
-            worst = max((math.degrees(r['dev_rms']) for r in bounded), default=math.nan)
-            lines.append(f'| {ctrl} | {mode} | {len(sel)} | {len(bounded)} | {len(holds)} | '
-                         f'{worst:.3f} |')
-    lines += ['', '## Per actuator: the range that holds', '']
-    for ctrl in sorted({r['controller'] for r in rows}):
-        for mode in sorted({r['mode'] for r in rows}):
+            holds = [r for r in bounded if _holds(r, BAND)]
+            worst = max((r['dev_rms'] for r in bounded), default=math.nan)
+            out.totals.append((ctrl, mode, len(sel), len(bounded), len(holds), worst))
+    for ctrl in controllers:
+        for mode in modes:
             for a in sorted({r['actuator'] for r in rows}):
                 sel = [r for r in rows if r['controller'] == ctrl and r['mode'] == mode
                        and r['actuator'] == a]
-                if not sel:
-                    continue
-                ok = [r['value'] for r in sel if r['bounded']
-                      and math.degrees(r['dev_rms']) < band]
-                text = ', '.join('hold' if math.isnan(v) else f'{v:.3g}' for v in sorted(
-                    ok, key=lambda v: (not math.isnan(v), v))) or 'none'
-                lines.append(f'- {ctrl} {mode} u{a}: holds at {len(ok)}/{len(sel)}: {text}')
+                if sel:
+                    ok = [r['value'] for r in sel if _holds(r, BAND)]
+                    out.ranges.append((ctrl, mode, a, len(sel),
+                                       sorted(ok, key=lambda v: (not math.isnan(v), v))))
     pairs: Dict[Tuple[Any, ...], Dict[str, _Row]] = {}
     for r in rows:
         key = (r['actuator'], r['mode'], r['value'] if not math.isnan(r['value']) else 'hold',
@@ -162,10 +189,34 @@ def summary(rows: Sequence[_Row], images: Sequence[str], options: str) -> str:
     if both:
         def score(r: _Row) -> float:
             return r['dev_rms'] if r['bounded'] else math.inf
-        a_better = sum(score(p['afsmc']) < score(p['lqr']) for p in both)
-        q_better = sum(score(p['lqr']) < score(p['afsmc']) for p in both)
+        out.versus = (len(both), sum(score(p['afsmc']) < score(p['lqr']) for p in both),
+                      sum(score(p['lqr']) < score(p['afsmc']) for p in both))
+    return out
+
+
+def render(result: SweepSummary, images: Sequence[str], options: str) -> str:
+    """Return the summary as Markdown: the tables, the comparison and the images."""
+    band = math.degrees(result.band)
+    lines = ['# Fault sweep', '', f'Grid: {options}', '',
+             f'"Holds" means the loop stayed bounded and its deviation from the healthy run '
+             f'stayed under {band:g} deg RMS after the fault.', '']
+    lines += head(['controller', 'mode', 'points', 'bounded', 'holds',
+                   'worst deviation (deg)'])
+    for ctrl, mode, n, bounded, holds, worst in result.totals:
+        lines.append(row([ctrl, mode, n, bounded, holds, f'{math.degrees(worst):.3f}']))
+    lines += ['', '## Per actuator: the range that holds', '']
+    for ctrl, mode, a, n, ok in result.ranges:
+        text = ', '.join(_ticks(ok)) or 'none'
+        lines.append(f'- {ctrl} {mode} u{a}: holds at {len(ok)}/{n}: {text}')
+    if result.versus is not None:
+        n, a_better, q_better = result.versus
         lines += ['', '## AFSMC against LQR', '',
-                  f'Of {len(both)} faults run with both: AFSMC deviates less at {a_better}, '
-                  f'LQR at {q_better}, equal at {len(both) - a_better - q_better}.']
+                  f'Of {n} faults run with both: AFSMC deviates less at {a_better}, '
+                  f'LQR at {q_better}, equal at {n - a_better - q_better}.']
     lines += ['', '## Images', ''] + [f'![{n}]({n})' for n in images]
     return '\n'.join(lines) + '\n'
+
+
+def figures(rows: Sequence[_Row], out_dir: StrPath) -> List[str]:
+    """Write the heatmaps and the difference maps; return their file names."""
+    return heatmaps(rows, out_dir) + difference_maps(rows, out_dir)

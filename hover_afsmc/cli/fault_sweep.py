@@ -12,7 +12,7 @@ import time
 
 from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
-from hover_afsmc.analysis.sweep_report import difference_maps, heatmaps, summary, write_csv
+from hover_afsmc.analysis.sweep_report import compute, figures, render, write_csv
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.runconfig import load_scenario
 
@@ -87,12 +87,12 @@ def main(argv=None):
 
     rows = run_sweep(base, points, args.duration, jobs=args.jobs, progress=progress)
     write_csv(rows, out / 'sweep.csv')
-    images = heatmaps(rows, out) + difference_maps(rows, out)
+    images = figures(rows, out)
     opts = (f'controllers {",".join(controllers)}; actuators {args.actuators}; modes '
             f'{args.modes}; lambda {args.effectiveness}; stuck {args.stuck} N'
             f'{" + hold" if args.stuck_hold else ""}; onset {args.onset} s; '
             f'amplitude {args.amplitude} deg; {args.duration:g} s per run')
-    text = summary(rows, images, opts)
+    text = render(compute(rows), images, opts)
     (out / 'summary.md').write_text(text)
     el = time.monotonic() - t0
     print(text.split('## Images')[0].rstrip())
