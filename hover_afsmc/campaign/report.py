@@ -15,8 +15,12 @@ batch files on disk (a partial campaign gives a partial report, and says so):
 - the verdict on the paper's claim that the method "does not need accurate system
   parameters", with the conditions it was measured under;
 - provenance: commit, packages, BLAS, platform, the campaign file and its seed.
+
+As every report: :func:`compute` makes its data, :func:`render` its Markdown and
+:func:`figures` its images; :func:`write_report` does the three.
 """
 
+from dataclasses import dataclass, field
 import json
 import math
 import pathlib
@@ -26,7 +30,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from hover_afsmc.analysis.tables import deg
+from hover_afsmc.analysis.tables import deg, head, num, proportion, row, share
 from hover_afsmc.campaign.reader import describe, read_campaign
 from hover_afsmc.campaign.spec import Campaign
 from hover_afsmc.campaign.store import BATCH_DIR, batch_meta, CAMPAIGN_COPY, PROVENANCE
@@ -53,13 +57,6 @@ def wilson(k: int, n: int, z: float = Z95) -> Tuple[float, float, float]:
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / den
     return p, max(0.0, mid - half), min(1.0, mid + half)
-
-
-def _fmt_p(k: int, n: int) -> str:
-    p, lo, hi = wilson(k, n)
-    if n == 0:
-        return '-'
-    return f'{100 * p:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({k}/{n})'
 
 
 def percentiles(values: Sequence[float]) -> Tuple[float, float, float, float]:
@@ -229,8 +226,7 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
 
 
 def _pct(rows: Sequence[_Row], controller: str, key: str) -> str:
-    k, n = _count([r for r in rows if r['controller'] == controller], key)
-    return f'{100 * k / n:.1f} % ({k}/{n})' if n else '-'
+    return share(*_count([r for r in rows if r['controller'] == controller], key))
 
 
 def _criterion(s: Mapping[str, Any]) -> Tuple[str, str]:
@@ -413,115 +409,198 @@ def _envelopes(camp: Campaign, traced: Sequence[_Row], out: pathlib.Path) -> Lis
     return names
 
 
-def _prob_table(camp: Campaign, rows: Sequence[_Row], groups: Sequence[Tuple[str, Callable[
-        [_Row], bool]]], head: str) -> List[str]:
-    lines = [f'| {head} | ' + ' | '.join(
-        f'{LABELS.get(c, c)} within band | {LABELS.get(c, c)} recovered'
-        for c in camp.controllers) + ' |',
-        '|---|' + '---|---|' * len(camp.controllers)]
-    for label, pred in groups:
-        cells = []
-        for c in camp.controllers:
-            sel = [r for r in rows if r['controller'] == c and pred(r)]
-            cells.append(_fmt_p(*_count(sel, 'tracks')))
-            cells.append(_fmt_p(*_count(sel, 'recovered')))
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
-    return lines
+#: The percentiles of the report: (key of a row, label, unit: deg or the command's).
+PERCENTILES = (('settled_rms', 'settled RMS error', 'deg'),
+               ('settled_peak', 'settled peak error', 'deg'),
+               ('dev_peak', 'peak deviation', 'deg'),
+               ('effort_rms', 'effort ({unit} RMS)', ''),
+               ('force_peak', 'peak command ({unit})', ''),
+               ('recovery', 'recovery time (s)', ''))
+#: What the probabilities count: within band, recovered, healthy twin within band, diverged.
+COUNTS = ('tracks', 'recovered', 'healthy_tracks', 'diverged')
 
 
-def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
-    """Write ``out/report/report.md`` and its figures; return the report's path."""
+@dataclass
+class CampaignReport:
+    """What a campaign's report says, computed from its results on disk (:func:`compute`).
+
+    Attributes
+    ----------
+    camp : Campaign
+    out : path
+        The campaign's output directory.
+    batches, batch_size : int
+        Of the manifest.
+    rows : list of dict
+        Every run on disk, without traces.
+    provenance : dict
+    verdict : dict, optional
+        :func:`verdict` (None without a run on disk).
+    runs : dict
+        controller -> its runs on disk.
+    counts : dict
+        controller -> {one of :data:`COUNTS`: (k, n)}.
+    percentiles : dict
+        controller -> [(key, p50, p95, p99, worst)] over the runs that did not diverge,
+        the keys of :data:`PERCENTILES` with a value.
+    groups : list of tuple
+        (label, controller -> ((k, n) within band, (k, n) recovered)) by fault mode and
+        onset.
+    differences : list of tuple
+        :func:`differences` of the first two controllers.
+    worst : dict
+        controller -> its five runs of largest settled error (diverged first).
+    traced : list of dict
+        The traced runs (with traces), for the envelopes.
+    computed_by : list of str
+        One line per worker environment that computed the batches.
+
+    """
+
+    camp: Campaign
+    out: pathlib.Path
+    batches: int
+    batch_size: int
+    rows: List[Dict[str, Any]]
+    provenance: Dict[str, Any]
+    verdict: Optional[Dict[str, Any]] = None
+    runs: Dict[str, int] = field(default_factory=dict)
+    counts: Dict[str, Dict[str, Tuple[int, int]]] = field(default_factory=dict)
+    percentiles: Dict[str, List[Tuple[str, float, float, float, float]]] = field(
+        default_factory=dict)
+    groups: List[Tuple[str, Dict[str, Tuple[Tuple[int, int], Tuple[int, int]]]]] = field(
+        default_factory=list)
+    differences: List[Tuple[float, _Row, _Row]] = field(default_factory=list)
+    worst: Dict[str, List[_Row]] = field(default_factory=dict)
+    traced: List[Dict[str, Any]] = field(default_factory=list)
+    computed_by: List[str] = field(default_factory=list)
+
+    @property
+    def samples(self) -> int:
+        """Return how many samples have runs on disk."""
+        return len({r['index'] for r in self.rows})
+
+
+def compute(out: str, threshold: float = 0.9) -> CampaignReport:
+    """Return the report's data from the results in ``out`` (StoreError if none there)."""
     camp, rows, prov = load(out)
     d = pathlib.Path(out)
     manifest = read_manifest(d)
     assert manifest is not None
-    rep = d / 'report'
-    rep.mkdir(exist_ok=True)
-    n_samples = len({r['index'] for r in rows})
-    lines = [f'# Campaign {camp.name}', '']
-    if camp.description:
-        lines += [camp.description, '']
-    done_batches = len({r['batch'] for r in rows})
-    lines += [f'- campaign file: `{camp.path}` (sha256 `{camp.sha256[:16]}`), seed '
-              f'**{camp.seed}**',
-              f'- results: {n_samples} of {camp.size} samples ({done_batches} of '
-              f'{manifest.batches} batches of {manifest.batch_size}), {len(rows)} runs'
-              + ('' if n_samples == camp.size else ' **(partial: the campaign has not '
-                                                   'finished; run it again to resume)**')]
-    lines += [f'- {line}' for line in _describe(camp)]
-    lines += ['- a healthy twin (the same sample without its fault) runs beside each faulty '
-              'run; the deviation and the recovery are measured against it', '']
+    res = CampaignReport(camp, d, manifest.batches, manifest.batch_size, rows, prov)
     if not rows:
-        lines += ['No batch is on disk yet.']
-        path = rep / 'report.md'
-        path.write_text('\n'.join(lines) + '\n')
-        return path
-    unit = 'V' if camp.base.rig.hardware else 'N'
-    v = verdict(camp, rows, threshold)
-    lines += [f'## Verdict: "{CLAIM}"', '', f'**{v["verdict"]}.** {v["text"]}', '']
-    images: List[str] = []
-    if v['bins']:
-        _figure_by_level(v, camp, rep / 'by_mismatch.png')
-        images.append('by_mismatch.png')
-        lines += ['| mismatch | ' + ' | '.join(
-            f'{LABELS.get(c, c)} within band | {LABELS.get(c, c)} healthy twin within band | '
-            f'{LABELS.get(c, c)} recovered' for c in camp.controllers) + ' | passes |',
-            '|---|' + '---|---|---|' * len(camp.controllers) + '---|']
-        for e in v['bins']:
-            cells = []
-            for c in camp.controllers:
-                k, kh, kr = e[c]['k']
-                n, nh, nr = e[c]['ns']
-                cells += [_fmt_p(k, n), _fmt_p(kh, nh), _fmt_p(kr, nr)]
-            lines.append(f'| {e["label"]} | ' + ' | '.join(cells) +
-                         f' | {"yes" if e["pass"] else "no"} |')
-        lines += ['', '![P by mismatch](by_mismatch.png)', '']
-    lines += ['## Per controller', '',
-              'Within band: the settled RMS error after the onset (the whole run without a '
-              'fault; 1 s after each reference step left out), worst axis, below '
-              f'{math.degrees(BAND):g} deg, the claims\' "keeps tracking".  Recovered: the '
-              'deviation from the healthy twin back inside the band for good before the end '
-              'of the run.  Intervals: Wilson 95 %.', '',
-              '| controller | runs | within band | recovered | healthy twin within band | '
-              'diverged |', '|---|---|---|---|---|---|']
+        return res
+    res.verdict = verdict(camp, rows, threshold)
     by_c = _by_controller(rows, camp)
     for c, sel in by_c.items():
-        lines.append(f'| {LABELS.get(c, c)} | {len(sel)} | {_fmt_p(*_count(sel, "tracks"))} | '
-                     f'{_fmt_p(*_count(sel, "recovered"))} | '
-                     f'{_fmt_p(*_count(sel, "healthy_tracks"))} | '
-                     f'{_fmt_p(*_count(sel, "diverged"))} |')
-    lines += ['', 'Percentiles over the runs that did not diverge (angles in deg, the effort '
-                  f'as the RMS of the command in {unit}, the recovery in s):', '',
-              '| controller | metric | p50 | p95 | p99 | worst |', '|---|---|---|---|---|---|']
-    for c, sel in by_c.items():
-        for key, label, conv in (('settled_rms', 'settled RMS error', deg),
-                                 ('settled_peak', 'settled peak error', deg),
-                                 ('dev_peak', 'peak deviation', deg),
-                                 ('effort_rms', f'effort ({unit} RMS)', _num),
-                                 ('force_peak', f'peak command ({unit})', _num),
-                                 ('recovery', 'recovery time (s)', _num)):
+        res.runs[c] = len(sel)
+        res.counts[c] = {key: _count(sel, key) for key in COUNTS}
+        res.percentiles[c] = []
+        for key, _, _ in PERCENTILES:
             ps = percentiles([r[key] for r in sel if not r['diverged']])
-            if all(math.isnan(p) for p in ps):
-                continue
-            lines.append(f'| {LABELS.get(c, c)} | {label} | ' + ' | '.join(conv(p) for p in ps)
-                         + ' |')
-    _figure_cdf(camp, rows, rep / 'settled_cdf.png')
-    images.append('settled_cdf.png')
-    lines += ['', '![settled error CDF](settled_cdf.png)', '']
+            if not all(math.isnan(p) for p in ps):
+                res.percentiles[c].append((key,) + ps)
     modes = sorted({r['fault_mode'] for r in rows})
-    lines += ['## By fault and by onset', '',
-              f'An onset "during a transient" falls within {SETTLE_TIME:g} s after a reference '
-              'step.', '']
     groups: List[Tuple[str, Callable[[_Row], bool]]] = [
         (MODES.get(m, m), _is('fault_mode', m)) for m in modes]
     if any(m != 'none' for m in modes):
         groups += [('onset during a transient', lambda r: bool(r['onset_in_transient'])),
                    ('onset settled', lambda r: r['fault_mode'] != 'none'
                     and not r['onset_in_transient'])]
-    lines += _prob_table(camp, rows, groups, 'runs') + ['']
-    traced = [r for r in read_results(d, traces=True) if r['trace_phi'] is not None]
-    env = _envelopes(camp, traced, rep)
-    images += env
+    for label, pred in groups:
+        sel_c = {c: [r for r in sel if pred(r)] for c, sel in by_c.items()}
+        res.groups.append((label, {c: (_count(s, 'tracks'), _count(s, 'recovered'))
+                                   for c, s in sel_c.items()}))
+    if len(camp.controllers) >= 2:
+        res.differences = differences(camp, rows, camp.controllers[0], camp.controllers[1])
+    res.worst = {c: sorted(sel, key=_settled_key, reverse=True)[:5] for c, sel in by_c.items()}
+    res.traced = [r for r in read_results(d, traces=True) if r['trace_phi'] is not None]
+    res.computed_by = _computed_by(d)
+    return res
+
+
+def figures(res: CampaignReport, out: pathlib.Path) -> List[str]:
+    """Write the report's figures into ``out``; return their names, in the report's order."""
+    if not res.rows:
+        return []
+    images: List[str] = []
+    assert res.verdict is not None
+    if res.verdict['bins']:
+        _figure_by_level(res.verdict, res.camp, out / 'by_mismatch.png')
+        images.append('by_mismatch.png')
+    _figure_cdf(res.camp, res.rows, out / 'settled_cdf.png')
+    images.append('settled_cdf.png')
+    return images + _envelopes(res.camp, res.traced, out)
+
+
+def _fmt_p(counts: Tuple[int, int]) -> str:
+    return proportion(*counts, *wilson(*counts))
+
+
+def render(res: CampaignReport, images: Sequence[str]) -> str:
+    """Return the report's Markdown; ``images``: the names :func:`figures` wrote."""
+    camp, rows = res.camp, res.rows
+    lines = [f'# Campaign {camp.name}', '']
+    if camp.description:
+        lines += [camp.description, '']
+    done_batches = len({r['batch'] for r in rows})
+    lines += [f'- campaign file: `{camp.path}` (sha256 `{camp.sha256[:16]}`), seed '
+              f'**{camp.seed}**',
+              f'- results: {res.samples} of {camp.size} samples ({done_batches} of '
+              f'{res.batches} batches of {res.batch_size}), {len(rows)} runs'
+              + ('' if res.samples == camp.size else ' **(partial: the campaign has not '
+                                                     'finished; run it again to resume)**')]
+    lines += [f'- {line}' for line in _describe(camp)]
+    lines += ['- a healthy twin (the same sample without its fault) runs beside each faulty '
+              'run; the deviation and the recovery are measured against it', '']
+    if res.verdict is None:
+        lines += ['No batch is on disk yet.']
+        return '\n'.join(lines) + '\n'
+    unit = 'V' if camp.base.rig.hardware else 'N'
+    v = res.verdict
+    names = [LABELS.get(c, c) for c in camp.controllers]
+    lines += [f'## Verdict: "{CLAIM}"', '', f'**{v["verdict"]}.** {v["text"]}', '']
+    if v['bins']:
+        lines += head(['mismatch'] + [f'{n} {what}' for n in names for what in (
+            'within band', 'healthy twin within band', 'recovered')] + ['passes'])
+        for e in v['bins']:
+            cells = []
+            for c in camp.controllers:
+                k, kh, kr = e[c]['k']
+                n, nh, nr = e[c]['ns']
+                cells += [_fmt_p((k, n)), _fmt_p((kh, nh)), _fmt_p((kr, nr))]
+            lines.append(row([e['label']] + cells + ['yes' if e['pass'] else 'no']))
+        lines += ['', '![P by mismatch](by_mismatch.png)', '']
+    lines += ['## Per controller', '',
+              'Within band: the settled RMS error after the onset (the whole run without a '
+              'fault; 1 s after each reference step left out), worst axis, below '
+              f'{math.degrees(BAND):g} deg, the claims\' "keeps tracking".  Recovered: the '
+              'deviation from the healthy twin back inside the band for good before the end '
+              'of the run.  Intervals: Wilson 95 %.', '']
+    lines += head(['controller', 'runs', 'within band', 'recovered',
+                   'healthy twin within band', 'diverged'])
+    for c, counts in res.counts.items():
+        lines.append(row([LABELS.get(c, c), res.runs[c]]
+                         + [_fmt_p(counts[key]) for key in COUNTS]))
+    lines += ['', 'Percentiles over the runs that did not diverge (angles in deg, the effort '
+                  f'as the RMS of the command in {unit}, the recovery in s):', '']
+    lines += head(['controller', 'metric', 'p50', 'p95', 'p99', 'worst'])
+    labels = {key: (label.format(unit=unit), u) for key, label, u in PERCENTILES}
+    for c, entries in res.percentiles.items():
+        for key, *ps in entries:
+            label, u = labels[key]
+            lines.append(row([LABELS.get(c, c), label]
+                             + [deg(p) if u == 'deg' else num(p) for p in ps]))
+    lines += ['', '![settled error CDF](settled_cdf.png)', '']
+    lines += ['## By fault and by onset', '',
+              f'An onset "during a transient" falls within {SETTLE_TIME:g} s after a reference '
+              'step.', '']
+    lines += head(['runs'] + [f'{n} {what}' for n in names
+                              for what in ('within band', 'recovered')])
+    for label, per in res.groups:
+        lines.append(row([label] + [_fmt_p(k) for c in camp.controllers for k in per[c]]))
+    lines += ['']
+    env = [n for n in images if n not in ('by_mismatch.png', 'settled_cdf.png')]
     if env:
         lines += ['## Envelopes', '',
                   f'p5-p95 over the first {camp.traces} samples (the traced ones), every '
@@ -532,30 +611,37 @@ def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
         la, lb = LABELS.get(a, a), LABELS.get(b, b)
         lines += [f'## Where {la} and {lb} differ most', '',
                   f'By settled RMS error ({lb} minus {la}; deg; "diverged" counts as the '
-                  'largest).', '',
-                  f'| sample | {la} | {lb} | difference | parameters | replay |',
-                  '|---|---|---|---|---|---|']
-        for diff, ra, rb in differences(camp, rows, a, b):
-            lines.append(f'| {ra["index"]} | {_settled(ra)} | {_settled(rb)} | '
-                         f'{"inf" if math.isinf(diff) else deg(diff)} | '
-                         f'{_params(camp, ra)} | `{replay_command(camp, ra["index"], a)}`, '
-                         f'`--controller {b}` |')
+                  'largest).', '']
+        lines += head(['sample', la, lb, 'difference', 'parameters', 'replay'])
+        for diff, ra, rb in res.differences:
+            lines.append(row([ra['index'], _settled(ra), _settled(rb),
+                              'inf' if math.isinf(diff) else deg(diff), _params(camp, ra),
+                              f'`{replay_command(camp, ra["index"], a)}`, `--controller {b}`']))
         lines.append('')
     lines += ['## Worst samples', '', 'By settled RMS error (diverged first), per controller.',
-              '', '| controller | sample | settled RMS | peak deviation | recovery | parameters '
-                  '| replay |', '|---|---|---|---|---|---|---|']
-    for c, sel in by_c.items():
-        for r in sorted(sel, key=_settled_key, reverse=True)[:5]:
-            rec = r['recovery']
-            lines.append(f'| {LABELS.get(c, c)} | {r["index"]} | {_settled(r)} | '
-                         f'{deg(r["dev_peak"])} | {_num(rec)} | {_params(camp, r)} | '
-                         f'`{replay_command(camp, r["index"], c)}` |')
+              '']
+    lines += head(['controller', 'sample', 'settled RMS', 'peak deviation', 'recovery',
+                   'parameters', 'replay'])
+    for c, worst in res.worst.items():
+        for r in worst:
+            lines.append(row([LABELS.get(c, c), r['index'], _settled(r), deg(r['dev_peak']),
+                              num(r['recovery']), _params(camp, r),
+                              f'`{replay_command(camp, r["index"], c)}`']))
     lines += ['', '## Provenance', '']
-    lines += _provenance(prov)
-    lines += _computed_by(d)
+    lines += _provenance(res.provenance)
+    lines += res.computed_by
     lines += ['', 'The campaign file:', '', '```yaml', camp.text.rstrip(), '```', '']
+    return '\n'.join(lines) + '\n'
+
+
+def write_report(out: str, threshold: float = 0.9) -> pathlib.Path:
+    """Write ``out/report/report.md`` and its figures; return the report's path."""
+    res = compute(out, threshold)
+    rep = res.out / 'report'
+    rep.mkdir(exist_ok=True)
+    text = render(res, figures(res, rep))
     path = rep / 'report.md'
-    path.write_text('\n'.join(lines) + '\n')
+    path.write_text(text)
     return path
 
 
@@ -577,12 +663,6 @@ def _computed_by(out: pathlib.Path) -> List[str]:
 
 def _settled(r: _Row) -> str:
     return 'diverged' if r['diverged'] else deg(r['settled_rms'])
-
-
-def _num(v: Optional[float]) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return '-'
-    return 'never' if math.isinf(v) else f'{v:.3g}'
 
 
 def _describe(camp: Campaign) -> List[str]:
