@@ -11,6 +11,7 @@ offline simulator, which computes what the lockstep graph computes, through a ca
 by the code and configuration (:mod:`hover_afsmc.analysis.cache`).
 """
 
+from dataclasses import dataclass
 import math
 import pathlib
 import time
@@ -300,47 +301,63 @@ def _summary(row: Optional[_Row], faulty: bool) -> str:
     return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
-def compare(runs: Sequence[RunLike], out_dir: StrPath,
-            title: str = 'hover_afsmc: comparison of runs', source: str = '',
-            offline: bool = True, progress: Optional[Callable[[str], None]] = None,
-            label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
-            perturbations: bool = True, duration: Optional[float] = None,
-            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
-    """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
+@dataclass
+class Comparison:
+    """What the comparison of runs says, computed (:func:`compute`); :func:`render` writes it.
 
-    Parameters
+    Attributes
     ----------
+    title, source, label : str
+        The report's title, the line that says what it covers, what the runs are.
     runs : list
-        Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
-        (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
-    offline : bool
-        Also compute the offline parts: the matrix, the flip conditions, the claims on the
-        hardware rig, the sensitivity and perturbation checks, the baselines and the
-        linear analysis (minutes, once: see ``cache``).
-    label : str
-        What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
-    cache : Cache, optional
-        Where the offline parts are kept between reports (none: computed every time).
-    sweeps, perturbations : bool
-        Include the sensitivity sweeps of the hardware rig (eight batches) and the
-        perturbation checks (one batch) in the offline parts.
-    duration : float, optional
-        Offline runs of this length (s) instead of the scenarios' 30 s, without the
-        interpretation matrix (a preview, and the tests).
-    controllers : sequence of str
-        The controllers to judge: any beyond the paper's two adds the claims with each in
-        the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
-        (:mod:`~hover_afsmc.analysis.any_controller`).
+        The runs, in the report's order.
+    rows : list of dict
+        Their metrics rows (:func:`bag_rows`).
+    verdicts : list of Verdict
+        Each claim's, with its flip conditions and its verdicts on the bench.
+    on_bench : list of Verdict
+        The recorded runs' of the hardware rig.
+    matrix : MatrixResult, optional
+        The interpretation matrix (not in a preview, nor without the offline parts).
+    bench : RigResults, optional
+        The claims on both rigs, the sweeps and the perturbation checks.
+    controllers : tuple of str
+        The controllers judged.
+    yours : PairResults, optional
+        The controllers beyond the paper's two, each in the AFSMC's place and as its
+        baseline (with the offline parts only).
+    seconds : float
+        s the offline parts took.
 
     """
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+
+    title: str
+    source: str
+    label: str
+    runs: List[RunLike]
+    rows: List[_Row]
+    verdicts: List[Verdict]
+    on_bench: List[Verdict]
+    matrix: Optional[mx.MatrixResult] = None
+    bench: Optional[rigs.RigResults] = None
+    controllers: Tuple[str, ...] = PAPER_PAIR
+    yours: Optional[anyc.PairResults] = None
+    seconds: float = 0.0
+
+
+def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of runs',
+            source: str = '', offline: bool = True,
+            progress: Optional[Callable[[str], None]] = None, label: str = 'bags',
+            cache: Optional[Cache] = None, sweeps: bool = True, perturbations: bool = True,
+            duration: Optional[float] = None,
+            controllers: Sequence[str] = PAPER_PAIR) -> Comparison:
+    """Return the comparison's data: the metrics, the verdicts and the offline parts.
+
+    The parameters are :func:`compare`'s.
+    """
     key = {s: i for i, s in enumerate(ORDER)}
     runs = sorted(runs, key=lambda r: (key.get(r.scenario, 99), r.scenario, r.controller))
     rows = bag_rows(runs, offline)
-    table = markdown_table(rows)
-    (out / 'metrics.md').write_text(table + '\n')
-    write_csv(rows, out / 'metrics.csv')
     result: Optional[mx.MatrixResult] = None
     bench: Optional[rigs.RigResults] = None
     t0 = time.perf_counter()
@@ -361,6 +378,19 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
         for v in verdicts:
             if v.claim.key == hv.claim.key:
                 v.on_bench.insert(0, (f'hardware rig, {label}', hv))
+    yours = None
+    if offline and cache is not None and any(c not in PAPER_PAIR for c in controllers):
+        yours = anyc.run_pairs(controllers, cache, progress, duration)
+    return Comparison(title, source, label, list(runs), rows, verdicts, on_bench, result,
+                      bench, tuple(controllers), yours, time.perf_counter() - t0)
+
+
+def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
+    """Return report.md's Markdown; ``images``: (caption, file) of :func:`figures`."""
+    title, source, label, controllers = res.title, res.source, res.label, res.controllers
+    rows, verdicts, on_bench = res.rows, res.verdicts, res.on_bench
+    result, bench = res.matrix, res.bench
+    table = markdown_table(rows)
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']
@@ -380,8 +410,7 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   'resolution (*not decidable on the bench*: every deciding margin is below '
                   'one count):', '', verdict_table(on_bench), '']
     if any(c not in PAPER_PAIR for c in controllers):
-        lines += _your_controllers(controllers, rows, cache if offline else None, progress,
-                                   duration)
+        lines += _your_controllers(controllers, rows, res.yours)
     if bench is not None:
         lines += _bench_sections(bench)
     if result is not None:
@@ -432,26 +461,71 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   " LQI: integral action, designed on the plant, with the AFSMC's small-signal "
                   'poles (matched bandwidth).', '', baselines_table(result), '']
     lines += ['## 8. Figures', '']
-    for caption, name in _figures(runs, rows, result, out):
+    for caption, name in images:
         lines += [f'### {caption}', '', f'![{caption}]({name})', '']
     lines += [f'## 9. Metrics of the {"recorded " if label == "bags" else ""}runs', '', table, '',
               'Definitions: docs/paper.md ("Metrics").', '',
               '## 10. What made this report', '', provenance_markdown(provenance()), '']
     if bench is not None:
         lines += [f'The offline parts: {bench.cache_misses} job(s) computed, {bench.cache_hits} '
-                  f'taken from the cache, {time.perf_counter() - t0:.0f} s.', '']
-    (out / 'report.md').write_text('\n'.join(lines))
-    return rows, verdicts
+                  f'taken from the cache, {res.seconds:.0f} s.', '']
+    return '\n'.join(lines)
 
 
-def _your_controllers(names: Sequence[str], rows: Sequence[_Row], cache: Optional[Cache],
-                      progress: Optional[Callable[[str], None]],
-                      duration: Optional[float]) -> List[str]:
+def figures(res: Comparison, out: StrPath) -> List[Tuple[str, str]]:
+    """Write the report's figures into ``out``; return (caption, file name) of each."""
+    return _figures(res.runs, res.rows, res.matrix, pathlib.Path(out))
+
+
+def compare(runs: Sequence[RunLike], out_dir: StrPath,
+            title: str = 'hover_afsmc: comparison of runs', source: str = '',
+            offline: bool = True, progress: Optional[Callable[[str], None]] = None,
+            label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
+            perturbations: bool = True, duration: Optional[float] = None,
+            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
+    """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
+
+    Parameters
+    ----------
+    runs : list
+        Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
+        (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
+    offline : bool
+        Also compute the offline parts: the matrix, the flip conditions, the claims on the
+        hardware rig, the sensitivity and perturbation checks, the baselines and the
+        linear analysis (minutes, once: see ``cache``).
+    label : str
+        What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
+    cache : Cache, optional
+        Where the offline parts are kept between reports (none: computed every time).
+    sweeps, perturbations : bool
+        Include the sensitivity sweeps of the hardware rig (eight batches) and the
+        perturbation checks (one batch) in the offline parts.
+    duration : float, optional
+        Offline runs of this length (s) instead of the scenarios' 30 s, without the
+        interpretation matrix (a preview, and the tests).
+    controllers : sequence of str
+        The controllers to judge: any beyond the paper's two adds the claims with each in
+        the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
+        (:mod:`~hover_afsmc.analysis.any_controller`).
+
+    """
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    res = compute(runs, title, source, offline, progress, label, cache, sweeps,
+                  perturbations, duration, controllers)
+    (out / 'metrics.md').write_text(markdown_table(res.rows) + '\n')
+    write_csv(res.rows, out / 'metrics.csv')
+    (out / 'report.md').write_text(render(res, figures(res, out)))
+    return res.rows, res.verdicts
+
+
+def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
+                      res: Optional[anyc.PairResults]) -> List[str]:
     """Section 1's part on the controllers named: the claims per pair, matrix, margins."""
     head = ['### The claims with the controllers you named', '']
-    if cache is None:
+    if res is None:
         return head + ['Left out: it needs the offline runs (without --no-offline).', '']
-    res = anyc.run_pairs(names, cache, progress, duration)
     pairs = anyc.pairs_of(names)
     cols = [f'{p.title} ({p.how}), {rig}' for p in pairs for rig in ('ideal', 'hardware')]
     lines = head + [
