@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.rigs import HARDWARE
+from hover_afsmc.analysis.tables import header
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.controllers.afsmc import AfsmcController, surface_gains
@@ -315,7 +316,7 @@ def lag_margin_markdown(rate_filter: bool, taus: Sequence[float] = MARGIN_TAUS) 
     hardware rig's default), or with the exact rates (the lag alone).
     """
     head = ['design'] + [f'τ = {t * 1e3:g} ms' for t in taus]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for label, name, params in margin_designs():
         cells = []
         for t in taus:
@@ -336,7 +337,7 @@ def rate_margin_markdown() -> str:
             for delay in (False, True)]
     head = ['design'] + [f'{rig}, {1 / dt:g} Hz{", delay" if delay else ""}'
                          for rig, dt, delay in cols]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for label, name, params in margin_designs():
         cells = []
         for rig, dt, delay in cols:

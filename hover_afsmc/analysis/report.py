@@ -22,14 +22,13 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rig_report, rigs
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
-from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict, worst
+from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
-from hover_afsmc.analysis.linear_table import MIN_MARGIN
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
-from hover_afsmc.analysis.tables import deg, markdown_table, write_csv
+from hover_afsmc.analysis.tables import deg, header, markdown_table, run_cell, write_csv
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -245,7 +244,7 @@ def matrix_table(result: mx.MatrixResult) -> str:
         else:
             head.append(f'{c.figure} {"yaw" if c.key == "fig5_yaw" else "tracking"}')
     head.append('reproduces')
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     pairs = [(r.key + ': ' + r.text, r.consistent, (r.plant, r.afsmc, r.lqr))
              for r in mx.READINGS]
     pairs += [(f'R1 against the {b.label}', 'yes: designed on the plant it drives',
@@ -275,7 +274,7 @@ def baselines_table(result: mx.MatrixResult) -> str:
         cells = []
         for d in designs:
             row = result.row('paper', d, var)
-            cells.append(_summary(row, var.value is not None))
+            cells.append(run_cell(row, var.value is not None))
         lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
     lim = load_scenario('lip_u2_limited')
     lines += ['', f'**Input limit (13) as one-sided thrust** ({lim.description}): the same '
@@ -286,19 +285,9 @@ def baselines_table(result: mx.MatrixResult) -> str:
         row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
         assert row is not None      # run_matrix runs every limited design
         rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
-        lines.append(f'| {d.label} | {_summary(row, True)} | '
+        lines.append(f'| {d.label} | {run_cell(row, True)} | '
                      f'{row["force_peak_all"]:.2f} | {rec} |')
     return '\n'.join(lines)
-
-
-def _summary(row: Optional[_Row], faulty: bool) -> str:
-    if row is None:
-        return '-'
-    if row['exit_reason'] != 'completed':
-        return 'diverged'
-    s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
-    p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
-    return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
 @dataclass
@@ -412,7 +401,7 @@ def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
     if any(c not in PAPER_PAIR for c in controllers):
         lines += _your_controllers(controllers, rows, res.yours)
     if bench is not None:
-        lines += _bench_sections(bench)
+        lines += rig_report.render(bench)
     if result is not None:
         cached = ' (taken from the cache)' if bench is not None and bench.cache_hits else ''
         lines += ['## 3. Interpretation matrix', '',
@@ -452,7 +441,7 @@ def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
                   "controller's timing alone) and on the hardware rig's default stages:", '',
                   rate_margin_markdown(), '']
     if bench is not None:
-        lines += _sensitivity_sections(bench)
+        lines += rig_report.render_sensitivity(bench)
     if result is not None:
         lines += ['## 7. Fair baselines', '',
                   'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '
@@ -560,76 +549,6 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
         lines.append('')
     lines += ["Phase margins of each controller's linear loop at rest, from its small-signal "
               'model (section 4 has the method):', '', anyc.margins_markdown(names), '']
-    return lines
-
-
-def _bench_sections(bench: rigs.RigResults) -> List[str]:
-    """Section 2: the claims on both rigs, the designs side by side, the settings."""
-    return [
-        '## 2. On the bench: the claims under both rigs', '',
-        "`ideal` is the paper's equations as printed; `hardware` the Quanser loop on the bench "
-        "(volts, ±24 V amplifier, motor lag 4.8 ms, encoders of 0.044°, Quanser's 20 Hz rate "
-        'filter) with the controller settings of `config/rigs/hardware.yaml` below.  The '
-        "errors are the true state's.  On the bench the LQR of (44) runs at its design gain, "
-        "in volts; the `quanser` plant set is the bench's own constants (yaw torque K_t/K_f "
-        "per N, no gyroscopic term), the `paper` set the scenario files'.  A verdict on the "
-        'bench is judged with one encoder count of resolution: *not decidable on the bench* '
-        '(–?) when every deciding margin is below one count.  Each cell: the verdict, then '
-        "the AFSMC's and the baseline's settled RMS (deg).", '',
-        rig_report.claims_markdown(bench), '',
-        "### The interpretation matrix's key rows on both rigs", '',
-        "At the scenario files' fault sizes (λ = 0.5, ū₂ = +0.5 N); on the bench, the AFSMC "
-        "and the LQI with the settings below, each reading's LQR as it reads (44).", '',
-        rig_report.matrix_markdown(bench), '',
-        '### AFSMC, LQR and LQI side by side', '',
-        'Settled RMS error (worst axis) / peak deviation from the healthy run (healthy: the '
-        'settled peak error), its axis / largest applied rotor force (N).', '',
-        rig_report.designs_markdown(bench), '',
-        '### The controller settings on the bench, and what each does', '',
-        rig_report.settings_markdown(), '',
-        "Each setting undone (the package's default; a boolean negated): the settled RMS "
-        'error (worst axis, deg) with it → without it, on the `paper` / `quanser` plant.  '
-        'docs/hardware.md says why each is needed.', '',
-        rig_report.ablation_markdown(bench), '']
-
-
-def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
-    """Sections 5 and 6: sensitivity of the verdicts, perturbation checks."""
-    lines = ['## 5. Sensitivity of the verdicts', '']
-    if bench.sweeps:
-        for plant in rigs.PLANTS:
-            lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
-                      'The hardware rig with one stage changed; each claim against the LQR of '
-                      "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
-                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
-                      "point where the bench AFSMC's loop is unstable or its phase margin is "
-                      f'under {MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
-                      rig_report.sensitivity_markdown(bench, plant), '',
-                      f'### The operating point, `{plant}` plant', '',
-                      'The bias voltage, the rate limit on the desired angles, and the motor '
-                      'as (14) with the 5 A current limit (the margins: its linearization, '
-                      'a lag R J / K_m²).', '',
-                      rig_report.operating_markdown(bench, plant), '']
-    lines += ['### The settle window and the band', '',
-              f'The verdicts with other settle windows (s left out after each reference step; '
-              f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
-              'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
-              'hardware rig (`quanser` and `paper` plants, against the LQR in volts).  Bold: '
-              'a verdict that '
-              "differs from the default window and band's.", '',
-              rig_report.window_markdown(bench), '']
-    if bench.perturbed is not None:
-        lines += ['## 6. Perturbation checks', '',
-                  "The ideal rig's verdicts with a perturbation that breaks an exact "
-                  'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
-                  'rounding).  Bold: a result that flips under it.', '',
-                  rig_report.perturbation_markdown(bench), '']
-        for plant in rigs.PLANTS:
-            table = rig_report.bench_perturbation_markdown(bench, plant)
-            if table:
-                lines += [f'On the bench, `{plant}` plant: its asymmetries, none published '
-                          "(K_f per rotor, J_φ ≠ J_θ, the yaw bearing, the encoders' zeros).  "
-                          'Bold: a verdict that flips under it.', '', table, '']
     return lines
 
 

@@ -1,5 +1,8 @@
 """The report's sections on the two rigs: Markdown tables of :class:`~.rigs.RigResults`.
 
+:func:`~hover_afsmc.analysis.rigs.run_rigs` computes the results; :func:`render` (section
+2) and :func:`render_sensitivity` (sections 5 and 6) render them for the report.
+
 Angles in degrees.  A verdict on the hardware rig is judged with one encoder count of
 resolution (:func:`~hover_afsmc.analysis.claims.judge`): ``–?`` marks a verdict that is
 not decidable on the bench.
@@ -12,8 +15,8 @@ from hover_afsmc.analysis import linear_table as lt
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, SUPPORTED
-from hover_afsmc.analysis.claims import SYMBOL, Verdict, worst
-from hover_afsmc.analysis.tables import deg
+from hover_afsmc.analysis.claims import SYMBOL, Verdict
+from hover_afsmc.analysis.tables import deg, header, run_cell, setting, worst
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 
 
@@ -97,7 +100,7 @@ def summary(res: rigs.RigResults) -> List[Tuple[Claim, List[Verdict]]]:
 def claims_markdown(res: rigs.RigResults) -> str:
     """Format the paper's claims under both rigs: against the paper's LQR, and the LQI."""
     head = ['claim', 'baseline'] + [t for t, _, _, _ in COLUMNS] + ['what changes']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for claim in CLAIMS:
         for base_name in ('LQR', 'LQI'):
             cells, verdicts = [], []
@@ -128,7 +131,7 @@ def matrix_markdown(res: rigs.RigResults) -> str:
     """Format the matrix's key rows, each claim's cell on the ideal and hardware rig."""
     head = ['reading'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} {rig}'
                           for c in CLAIMS for rig in ('ideal', 'hardware')]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for label, plant, subj, base in KEY_ROWS:
         cells = []
         for c in CLAIMS:
@@ -142,16 +145,6 @@ def matrix_markdown(res: rigs.RigResults) -> str:
     return '\n'.join(lines)
 
 
-def _summary(row: Optional[Dict[str, Any]], faulty: bool) -> str:
-    if row is None:
-        return '-'
-    if row['exit_reason'] != 'completed':
-        return 'diverged'
-    s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
-    p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
-    return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
-
-
 def designs_markdown(res: rigs.RigResults) -> str:
     """Format AFSMC, LQR and LQI side by side on both rigs (settled / peak / force)."""
     cols: List[Tuple[str, rigs.RigCase, str, mx.Design]] = []
@@ -162,7 +155,7 @@ def designs_markdown(res: rigs.RigResults) -> str:
     lines = ['| run | ' + ' | '.join(c[0] for c in cols) + ' |', '|---|' + '---|' * len(cols)]
     for name in rigs.CLAIM_SCENARIOS:
         var = rigs.claim_variant(name)
-        cells = [_summary(res.row(case, plant, d, var), var.value is not None)
+        cells = [run_cell(res.row(case, plant, d, var), var.value is not None)
                  for _, case, plant, d in cols]
         lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
@@ -171,7 +164,7 @@ def designs_markdown(res: rigs.RigResults) -> str:
 def ablation_markdown(res: rigs.RigResults) -> str:
     """Format what each setting of the hardware file does: settled RMS with and without."""
     head = ['setting', 'without'] + [rigs.claim_variant(n).label for n in rigs.CLAIM_SCENARIOS]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     bench = {'afsmc': mx.AFSMC, 'lqi': mx.LQI, 'lqr': mx.LQR_VOLTS}
     for ab in rigs.ablations():
         cells = []
@@ -183,8 +176,8 @@ def ablation_markdown(res: rigs.RigResults) -> str:
                 without = res.row(rigs.HARDWARE, plant, ab.design, var)
                 parts.append(f'{_settled(with_it, var)} → {_settled(without, var)}')
             cells.append(' / '.join(parts))
-        lines.append(f'| {ab.controller}: {ab.name} = {rigs._fmt(ab.setting)} | '
-                     f'{rigs._fmt(ab.without)} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {ab.controller}: {ab.name} = {setting(ab.setting)} | '
+                     f'{setting(ab.without)} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 
@@ -228,7 +221,7 @@ def _sweep_table(res: rigs.RigResults, plant: str,
     head = (['case'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} vs LQR volts'
                         for c in CLAIMS] + ['Fig. 7 vs LQI', 'AFSMC PM roll / yaw',
                                             'LQI PM roll / yaw', 'LQR volts PM roll / yaw'])
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     fig7 = next(c for c in CLAIMS if c.key == 'fig7')
     for case, tau, cutoff in cases:
         key = (case.key if case is not rigs.HARDWARE
@@ -266,7 +259,7 @@ def window_markdown(res: rigs.RigResults) -> str:
             ('bench `paper`', rigs.HARDWARE, 'paper', rigs.BENCH_LQR)]
     head = ['settle window', 'band'] + [f'{c.figure}{" yaw" if c.key == "fig5_yaw" else ""} '
                                         f'{rig}' for c in CLAIMS for rig, _, _, _ in cols]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for settle, band in rigs.WINDOWS:
         cells = []
         for c in CLAIMS:
@@ -292,7 +285,7 @@ def perturbation_markdown(res: rigs.RigResults) -> str:
     if pert is None:
         return ''
     head = ['check', 'as computed'] + [rigs.PERTURBATIONS[k] for k in rigs.PERTURBATIONS]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
 
     def row_of(label: str, d: mx.Design, var: mx.Variant) -> Optional[Dict[str, Any]]:
         if label == '':
@@ -347,7 +340,7 @@ def bench_perturbation_markdown(res: rigs.RigResults, plant: str) -> str:
         return ''
     head = ['check', 'hardware'] + [
         f'{c.key} ({", ".join(o.split(":", 1)[1] for o in c.overrides)})' for c in cases]
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     for base in (rigs.BENCH_LQR, mx.LQI):
         for c in CLAIMS:
             outs = []
@@ -385,5 +378,75 @@ def settings_markdown() -> str:
     lines = ['| node | parameter | value |', '|---|---|---|']
     for node, values in rigs.settings().items():
         for k, v in values.items():
-            lines.append(f'| {node} | `{k}` | {rigs._fmt(rigs._value(v))} |')
+            lines.append(f'| {node} | `{k}` | {setting(rigs._value(v))} |')
     return '\n'.join(lines)
+
+
+def render(bench: rigs.RigResults) -> List[str]:
+    """Return section 2 of the report: the claims on both rigs, the designs, the settings."""
+    return [
+        '## 2. On the bench: the claims under both rigs', '',
+        "`ideal` is the paper's equations as printed; `hardware` the Quanser loop on the bench "
+        "(volts, ±24 V amplifier, motor lag 4.8 ms, encoders of 0.044°, Quanser's 20 Hz rate "
+        'filter) with the controller settings of `config/rigs/hardware.yaml` below.  The '
+        "errors are the true state's.  On the bench the LQR of (44) runs at its design gain, "
+        "in volts; the `quanser` plant set is the bench's own constants (yaw torque K_t/K_f "
+        "per N, no gyroscopic term), the `paper` set the scenario files'.  A verdict on the "
+        'bench is judged with one encoder count of resolution: *not decidable on the bench* '
+        '(–?) when every deciding margin is below one count.  Each cell: the verdict, then '
+        "the AFSMC's and the baseline's settled RMS (deg).", '',
+        claims_markdown(bench), '',
+        "### The interpretation matrix's key rows on both rigs", '',
+        "At the scenario files' fault sizes (λ = 0.5, ū₂ = +0.5 N); on the bench, the AFSMC "
+        "and the LQI with the settings below, each reading's LQR as it reads (44).", '',
+        matrix_markdown(bench), '',
+        '### AFSMC, LQR and LQI side by side', '',
+        'Settled RMS error (worst axis) / peak deviation from the healthy run (healthy: the '
+        'settled peak error), its axis / largest applied rotor force (N).', '',
+        designs_markdown(bench), '',
+        '### The controller settings on the bench, and what each does', '',
+        settings_markdown(), '',
+        "Each setting undone (the package's default; a boolean negated): the settled RMS "
+        'error (worst axis, deg) with it → without it, on the `paper` / `quanser` plant.  '
+        'docs/hardware.md says why each is needed.', '',
+        ablation_markdown(bench), '']
+
+
+def render_sensitivity(bench: rigs.RigResults) -> List[str]:
+    """Return sections 5 and 6: the sensitivity of the verdicts, the perturbation checks."""
+    lines = ['## 5. Sensitivity of the verdicts', '']
+    if bench.sweeps:
+        for plant in rigs.PLANTS:
+            lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
+                      'The hardware rig with one stage changed; each claim against the LQR of '
+                      "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
+                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
+                      "point where the bench AFSMC's loop is unstable or its phase margin is "
+                      f'under {lt.MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
+                      sensitivity_markdown(bench, plant), '',
+                      f'### The operating point, `{plant}` plant', '',
+                      'The bias voltage, the rate limit on the desired angles, and the motor '
+                      'as (14) with the 5 A current limit (the margins: its linearization, '
+                      'a lag R J / K_m²).', '',
+                      operating_markdown(bench, plant), '']
+    lines += ['### The settle window and the band', '',
+              f'The verdicts with other settle windows (s left out after each reference step; '
+              f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
+              'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
+              'hardware rig (`quanser` and `paper` plants, against the LQR in volts).  Bold: '
+              'a verdict that '
+              "differs from the default window and band's.", '',
+              window_markdown(bench), '']
+    if bench.perturbed is not None:
+        lines += ['## 6. Perturbation checks', '',
+                  "The ideal rig's verdicts with a perturbation that breaks an exact "
+                  'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
+                  'rounding).  Bold: a result that flips under it.', '',
+                  perturbation_markdown(bench), '']
+        for plant in rigs.PLANTS:
+            table = bench_perturbation_markdown(bench, plant)
+            if table:
+                lines += [f'On the bench, `{plant}` plant: its asymmetries, none published '
+                          "(K_f per rotor, J_φ ≠ J_θ, the yaw bearing, the encoders' zeros).  "
+                          'Bold: a verdict that flips under it.', '', table, '']
+    return lines

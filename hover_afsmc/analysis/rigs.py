@@ -25,6 +25,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, Verdict
+from hover_afsmc.analysis.tables import setting
 from hover_afsmc.core.config import config_dir
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 from hover_afsmc.core.controllers import design_class
@@ -97,17 +98,9 @@ def ablations() -> List[Ablation]:
             if c == 'lqr' and name == 'output':
                 out.append(Ablation(LQR_FORCE, c, name, value, base))
                 continue
-            label = f'{c.upper()} without {name} ({_fmt(base)})'
+            label = f'{c.upper()} without {name} ({setting(base)})'
             out.append(Ablation(mx.Design(label, c, ((name, base),)), c, name, value, base))
     return out
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, tuple):
-        return '[' + ', '.join(f'{x:g}' for x in v) + ']'
-    if isinstance(v, bool):
-        return 'true' if v else 'false'
-    return f'{v:g}' if isinstance(v, float) else str(v)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.analysis.plots import plt
-from hover_afsmc.analysis.tables import head, row
+from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.metrics import BAND
 
@@ -200,8 +200,8 @@ def render(result: SweepSummary, images: Sequence[str], options: str) -> str:
     lines = ['# Fault sweep', '', f'Grid: {options}', '',
              f'"Holds" means the loop stayed bounded and its deviation from the healthy run '
              f'stayed under {band:g} deg RMS after the fault.', '']
-    lines += head(['controller', 'mode', 'points', 'bounded', 'holds',
-                   'worst deviation (deg)'])
+    lines += header(['controller', 'mode', 'points', 'bounded', 'holds',
+                     'worst deviation (deg)'])
     for ctrl, mode, n, bounded, holds, worst in result.totals:
         lines.append(row([ctrl, mode, n, bounded, holds, f'{math.degrees(worst):.3f}']))
     lines += ['', '## Per actuator: the range that holds', '']

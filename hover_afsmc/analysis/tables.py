@@ -77,7 +77,7 @@ def run_cell(row: Optional[Mapping[str, Any]], faulty: bool) -> str:
     return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
 
 
-def head(cells: Sequence[str]) -> List[str]:
+def header(cells: Sequence[str]) -> List[str]:
     """Return a Markdown table's header line and its separator."""
     return [row(cells), '|' + '---|' * len(cells)]
 
@@ -127,7 +127,7 @@ def _cell(value: Any, unit: str) -> str:
 def markdown_table(rows: Sequence[Mapping[str, Any]],
                    columns: Sequence[Column] = SUMMARY_COLUMNS) -> str:
     """Format a Markdown table, one row per run: scenario, controller, then ``columns``."""
-    lines = head(['scenario', 'controller'] + [f'{h} ({u})' for h, _, u in columns])
+    lines = header(['scenario', 'controller'] + [f'{h} ({u})' for h, _, u in columns])
     for r in rows:
         lines.append(row([r['scenario'], r['controller']]
                          + [_cell(get(r), unit) for _, get, unit in columns]))

@@ -30,7 +30,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from hover_afsmc.analysis.tables import deg, head, num, proportion, row, share
+from hover_afsmc.analysis.tables import deg, header, num, proportion, row, share
 from hover_afsmc.campaign.reader import describe, read_campaign
 from hover_afsmc.campaign.spec import Campaign
 from hover_afsmc.campaign.store import BATCH_DIR, batch_meta, CAMPAIGN_COPY, PROVENANCE
@@ -561,7 +561,7 @@ def render(res: CampaignReport, images: Sequence[str]) -> str:
     names = [LABELS.get(c, c) for c in camp.controllers]
     lines += [f'## Verdict: "{CLAIM}"', '', f'**{v["verdict"]}.** {v["text"]}', '']
     if v['bins']:
-        lines += head(['mismatch'] + [f'{n} {what}' for n in names for what in (
+        lines += header(['mismatch'] + [f'{n} {what}' for n in names for what in (
             'within band', 'healthy twin within band', 'recovered')] + ['passes'])
         for e in v['bins']:
             cells = []
@@ -577,14 +577,14 @@ def render(res: CampaignReport, images: Sequence[str]) -> str:
               f'{math.degrees(BAND):g} deg, the claims\' "keeps tracking".  Recovered: the '
               'deviation from the healthy twin back inside the band for good before the end '
               'of the run.  Intervals: Wilson 95 %.', '']
-    lines += head(['controller', 'runs', 'within band', 'recovered',
-                   'healthy twin within band', 'diverged'])
+    lines += header(['controller', 'runs', 'within band', 'recovered',
+                     'healthy twin within band', 'diverged'])
     for c, counts in res.counts.items():
         lines.append(row([LABELS.get(c, c), res.runs[c]]
                          + [_fmt_p(counts[key]) for key in COUNTS]))
     lines += ['', 'Percentiles over the runs that did not diverge (angles in deg, the effort '
                   f'as the RMS of the command in {unit}, the recovery in s):', '']
-    lines += head(['controller', 'metric', 'p50', 'p95', 'p99', 'worst'])
+    lines += header(['controller', 'metric', 'p50', 'p95', 'p99', 'worst'])
     labels = {key: (label.format(unit=unit), u) for key, label, u in PERCENTILES}
     for c, entries in res.percentiles.items():
         for key, *ps in entries:
@@ -595,8 +595,8 @@ def render(res: CampaignReport, images: Sequence[str]) -> str:
     lines += ['## By fault and by onset', '',
               f'An onset "during a transient" falls within {SETTLE_TIME:g} s after a reference '
               'step.', '']
-    lines += head(['runs'] + [f'{n} {what}' for n in names
-                              for what in ('within band', 'recovered')])
+    lines += header(['runs'] + [f'{n} {what}' for n in names
+                                for what in ('within band', 'recovered')])
     for label, per in res.groups:
         lines.append(row([label] + [_fmt_p(k) for c in camp.controllers for k in per[c]]))
     lines += ['']
@@ -612,7 +612,7 @@ def render(res: CampaignReport, images: Sequence[str]) -> str:
         lines += [f'## Where {la} and {lb} differ most', '',
                   f'By settled RMS error ({lb} minus {la}; deg; "diverged" counts as the '
                   'largest).', '']
-        lines += head(['sample', la, lb, 'difference', 'parameters', 'replay'])
+        lines += header(['sample', la, lb, 'difference', 'parameters', 'replay'])
         for diff, ra, rb in res.differences:
             lines.append(row([ra['index'], _settled(ra), _settled(rb),
                               'inf' if math.isinf(diff) else deg(diff), _params(camp, ra),
@@ -620,8 +620,8 @@ def render(res: CampaignReport, images: Sequence[str]) -> str:
         lines.append('')
     lines += ['## Worst samples', '', 'By settled RMS error (diverged first), per controller.',
               '']
-    lines += head(['controller', 'sample', 'settled RMS', 'peak deviation', 'recovery',
-                   'parameters', 'replay'])
+    lines += header(['controller', 'sample', 'settled RMS', 'peak deviation', 'recovery',
+                     'parameters', 'replay'])
     for c, worst in res.worst.items():
         for r in worst:
             lines.append(row([LABELS.get(c, c), r['index'], _settled(r), deg(r['dev_peak']),
