@@ -13,7 +13,7 @@ import pytest
 from hover_afsmc.campaign.report import verdict, wilson, write_report
 from hover_afsmc.campaign.store import batch_path, done_batches, prepare, read_results
 from hover_afsmc.campaign.store import StoreError, write_batch
-from hover_afsmc.analysis.claims import worst
+from hover_afsmc.analysis.tables import worst
 from hover_afsmc.campaign.sampling import batches, draw
 from hover_afsmc.campaign.spec import CampaignError
 from hover_afsmc.campaign.reader import read_campaign
