@@ -43,11 +43,16 @@ def setting(v: Any) -> str:
     return f'{v:g}' if isinstance(v, float) else str(v)
 
 
+def interval(p: float, low: float, high: float) -> str:
+    """Format a probability and its interval as percentages: ``50.0 % [40.4, 59.6]``."""
+    return f'{100 * p:.1f} % [{100 * low:.1f}, {100 * high:.1f}]'
+
+
 def proportion(k: int, n: int, p: float, low: float, high: float) -> str:
     """Format ``k`` of ``n`` as a percentage with its interval: ``50.0 % [40.4, 59.6] (k/n)``."""
     if n == 0:
         return '-'
-    return f'{100 * p:.1f} % [{100 * low:.1f}, {100 * high:.1f}] ({k}/{n})'
+    return f'{interval(p, low, high)} ({k}/{n})'
 
 
 def share(k: int, n: int) -> str:

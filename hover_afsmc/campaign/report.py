@@ -30,7 +30,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from hover_afsmc.analysis.tables import deg, header, num, proportion, row, share
+from hover_afsmc.analysis.tables import deg, header, interval, num, proportion, row
+from hover_afsmc.analysis.tables import share
 from hover_afsmc.campaign.reader import describe, read_campaign
 from hover_afsmc.campaign.spec import Campaign
 from hover_afsmc.campaign.store import BATCH_DIR, batch_meta, CAMPAIGN_COPY, PROVENANCE
@@ -187,9 +188,8 @@ def verdict(camp: Campaign, rows: Sequence[_Row], threshold: float = 0.9,
     def why(e: Mapping[str, Any]) -> str:
         s = e[subject]
         key, what = _criterion(s)
-        nums = (f'{what} {100 * s[key][0]:.1f} % [{100 * s[key][1]:.1f}, '
-                f'{100 * s[key][2]:.1f}], healthy twin within band {100 * s["healthy"][0]:.1f} '
-                f'% [{100 * s["healthy"][1]:.1f}, {100 * s["healthy"][2]:.1f}], {s["n"]} runs')
+        nums = (f'{what} {interval(*s[key])}, healthy twin within band '
+                f'{interval(*s["healthy"])}, {s["n"]} runs')
         if s[key][0] >= threshold and s['healthy'][0] >= threshold:
             return f'too few runs to show it at {e["label"]} ({nums})'
         return f'it breaks at {e["label"]} ({nums})'
