@@ -11,6 +11,7 @@ offline simulator, which computes what the lockstep graph computes, through a ca
 by the code and configuration (:mod:`hover_afsmc.analysis.cache`).
 """
 
+from dataclasses import dataclass
 import math
 import pathlib
 import time
@@ -21,14 +22,13 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rig_report, rigs
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
-from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict, worst
+from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
-from hover_afsmc.analysis.linear_table import MIN_MARGIN
 from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof_markdown
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
-from hover_afsmc.analysis.tables import deg, markdown_table, write_csv
+from hover_afsmc.analysis.tables import deg, header, markdown_table, run_cell, write_csv
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -244,7 +244,7 @@ def matrix_table(result: mx.MatrixResult) -> str:
         else:
             head.append(f'{c.figure} {"yaw" if c.key == "fig5_yaw" else "tracking"}')
     head.append('reproduces')
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines = header(head)
     pairs = [(r.key + ': ' + r.text, r.consistent, (r.plant, r.afsmc, r.lqr))
              for r in mx.READINGS]
     pairs += [(f'R1 against the {b.label}', 'yes: designed on the plant it drives',
@@ -274,7 +274,7 @@ def baselines_table(result: mx.MatrixResult) -> str:
         cells = []
         for d in designs:
             row = result.row('paper', d, var)
-            cells.append(_summary(row, var.value is not None))
+            cells.append(run_cell(row, var.value is not None))
         lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
     lim = load_scenario('lip_u2_limited')
     lines += ['', f'**Input limit (13) as one-sided thrust** ({lim.description}): the same '
@@ -285,62 +285,68 @@ def baselines_table(result: mx.MatrixResult) -> str:
         row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
         assert row is not None      # run_matrix runs every limited design
         rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
-        lines.append(f'| {d.label} | {_summary(row, True)} | '
+        lines.append(f'| {d.label} | {run_cell(row, True)} | '
                      f'{row["force_peak_all"]:.2f} | {rec} |')
     return '\n'.join(lines)
 
 
-def _summary(row: Optional[_Row], faulty: bool) -> str:
-    if row is None:
-        return '-'
-    if row['exit_reason'] != 'completed':
-        return 'diverged'
-    s, _ = worst(row, 'settled_rms_post' if faulty else 'settled_rms_all')
-    p, axis = worst(row, 'dev_peak' if faulty else 'settled_peak_all')
-    return f'{deg(s)} / {deg(p)} {axis} / {row["applied_peak_all"]:.2f}'
+@dataclass
+class Comparison:
+    """What the comparison of runs says, computed (:func:`compute`); :func:`render` writes it.
 
-
-def compare(runs: Sequence[RunLike], out_dir: StrPath,
-            title: str = 'hover_afsmc: comparison of runs', source: str = '',
-            offline: bool = True, progress: Optional[Callable[[str], None]] = None,
-            label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
-            perturbations: bool = True, duration: Optional[float] = None,
-            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
-    """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
-
-    Parameters
+    Attributes
     ----------
+    title, source, label : str
+        The report's title, the line that says what it covers, what the runs are.
     runs : list
-        Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
-        (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
-    offline : bool
-        Also compute the offline parts: the matrix, the flip conditions, the claims on the
-        hardware rig, the sensitivity and perturbation checks, the baselines and the
-        linear analysis (minutes, once: see ``cache``).
-    label : str
-        What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
-    cache : Cache, optional
-        Where the offline parts are kept between reports (none: computed every time).
-    sweeps, perturbations : bool
-        Include the sensitivity sweeps of the hardware rig (eight batches) and the
-        perturbation checks (one batch) in the offline parts.
-    duration : float, optional
-        Offline runs of this length (s) instead of the scenarios' 30 s, without the
-        interpretation matrix (a preview, and the tests).
-    controllers : sequence of str
-        The controllers to judge: any beyond the paper's two adds the claims with each in
-        the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
-        (:mod:`~hover_afsmc.analysis.any_controller`).
+        The runs, in the report's order.
+    rows : list of dict
+        Their metrics rows (:func:`bag_rows`).
+    verdicts : list of Verdict
+        Each claim's, with its flip conditions and its verdicts on the bench.
+    on_bench : list of Verdict
+        The recorded runs' of the hardware rig.
+    matrix : MatrixResult, optional
+        The interpretation matrix (not in a preview, nor without the offline parts).
+    bench : RigResults, optional
+        The claims on both rigs, the sweeps and the perturbation checks.
+    controllers : tuple of str
+        The controllers judged.
+    yours : PairResults, optional
+        The controllers beyond the paper's two, each in the AFSMC's place and as its
+        baseline (with the offline parts only).
+    seconds : float
+        s the offline parts took.
 
     """
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+
+    title: str
+    source: str
+    label: str
+    runs: List[RunLike]
+    rows: List[_Row]
+    verdicts: List[Verdict]
+    on_bench: List[Verdict]
+    matrix: Optional[mx.MatrixResult] = None
+    bench: Optional[rigs.RigResults] = None
+    controllers: Tuple[str, ...] = PAPER_PAIR
+    yours: Optional[anyc.PairResults] = None
+    seconds: float = 0.0
+
+
+def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of runs',
+            source: str = '', offline: bool = True,
+            progress: Optional[Callable[[str], None]] = None, label: str = 'bags',
+            cache: Optional[Cache] = None, sweeps: bool = True, perturbations: bool = True,
+            duration: Optional[float] = None,
+            controllers: Sequence[str] = PAPER_PAIR) -> Comparison:
+    """Return the comparison's data: the metrics, the verdicts and the offline parts.
+
+    The parameters are :func:`compare`'s.
+    """
     key = {s: i for i, s in enumerate(ORDER)}
     runs = sorted(runs, key=lambda r: (key.get(r.scenario, 99), r.scenario, r.controller))
     rows = bag_rows(runs, offline)
-    table = markdown_table(rows)
-    (out / 'metrics.md').write_text(table + '\n')
-    write_csv(rows, out / 'metrics.csv')
     result: Optional[mx.MatrixResult] = None
     bench: Optional[rigs.RigResults] = None
     t0 = time.perf_counter()
@@ -361,6 +367,19 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
         for v in verdicts:
             if v.claim.key == hv.claim.key:
                 v.on_bench.insert(0, (f'hardware rig, {label}', hv))
+    yours = None
+    if offline and cache is not None and any(c not in PAPER_PAIR for c in controllers):
+        yours = anyc.run_pairs(controllers, cache, progress, duration)
+    return Comparison(title, source, label, list(runs), rows, verdicts, on_bench, result,
+                      bench, tuple(controllers), yours, time.perf_counter() - t0)
+
+
+def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
+    """Return report.md's Markdown; ``images``: (caption, file) of :func:`figures`."""
+    title, source, label, controllers = res.title, res.source, res.label, res.controllers
+    rows, verdicts, on_bench = res.rows, res.verdicts, res.on_bench
+    result, bench = res.matrix, res.bench
+    table = markdown_table(rows)
     lines = [f'# {title}', '']
     if source:
         lines += [source, '']
@@ -380,10 +399,9 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   'resolution (*not decidable on the bench*: every deciding margin is below '
                   'one count):', '', verdict_table(on_bench), '']
     if any(c not in PAPER_PAIR for c in controllers):
-        lines += _your_controllers(controllers, rows, cache if offline else None, progress,
-                                   duration)
+        lines += _your_controllers(controllers, rows, res.yours)
     if bench is not None:
-        lines += _bench_sections(bench)
+        lines += rig_report.render(bench)
     if result is not None:
         cached = ' (taken from the cache)' if bench is not None and bench.cache_hits else ''
         lines += ['## 3. Interpretation matrix', '',
@@ -423,7 +441,7 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   "controller's timing alone) and on the hardware rig's default stages:", '',
                   rate_margin_markdown(), '']
     if bench is not None:
-        lines += _sensitivity_sections(bench)
+        lines += rig_report.render_sensitivity(bench)
     if result is not None:
         lines += ['## 7. Fair baselines', '',
                   'Each cell: settled RMS error (worst axis) / peak deviation from the healthy '
@@ -432,26 +450,71 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
                   " LQI: integral action, designed on the plant, with the AFSMC's small-signal "
                   'poles (matched bandwidth).', '', baselines_table(result), '']
     lines += ['## 8. Figures', '']
-    for caption, name in _figures(runs, rows, result, out):
+    for caption, name in images:
         lines += [f'### {caption}', '', f'![{caption}]({name})', '']
     lines += [f'## 9. Metrics of the {"recorded " if label == "bags" else ""}runs', '', table, '',
               'Definitions: docs/paper.md ("Metrics").', '',
               '## 10. What made this report', '', provenance_markdown(provenance()), '']
     if bench is not None:
         lines += [f'The offline parts: {bench.cache_misses} job(s) computed, {bench.cache_hits} '
-                  f'taken from the cache, {time.perf_counter() - t0:.0f} s.', '']
-    (out / 'report.md').write_text('\n'.join(lines))
-    return rows, verdicts
+                  f'taken from the cache, {res.seconds:.0f} s.', '']
+    return '\n'.join(lines)
 
 
-def _your_controllers(names: Sequence[str], rows: Sequence[_Row], cache: Optional[Cache],
-                      progress: Optional[Callable[[str], None]],
-                      duration: Optional[float]) -> List[str]:
+def figures(res: Comparison, out: StrPath) -> List[Tuple[str, str]]:
+    """Write the report's figures into ``out``; return (caption, file name) of each."""
+    return _figures(res.runs, res.rows, res.matrix, pathlib.Path(out))
+
+
+def compare(runs: Sequence[RunLike], out_dir: StrPath,
+            title: str = 'hover_afsmc: comparison of runs', source: str = '',
+            offline: bool = True, progress: Optional[Callable[[str], None]] = None,
+            label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
+            perturbations: bool = True, duration: Optional[float] = None,
+            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
+    """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
+
+    Parameters
+    ----------
+    runs : list
+        Objects with ``scenario``, ``controller``, ``trajectory`` and ``fault_time``
+        (:class:`~hover_afsmc.analysis.bags.RecordedRun`).
+    offline : bool
+        Also compute the offline parts: the matrix, the flip conditions, the claims on the
+        hardware rig, the sensitivity and perturbation checks, the baselines and the
+        linear analysis (minutes, once: see ``cache``).
+    label : str
+        What the runs are, in the verdicts' "from" column (``bags``, ``offline runs``).
+    cache : Cache, optional
+        Where the offline parts are kept between reports (none: computed every time).
+    sweeps, perturbations : bool
+        Include the sensitivity sweeps of the hardware rig (eight batches) and the
+        perturbation checks (one batch) in the offline parts.
+    duration : float, optional
+        Offline runs of this length (s) instead of the scenarios' 30 s, without the
+        interpretation matrix (a preview, and the tests).
+    controllers : sequence of str
+        The controllers to judge: any beyond the paper's two adds the claims with each in
+        the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
+        (:mod:`~hover_afsmc.analysis.any_controller`).
+
+    """
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    res = compute(runs, title, source, offline, progress, label, cache, sweeps,
+                  perturbations, duration, controllers)
+    (out / 'metrics.md').write_text(markdown_table(res.rows) + '\n')
+    write_csv(res.rows, out / 'metrics.csv')
+    (out / 'report.md').write_text(render(res, figures(res, out)))
+    return res.rows, res.verdicts
+
+
+def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
+                      res: Optional[anyc.PairResults]) -> List[str]:
     """Section 1's part on the controllers named: the claims per pair, matrix, margins."""
     head = ['### The claims with the controllers you named', '']
-    if cache is None:
+    if res is None:
         return head + ['Left out: it needs the offline runs (without --no-offline).', '']
-    res = anyc.run_pairs(names, cache, progress, duration)
     pairs = anyc.pairs_of(names)
     cols = [f'{p.title} ({p.how}), {rig}' for p in pairs for rig in ('ideal', 'hardware')]
     lines = head + [
@@ -486,76 +549,6 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row], cache: Optiona
         lines.append('')
     lines += ["Phase margins of each controller's linear loop at rest, from its small-signal "
               'model (section 4 has the method):', '', anyc.margins_markdown(names), '']
-    return lines
-
-
-def _bench_sections(bench: rigs.RigResults) -> List[str]:
-    """Section 2: the claims on both rigs, the designs side by side, the settings."""
-    return [
-        '## 2. On the bench: the claims under both rigs', '',
-        "`ideal` is the paper's equations as printed; `hardware` the Quanser loop on the bench "
-        "(volts, ±24 V amplifier, motor lag 4.8 ms, encoders of 0.044°, Quanser's 20 Hz rate "
-        'filter) with the controller settings of `config/rigs/hardware.yaml` below.  The '
-        "errors are the true state's.  On the bench the LQR of (44) runs at its design gain, "
-        "in volts; the `quanser` plant set is the bench's own constants (yaw torque K_t/K_f "
-        "per N, no gyroscopic term), the `paper` set the scenario files'.  A verdict on the "
-        'bench is judged with one encoder count of resolution: *not decidable on the bench* '
-        '(–?) when every deciding margin is below one count.  Each cell: the verdict, then '
-        "the AFSMC's and the baseline's settled RMS (deg).", '',
-        rig_report.claims_markdown(bench), '',
-        "### The interpretation matrix's key rows on both rigs", '',
-        "At the scenario files' fault sizes (λ = 0.5, ū₂ = +0.5 N); on the bench, the AFSMC "
-        "and the LQI with the settings below, each reading's LQR as it reads (44).", '',
-        rig_report.matrix_markdown(bench), '',
-        '### AFSMC, LQR and LQI side by side', '',
-        'Settled RMS error (worst axis) / peak deviation from the healthy run (healthy: the '
-        'settled peak error), its axis / largest applied rotor force (N).', '',
-        rig_report.designs_markdown(bench), '',
-        '### The controller settings on the bench, and what each does', '',
-        rig_report.settings_markdown(), '',
-        "Each setting undone (the package's default; a boolean negated): the settled RMS "
-        'error (worst axis, deg) with it → without it, on the `paper` / `quanser` plant.  '
-        'docs/hardware.md says why each is needed.', '',
-        rig_report.ablation_markdown(bench), '']
-
-
-def _sensitivity_sections(bench: rigs.RigResults) -> List[str]:
-    """Sections 5 and 6: sensitivity of the verdicts, perturbation checks."""
-    lines = ['## 5. Sensitivity of the verdicts', '']
-    if bench.sweeps:
-        for plant in rigs.PLANTS:
-            lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
-                      'The hardware rig with one stage changed; each claim against the LQR of '
-                      "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
-                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
-                      "point where the bench AFSMC's loop is unstable or its phase margin is "
-                      f'under {MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
-                      rig_report.sensitivity_markdown(bench, plant), '',
-                      f'### The operating point, `{plant}` plant', '',
-                      'The bias voltage, the rate limit on the desired angles, and the motor '
-                      'as (14) with the 5 A current limit (the margins: its linearization, '
-                      'a lag R J / K_m²).', '',
-                      rig_report.operating_markdown(bench, plant), '']
-    lines += ['### The settle window and the band', '',
-              f'The verdicts with other settle windows (s left out after each reference step; '
-              f'{SETTLE_TIME:g} s by default) and bands ({math.degrees(BAND):g}° by default), on '
-              'the same runs: the ideal rig (AFSMC against the LQR of (44) in N) and the '
-              'hardware rig (`quanser` and `paper` plants, against the LQR in volts).  Bold: '
-              'a verdict that '
-              "differs from the default window and band's.", '',
-              rig_report.window_markdown(bench), '']
-    if bench.perturbed is not None:
-        lines += ['## 6. Perturbation checks', '',
-                  "The ideal rig's verdicts with a perturbation that breaks an exact "
-                  'cancellation (J_φ = J_θ makes ψ = 0 invariant; L L⁻ = I is exact only to '
-                  'rounding).  Bold: a result that flips under it.', '',
-                  rig_report.perturbation_markdown(bench), '']
-        for plant in rigs.PLANTS:
-            table = rig_report.bench_perturbation_markdown(bench, plant)
-            if table:
-                lines += [f'On the bench, `{plant}` plant: its asymmetries, none published '
-                          "(K_f per rotor, J_φ ≠ J_θ, the yaw bearing, the encoders' zeros).  "
-                          'Bold: a verdict that flips under it.', '', table, '']
     return lines
 
 
