@@ -168,7 +168,7 @@ class _FakePort:
 
 
 def test_recorders_count_once_they_report_and_are_forgotten_when_they_leave():
-    from hover_afsmc.nodes.plant_lockstep import RecorderProgress
+    from hover_afsmc.nodes.plant_logic import RecorderProgress
     r = RecorderProgress()
     assert r.slowest(5000) is None                # a recorder that never reported: no wait
     assert r.report('/afsmc/mcap_recorder', 4990) and not r.report('/afsmc/mcap_recorder', 10)

@@ -12,43 +12,10 @@ step's messages once.
 import collections
 import json
 import time
-from typing import Dict, Iterable, Optional, Tuple
 
 import numpy as np
 
 from hover_afsmc.nodes.plant_port import PlantPort
-
-
-class RecorderProgress:
-    """How far each recorder of the loop has written, by its node name (pure, no ROS).
-
-    A recorder counts once it has reported (``record_progress``: its newest state's step)
-    and as long as it publishes; one that joins a running loop is never waited for before
-    its first report, and one that leaves is forgotten.
-    """
-
-    def __init__(self) -> None:
-        self.steps: Dict[str, int] = {}
-
-    def report(self, name: str, step: int) -> bool:
-        """Note a report; True if that recorder moved on."""
-        if step > self.steps.get(name, -1):
-            self.steps[name] = step
-            return True
-        return False
-
-    def keep(self, present: Iterable[str]) -> None:
-        """Forget the recorders that no longer publish record_progress."""
-        alive = set(present)
-        for name in [n for n in self.steps if n not in alive]:
-            del self.steps[name]
-
-    def slowest(self, k: int) -> Optional[Tuple[str, int]]:
-        """Return (name, steps behind step k - 1) of the slowest recorder, or None."""
-        if not self.steps:
-            return None
-        name = min(self.steps, key=self.steps.__getitem__)
-        return name, k - 1 - self.steps[name]
 
 
 #: s a command may be overdue before its step goes out again even if the graph looks

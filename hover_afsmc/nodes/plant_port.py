@@ -1,8 +1,11 @@
-"""What the plant's timing drivers may use of the plant node: a few members, no more.
+"""What the plant's timing drivers may use of the plant, and what the plant needs of ROS.
 
-:class:`PlantPort` is the whole surface; the node implements it, and a unit test can
+:class:`PlantPort` is the whole surface the drivers see; the plant's run
+(:class:`~hover_afsmc.nodes.plant_run.PlantRun`) implements it, and a unit test can
 implement it without DDS.  The state, the step and the stamps are the core's
 :class:`~hover_afsmc.core.stepper.LoopStepper`, reached as ``port.loop``.
+:class:`PlantIO` is what the run needs of the node: ROS time, timers, the graph,
+``fault_status``, the exit.
 """
 
 from typing import Any, Callable, List, Optional, Protocol, Tuple
@@ -56,3 +59,31 @@ class PlantPort(Protocol):
 
     def publish_stats(self, stats: dict) -> None:
         """Publish loop_stats with these figures."""
+
+
+class PlantIO(Protocol):
+    """The plant node as the plant's run sees it: the ROS side, no decision."""
+
+    def now_ns(self) -> int:
+        """Return the ROS time now (ns)."""
+
+    def timer(self, period: float, callback: Callable[[], None]) -> Any:
+        """Create a ROS timer of ``period`` s."""
+
+    def cancel_timer(self, timer: Any) -> None:
+        """End a timer made by :meth:`timer`."""
+
+    def endpoints(self) -> frozenset:
+        """Return the GIDs of the loop's matched readers and writers."""
+
+    def command_sources(self) -> List[str]:
+        """Return the names of the nodes that publish rotor_command."""
+
+    def publish_stats(self, stats: dict) -> None:
+        """Publish loop_stats with these figures."""
+
+    def publish_status(self, **fields: Any) -> None:
+        """Publish fault_status with these fields (``ros/diagnostics.fault_status``)."""
+
+    def exit(self, diverged: bool, ack_timeout: float) -> None:
+        """Wait for every reader's acknowledgment (``ack_timeout`` s a writer), then exit."""
