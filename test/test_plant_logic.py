@@ -266,6 +266,25 @@ def test_a_lockstep_run_steps_on_commands_ends_and_waits_for_its_recorder():
     assert len(io.exits) == 1 and run.shutdown_wait() is None
 
 
+def test_lockstep_holds_the_loop_for_a_recorder_too_far_behind_until_it_moves_on():
+    run, io, log, sent = _lockstep_run(max_record_lag=2)
+    run.on_progress('/afsmc/mcap_recorder', 0)          # it has state 0
+
+    def states():
+        return [read_joint_state(d)[0] // MS for t, d in sent if t == 'state']
+    for k in range(4):
+        run.on_command(_command(k * MS, np.zeros(4)))
+    # At step 4 the recorder lags 3 states (1, 2, 3) > 2: state 4 waits for it.
+    assert run.loop.k == 4 and states() == [0, 1, 2, 3] and run.driver.holding
+    assert run.driver.counts['record_waits'] == 1
+    run.on_progress('/afsmc/mcap_recorder', 0)          # the same report: still held
+    assert states() == [0, 1, 2, 3] and run.driver.holding
+    run.on_progress('/afsmc/mcap_recorder', 1 * MS)     # lags 2 states: within the limit
+    assert states() == [0, 1, 2, 3, 4] and not run.driver.holding
+    run.recorders_present(lambda: [])                   # it left: never waited for again
+    assert run.slowest_recorder() is None
+
+
 def test_a_diverged_run_says_why_in_the_log_and_fault_status_and_exits_so():
     run, io, log, _ = _lockstep_run()
     run.loop.x = (10.0,) + run.loop.x[1:]   # beyond the angle bound: the step diverges
