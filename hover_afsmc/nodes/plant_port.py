@@ -14,7 +14,7 @@ from hover_afsmc.core.stepper import LoopStepper
 
 
 class PlantPort(Protocol):
-    """The plant node as its timing drivers see it."""
+    """The plant as its timing drivers see it (the node's PlantRun, a fake in a test)."""
 
     #: The plant side of the loop: ``loop.k`` is the current step, ``loop.clock`` the stamps.
     loop: LoopStepper
