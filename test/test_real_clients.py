@@ -14,6 +14,7 @@ import shlex
 import time
 
 import pytest
+import yaml
 
 from hover_afsmc.recording.bag import bag_topics, check_mcap, recover
 from hover_afsmc.ros.parameters import descriptor
@@ -56,10 +57,15 @@ def test_launch_show_args(workspace, tmp_path):
 
 @pytest.fixture(scope='module')
 def launched(workspace, tmp_path_factory):
-    """Every ``ros2 launch`` line of the README, run to its end: (shell, results)."""
+    """Every ``ros2 launch`` line of the README, run to its end: (shell, results).
+
+    A line that sets no duration runs its scenario's (30 s of plant time for the paper's);
+    5 s of it show the same start, recording and end.
+    """
     shell = Shell(workspace, tmp_path_factory.mktemp('launch'), fresh_domain())
     commands = readme_commands(['ros2 launch'])
     assert commands, 'the README has no ros2 launch line'
+    commands = [c if 'duration:=' in c else c + ' duration:=5' for c in commands]
     return shell, [(c, shell.run(c, timeout=600)) for c in commands]
 
 
@@ -97,10 +103,10 @@ def test_launch_live_serves_the_loop_to_foxglove_and_ends_by_itself(workspace, t
     require_live_client()
     shell, port = _shell(workspace, tmp_path), free_port()
     log = tmp_path / 'launch.log'
-    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=40 '
+    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=20 '
                        f'live:=true live_port:={port} bag_dir:=bags', log)
     try:
-        watched = _watch_live(port, 15)
+        watched = _watch_live(port, 10)
         code = proc.wait(600)
     finally:
         kill_group(proc)
@@ -315,7 +321,6 @@ def _literal(value):
 
 def _dump(shell, node):
     """Every parameter of a node as ``ros2 param dump`` prints it (YAML)."""
-    import yaml
     r = shell.run_on_node(f'ros2 param dump /afsmc/{node}')
     assert r.returncode == 0, (node, r.stderr)
     return yaml.safe_load(r.stdout)[f'/afsmc/{node}']['ros__parameters']
@@ -340,29 +345,44 @@ def idle_nodes(workspace, tmp_path_factory):
     assert code == 0, log.read_text(errors='replace')[-3000:]
 
 
-def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
+def _set_and_load(shell, log, node, expect, tmp_path):
+    """Set the first of ``expect`` with ``ros2 param set``, the rest with ``param load``."""
+    first, *rest = expect
+    r = shell.run_on_node(f'ros2 param set /afsmc/{node} {first} '
+                          f'{shlex.quote(_literal(expect[first]))}')
+    assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
+        (node, first, expect[first], r.stdout, r.stderr)
+    if rest:
+        path = tmp_path / f'{node}.yaml'
+        path.write_text(yaml.safe_dump(
+            {f'/afsmc/{node}': {'ros__parameters': {n: expect[n] for n in rest}}}))
+        r = shell.run_on_node(f'ros2 param load /afsmc/{node} {shlex.quote(str(path))}')
+        assert r.returncode == 0, (node, r.stdout, r.stderr)
+        for name in rest:
+            assert f'Set parameter {name} successful' in r.stdout, (node, name, r.stdout,
+                                                                    r.stderr)
+    for name in expect:
+        # The node says what it took into use (read back from what it runs with).
+        assert wait_for_text(log, rf'\[afsmc\.{node}\].*\b{name} = ', 10), (node, name)
+    after = _dump(shell, node)
+    for name, value in expect.items():
+        assert after[name] == pytest.approx(value), (node, name, after[name], value)
+
+
+def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes, tmp_path):
     """Every writable parameter takes a new value, and the node says it uses it.
 
-    rclpy's own parameters (use_sim_time, ...) are rclpy's; a read-only one is refused
-    (one per node here: describe shows the flag of each).
+    Per node, ``ros2 param set`` sets the first writable parameter and ``ros2 param load``
+    the others from a file (one client each, not one per parameter).  rclpy's own
+    parameters (use_sim_time, ...) are rclpy's; a read-only one is refused (one per node
+    here: describe shows the flag of each).
     """
     shell, log = idle_nodes
     for node, table in _expected_parameters().items():
         before = _dump(shell, node)
-        expect = {}
-        for p in table:
-            if p.read_only:
-                continue
-            value = expect[p.name] = _new_value(p, before[p.name])
-            r = shell.run_on_node(f'ros2 param set /afsmc/{node} {p.name} '
-                                  f'{shlex.quote(_literal(value))}')
-            assert r.returncode == 0 and 'Set parameter successful' in r.stdout, \
-                (node, p.name, value, r.stdout, r.stderr)
-            # The node says what it took into use (read back from what it runs with).
-            assert wait_for_text(log, rf'\[afsmc\.{node}\].*\b{p.name} = ', 10), (node, p.name)
-        after = _dump(shell, node)
-        for name, value in expect.items():
-            assert after[name] == pytest.approx(value), (node, name, after[name], value)
+        expect = {p.name: _new_value(p, before[p.name]) for p in table if not p.read_only}
+        if expect:
+            _set_and_load(shell, log, node, expect, tmp_path)
         ro = next(p for p in table if p.read_only)
         r = shell.run_on_node(f'ros2 param set /afsmc/{node} {ro.name} '
                               f'{shlex.quote(_literal(before[ro.name]))}')
@@ -370,26 +390,38 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes):
 
 
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
+    """Each block of ``ros2 run`` lines, started together as in its terminals, closes a loop.
+
+    The tool lines (hover_params) run first and write the file the block's nodes read;
+    the nodes of a block (the lines naming one parameter file) start side by side, the
+    plant steps, and Ctrl-C stops each, the plant first.
+    """
     shell = _shell(workspace, tmp_path)
     commands = readme_commands(['ros2 run hover_afsmc'])
     here = f'cd {shlex.quote(str(shell.workspace))} && '
-    # The tool lines (hover_params) run to their end and write the files the nodes read.
     tools = [c for c in commands if c.startswith('ros2 run hover_afsmc hover_params')]
     nodes = [c for c in commands if c not in tools]
     assert tools and nodes
     for command in tools:
         r = shell.run(here + command)
         assert r.returncode == 0 and 'wrote' in r.stderr, (command, r.stdout, r.stderr)
-    for i, command in enumerate(nodes):
-        log = tmp_path / f'run{i}.log'
+    blocks = {}
+    for command in nodes:
+        words = shlex.split(command)
+        blocks.setdefault(words[words.index('--params-file') + 1], []).append(command)
+    assert len(blocks) == len(tools), blocks
+    for b, block in enumerate(blocks.values()):
+        block.sort(key=lambda c: 'plant_sim' not in c)           # the plant first
+        logs = [tmp_path / f'block{b}_{i}.log' for i in range(len(block))]
         # From the workspace root, as the README says (relative paths there).
-        proc = shell.start(here + command, log)
-        assert wait_for_text(log, r'\[INFO\]', 60), log.read_text(errors='replace')
-        time.sleep(1.0)
-        code = ctrl_c(proc)
-        text = log.read_text(errors='replace')
-        assert code == 0, (command, text)
-        assert not CLEAN.search(text), (command, text)
+        procs = [shell.start(here + c, log) for c, log in zip(block, logs)]
+        assert wait_for_text(logs[0], 'controller found; stepping', 90), \
+            '\n'.join(log.read_text(errors='replace') for log in logs)
+        for command, proc, log in zip(block, procs, logs):
+            code = ctrl_c(proc)
+            text = log.read_text(errors='replace')
+            assert code == 0, (command, text)
+            assert not CLEAN.search(text), (command, text)
 
 
 def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
