@@ -110,6 +110,54 @@ def test_the_hardware_settings_follow_their_rules():
             ('lqi', 'Q_int')} <= names
 
 
+def _margins(*pm):
+    from hover_afsmc.core.linear import Margins
+    return [Margins(p, 50.0, 10.0, 200.0) for p in pm]
+
+
+def test_a_sweep_point_under_10_degrees_or_unstable_is_flagged():
+    """The rule of every sweep point: 9° is flagged, 11° not, an unstable loop is."""
+    from hover_afsmc.analysis import linear_table as lt
+    assert lt.MIN_MARGIN == 10.0
+    assert lt.margin_flag(0.99, _margins(11.0, 11.0, 40.0)) is None
+    assert lt.margin_flag(0.99, _margins(40.0, 40.0, 9.0)) == 'PM 9.0°'
+    assert lt.margin_flag(0.99, _margins(9.96, 12.0, 12.0)) == 'PM 10.0°'
+    # Unstable whatever the margins say, and an axis without a crossover is not short.
+    assert lt.margin_flag(1.0021, _margins(60.0, 60.0, 60.0)).startswith('unstable, abs(z) 1.0021')
+    assert lt.margin_flag(float('nan'), _margins(60.0, 60.0, 60.0)).startswith('unstable')
+    assert lt.margin_flag(0.99, _margins(float('nan'), 30.0, 30.0)) is None
+    assert lt.margin_cell(0.99, _margins(9.0, 9.0, 9.0)) == '9 / 9 ⚠'
+    assert lt.margin_cell(0.99, _margins(11.0, 11.0, 11.0)) == '11 / 11'
+    assert lt.margin_cell(1.01, _margins(11.0, 11.0, 11.0)).startswith('**11 / 11** (abs(z)')
+
+
+class _Supported:
+    """Results whose every verdict is supported (the flag alone decides the symbol)."""
+
+    def verdict(self, claim, case, plant, subject, baseline, band=None):
+        from hover_afsmc.analysis.claims import Verdict
+        return Verdict(claim, SUPPORTED, '', {'subject': 0.01, 'baseline': 1.0})
+
+    def row(self, case, plant, design, var):
+        return None
+
+
+def test_a_flagged_verdict_is_never_scored_supported():
+    """Either loop of a verdict near instability flags it: the AFSMC's or its baseline's."""
+    claim = CLAIM_BY_KEY['fig7']
+    flags = {mx.AFSMC: None, mx.LQI: 'PM 9.0°', rigs.BENCH_LQR: None}
+    assert rig_report.sweep_flag(flags, rigs.BENCH_LQR) is None
+    assert rig_report.sweep_flag(flags, mx.LQI) == 'LQI PM 9.0°'
+    flags[mx.AFSMC] = 'unstable, abs(z) 1.0104'
+    assert rig_report.sweep_flag(flags, rigs.BENCH_LQR) == 'AFSMC unstable, abs(z) 1.0104'
+    res = _Supported()
+    for flag, scored in ((None, True), ('AFSMC PM 9.0°', False), ('LQI PM 9.0°', False)):
+        cell = rig_report._short(res, claim, rigs.HARDWARE, 'quanser', mx.LQI, flag)
+        assert cell.startswith('✓') is scored and ('⚠' in cell) is not scored, cell
+    # The sweep tables draw the flag from every controller's own loop at the point.
+    assert set(rig_report.SWEEP_MARGINS) == {mx.AFSMC, mx.LQI, rigs.BENCH_LQR}
+
+
 @pytest.fixture(scope='module')
 def tiny():
     """Every job of the report's rig sections, on runs of 0.3 s (the tables' structure)."""

@@ -285,28 +285,60 @@ def _pm(m: linear.Margins) -> str:
 MIN_MARGIN = 10.0
 
 
-def thin_margin(cutoff: float, tau: float, label: str = 'AFSMC, bench settings'
-                ) -> Optional[str]:
-    """Return why a bench case is near instability for design ``label``, or None.
+def margin_flag(max_z: float, margins: Sequence[linear.Margins]) -> Optional[str]:
+    """Return why a loop is near instability, or None: the rule every sweep point is held to.
 
-    ``unstable (abs(z) ...)`` if the linear loop with the rate filter at ``cutoff`` (Hz)
-    and the lag ``tau`` (s) has a pole outside the unit circle; ``PM x°`` if its smallest
-    phase margin is under :data:`MIN_MARGIN`.
+    Parameters
+    ----------
+    max_z : float
+        The largest abs(z) of the closed loop's poles (1 kHz, z-plane).
+    margins : sequence of Margins, shape (3,)
+        The loop's margins of roll, pitch and yaw (:func:`hover_afsmc.core.linear.
+        axis_margins`).
+
+    Returns
+    -------
+    str or None
+        ``unstable, abs(z) ...`` if a pole lies on or outside the unit circle; ``PM x°`` if
+        the smallest phase margin (deg) is under :data:`MIN_MARGIN`; None otherwise (an axis
+        without a crossover has no margin to be short of).
+    """
+    if not max_z < 1.0:
+        return f'unstable, abs(z) {max_z:.4f}'
+    pm = min((m.phase_margin for m in margins if not math.isnan(m.phase_margin)),
+             default=math.nan)
+    # One decimal near the threshold, so that a flagged 9.6° never reads as 10°.
+    return f'PM {pm:.1f}°' if pm < MIN_MARGIN else None
+
+
+def point_margins(cutoff: float, tau: float, label: str
+                  ) -> Tuple[float, List[linear.Margins]]:
+    """Return (max abs(z), margins) of design ``label`` on the bench at one sweep point.
+
+    The linear loop with Quanser's rate filter at ``cutoff`` (Hz) and the motor lag ``tau``
+    (s), the design of :func:`margin_designs` named ``label``.
     """
     parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
                                               motor_tau=tau), DT)
     name, params = next((n, p) for lab, n, p in margin_designs() if lab == label)
-    max_z, ms = loop_margins(name, params, parts)
-    if max_z >= 1.0:
-        return f'unstable, abs(z) {max_z:.4f}'
-    pm = min((m.phase_margin for m in ms if not math.isnan(m.phase_margin)), default=math.nan)
-    return f'PM {pm:.0f}°' if pm < MIN_MARGIN else None
+    return loop_margins(name, params, parts)
+
+
+def thin_margin(cutoff: float, tau: float, label: str = 'AFSMC, bench settings'
+                ) -> Optional[str]:
+    """Return why design ``label``'s bench loop is near instability at a point, or None.
+
+    :func:`margin_flag` of :func:`point_margins`.
+    """
+    return margin_flag(*point_margins(cutoff, tau, label))
 
 
 def margin_cell(max_z: float, ms: List[linear.Margins]) -> str:
-    """Format roll / yaw phase margins (deg), bold and marked when the loop is unstable."""
+    """Format roll / yaw phase margins (deg), bold when unstable, ⚠ when under the minimum."""
     text = f'{_pm(ms[0])} / {_pm(ms[2])}'
-    return f'**{text}** (abs(z) {max_z:.4f})' if max_z >= 1.0 else text
+    if not max_z < 1.0:
+        return f'**{text}** (abs(z) {max_z:.4f})'
+    return f'{text} ⚠' if margin_flag(max_z, ms) else text
 
 
 def lag_margin_markdown(rate_filter: bool, taus: Sequence[float] = MARGIN_TAUS) -> str:
@@ -351,7 +383,5 @@ def rate_margin_markdown() -> str:
 
 def cutoff_margins(cutoff: float, tau: float = 0.0048) -> Dict[str, str]:
     """Return {design label: roll / yaw phase margins} with the rate filter at ``cutoff`` (Hz)."""
-    parts = linear.LoopParts.of_rig(RigParams(rig='hardware', rate_cutoff=cutoff,
-                                              motor_tau=tau), DT)
-    return {label: margin_cell(*loop_margins(name, params, parts))
-            for label, name, params in margin_designs()}
+    return {label: margin_cell(*point_margins(cutoff, tau, label))
+            for label, _, _ in margin_designs()}

@@ -228,22 +228,51 @@ def _sweep_table(res: rigs.RigResults, plant: str,
                else 'hardware (τ = 4.8 ms, rate filter 20 Hz)')
         if case.hardware and case is not rigs.HARDWARE and case.key not in res.sweeps:
             continue
-        # Near instability a settled RMS says little: such a point is flagged, not scored.
-        flag = lt.thin_margin(cutoff, tau)
-        cells = [_short(res, c, case, plant, rigs.BENCH_LQR, flag) for c in CLAIMS]
-        cells.append(_short(res, fig7, case, plant, mx.LQI, flag))
+        # Near instability a settled RMS says little: a verdict resting on a loop that is
+        # unstable or under the minimum margin is flagged, not scored.
+        flags = {d: lt.thin_margin(cutoff, tau, label) for d, label in SWEEP_MARGINS.items()}
+        cells = [_short(res, c, case, plant, rigs.BENCH_LQR, sweep_flag(flags, rigs.BENCH_LQR))
+                 for c in CLAIMS]
+        cells.append(_short(res, fig7, case, plant, mx.LQI, sweep_flag(flags, mx.LQI)))
         pm = lt.cutoff_margins(cutoff, tau)
-        cells += [pm['AFSMC, bench settings'], pm['LQI, bench settings'], pm['LQR (44), volts']]
+        cells += [pm[label] for label in SWEEP_MARGINS.values()]
         lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
+
+
+#: The designs of the sweep tables, by the label of their bench loop's margins, in the
+#: order of the tables' margin columns.
+SWEEP_MARGINS: Dict[mx.Design, str] = {mx.AFSMC: 'AFSMC, bench settings',
+                                       mx.LQI: 'LQI, bench settings',
+                                       rigs.BENCH_LQR: 'LQR (44), volts'}
+
+
+def sweep_flag(flags: Dict[mx.Design, Optional[str]], baseline: mx.Design) -> Optional[str]:
+    """Return the flag of a verdict of the AFSMC against ``baseline`` at one sweep point.
+
+    Parameters
+    ----------
+    flags : dict
+        {design: :func:`hover_afsmc.analysis.linear_table.margin_flag` of its loop there}.
+    baseline : Design
+        The design the AFSMC is judged against.
+
+    Returns
+    -------
+    str or None
+        ``AFSMC PM 3.0°; LQI unstable, abs(z) ...``: each of the two loops the verdict
+        rests on that is near instability; None when neither is.
+    """
+    why = [f'{d.label} {flags[d]}' for d in (mx.AFSMC, baseline) if flags.get(d)]
+    return '; '.join(why) or None
 
 
 def _short(res: rigs.RigResults, claim: Claim, case: rigs.RigCase, plant: str,
            baseline: mx.Design, flag: Optional[str] = None) -> str:
     """Return ``✓ a/b``: the verdict's symbol and the AFSMC's and baseline's settled RMS.
 
-    ``flag``: why the AFSMC's loop is near instability there; a ✓ is then shown as
-    ``⚠ (flag)``, not scored.
+    ``flag``: why a loop of the verdict is near instability there (:func:`sweep_flag`); a ✓
+    is then shown as ``⚠ (flag)``, not scored.
     """
     v = res.verdict(claim, case, plant, mx.AFSMC, baseline)
     symbol = SYMBOL.get(v.verdict, '?')
@@ -420,9 +449,11 @@ def render_sensitivity(bench: rigs.RigResults) -> List[str]:
             lines += [f'### Motor lag and rate filter, `{plant}` plant', '',
                       'The hardware rig with one stage changed; each claim against the LQR of '
                       "(44) in volts (the bench's), Fig. 7 also against the LQI; the phase "
-                      'margins roll / yaw (deg) of the linear loop with the same stages.  A '
-                      "point where the bench AFSMC's loop is unstable or its phase margin is "
-                      f'under {lt.MIN_MARGIN:g}° is flagged ⚠, not scored ✓.', '',
+                      'margins roll / yaw (deg) of the linear loop with the same stages, of '
+                      'each controller (bold with its largest abs(z): unstable; ⚠: a phase '
+                      f'margin under {lt.MIN_MARGIN:g}°).  A verdict whose AFSMC or baseline '
+                      'loop is unstable or under that margin there is flagged ⚠, not scored '
+                      '✓.', '',
                       sensitivity_markdown(bench, plant), '',
                       f'### The operating point, `{plant}` plant', '',
                       'The bias voltage, the rate limit on the desired angles, and the motor '
