@@ -144,3 +144,11 @@ def test_the_rig_is_one_for_the_loop_and_a_bad_stage_is_one_line(tmp_path):
     sc.write_text('name: hw\nrig_overrides: {encoder_counts: -1}\n')
     with pytest.raises(ConfigError, match=f'{sc}: .*encoder_counts must be >= 0'):
         resolve(sc)
+    # A check across stages that a parameter file fails names that file, not the scenario.
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**/plant_sim:\n  ros__parameters:\n    rig: hardware\n'
+                   '    thrust_map: physical\n    deadband_voltage: 2.5\n')
+    with pytest.raises(ConfigError, match=f'^{bad}: thrust_map: physical has slope 0 N/V'):
+        resolve('normal', [bad])
+    sc.write_text('name: hw\nrig: hardware\nrig_overrides: {bias_voltage: 3.0}\n')
+    assert resolve(sc, [bad]).scenario.rig.bias_voltage == 3.0      # the scenario mends it

@@ -446,8 +446,17 @@ def _apply_scenario(layers: _Layers, sc: ScenarioFile) -> None:
         layers.model, layers.model_source = dict(sc.model_overrides), src
         if sc.rig is not None:
             layers.set_loop('rig', sc.rig, src)
-        rig = from_mapping(RigParams, {**_fields_of(layers, PLANT, RigParams),
-                                       **sc.rig_overrides}, 'rig_overrides')
+        below = _fields_of(layers, PLANT, RigParams)
+        try:
+            rig = from_mapping(RigParams, {**below, **sc.rig_overrides}, 'rig_overrides')
+        except ParameterError:
+            # A check across stages (the bias, the map's slope) that the layers below fail
+            # on their own is theirs to name, not the scenario's.
+            try:
+                from_mapping(RigParams, below, PLANT)
+            except ParameterError as exc:
+                raise ConfigError(f'{_blame(layers, PLANT, below)}: {exc}') from None
+            raise
         for name in sc.rig_overrides:
             if name == 'rig':
                 raise ParameterError("rig_overrides: give the rig itself as 'rig: hardware'")
