@@ -386,3 +386,8 @@ def test_the_shipped_bench_campaign_runs_the_bench_as_tuned():
     assert camp.base.rig.hardware and not plain.base.rig.hardware
     assert settings_note(camp) is None
     assert camp.quantities == plain.quantities and camp.controllers == plain.controllers
+    # The same campaign on the bench's own constants: the plant and the controllers' models.
+    own = read_campaign('parameter_mismatch_bench_quanser')
+    assert own.base.rig.hardware and settings_note(own) is None
+    assert (own.base.plant_set, camp.base.plant_set) == ('quanser', 'paper')
+    assert own.quantities == camp.quantities and own.size == camp.size
