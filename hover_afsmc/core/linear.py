@@ -261,22 +261,22 @@ def block_diagonal(*systems: StateSpace) -> StateSpace:
 
 def transfer_ss(num: npt.ArrayLike, den: npt.ArrayLike) -> StateSpace:
     """Realize ``H(z) = sum num_i z^-i / sum den_i z^-i`` (den[0] = 1) as one SISO system."""
-    num = np.asarray(num, dtype=float)
-    den = np.asarray(den, dtype=float)
-    n = max(len(num), len(den))
-    num = np.concatenate([num, np.zeros(n - len(num))])
-    den = np.concatenate([den, np.zeros(n - len(den))])
-    if n == 1 or not np.any(den[1:]) and not np.any(num[1:]):
-        return static_gain([[num[0] / den[0]]])
+    nu: npt.NDArray[np.float64] = np.asarray(num, dtype=float)
+    de: npt.NDArray[np.float64] = np.asarray(den, dtype=float)
+    n = max(len(nu), len(de))
+    nu = np.concatenate([nu, np.zeros(n - len(nu))])
+    de = np.concatenate([de, np.zeros(n - len(de))])
+    if n == 1 or not np.any(de[1:]) and not np.any(nu[1:]):
+        return static_gain([[nu[0] / de[0]]])
     # Controllable canonical form of N(z)/D(z), the same polynomials read in z.
-    num, den = num / den[0], den / den[0]
+    nu, de = nu / de[0], de / de[0]
     a = np.zeros((n - 1, n - 1))
-    a[0] = -den[1:]
+    a[0] = -de[1:]
     a[1:, :-1] = np.eye(n - 2)
     b = np.zeros((n - 1, 1))
     b[0, 0] = 1.0
-    c = (num[1:] - num[0] * den[1:])[None, :]
-    return a, b, c, np.array([[num[0]]])
+    c = (nu[1:] - nu[0] * de[1:])[None, :]
+    return a, b, c, np.array([[nu[0]]])
 
 
 def frequency_response(system: StateSpace, z: npt.ArrayLike) -> npt.NDArray[np.complex128]:
