@@ -457,8 +457,8 @@ def render_sensitivity(bench: rigs.RigResults) -> List[str]:
                       sensitivity_markdown(bench, plant), '',
                       f'### The operating point, `{plant}` plant', '',
                       'The bias voltage, the rate limit on the desired angles, and the motor '
-                      'as (14) with the 5 A current limit (the margins: its linearization, '
-                      'a lag R J / K_m²).', '',
+                      'as (14) with the current limit (5 A peak, 3 A continuous; the '
+                      'margins: its linearization, a lag R J / K_m², without the limit).', '',
                       operating_markdown(bench, plant), '']
     lines += ['### The settle window and the band', '',
               f'The verdicts with other settle windows (s left out after each reference step; '

@@ -158,8 +158,8 @@ CUTOFF_CASES = tuple(RigCase(f'rate filter {f:g} Hz', (f'plant_sim:rate_cutoff:=
                      for f in CUTOFFS)
 
 #: The operating point swept: the bias, the rate limit, and (14) with its current limit
-#: in place of the lag (the propeller's inertia not published: the motor's alone, and
-#: three times it added).
+#: in place of the lag (none, the 5 A peak rating, the 3 A continuous one; the propeller's
+#: inertia not published: the motor's alone, and three times it added).
 OPERATING_CASES = (
     RigCase('bias 0 V', ('plant_sim:bias_voltage:=0.0',)),
     RigCase('bias 1 V', ('plant_sim:bias_voltage:=1.0',)),
@@ -168,6 +168,7 @@ OPERATING_CASES = (
     RigCase('(14), no current limit', ('plant_sim:motor_model:=electrical',
                                        'plant_sim:current_limit:=0.0')),
     RigCase('(14), 5 A', ('plant_sim:motor_model:=electrical',)),
+    RigCase('(14), 3 A', ('plant_sim:motor_model:=electrical', 'plant_sim:current_limit:=3.0')),
     RigCase('(14), 5 A, J_p = 3 J_m', ('plant_sim:motor_model:=electrical',
                                        'plant_sim:prop_inertia:=5.73e-06')),
 )
