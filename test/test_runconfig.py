@@ -183,3 +183,11 @@ def test_a_parameter_file_reads_by_node_with_the_checks_of_resolve(tmp_path):
         'lqr_controller': {'output': 'volts'}}
     with pytest.raises(ConfigError, match="no node 'plant'"):
         read_params_file(_file(tmp_path, {'/**/plant': {'rig': 'hardware'}}, 'bad.yaml'))
+
+
+def test_the_parameter_file_quotes_a_string_that_reads_as_a_number():
+    """rcl's parser takes ``nan`` or ``1e3`` for a double: such strings are written quoted."""
+    config = resolve('normal', overrides=[parse_override("mcap_recorder:run_scenario:='1e3'")])
+    text = config.file_text()
+    assert "run_scenario: '1e3'" in text, text
+    assert yaml.safe_load(text)['/**/mcap_recorder']['ros__parameters']['run_scenario'] == '1e3'

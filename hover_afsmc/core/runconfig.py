@@ -312,6 +312,24 @@ def plant_from_values(values: Mapping[str, Any], given: Iterable[str]) -> PlantP
     return from_mapping(PlantParams, base, 'the plant constants')
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """A YAML dumper whose strings read back as strings in rcl's parameter parser too."""
+
+
+def _ros_str(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
+    # rcl reads a plain scalar as a number where strtod takes it (``nan``, ``1e3``): quote.
+    try:
+        float(value)
+        number = True
+    except ValueError:
+        number = False
+    return dumper.represent_scalar('tag:yaml.org,2002:str', value,
+                                   style="'" if number else None)
+
+
+_ParamsDumper.add_representer(str, _ros_str)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Every parameter of every node of a loop, resolved, and its typed view.
@@ -349,9 +367,9 @@ class RunConfig:
         head = ['# Every parameter of every hover_afsmc node, resolved by hover_params from:']
         head += [f'#   {line}' for line in self.describe_sources()]
         head += ['# Pass it to each node: --ros-args --params-file THIS_FILE', '']
-        body = yaml.safe_dump({f'/**/{n}': {'ros__parameters': v}
-                               for n, v in self.parameters.items()},
-                              sort_keys=False, default_flow_style=None, width=99)
+        body = yaml.dump({f'/**/{n}': {'ros__parameters': v}
+                          for n, v in self.parameters.items()}, Dumper=_ParamsDumper,
+                         sort_keys=False, default_flow_style=None, width=99)
         return '\n'.join(head) + body
 
     def write(self, path: StrPath) -> pathlib.Path:
