@@ -8,9 +8,12 @@ machine takes, the lockstep graph and the offline simulator compute the same bit
 :func:`compile_seconds` reports what compiling (or loading the cache) cost this process.
 """
 
+import importlib
+import importlib.metadata
+import importlib.util
 import os
 import time
-from typing import Any, Callable, Dict, TypeVar
+from typing import Any, Callable, Dict, List, TypeVar
 
 F = TypeVar('F', bound=Callable[..., Any])
 
@@ -18,15 +21,23 @@ F = TypeVar('F', bound=Callable[..., Any])
 #: or ``numpy``.
 ENV = 'HOVER_AFSMC_KERNELS'
 
-try:    # numba is optional: the package runs, slower, without it
-    import numba
-except ImportError:     # pragma: no cover - depends on the install
-    numba = None    # type: ignore[assignment]
-
-#: Whether the compiled path is in use in this process.
-ENABLED: bool = numba is not None and os.environ.get(ENV, 'numba').lower() != 'numpy'
+#: Whether the compiled path is in use in this process.  numba is optional (the package
+#: runs, slower, without it) and imported at the first kernel call: a process that never
+#: steps a plant or a controller (a recorder, a reference generator) does not pay for it.
+ENABLED: bool = (importlib.util.find_spec('numba') is not None
+                 and os.environ.get(ENV, 'numba').lower() != 'numpy')
 
 _COMPILE: Dict[str, float] = {}
+_INLINE: List[Callable[..., Any]] = []      # inline functions not yet registered with numba
+
+
+def _numba() -> Any:
+    """Import numba and register the inline functions made so far; return the module."""
+    numba = importlib.import_module('numba')
+    extending = importlib.import_module('numba.extending')
+    while _INLINE:
+        extending.register_jitable(_INLINE.pop())
+    return numba
 
 
 def compiled(fn: F) -> F:
@@ -37,11 +48,11 @@ def compiled(fn: F) -> F:
     """
     if not ENABLED:
         return fn
-    jitted = numba.njit(cache=True, nogil=True)(fn)
     name = f'{fn.__module__}.{fn.__qualname__}'
 
     def first_call(*args: Any) -> Any:
         start = time.perf_counter()
+        jitted = _numba().njit(cache=True, nogil=True)(fn)
         out = jitted(*args)
         _COMPILE[name] = _COMPILE.get(name, 0.0) + time.perf_counter() - start
         wrapper.fn = jitted      # type: ignore[attr-defined]
@@ -51,7 +62,6 @@ def compiled(fn: F) -> F:
         return wrapper.fn(*args)     # type: ignore[attr-defined]
 
     wrapper.fn = first_call      # type: ignore[attr-defined]
-    wrapper.jitted = jitted      # type: ignore[attr-defined]
     wrapper.__doc__ = fn.__doc__
     wrapper.__name__ = fn.__name__
     return wrapper      # type: ignore[return-value]
@@ -64,7 +74,7 @@ def compile_seconds() -> Dict[str, float]:
 
 def path() -> str:
     """Return ``'numba <version>'`` or ``'numpy'``: the path in use."""
-    return f'numba {numba.__version__}' if ENABLED else 'numpy'
+    return f"numba {importlib.metadata.version('numba')}" if ENABLED else 'numpy'
 
 
 def inline(fn: F) -> F:
@@ -73,7 +83,6 @@ def inline(fn: F) -> F:
     The arithmetic written once on floats and arrays (the plant's RK4) serves the Python
     paths unchanged and is compiled inline into the kernels that call it.
     """
-    if not ENABLED:
-        return fn
-    from numba.extending import register_jitable  # optional: numba's part, here only
-    return register_jitable(fn)
+    if ENABLED:
+        _INLINE.append(fn)     # registered with numba before the first kernel compiles
+    return fn
