@@ -99,3 +99,32 @@ def test_a_batch_of_two_timings_is_refused():
     other = replace(base, sim=replace(base.sim, duration=1.0))
     with pytest.raises(ValueError, match='timing or rig'):
         run_batch([Run(base, 'afsmc'), Run(other, 'afsmc')])
+
+
+@pytest.mark.parametrize('rig', ['ideal', 'hardware'])
+def test_stacked_controllers_compute_the_bits_of_their_members(rig, monkeypatch):
+    """Designs and models of one controller run as one object, each row as on its own."""
+    import hover_afsmc.core.engine as engine
+    base = _base(rig)
+    heavier = replace(base.plant, J_phi=base.plant.J_phi * 1.2)
+    runs = []
+    for ctrl in ('afsmc', 'lqr', 'lqi'):
+        params = base.controller_params(ctrl)
+        other = (replace(params, k=tuple(1.5 * k for k in params.k)) if ctrl == 'afsmc'
+                 else replace(params, R=tuple(2.0 * r for r in params.R)))
+        for design in (params, other):
+            for plant in (base.plant, heavier):
+                sc = replace(base, plant=plant,
+                             faults=(ActuatorFault(2, FaultMode.LOSS_OF_EFFECTIVENESS, 0.4,
+                                                   None, 1.0),))
+                runs.append(Run(sc, ctrl, design))
+    calls = []
+    stack = engine._stacked
+    monkeypatch.setattr(engine, '_stacked', lambda c: calls.append(len(stack(c))) or stack(c))
+    merged = run_batch(runs, stride=1)
+    monkeypatch.setattr(engine, '_stacked', list)
+    alone = run_batch(runs, stride=1)
+    kernels = __import__('hover_afsmc.core.kernels', fromlist=['ENABLED']).ENABLED
+    assert calls == [3 if kernels else 6]     # AFSMC stacks only with its compiled kernel
+    for name, data in alone.traces.items():
+        assert np.array_equal(merged.traces[name], data, equal_nan=True), name

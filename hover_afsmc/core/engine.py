@@ -21,7 +21,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING, Un
 import numpy as np
 import numpy.typing as npt
 
-from hover_afsmc.core.controllers import LoopController, make_loop_controller
+from hover_afsmc.core.controllers import Controller, LoopController, make_loop_controller
+from hover_afsmc.core.controllers import VoltOutput
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.metrics import MetricStream
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
@@ -56,7 +57,7 @@ class ControllerStack:
         self.slices: List[slice] = []
         self.controllers: List[LoopController] = []
         start = 0
-        for ctrl, n in controllers:
+        for ctrl, n in _stacked(controllers):
             ctrl.reset((n,))
             self.controllers.append(ctrl)
             self.slices.append(slice(start, start + n))
@@ -73,6 +74,40 @@ class ControllerStack:
             out[sl] = ctrl.compute(x[sl], y_d[sl] if per_row else y_d, dy_d[sl]
                                    if np.ndim(dy_d) == 2 else dy_d)
         return out
+
+
+def _stacked(controllers: Sequence[Tuple[LoopController, int]]
+             ) -> List[Tuple[LoopController, int]]:
+    """Merge neighbours of one built-in class (and output stage) by :meth:`Controller.stack`.
+
+    One controller object per period instead of one per design and model: the cost of a
+    period is Python's per call, not the rows'.  Registered controllers run as they are.
+    """
+    def kind(ctrl: LoopController) -> Any:
+        inner = ctrl.controller if isinstance(ctrl, VoltOutput) else ctrl
+        if not isinstance(inner, Controller):
+            return None                # contained: a user's controller is not stacked
+        rig = (tuple(getattr(ctrl.rig, f) for f in CONTROLLER_RIG_FIELDS)
+               if isinstance(ctrl, VoltOutput) else None)
+        return type(inner), rig
+
+    runs: List[List[Tuple[LoopController, int]]] = []
+    for ctrl, n in controllers:
+        if runs and kind(ctrl) is not None and kind(ctrl) == kind(runs[-1][-1][0]):
+            runs[-1].append((ctrl, n))
+        else:
+            runs.append([(ctrl, n)])
+    out: List[Tuple[LoopController, int]] = []
+    for run in runs:
+        merged: Any = None
+        if len(run) > 1:
+            first = run[0][0]
+            inner = [c.controller if isinstance(c, VoltOutput) else c for c, _ in run]
+            merged = type(inner[0]).stack(inner, [n for _, n in run])
+            if merged is not None and isinstance(first, VoltOutput):
+                merged = VoltOutput(merged, first.rig)
+        out += [(merged, sum(n for _, n in run))] if merged is not None else run
+    return out
 
 
 def reference_table(scenario: 'Scenario', steps: Optional[int] = None) -> _Floats:
@@ -344,6 +379,11 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
     groups: Dict[Tuple[Any, ...], List[int]] = {}
     for i, r in enumerate(runs):
         groups.setdefault(controller_key(r), []).append(i)
+    # The groups of one controller and output stage side by side, to be stacked.
+    kinds: Dict[Tuple[Any, ...], List[Tuple[Any, ...]]] = {}
+    for key in groups:
+        kinds.setdefault((key[0], key[3]), []).append(key)
+    groups = {key: groups[key] for keys in kinds.values() for key in keys}
     order = np.array([i for idx in groups.values() for i in idx], dtype=np.int64)
     row_of = np.empty(len(runs), dtype=np.int64)
     row_of[order] = np.arange(len(runs))

@@ -1,6 +1,6 @@
 """The adaptive fuzzy sliding-mode controller (AFSMC), (20)-(32) with (45), (46)."""
 
-from typing import Optional, Sequence, Tuple
+from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -57,16 +57,18 @@ def _afsmc_rows(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
     """:meth:`AfsmcController.virtual_input` row by row, compiled: the same law, (23)-(32).
 
     err (B, 6) = [e, de] of (24); s_prev, sdot (B, 3) and theta (B, 3, M, M) are the
-    controller's state, updated in place; excess (B, 3); cfg the constants in the order of
+    controller's state, updated in place; excess (B, 3); cfg (1, 26) or (B, 26) the
+    constants (of all rows, or per row) in the order of
     :meth:`AfsmcController._kernel_constants`; centers (M,).  Returns nu (B, 3).
     """
-    k_e, k_de, inv_scale, kg, c = cfg[0:3], cfg[3:6], cfg[6:12], cfg[12:15], cfg[15:18]
-    inv_dt, filt, sigma, rate, decay = cfg[18], cfg[19], cfg[20], cfg[21], cfg[22]
-    standard, anti_windup, before = cfg[23] > 0.0, cfg[24] > 0.0, cfg[25] > 0.0
     b, m = err.shape[0], centers.shape[0]
     nu = np.empty((b, 3))
     mu = np.empty((2, m))
     for i in range(b):
+        row = cfg[i] if cfg.shape[0] == b else cfg[0]
+        k_e, k_de, inv_scale, kg, c = row[0:3], row[3:6], row[6:12], row[12:15], row[15:18]
+        inv_dt, filt, sigma, rate, decay = row[18], row[19], row[20], row[21], row[22]
+        standard, anti_windup, before = row[23] > 0.0, row[24] > 0.0, row[25] > 0.0
         for a in range(3):
             e, de = err[i, a], err[i, 3 + a]
             s = de + k_e[a] * e if standard else e + k_de[a] * de
@@ -155,7 +157,8 @@ class AfsmcController(Controller[AfsmcParams]):
         self._standard = SurfaceForm(p.surface) is SurfaceForm.STANDARD
         super().__init__(plant_params, dt, p)
         self._anti_windup = p.anti_windup and self.limit.active
-        self._cfg = self._kernel_constants()
+        #: The kernel's constants, one row (1, 26), or one per batch row once stacked.
+        self._cfg = self._kernel_constants()[None]
         if KERNELS:     # load (or compile) the kernel now: a node builds this before its loop
             m = len(self._centers)
             _afsmc_rows(np.zeros((1, 6)), np.zeros((1, 3)), np.zeros((1, 3)),
@@ -200,6 +203,24 @@ class AfsmcController(Controller[AfsmcParams]):
                          self.sdot.reshape(-1, 3), self.theta_hat.reshape(-1, 3, m, m),
                          self.excess.reshape(-1, 3), self._cfg, self._centers, has_prev)
         return nu.reshape(shape + (3,))
+
+    @classmethod
+    def stack(cls, members: Sequence[Controller[Any]], sizes: Sequence[int]
+              ) -> Optional['AfsmcController']:
+        """Stack AFSMCs of any designs and models sharing the fuzzy sets' centres.
+
+        The compiled kernel takes each row's constants; on the NumPy path (or with other
+        centres) None: the members run one by one.
+        """
+        first = members[0]
+        if not KERNELS or any(not np.array_equal(m._centers, first._centers)  # type: ignore
+                              for m in members):
+            return None
+        merged = first._stack_base(members, sizes)
+        if merged is not None:
+            merged._cfg = np.repeat(np.concatenate([m._cfg for m in members]),  # type: ignore
+                                    sizes, axis=0)
+        return merged
 
     def _kernel_constants(self) -> npt.NDArray[np.float64]:
         """Return the constants of :func:`_afsmc_rows` as one array (the kernel's layout)."""

@@ -1,8 +1,9 @@
 """The interface every attitude controller implements."""
 
 import abc
+import copy
 import math
-from typing import Any, ClassVar, Generic, Optional, Sequence, Tuple, Type, TypeVar
+from typing import Any, ClassVar, Generic, List, Optional, Sequence, Tuple, Type, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +19,32 @@ ParamsT = TypeVar('ParamsT')
 #: The small-signal model (A, B, C, D) of :meth:`Controller.small_signal`.
 SmallSignal = Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
                     npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
+
+def segment_matmul(v: npt.NDArray[np.float64], slices: Sequence[slice],
+                   mats: Sequence[npt.NDArray[np.float64]]) -> npt.NDArray[np.float64]:
+    """Return ``v[sl] @ m.T`` for each row slice and its matrix, shape (B, n) from (B, k).
+
+    The product each member of a stacked controller would compute on its own rows, with
+    the same call on the same rows, so the bits are the member's.
+    """
+    out = np.empty(v.shape[:-1] + (mats[0].shape[0],))
+    for sl, m in zip(slices, mats):
+        out[sl] = v[sl] @ m.T
+    return out
+
+
+class StackedAllocator:
+    """The allocation (19) of stacked controllers: each row slice by its member's L^-."""
+
+    def __init__(self, allocators: Sequence[Allocator], slices: Sequence[slice]) -> None:
+        self.inverse = allocators[0].inverse
+        self.slices = list(slices)
+        self.L_inv = [a.L_inv for a in allocators]
+
+    def forces(self, nu: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Map to rotor forces u = L^- nu row slice by row slice; (B, 3) -> (B, 4), N."""
+        return segment_matmul(np.asarray(nu), self.slices, self.L_inv)
 
 
 class Controller(abc.ABC, Generic[ParamsT]):
@@ -63,6 +90,8 @@ class Controller(abc.ABC, Generic[ParamsT]):
         self.limit: InputLimit = InputLimit(plant_params)
         self._nu_max = self.limit.virtual_bounds(plant_params.yaw_ratio)
         self.batch_shape: Tuple[int, ...] = ()
+        #: The row slice of each stacked member (:meth:`stack`); None for one controller.
+        self.segments: Optional[List[slice]] = None
         self.reset()
 
     def use_inverse(self, method: str) -> None:
@@ -76,6 +105,39 @@ class Controller(abc.ABC, Generic[ParamsT]):
     def default_params(cls) -> ParamsT:
         """Return the default design values (``params_class()``)."""
         return cls.params_class()
+
+    @classmethod
+    def stack(cls, members: Sequence['Controller[Any]'], sizes: Sequence[int]
+              ) -> Optional['Controller[Any]']:
+        """Return one controller driving the rows of ``members``, or None if it cannot.
+
+        ``members`` are controllers of this class in row order, ``sizes[j]`` batch rows
+        each, with their own designs and models (same ``dt``).  The controller returned
+        (reset by the caller to ``sum(sizes)`` rows) computes each row's bits as its member
+        would, in one call per period instead of one per member.  The base stacks the
+        allocation (19) and the bounds of (13) (:meth:`_stack_base`); a class whose law it
+        can stack overrides this.  The default, None: the members run one by one.
+        """
+        return None
+
+    def _stack_base(self, members: Sequence['Controller[Any]'], sizes: Sequence[int]
+                    ) -> Optional[Any]:
+        """Return a copy of this member with the members' allocation and bounds per row.
+
+        None where the members differ in the kind of input limit (13), which ``compute``
+        applies to the whole batch.
+        """
+        kinds = {(type(m), m.limit.active, bool(np.all(m.limit.one_sided)), m.dt)
+                 for m in members}
+        if len(kinds) != 1:
+            return None
+        ends = np.cumsum([0] + list(sizes))
+        merged = copy.copy(self)
+        merged.segments = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+        merged.allocator = StackedAllocator([m.allocator for m in members],  # type: ignore
+                                            merged.segments)
+        merged._nu_max = np.repeat(np.array([m._nu_max for m in members]), sizes, axis=0)
+        return merged
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Forget all internal state (adaptation, filters); set the batch shape."""

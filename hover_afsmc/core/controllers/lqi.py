@@ -1,6 +1,6 @@
 """LQI: an LQR with integral action, designed on the linearized plant it drives."""
 
-from typing import Optional, Sequence, Tuple
+from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -79,11 +79,34 @@ class LqiController(Controller[LqiParams]):
         x_d[..., 0::2] = y_d
         x_d[..., 1::2] = dy_d
         dx = x_d - x
+        if self.segments is not None:
+            return self._stacked_law(dx)
         step = self.dt * dx[..., 0::2]
         if self._anti_windup:
             step = np.where((step @ self.gain_int.T) * self.excess > 0.0, 0.0, step)
         self.integral = self.integral + step
         return self.integral @ self.gain_int.T + dx @ self.gain.T
+
+    def _stacked_law(self, dx: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """:meth:`virtual_input`'s law, each row slice with its member's gains (B, 3)."""
+        nu = np.empty(dx.shape[:-1] + (3,))
+        for sl, (g_int, g, anti_windup) in zip(self.segments or (), self._members):
+            step = self.dt * dx[sl, 0::2]
+            if anti_windup:
+                step = np.where((step @ g_int.T) * self.excess[sl] > 0.0, 0.0, step)
+            self.integral[sl] = self.integral[sl] + step
+            nu[sl] = self.integral[sl] @ g_int.T + dx[sl] @ g.T
+        return nu
+
+    @classmethod
+    def stack(cls, members: Sequence[Controller[Any]], sizes: Sequence[int]
+              ) -> Optional['LqiController']:
+        """Stack LQIs of any designs and models: each row slice by its member's gains."""
+        merged = members[0]._stack_base(members, sizes)
+        if merged is not None:
+            merged._members = [(m.gain_int, m.gain, m._anti_windup)  # type: ignore
+                               for m in members]
+        return merged
 
     def small_signal(self) -> SmallSignal:
         """Return (A, B, C, D) with state I_(k-1): exact, the law is linear."""

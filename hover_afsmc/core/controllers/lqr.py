@@ -1,12 +1,12 @@
 """The LQR baseline of Section 4, gain (44), and its re-design on the plant it drives."""
 
-from typing import Optional, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg import solve_continuous_are
 
-from hover_afsmc.core.controllers.base import Controller, SmallSignal
+from hover_afsmc.core.controllers.base import Controller, segment_matmul, SmallSignal
 from hover_afsmc.core.linear import plant_input_model
 from hover_afsmc.core.params import LqrParams, PAPER_LQR_GAIN, PlantParams
 
@@ -123,6 +123,7 @@ class LqrController(Controller[LqrParams]):
             k[:, list(GAIN_ORDER)] = self.gain_paper_order
         #: nu = gain (x_d - x): M K with columns in our state order, shape (3, 6).
         self.gain: npt.NDArray[np.float64] = output_map(p) @ k
+        self._gains: List[npt.NDArray[np.float64]] = [self.gain]
 
     def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                       dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -130,7 +131,18 @@ class LqrController(Controller[LqrParams]):
         x_d = np.empty(np.broadcast_shapes(x.shape[:-1], y_d.shape[:-1]) + (6,))
         x_d[..., 0::2] = y_d
         x_d[..., 1::2] = dy_d
+        if self.segments is not None:
+            return segment_matmul(x_d - x, self.segments, self._gains)
         return (x_d - x) @ self.gain.T
+
+    @classmethod
+    def stack(cls, members: Sequence[Controller[Any]], sizes: Sequence[int]
+              ) -> Optional['LqrController']:
+        """Stack LQRs of any designs and models: each row slice by its member's gain."""
+        merged = members[0]._stack_base(members, sizes)
+        if merged is not None:
+            merged._gains = [m.gain for m in members]   # type: ignore[attr-defined]
+        return merged
 
     def small_signal(self) -> SmallSignal:
         """Return the static gain as (A, B, C, D) with no state: D = gain on err = [e, de]."""
