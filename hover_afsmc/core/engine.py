@@ -451,9 +451,7 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
         result.metrics = {k: v[row_of] for k, v in stream.result(div_rows, steps).items()}
     if traces is not None:
         traces.blank_after(div_rows)
-        col_of = {int(r): c for c, r in enumerate(traces.rows)}
-        cols = [col_of[int(row_of[i])] for i in traced_runs]
-        result.traces = {k: v[:, cols] for k, v in traces.data.items()}
+        result.traces = traces.data       # column c is run traced_runs[c]: no copy
         result.traced = traced_runs
     return result
 
