@@ -10,6 +10,8 @@ holds a checkout), run with the same interpreter.
   times real time;
 - ``batch``: a campaign batch of 100 samples of 2 s AFSMC runs with parameter mismatch,
   runs per second per core;
+- ``rig``: one of the report's rig sweep batches (three designs of three controllers on
+  the claims' five scenarios, two plants, the runs shortened to 5 s), runs per second;
 - the kernels' load (or first compile) time in a fresh process.
 """
 
@@ -63,6 +65,14 @@ if what == 'single':
     el = time.process_time() - t
     out['us_per_step'] = el / sc.sim.steps * 1e6
     out['x_real_time'] = sc.sim.duration / el
+elif what == 'rig':
+    from dataclasses import replace
+    from hover_afsmc.analysis import rigs
+    case = replace(rigs.TAU_CASES[2], duration=float(arg))
+    rigs.run_case(replace(case, duration=0.1), rigs.SWEEP_DESIGNS, rigs.PLANTS)
+    t = time.process_time()
+    res = rigs.run_case(case, rigs.SWEEP_DESIGNS, rigs.PLANTS)
+    out['runs_per_s'] = res.runs / (time.process_time() - t)
 else:
     try:
         from hover_afsmc.campaign.reader import read_campaign
@@ -128,24 +138,27 @@ def _run(args, variants):
                 key = (name, ctrl)
                 if key not in best or r['us_per_step'] < best[key]['us_per_step']:
                     best[key] = r
-            r = _child(tree, env, 'batch', str(camp))
-            key = (name, 'batch')
-            if key not in best or r['runs_per_s'] > best[key]['runs_per_s']:
-                best[key] = r
+            for what, arg in (('batch', str(camp)), ('rig', '5.0')):
+                r = _child(tree, env, what, arg)
+                key = (name, what)
+                if key not in best or r['runs_per_s'] > best[key]['runs_per_s']:
+                    best[key] = r
     print(f'# engine, best of {args.rounds} interleaved rounds (process CPU time), '
           f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores')
     print(f'{"variant":22s} {"afsmc us/step":>13s} {"x real":>7s} {"lqr us/step":>12s} '
-          f'{"x real":>7s} {"batch runs/s":>13s} {"load (s)":>9s}')
-    ref = best[(variants[-1][0], 'batch')]['runs_per_s']
+          f'{"x real":>7s} {"batch runs/s":>13s} {"rig runs/s":>11s} {"load (s)":>9s}')
     for name, _, _ in variants:
         a, q, b = best[(name, 'afsmc')], best[(name, 'lqr')], best[(name, 'batch')]
         load = a.get('load')
         print(f'{name:22s} {a["us_per_step"]:13.1f} {a["x_real_time"]:7.1f} '
               f'{q["us_per_step"]:12.1f} {q["x_real_time"]:7.1f} {b["runs_per_s"]:13.1f} '
+              f'{best[(name, "rig")]["runs_per_s"]:11.1f} '
               f'{"-" if load is None else f"{load:.2f}":>9s}')
-    print(f'batch speed-up against {variants[-1][0]}: '
-          + ', '.join(f'{name} {best[(name, "batch")]["runs_per_s"] / ref:.2f}x'
-                      for name, _, _ in variants))
+    for what in ('batch', 'rig'):
+        ref = best[(variants[-1][0], what)]['runs_per_s']
+        print(f'{what} speed-up against {variants[-1][0]}: '
+              + ', '.join(f'{name} {best[(name, what)]["runs_per_s"] / ref:.2f}x'
+                          for name, _, _ in variants))
 
 
 if __name__ == '__main__':
