@@ -102,7 +102,8 @@ def _stacked(controllers: Sequence[Tuple[LoopController, int]]
         merged: Any = None
         if len(run) > 1:
             first = run[0][0]
-            inner = [c.controller if isinstance(c, VoltOutput) else c for c, _ in run]
+            inner: List[Any] = [c.controller if isinstance(c, VoltOutput) else c
+                                for c, _ in run]
             merged = type(inner[0]).stack(inner, [n for _, n in run])
             if merged is not None and isinstance(first, VoltOutput):
                 merged = VoltOutput(merged, first.rig)

@@ -1,6 +1,6 @@
 """LQI: an LQR with integral action, designed on the linearized plant it drives."""
 
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -65,6 +65,8 @@ class LqiController(Controller[LqiParams]):
         super().__init__(plant_params, dt, params)
         self.gain_int, self.gain = lqi_gain(self.params, plant_params)
         self._anti_windup = self.params.anti_windup and self.limit.active
+        #: Per stacked member (:meth:`stack`): its K_z, K_x and anti-windup.
+        self._members: List[Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], bool]] = []
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero the integrals of the errors."""
