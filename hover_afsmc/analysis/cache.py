@@ -11,14 +11,16 @@ an uncommitted change counts too.  The verdicts and tables are made from the cac
 each time.
 """
 
+from concurrent.futures import ProcessPoolExecutor
 import functools
 import hashlib
 import importlib.metadata
+import multiprocessing
 import os
 import pathlib
 import pickle
 import tempfile
-from typing import Any, Callable, Optional, TypeVar
+from typing import Any, Callable, List, Optional, Sequence, Tuple, TypeVar
 
 import hover_afsmc
 from hover_afsmc.core.config import config_dir
@@ -30,6 +32,17 @@ COMPUTING = ('core/**/*.py', 'analysis/matrix.py', 'analysis/rigs.py', 'analysis
              'analysis/linear_table.py', 'analysis/any_controller.py')
 
 _T = TypeVar('_T')
+#: A job of :meth:`Cache.get_all`: name, description, a module-level function, its arguments
+#: and what to say when it is computed.
+Job = Tuple[str, Any, Callable[..., Any], Tuple[Any, ...], str]
+
+
+def available_cpus() -> int:
+    """Return the number of CPUs this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:      # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def default_dir() -> pathlib.Path:
@@ -66,11 +79,16 @@ class Cache:
     ----------
     directory : path or None
         Where the results go; None disables the cache (every job is computed).
+    workers : int
+        Processes on which :meth:`get_all` computes the jobs it has not cached (1: this
+        process, the default).
 
     """
 
-    def __init__(self, directory: Optional[pathlib.Path] = None) -> None:
+    def __init__(self, directory: Optional[pathlib.Path] = None, workers: int = 1) -> None:
         self.directory = pathlib.Path(directory) if directory is not None else None
+        #: Processes :meth:`get_all` computes the missing jobs on (1: this process).
+        self.workers = max(1, int(workers))
         self.hits = 0
         self.misses = 0
 
@@ -80,20 +98,74 @@ class Cache:
 
     def get(self, name: str, spec: Any, compute: Callable[[], _T]) -> _T:
         """Return the cached result of job ``name``, or compute it (and store it)."""
-        if self.directory is None:
-            self.misses += 1
-            return compute()
-        path = self.directory / f'{name}-{self.key(name, spec)[:20]}.pkl'
-        if path.is_file():
-            try:
-                with open(path, 'rb') as fh:
-                    value: _T = pickle.load(fh)
-                self.hits += 1
-                return value
-            except (OSError, pickle.UnpicklingError, EOFError, AttributeError):
-                pass                 # a damaged or stale file: compute it again
+        path = self._path(name, spec)
+        found, value = self._load(path)
+        if found:
+            return value
         self.misses += 1
         value = compute()
+        self._store(path, value)
+        return value
+
+    def get_all(self, jobs: Sequence[Job],
+                progress: Optional[Callable[[str], None]] = None) -> List[Any]:
+        """Return each job's result, computing the ones not cached on :attr:`workers` processes.
+
+        A job is (name, description, function, arguments, label): its result is
+        ``function(*arguments)``, cached as :meth:`get` caches ``name`` and the description;
+        ``progress`` is told the label of each job computed.  The results are those of the
+        jobs run one after another, in the order given.
+        """
+        out: List[Any] = [None] * len(jobs)
+        todo: List[int] = []
+        paths = [self._path(job[0], job[1]) for job in jobs]
+        for i, path in enumerate(paths):
+            found, out[i] = self._load(path)
+            if not found:
+                todo.append(i)
+        self.misses += len(todo)
+        workers = min(self.workers, len(todo))
+        say = progress or (lambda m: None)
+        if workers <= 1:
+            for i in todo:
+                say(jobs[i][4])
+                out[i] = jobs[i][2](*jobs[i][3])
+                self._store(paths[i], out[i])
+            return out
+        # spawn: a fresh interpreter per worker, safe beside the threads of a ROS context.
+        ctx = multiprocessing.get_context('spawn')
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            futures = {}
+            for i in todo:
+                say(f'{jobs[i][4]} (on {workers} processes)')
+                futures[i] = pool.submit(jobs[i][2], *jobs[i][3])
+            for i in todo:
+                out[i] = futures[i].result()
+                self._store(paths[i], out[i])
+        return out
+
+    def _path(self, name: str, spec: Any) -> Optional[pathlib.Path]:
+        """Return the file of job ``name`` with description ``spec``; None without a cache."""
+        if self.directory is None:
+            return None
+        return self.directory / f'{name}-{self.key(name, spec)[:20]}.pkl'
+
+    def _load(self, path: Optional[pathlib.Path]) -> Tuple[bool, Any]:
+        """Return (True, the stored result) or (False, None)."""
+        if path is None or not path.is_file():
+            return False, None
+        try:
+            with open(path, 'rb') as fh:
+                value = pickle.load(fh)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError):
+            return False, None           # a damaged or stale file: compute it again
+        self.hits += 1
+        return True, value
+
+    def _store(self, path: Optional[pathlib.Path], value: Any) -> None:
+        """Store a result (nothing without a cache; a read-only cache is left alone)."""
+        if path is None or self.directory is None:
+            return
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=self.directory, suffix='.tmp')
@@ -102,4 +174,3 @@ class Cache:
             os.replace(tmp, path)
         except OSError:
             pass                     # a read-only cache: the result is still returned
-        return value

@@ -23,7 +23,7 @@ import time
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from hover_afsmc.analysis import matrix as mx
-from hover_afsmc.analysis.cache import Cache
+from hover_afsmc.analysis.cache import Cache, Job
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, Verdict
 from hover_afsmc.analysis.tables import setting
 from hover_afsmc.core.config import config_dir
@@ -345,29 +345,31 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     hw_designs = HARDWARE_DESIGNS + tuple(a.design for a in ablations()
                                           if a.design not in HARDWARE_DESIGNS)
 
-    def job(case: RigCase, designs: Sequence[mx.Design], windows: bool
-            ) -> mx.MatrixResult:
-        spec = (case, tuple(designs), PLANTS, WINDOWS if windows else ())
-
-        def compute() -> mx.MatrixResult:
-            say(f'rig {case.key}: {len(designs)} designs x {len(CLAIM_SCENARIOS)} scenarios x '
+    def job(case: RigCase, designs: Sequence[mx.Design], windows: bool) -> Job:
+        return ('rig', (case, tuple(designs), PLANTS, WINDOWS if windows else ()), run_case,
+                (case, designs, PLANTS, WINDOWS if windows else (),
+                 SWEEP_DESIGNS if windows else ()),
+                f'rig {case.key}: {len(designs)} designs x {len(CLAIM_SCENARIOS)} scenarios x '
                 f'{len(PLANTS)} plants, one batch')
-            return run_case(case, designs, PLANTS, WINDOWS if windows else (),
-                            SWEEP_DESIGNS if windows else ())
-        return cache.get('rig', spec, compute)
 
-    out = RigResults(ideal, job(replace(HARDWARE, duration=duration), hw_designs, True))
-    if sweeps:
-        for case in TAU_CASES + CUTOFF_CASES + OPERATING_CASES:
-            out.sweeps[case.key] = job(replace(case, duration=duration), SWEEP_DESIGNS, False)
+    sweep_cases = TAU_CASES + CUTOFF_CASES + OPERATING_CASES if sweeps else ()
+    bench_cases = BENCH_PERTURBATION_CASES if perturbations else ()
+    jobs = [job(replace(HARDWARE, duration=duration), hw_designs, True)]
+    jobs += [job(replace(c, duration=duration), SWEEP_DESIGNS, False) for c in sweep_cases]
     if perturbations:
-        def perturb() -> mx.MatrixResult:
-            say('perturbation checks: one batch on the ideal rig')
-            return run_perturbations(duration)
-        out.perturbed = cache.get('perturbed', (tuple(PERTURBATIONS), PERTURBED_DESIGNS,
-                                                duration), perturb)
-        for case in BENCH_PERTURBATION_CASES:
-            out.sweeps[case.key] = job(replace(case, duration=duration), SWEEP_DESIGNS, False)
+        jobs.append(('perturbed', (tuple(PERTURBATIONS), PERTURBED_DESIGNS, duration),
+                     run_perturbations, (duration,),
+                     'perturbation checks: one batch on the ideal rig'))
+    jobs += [job(replace(c, duration=duration), SWEEP_DESIGNS, False) for c in bench_cases]
+    # Independent batches: on as many processes as the cache is given.
+    done = cache.get_all(jobs, say)
+    out = RigResults(ideal, done.pop(0))
+    for case in sweep_cases:
+        out.sweeps[case.key] = done.pop(0)
+    if perturbations:
+        out.perturbed = done.pop(0)
+    for case in bench_cases:
+        out.sweeps[case.key] = done.pop(0)
     out.seconds = time.perf_counter() - t0
     out.cache_hits, out.cache_misses = cache.hits - hits, cache.misses - misses
     return out

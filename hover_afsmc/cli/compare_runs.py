@@ -22,7 +22,7 @@ import sys
 import time
 
 from hover_afsmc.analysis.bags import load_run
-from hover_afsmc.analysis.cache import Cache, default_dir
+from hover_afsmc.analysis.cache import available_cpus, Cache, default_dir
 from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.recording.bag import BagError
 
@@ -79,6 +79,9 @@ def add_report_options(p, controllers='afsmc,lqr'):
                    help='where the offline parts are kept between reports (default '
                         '%(default)s)')
     p.add_argument('--no-cache', action='store_true', help='compute every offline part')
+    p.add_argument('--jobs', type=int, default=available_cpus(),
+                   help='processes the offline batches run on (default %(default)s, the '
+                        'CPUs available)')
     p.add_argument('--controllers', type=controllers_arg, default=controllers,
                    help='the controllers to judge (comma-separated): any beyond afsmc and lqr '
                         "is judged in the AFSMC's place and as its baseline, on both rigs, "
@@ -108,7 +111,7 @@ def main(argv=None):
         sys.stderr.write(f'compare_runs: left out {len(bad)} file(s); the report covers the '
                          f'{len(runs)} readable bag(s)\n')
     from hover_afsmc.analysis.report import compare  # heavy: matplotlib, once bags are read
-    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir))
+    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir), args.jobs)
     source = f'{len(runs)} runs: ' + ', '.join(r.label for r in runs)
     if bad:
         source += '.  Left out (not readable loop bags): ' + '; '.join(bad)

@@ -37,7 +37,7 @@ def main(argv=None):
     csv_dir.mkdir(parents=True, exist_ok=True)
     for (sc, c), tr in trajs.items():
         tr.to_csv(csv_dir / f'{sc}_{c}.csv')
-    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir))
+    cache = Cache(None if args.no_cache else pathlib.Path(args.cache_dir), args.jobs)
     _, verdicts = compare(runs, out / 'report', "The paper's experiment on the offline simulator",
                           f'{len(runs)} offline runs: ' + ', '.join(r.label for r in runs),
                           offline=not args.no_offline, progress=log, label='offline runs',
