@@ -88,6 +88,22 @@ def test_the_cache_computes_once_per_key(tmp_path):
     assert off.get('job', 1, lambda: 4) == 4 and off.misses == 1
 
 
+@pytest.mark.slow
+def test_jobs_on_two_processes_give_the_results_of_one_and_are_cached(tmp_path, tiny):
+    """get_all on worker processes: the rig batches' rows, in order, stored as get stores."""
+    cases = [rigs.TAU_CASES[1], rigs.CUTOFF_CASES[0]]
+    jobs = [('rig', ('two', c.key), rigs.run_case,
+             (rigs.replace(c, duration=0.3), rigs.SWEEP_DESIGNS), c.key) for c in cases]
+    said = []
+    two = Cache(tmp_path, workers=2).get_all(jobs, said.append)
+    # repr: every float to the last bit, NaN equal to NaN
+    assert [repr(r.rows) for r in two] == [repr(tiny.sweeps[c.key].rows) for c in cases]
+    assert len(said) == 2 and all('2 processes' in m for m in said)
+    again = Cache(tmp_path, workers=2)
+    assert [repr(r.rows) for r in again.get_all(jobs)] == [repr(r.rows) for r in two]
+    assert again.hits == 2 and again.misses == 0
+
+
 def test_the_hardware_settings_follow_their_rules():
     """c_psi = l J_psi / J_phi; the LQI's weights give the AFSMC's PID with that c."""
     from hover_afsmc.core import linear
