@@ -353,8 +353,9 @@ def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of ru
     if offline:
         cache = cache or Cache(None)
         seed_margins(cache.get('margins', ('margins',), all_margins))
-        result = rigs.ideal_matrix(cache, progress) if duration is None else None
-        bench = rigs.run_rigs(cache, progress, sweeps, perturbations, result, duration)
+        # The matrix is one of the rig jobs (they share the worker processes).
+        bench = rigs.run_rigs(cache, progress, sweeps, perturbations, None, duration)
+        result = bench.ideal if duration is None else None
     verdicts = main_verdicts(rows, result, label)
     for v in verdicts:
         v.conditions = flip_conditions(v.claim, v, result)

@@ -282,16 +282,21 @@ class RigResults:
                      band, case.resolution)
 
 
-def ideal_matrix(cache: Cache, progress: Optional[Callable[[str], None]] = None
-                 ) -> mx.MatrixResult:
-    """Return the interpretation matrix with the window rows of the claims' designs (cached)."""
+def matrix_job() -> Job:
+    """Return the job of the interpretation matrix with the window rows of the claims' designs."""
     keep = {(d.label, 'yaw_step') for d in (mx.AFSMC, mx.LQR)}
     keys = {('paper', d.label, claim_variant(n).label)
             for d in (mx.AFSMC, mx.LQR, mx.LQI) for n in CLAIM_SCENARIOS}
+    return ('matrix', ('matrix', sorted(keep), WINDOWS, sorted(keys)), mx.run_matrix,
+            (None, keep, WINDOWS, keys), 'matrix: the readings and the baselines, one batch '
+            'per plant')
 
-    def compute() -> mx.MatrixResult:
-        return mx.run_matrix(progress, keep, WINDOWS, keys)
-    return cache.get('matrix', ('matrix', sorted(keep), WINDOWS, sorted(keys)), compute)
+
+def ideal_matrix(cache: Cache, progress: Optional[Callable[[str], None]] = None
+                 ) -> mx.MatrixResult:
+    """Return the interpretation matrix (:func:`matrix_job`, cached)."""
+    result: mx.MatrixResult = cache.get_all([matrix_job()], progress)[0]
+    return result
 
 
 #: The ideal rig's designs when the interpretation matrix is not at hand (short runs).
@@ -328,7 +333,8 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
         the perturbation checks (one batch on the ideal rig, one per
         :data:`BENCH_PERTURBATIONS` on the bench).
     ideal : MatrixResult, optional
-        The interpretation matrix, if already at hand (:func:`ideal_matrix`).
+        The interpretation matrix, if already at hand; else computed as one of the jobs
+        (:func:`matrix_job`).
     duration : float, optional
         Runs of this length (s) instead of the scenarios' (tests, previews; the claims'
         tests are defined on the scenarios' 30 s).  Without ``ideal``, the ideal rig's
@@ -338,10 +344,9 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     t0 = time.perf_counter()
     hits, misses = cache.hits, cache.misses
     say = progress or (lambda m: None)
-    if ideal is None:
-        ideal = (ideal_matrix(cache, progress) if duration is None
-                 else cache.get('quick-ideal', (duration, IDEAL_DESIGNS, WINDOWS),
-                                lambda: quick_ideal(duration)))
+    if ideal is None and duration is not None:
+        ideal = cache.get('quick-ideal', (duration, IDEAL_DESIGNS, WINDOWS),
+                          lambda: quick_ideal(duration))
     hw_designs = HARDWARE_DESIGNS + tuple(a.design for a in ablations()
                                           if a.design not in HARDWARE_DESIGNS)
 
@@ -354,7 +359,9 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
 
     sweep_cases = TAU_CASES + CUTOFF_CASES + OPERATING_CASES if sweeps else ()
     bench_cases = BENCH_PERTURBATION_CASES if perturbations else ()
-    jobs = [job(replace(HARDWARE, duration=duration), hw_designs, True)]
+    # The matrix (without ``ideal``) first: the longest job starts at once.
+    jobs = [matrix_job()] if ideal is None else []
+    jobs.append(job(replace(HARDWARE, duration=duration), hw_designs, True))
     jobs += [job(replace(c, duration=duration), SWEEP_DESIGNS, False) for c in sweep_cases]
     if perturbations:
         jobs.append(('perturbed', (tuple(PERTURBATIONS), PERTURBED_DESIGNS, duration),
@@ -363,6 +370,8 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     jobs += [job(replace(c, duration=duration), SWEEP_DESIGNS, False) for c in bench_cases]
     # Independent batches: on as many processes as the cache is given.
     done = cache.get_all(jobs, say)
+    if ideal is None:
+        ideal = done.pop(0)
     out = RigResults(ideal, done.pop(0))
     for case in sweep_cases:
         out.sweeps[case.key] = done.pop(0)
