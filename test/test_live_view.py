@@ -15,6 +15,7 @@ import time
 
 import pytest
 from mcap.reader import make_reader
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -115,7 +116,6 @@ def test_the_views_time_is_plant_time(steered):
 
 
 def _bag_fault_status(bag):
-    from diagnostic_msgs.msg import DiagnosticArray
     return [deserialize_message(d, DiagnosticArray)
             for _, _, _, d in read_raw(bag, ['/afsmc/fault_status'])]
 
@@ -190,12 +190,13 @@ def test_a_viewer_never_counts_as_a_reader_the_plant_waits_for(tmp_path):
         end = time.monotonic() + 60
         while 'serving ws://' not in graph.log_text('/live_view') and time.monotonic() < end:
             time.sleep(0.2)
-        clients = [_watch(port, 30), _watch(port, 30, stall=True)]
+        clients = [_watch(port, 120), _watch(port, 120, stall=True)]
         time.sleep(5.0)
         assert _log_has(graph, 'afsmc/plant_sim', 'waiting for a controller')
         assert not _log_has(graph, 'afsmc/plant_sim', 'stepping'), \
             graph.log_text('afsmc/plant_sim')
-        probe = Probe(domain, {'/afsmc/state': JointState}, reliable=True)
+        probe = Probe(domain, {'/afsmc/state': JointState,
+                               '/afsmc/fault_status': DiagnosticArray}, reliable=True)
         assert probe.wait_for(lambda: probe.count('/afsmc/state') > 100, 60), \
             graph.log_text('afsmc/plant_sim')
         # A rate is set while the view runs; a bad one is refused with a reason.
@@ -206,6 +207,12 @@ def test_a_viewer_never_counts_as_a_reader_the_plant_waits_for(tmp_path):
         assert 'state_rate = 20.0 from now on' in graph.log_text('/live_view')
         node = probe.node
         assert probe.wait_for(lambda: node.count_subscribers('/afsmc/state') == 3, 30)
+        # A steady fault_status (every status_period) has passed the view: then the
+        # clients report what they got, and leave.
+        assert probe.wait_for(lambda: probe.count('/afsmc/fault_status') >= 3, 30)
+        time.sleep(1.0)
+        for c in clients:
+            c.terminate()
         outputs = [c.communicate(timeout=120) for c in clients]
         # The clients are gone: the view drops its state reader (the controller and the
         # probe remain).

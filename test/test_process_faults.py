@@ -287,7 +287,7 @@ def test_a_restarted_controller_gets_its_step_again_without_a_duplicate(tmp_path
     """
     bag_dir = tmp_path / 'bags'
     with running_graph(tmp_path, {f'{NS}/state': JointState}, 'afsmc', 'normal', 'lockstep',
-                       extra={'plant_sim': {'duration': 6.0}}, bag_dir=bag_dir) as (g, p):
+                       extra={'plant_sim': {'duration': 4.0}}, bag_dir=bag_dir) as (g, p):
         assert p.wait_for(lambda: p.count(f'{NS}/state') > 500, 60)
         key = 'afsmc/afsmc_controller'
         g.procs[key].kill()
@@ -302,5 +302,5 @@ def test_a_restarted_controller_gets_its_step_again_without_a_duplicate(tmp_path
     bag = bag_dir / 'normal_afsmc'
     check_mcap(bag)
     stamps = [plant_step(m.header.stamp) for _, _, m in messages(bag, [f'{NS}/state'])]
-    assert stamps == list(range(6000)), 'a state missing or written twice'
+    assert stamps == list(range(4000)), 'a state missing or written twice'
     assert int(bag_info(bag)['custom_data']['repeated_messages_dropped']) > 0

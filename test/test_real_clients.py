@@ -7,10 +7,13 @@ what works.  Foxglove's own decoders (``@mcap/core``, ``@foxglove/rosmsg``,
 ``@foxglove/rosmsg2-serialization`` on Node.js) open every kind of bag the package writes.
 """
 
+import concurrent.futures
+import json
 import os
 import pathlib
 import re
 import shlex
+import subprocess
 import time
 
 import pytest
@@ -89,32 +92,29 @@ def test_foxglove_decodes_lockstep_bags(launched):
 
 
 # Before the tests of the endless loop (the loop fixture): their load never meets it.
-def _watch_live(port, seconds):
-    """Foxglove's client on the live view for ``seconds``: its JSON summary (live.mjs)."""
-    import json
-    import subprocess
-    r = subprocess.run(['node', str(FOXGLOVE / 'live.mjs'), 'watch', str(port), str(seconds)],
-                       capture_output=True, text=True, timeout=seconds + 120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
-
-
 def test_launch_live_serves_the_loop_to_foxglove_and_ends_by_itself(workspace, tmp_path):
     require_live_client()
     shell, port = _shell(workspace, tmp_path), free_port()
     log = tmp_path / 'launch.log'
-    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=20 '
+    proc = shell.start('ros2 launch hover_afsmc hover.launch.py mode:=lockstep duration:=12 '
                        f'live:=true live_port:={port} bag_dir:=bags', log)
+    # Foxglove's client watches until the launch has ended, then says what it got.
+    watcher = subprocess.Popen(['node', str(FOXGLOVE / 'live.mjs'), 'watch', str(port), '600'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        watched = _watch_live(port, 10)
         code = proc.wait(600)
+        watcher.terminate()
+        out, err = watcher.communicate(timeout=60)
     finally:
         kill_group(proc)
+        if watcher.poll() is None:
+            watcher.kill()
     text = log.read_text(errors='replace')
     assert code == 0, text[-3000:]
     assert not CLEAN.search(text), text
     assert 'every plant has finished its run' in text
-    assert watched['decode_errors'] == 0 and watched['topics'].get('/afsmc/state', 0) > 0, \
+    watched = json.loads(out.strip().splitlines()[-1]) if out.strip() else {'error': err}
+    assert watched.get('decode_errors') == 0 and watched['topics'].get('/afsmc/state', 0) > 0, \
         (watched, text[-3000:])
 
 
@@ -373,12 +373,14 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes, tmp_path
     """Every writable parameter takes a new value, and the node says it uses it.
 
     Per node, ``ros2 param set`` sets the first writable parameter and ``ros2 param load``
-    the others from a file (one client each, not one per parameter).  rclpy's own
-    parameters (use_sim_time, ...) are rclpy's; a read-only one is refused (one per node
-    here: describe shows the flag of each).
+    the others from a file (one client each, not one per parameter); the nodes are set
+    side by side, as four users would.  rclpy's own parameters (use_sim_time, ...) are
+    rclpy's; a read-only one is refused (one per node here: describe shows the flag of
+    each).
     """
     shell, log = idle_nodes
-    for node, table in _expected_parameters().items():
+
+    def check(node, table):
         before = _dump(shell, node)
         expect = {p.name: _new_value(p, before[p.name]) for p in table if not p.read_only}
         if expect:
@@ -387,6 +389,10 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes, tmp_path
         r = shell.run_on_node(f'ros2 param set /afsmc/{node} {ro.name} '
                               f'{shlex.quote(_literal(before[ro.name]))}')
         assert 'read-only' in r.stdout + r.stderr, (node, ro.name, r.stdout)
+
+    with concurrent.futures.ThreadPoolExecutor(4) as pool:
+        for done in [pool.submit(check, n, t) for n, t in _expected_parameters().items()]:
+            done.result()
 
 
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
