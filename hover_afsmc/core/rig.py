@@ -485,8 +485,8 @@ def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> Tuple[_Floa
     """Return ``H(s) = N(s) / D(s)`` in ``z^-1`` by the bilinear (Tustin) transform at ``dt``.
 
     ``s = (2 / dt) (z - 1) / (z + 1)``; both polynomials are multiplied out by
-    ``(z + 1)^n``, n the order of ``D``.  (scipy.signal's ``bilinear`` gives the same
-    coefficients; it is not imported for it, a second of start-up for every process.)
+    ``(z + 1)^n``, n the order of ``D``: the coefficients of scipy.signal's ``bilinear``,
+    without importing scipy.signal into every process that starts.
 
     Parameters
     ----------
