@@ -84,12 +84,12 @@ def test_the_recorder_lag_is_the_slowest_one_behind_the_last_state():
 
 
 def test_the_drain_waits_for_the_recorder_then_the_acks_at_most_30_s():
-    d = Drain()
+    d = Drain(clock=lambda: 10.0)
     assert not d.finished and d.signal_wait() == Drain.SIGNAL_ACK_TIMEOUT
-    assert not d.complete(499, 500, 10.0) and not d.complete(600, 0, 10.0)   # 0: no end
+    assert not d.complete(499, 500) and not d.complete(600, 0)   # 0: no end
     assert d.poll(0, 10.0) == (False, None)   # running: nothing to drain
-    assert d.complete(500, 500, 10.0) and d.finished and d.state == 'recording'
-    assert not d.complete(501, 500, 10.0)     # it ends once
+    assert d.complete(500, 500) and d.finished and d.state == 'recording'
+    assert not d.complete(501, 500)     # it ends once
     assert d.poll(12, 20.0) == (False, None)
     assert d.poll(0, 20.1) == (True, None)    # the recorder has the last state
     assert d.poll(12, 40.0 + 1e-6) == (True, 'the recorder lags 12 steps after 30 s; '

@@ -38,6 +38,9 @@ class LockstepDriver:
         self._held_since = 0.0
         self._timer = None
 
+    def align(self) -> None:
+        """Step 0 is the time origin as it stands: lockstep time follows the steps."""
+
     def start(self) -> None:
         """Publish step 0 and watch for overdue commands."""
         self.p.publish_state()

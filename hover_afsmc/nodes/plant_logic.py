@@ -8,6 +8,7 @@ ROS, so each is tested without DDS (``test/test_plant_logic.py``).
 
 import math
 from dataclasses import dataclass
+import time
 from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional
 from typing import Sequence, Tuple
 
@@ -299,21 +300,22 @@ class Drain:
     ACK_TIMEOUT = 5.0
     SIGNAL_ACK_TIMEOUT = 1.0
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.state = 'running'
         self._deadline = math.inf
+        self._clock = clock          # monotonic s, read once: when the run ends
 
     @property
     def finished(self) -> bool:
         """Tell whether the loop no longer steps."""
         return self.state != 'running'
 
-    def complete(self, k: int, steps: int, now: float) -> bool:
-        """At step k of a run of ``steps`` (0: no end), at ``now`` (s): True if it just ended."""
+    def complete(self, k: int, steps: int) -> bool:
+        """At step k of a run of ``steps`` (0: no end): True if it just ended."""
         if self.finished or not (steps and k >= steps):
             return False
         self.state = 'recording'
-        self._deadline = now + self.RECORD_TIMEOUT
+        self._deadline = self._clock() + self.RECORD_TIMEOUT
         return True
 
     def poll(self, lag: int, now: float) -> Decision:

@@ -130,7 +130,7 @@ class PlantRun:
             self.publish_status(error=why)
             self._exit(diverged=True)
             return False
-        if not self.drain.complete(loop.k, self.setup.steps, time.monotonic()):
+        if not self.drain.complete(loop.k, self.setup.steps):
             return True
         self.out.applied()
         self.log.info(f'run complete: {loop.k} steps, t = {loop.clock.time(loop.k):g} s')
@@ -148,9 +148,7 @@ class PlantRun:
             self.log.info(start.say)
         if not start.go:
             return False
-        if self.mode == 'realtime':
-            # Step 0 at the next multiple of dt of ROS time: stamps stay on the dt grid.
-            self.driver.align()
+        self.driver.align()          # before the status: it carries the time origin
         self.log.info('controller found; stepping')
         self.publish_status()
         self.driver.start()
