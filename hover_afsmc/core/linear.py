@@ -21,7 +21,6 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import block_diag, expm
 
 from hover_afsmc.core.allocation import Allocator
 from hover_afsmc.core.params import PlantParams
@@ -114,6 +113,7 @@ def zoh(a: npt.ArrayLike, b: npt.ArrayLike, dt: float) -> _Pair:
     n, m = b.shape
     blk = np.zeros((n + m, n + m))
     blk[:n, :n], blk[:n, n:] = a * dt, b * dt
+    from scipy.linalg import expm  # cost: scipy.linalg, for an analysis only
     e = expm(blk)
     return e[:n, :n], e[:n, n:]
 
@@ -255,6 +255,7 @@ def series(first: StateSpace, second: StateSpace) -> StateSpace:
 
 def block_diagonal(*systems: StateSpace) -> StateSpace:
     """Return the systems side by side: inputs and outputs stacked in order."""
+    from scipy.linalg import block_diag  # cost: scipy.linalg, for an analysis only
     return (block_diag(*[s[0] for s in systems]), block_diag(*[s[1] for s in systems]),
             block_diag(*[s[2] for s in systems]), block_diag(*[s[3] for s in systems]))
 

@@ -4,7 +4,6 @@ from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_continuous_are
 
 from hover_afsmc.core.controllers.base import Controller, SmallSignal
 from hover_afsmc.core.controllers.lqr import ERR_ORDER
@@ -42,6 +41,7 @@ def lqi_gain(params: LqiParams, plant_params: PlantParams
     q[3::2] = params.Q_angle
     q[4::2] = params.Q_rate
     r = np.diag(params.R)
+    from scipy.linalg import solve_continuous_are  # cost: scipy.linalg, for a design only
     p = solve_continuous_are(aa, ba, np.diag(q), r)
     k = np.linalg.solve(r, ba.T @ p)
     # nu = -K [z; x] with z = -int(e) and x = -(x_d - x) at the reference.

@@ -4,7 +4,6 @@ from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_continuous_are
 
 from hover_afsmc.core.controllers.base import Controller, segment_matmul, SmallSignal
 from hover_afsmc.core.linear import plant_input_model
@@ -75,6 +74,7 @@ def design_gain(params: LqrParams) -> npt.NDArray[np.float64]:
     a, b = design_model(params)
     q = np.diag(params.Q)
     r = np.diag(params.R)
+    from scipy.linalg import solve_continuous_are  # cost: scipy.linalg, for a design only
     p = solve_continuous_are(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)
 
@@ -94,6 +94,7 @@ def plant_gain(params: LqrParams, plant_params: PlantParams) -> npt.NDArray[np.f
     a, b_nu = plant_input_model(plant_params)
     b = b_nu @ output_map(params)
     r = np.diag(params.R)
+    from scipy.linalg import solve_continuous_are  # cost: scipy.linalg, for a design only
     p = solve_continuous_are(a, b, paper_order_q(params), r)
     return np.linalg.solve(r, b.T @ p)
 
