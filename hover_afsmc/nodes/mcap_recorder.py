@@ -2,7 +2,10 @@
 
 Subscribes to serialized messages (no decode) on the listed ``topics`` (``name`` for the
 loop's own topics, whose types are known, or ``name:pkg/msg/Type``), or, with no list, on
-every topic under ``namespace`` (default: its own) as publishers appear.  As rosbag2 does,
+every topic under ``namespace`` (default: its own) as publishers appear.  With a list, it
+takes ``state`` last, once the publishers of the other topics have been matched: the plant
+steps once its ``state`` readers are, so the bag has every topic from the first step
+(:mod:`hover_afsmc.recording.hold`).  As rosbag2 does,
 each message is written with its receive time on the node's clock as log time (sim time
 with ``use_sim_time``), the publisher's source time as publish time, and each topic with
 the QoS its publishers offer.  A loop topic's message that repeats a step already
@@ -44,6 +47,7 @@ from hover_afsmc.ros.scheduling import priority_for
 from hover_afsmc.recording.bag import BagError, BagWriter, COUNTS_RECORD, qos_yaml
 from hover_afsmc.recording.bag import source_revision
 from hover_afsmc.recording.counts import RecorderCounts
+from hover_afsmc.recording.hold import StateHold
 from hover_afsmc.recording.msgdefs import message_class
 
 #: Loop topics whose messages lead with a stamp of their step: repeats are dropped.
@@ -132,14 +136,33 @@ class McapRecorder(Node):
         self._writer_failed = False
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p['flush_period'], self._tick, clock=steady)
+        self._hold = None
         if self.wanted:
             for topic, type_name in sorted(self.wanted.items()):
-                self._subscribe(topic, type_name)
+                if topic != self._state_topic:
+                    self._subscribe(topic, type_name)
+            if self._state_topic in self.wanted:
+                # state last: the plant starts once it is matched (see recording/hold.py).
+                self._hold = StateHold(time.monotonic())
+                self._hold_timer = self.create_timer(0.02, self._take_state, clock=steady)
+                self._take_state()
         else:
             self.create_timer(p['discovery_period'], self._discover, clock=steady)
             self._discover()
         what = f'topics {sorted(self.wanted)}' if self.wanted else f'{self.prefix}*'
         self.get_logger().info(f'recording {what} into {self.writer.path}')
+
+    def _take_state(self):
+        """Subscribe to state once the publishers of the other topics have been matched."""
+        subs = {t: s for t, s in self.subs.items() if s is not None}
+        decision = self._hold.poll(time.monotonic(),
+                                   {t: s.get_publisher_count() for t, s in subs.items()},
+                                   {t: self.count_publishers(t) for t in subs})
+        if decision.say:
+            self.get_logger().info(decision.say)
+        if decision.go:
+            self._hold_timer.cancel()
+            self._subscribe(self._state_topic, self.wanted[self._state_topic])
 
     def _discover(self):
         """Subscribe to recorded topics whose publishers have appeared."""
