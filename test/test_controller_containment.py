@@ -98,7 +98,9 @@ def test_realtime_the_watchdog_goes_safe_and_the_run_is_recorded(tmp_path, what,
     assert 'no command for 50 ms: applying the safe input' in logs, logs
     assert 'Traceback' not in logs and 'deprecated' not in r.stderr, r.stderr
     applied = _applied(bag)
-    assert len(load_run(bag).trajectory.t) >= AT - 50
+    # The bag holds the run up to the failure.  Its ticks, not their number: a realtime
+    # plant on a loaded machine misses ticks (counted, not published).
+    assert load_run(bag).trajectory.t[-1] >= (AT - 50) * 1e-3
     if what == 'not_finite':
         # It fell silent: the plant holds the safe input to the end of the run.
         assert r.returncode == 0, r.stdout + r.stderr + logs
