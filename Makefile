@@ -46,8 +46,14 @@ demo: setup
 demo-offline: setup
 	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)-offline
 
+# Every test but the realtime loops' on every core (a file's tests on one worker, its
+# fixtures made once), then the realtime ones alone: whether they keep up is the machine's.
+TEST_JOBS ?= auto
 test: setup
-	$(PY) -m pytest -q -p no:cacheprovider test $(EXAMPLE)/tests
+	@$(PY) -m pytest -q -p no:cacheprovider -n $(TEST_JOBS) --dist loadfile -m 'not realtime' \
+	  test $(EXAMPLE)/tests; a=$$?; \
+	$(PY) -m pytest -q -p no:cacheprovider -m realtime test $(EXAMPLE)/tests; b=$$?; \
+	echo "test: the rest exited $$a, the realtime tests $$b"; exit $$(( a > b ? a : b ))
 
 # The pure tier: no ROS graph, no real client, no subprocess or build (under a minute);
 # test/conftest.py fails an unmarked test that starts a process or an rclpy context.

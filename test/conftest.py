@@ -9,17 +9,33 @@ test, naming what it started.
 import multiprocessing.process
 import os
 import pathlib
+import re
 import subprocess
 import sys
 
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')
+if _WORKER.startswith('gw'):
+    # A test that takes the environment's domain keeps it apart from the other workers'
+    # (fresh_domain's are 10..99).
+    os.environ['ROS_DOMAIN_ID'] = str([100, 101, *range(10)][int(_WORKER[2:]) % 12])
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 #: The markers of the tiers beyond the pure one (setup.cfg says what each is for).
 TIER_MARKERS = ('graph', 'clients', 'slow')
+
+#: The marker of a test that runs a realtime loop.  Whether such a loop keeps up depends
+#: on the machine, so ``make test`` runs these one at a time, after the others (which run
+#: on every core); a test that starts a realtime loop without it fails.
+REALTIME = 'realtime'
+#: How a started process is told to run a realtime loop: on its command line, or in a
+#: parameter file it is given.
+_REALTIME_ASKED = re.compile(r'(?:timing_)?mode[\'"]?\s*(?::=|=|:|\s)\s*[\'"]?realtime\b')
+_YAML_PATH = re.compile(r'[^\s\'"=:]+\.ya?ml')
 
 
 class UnmarkedTierError(RuntimeError):
@@ -56,6 +72,36 @@ class _Guard:
                                 f'{", ".join(TIER_MARKERS)}')
 
 
+class _RealtimeGuard:
+    """The test running now if it lacks the realtime marker (None: it has it, or none runs)."""
+
+    item = None
+    started = {}
+
+
+def _asks_realtime(text):
+    """Tell whether a command line, or a parameter file it names, runs a realtime loop."""
+    if _REALTIME_ASKED.search(text):
+        return True
+    for path in _YAML_PATH.findall(text):
+        try:
+            if _REALTIME_ASKED.search(pathlib.Path(path).read_text(errors='replace')):
+                return True
+        except OSError:
+            continue
+    return False
+
+
+def _note_realtime(self, args, *a, **k):
+    """Keep a realtime loop started by a test without the marker (its report fails)."""
+    item = _RealtimeGuard.item
+    if item is not None and item.nodeid not in _RealtimeGuard.started:
+        text = _command(args)
+        if _asks_realtime(text):
+            _RealtimeGuard.started[item.nodeid] = text[:200]
+    return None
+
+
 def _wrap(owner, name, what):
     original = getattr(owner, name)
 
@@ -75,6 +121,14 @@ def pytest_configure(config):
     """Guard every way a test starts a process or an rclpy context."""
     _wrap(subprocess.Popen, '__init__',
           lambda self, args, *a, **k: f'starts a process ({_command(args)[:120]})')
+    original = subprocess.Popen.__init__
+
+    def noted(self, args, *a, **k):
+        _note_realtime(self, args)
+        return original(self, args, *a, **k)
+
+    noted.__wrapped__ = original
+    subprocess.Popen.__init__ = noted
     for name in ('fork', 'forkpty', 'posix_spawn', 'posix_spawnp', 'system'):
         if hasattr(os, name):
             _wrap(os, name, lambda *a, _name=name, **k: f'starts a process (os.{_name})')
@@ -95,10 +149,11 @@ def _unmarked(item):
 def _under_guard(item):
     """Run a phase of ``item`` (its setup, its call) under the guard if it is unmarked."""
     _Guard.item = item if _unmarked(item) else None
+    _RealtimeGuard.item = None if item.get_closest_marker(REALTIME) else item
     try:
         yield
     finally:
-        _Guard.item = None
+        _Guard.item = _RealtimeGuard.item = None
 
 
 pytest_runtest_setup = pytest.hookimpl(hookwrapper=True)(_under_guard)
@@ -115,6 +170,11 @@ def pytest_runtest_makereport(item, call):
         report.outcome = 'failed'
         report.longrepr = (f'{item.nodeid} {what}: mark it {" or ".join(TIER_MARKERS)} '
                            '(setup.cfg), so that make test-fast stays free of them')
+    loop = _RealtimeGuard.started.get(item.nodeid)
+    if loop and call.when in ('setup', 'call') and not report.failed:
+        report.outcome = 'failed'
+        report.longrepr = (f'{item.nodeid} runs a realtime loop ({loop}) but is not marked '
+                           f'{REALTIME}: mark it (setup.cfg), so that make test runs it alone')
 
 
 @pytest.fixture(scope='session')

@@ -88,6 +88,7 @@ def _applied(bag):
 
 
 @pytest.mark.graph
+@pytest.mark.realtime
 @pytest.mark.parametrize('what, needle', [
     ('not_finite', "controller 'bad' returned forces that are not finite"),
     ('slow', "controller 'bad' took"),

@@ -24,7 +24,7 @@ from hover_afsmc.recording.bag import bag_topics, read_raw
 from hover_afsmc.recording.msgdefs import message_class
 from hover_afsmc.testing.probe import fresh_domain
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 LAYOUT = config_dir() / 'foxglove' / 'hover_afsmc.json'
 #: Message path segments: .name, [i], [:], {field==value}.

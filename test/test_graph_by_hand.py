@@ -49,7 +49,8 @@ def _moves(probe, seconds=1.5, timeout=30.0):
     raise AssertionError(f'the loop did not move on: step {start}')
 
 
-@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+@pytest.mark.parametrize('mode', ['lockstep',
+                                  pytest.param('realtime', marks=pytest.mark.realtime)])
 def test_nodes_by_hand_recorders_join_and_leave_and_a_controller_restarts(tmp_path, mode):
     params = resolve('normal', overrides=[parse_override(f'timing_mode:={mode}'),
                                           parse_override('duration:=-1.0'),

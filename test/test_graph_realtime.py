@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from hover_afsmc.testing.graph import running_graph
 from hover_afsmc.testing.probe import plant_step
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 NS = '/afsmc'
 TOPICS = {f'{NS}/state': JointState, f'{NS}/rotor_command': JointState,

@@ -94,6 +94,7 @@ def test_run_experiment_refuses_bad_arguments(tmp_path, args, needle):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.realtime
 def test_without_the_privilege_a_realtime_node_warns_and_runs_on(tmp_path):
     # setpriv drops CAP_SYS_NICE; with RLIMIT_RTPRIO 0 (here by default, set explicitly)
     # SCHED_FIFO is then refused, as for a user without an rtprio limit on a Jazzy machine.

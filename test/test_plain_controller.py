@@ -111,6 +111,7 @@ def _stamps(bag, topic):
     return out
 
 
+@pytest.mark.realtime
 def test_realtime_with_a_plain_rclpy_controller_closes_the_loop_recorded(tmp_path):
     run, log = _run(tmp_path, 'realtime')
     bag = tmp_path / 'bags' / 'normal_lqr'

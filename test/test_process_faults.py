@@ -28,6 +28,7 @@ def _watchdog(msg):
     return next(s for s in msg.status if s.name.endswith('command watchdog'))
 
 
+@pytest.mark.realtime
 def test_killed_controller_triggers_the_watchdog_and_a_restart_takes_over(tmp_path):
     """The watchdog engages and releases (how soon is a figure of bench_faults.py)."""
     topics = {f'{NS}/applied_thrust': JointState, f'{NS}/fault_status': DiagnosticArray,
@@ -121,6 +122,7 @@ def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
     assert f'states: {len(steps)} received, {len(steps)} written, 0 dropped, 0 missing' in last
 
 
+@pytest.mark.realtime
 def test_a_killed_recorder_leaves_a_bag_that_recovers_contiguous(tmp_path):
     """How much a SIGKILL loses is a figure of bench/bench_faults.py; here: what is kept."""
     bag_dir = tmp_path / 'bags'

@@ -147,6 +147,7 @@ def _started(shell, command, log, needle='controller found; stepping', count=1,
     pytest.fail(f'{command} did not get going: {log.read_text(errors="replace")[-3000:]}')
 
 
+@pytest.mark.realtime
 def test_ctrl_c_stops_a_realtime_launch_cleanly(workspace, tmp_path):
     shell = _shell(workspace, tmp_path)
     log = tmp_path / 'launch.log'
@@ -184,6 +185,7 @@ def loop(workspace, tmp_path_factory):
     assert code == 0, log.read_text(errors='replace')[-3000:]
 
 
+@pytest.mark.realtime
 class TestARunningRealtimeLoop:
     """The real CLI against one realtime loop, which ends when these tests do."""
 
@@ -395,6 +397,7 @@ def test_param_set_of_every_writable_parameter_takes_effect(idle_nodes, tmp_path
             done.result()
 
 
+@pytest.mark.realtime
 def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
     """Each block of ``ros2 run`` lines, started together as in its terminals, closes a loop.
 
@@ -430,6 +433,7 @@ def test_readme_run_lines_start_and_stop_cleanly(workspace, tmp_path):
             assert not CLEAN.search(text), (command, text)
 
 
+@pytest.mark.realtime
 def test_foxglove_decodes_a_bag_recovered_after_sigkill(workspace, tmp_path):
     shell = _shell(workspace, tmp_path)
     log = tmp_path / 'rec.log'

@@ -19,7 +19,18 @@ from hover_afsmc.recording.cdr import read_clock
 from hover_afsmc.ros.diagnostics import time_origin as status_origin
 from hover_afsmc.ros.qos import SLOW_QOS
 
-_DOMAINS = itertools.count((os.getpid() % 40) * 2 + 10)
+
+def _lanes():
+    """Return (lane, lanes, run): pytest-xdist's workers of one run take every n-th domain."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    lanes = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or 1)
+    if worker.startswith('gw') and lanes > 1:
+        return int(worker[2:]), lanes, os.getppid()      # the workers' parent: the run
+    return 0, 1, os.getpid()
+
+
+_LANE, _LANES, _RUN = _lanes()
+_DOMAINS = itertools.count()
 
 
 def plant_step(stamp, origin_ns=0, dt_ns=1_000_000):
@@ -30,7 +41,7 @@ def plant_step(stamp, origin_ns=0, dt_ns=1_000_000):
 
 def fresh_domain():
     """Return a ROS_DOMAIN_ID not used by another test of this run (10..99)."""
-    return 10 + (next(_DOMAINS) - 10) % 90
+    return 10 + ((_RUN % 40) * 2 + _LANE + _LANES * next(_DOMAINS)) % 90
 
 
 class Probe:
