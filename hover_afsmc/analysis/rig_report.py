@@ -230,12 +230,13 @@ def _sweep_table(res: rigs.RigResults, plant: str,
             continue
         # Near instability a settled RMS says little: a verdict resting on a loop that is
         # unstable or under the minimum margin is flagged, not scored.
-        flags = {d: lt.thin_margin(cutoff, tau, label) for d, label in SWEEP_MARGINS.items()}
+        # Each design's loop at the point, once: for the flags and for the margin cells.
+        point = {d: lt.point_margins(cutoff, tau, label) for d, label in SWEEP_MARGINS.items()}
+        flags = {d: lt.margin_flag(*m) for d, m in point.items()}
         cells = [_short(res, c, case, plant, rigs.BENCH_LQR, sweep_flag(flags, rigs.BENCH_LQR))
                  for c in CLAIMS]
         cells.append(_short(res, fig7, case, plant, mx.LQI, sweep_flag(flags, mx.LQI)))
-        pm = lt.cutoff_margins(cutoff, tau)
-        cells += [pm[label] for label in SWEEP_MARGINS.values()]
+        cells += [lt.margin_cell(*point[d]) for d in SWEEP_MARGINS]
         lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
