@@ -144,6 +144,8 @@ def test_the_distributions_stay_in_their_bounds(tmp_path):
     (('samples: 3', 'samples: 0'), 'samples: must lie in [1,'),
     (('samples: 3', 'samples: many'), 'samples: must be an integer'),
     (('controllers: [afsmc, lqr]', 'controllers: [afsmc, pid]'), "unknown controller 'pid'"),
+    (('controllers: [afsmc, lqr]', 'controllers: [lqr, lqr]'), 'a controller is named twice'),
+    (('controllers: [afsmc, lqr]', 'controllers: [both]'), "unknown controller 'both'"),
     (('scenario: normal', 'scenario: nope'), "unknown scenario 'nope'"),
     (('trace_dt: 0.01', 'trace_dt: 0.0015'), 'trace_dt: must be a multiple of dt'),
     (('mismatch.J_phi: {dist: uniform, low: -1.0, high: 1.0}',
@@ -377,6 +379,33 @@ def test_a_campaign_names_parameter_files_and_says_when_a_rig_runs_the_others_se
     with pytest.raises(CampaignError, match="params_files: no file 'nope.yaml'"):
         read_campaign(_write(tmp_path, bench.replace('rigs/hardware.yaml', 'nope.yaml'),
                              'bad.yaml'))
+
+
+def test_a_parameter_file_is_read_once_and_the_plain_resolution_only_when_needed(
+        tmp_path, monkeypatch):
+    import pathlib
+    from hover_afsmc.campaign import reader
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('/**/afsmc_controller:\n  ros__parameters:\n    tau: 0.05\n')
+    reads, resolves = [], []
+    read_text, resolve = pathlib.Path.read_text, reader.resolve
+    monkeypatch.setattr(pathlib.Path, 'read_text',
+                        lambda self, *a, **k: reads.append(self.name) or read_text(self, *a, **k))
+    monkeypatch.setattr(reader, 'resolve', lambda *a, **k: resolves.append(a) or resolve(*a, **k))
+    camp = read_campaign(_write(tmp_path, SMALL.replace(
+        'scenario: normal\n', 'scenario: normal\nparams_files: [mine.yaml]\n')))
+    assert reads.count('mine.yaml') == 1 and camp.params_text == (mine.read_text(),)
+    assert camp.base.afsmc.tau == 0.05 and not camp.base.rig.hardware
+    # The bench's file is not among the campaign's: only the bench's resolution is needed.
+    resolves.clear()
+    assert reader.settings_note(camp) is None and len(resolves) == 1
+    # The ideal rig with the bench's file: the plain resolution tells the settings apart.
+    bench = read_campaign(_write(tmp_path, SMALL.replace(
+        'scenario: normal\n', 'scenario: normal\nparams_files: [rigs/hardware.yaml]\n'
+        "overrides: ['rig:=ideal']\n"), 'ideal_bench.yaml'))
+    resolves.clear()
+    note = reader.settings_note(bench)
+    assert len(resolves) == 2 and "runs the ideal rig with the bench's controller" in note
 
 
 def test_the_shipped_bench_campaign_runs_the_bench_as_tuned():

@@ -12,9 +12,9 @@ from hover_afsmc.campaign.spec import Campaign, CAMPAIGN_KEYS, CampaignError, Di
 from hover_afsmc.campaign.spec import DISTRIBUTIONS, FAULT_FIELDS, MAX_SAMPLES, NAMESPACES
 from hover_afsmc.campaign.spec import PLANT_NUMERIC, Quantity, RIG_MISMATCH_FIELDS, RIG_NUMERIC
 from hover_afsmc.core._types import StrPath
-from hover_afsmc.core.config import config_dir, ConfigError, read_yaml
-from hover_afsmc.core.controllers import available_controllers, controller_class
-from hover_afsmc.core.controllers import RegistryError
+from hover_afsmc.core.config import config_dir, ConfigError, read_yaml_text
+from hover_afsmc.core.controllers import available_controllers, RegistryError
+from hover_afsmc.core.controllers.registry import parse_controllers
 from hover_afsmc.core.faults import FaultMode, FaultSpecError
 from hover_afsmc.core.faults import parse_mode
 from hover_afsmc.core.params import ParameterError, PlantParams, SimParams
@@ -52,11 +52,7 @@ def read_campaign(name_or_path: StrPath) -> Campaign:
 
     """
     path = resolve_campaign_path(name_or_path)
-    data = read_yaml(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:     # read_yaml read it a moment ago
-        raise CampaignError(f'{path}: cannot read: {exc.strerror}') from None
+    data, text = read_yaml_text(path)
     return _campaign(data, text, path)
 
 
@@ -94,8 +90,12 @@ def params_file_path(path: pathlib.Path, name: Any) -> pathlib.Path:
 
 
 def _base_scenario(path: pathlib.Path, data: Mapping[str, Any]
-                   ) -> Tuple[Scenario, Tuple[pathlib.Path, ...]]:
-    """Return the base scenario, resolved over the campaign's parameter files, and those."""
+                   ) -> Tuple[Scenario, Tuple[pathlib.Path, ...], Tuple[str, ...]]:
+    """Return the base scenario, resolved over the campaign's parameter files, and those.
+
+    The files as paths, then their texts: each is read once, so that the text the campaign
+    is hashed by is the text resolved.
+    """
     sc = data.get('scenario', 'normal')
     if not isinstance(sc, str) or not sc:
         raise _err(path, 'scenario', f'must be a scenario name or a file, got {sc!r}')
@@ -107,11 +107,17 @@ def _base_scenario(path: pathlib.Path, data: Mapping[str, Any]
     if not isinstance(raw_files, list):
         raise _err(path, 'params_files', f'must be a list of file names, got {raw_files!r}')
     files = tuple(params_file_path(path, f) for f in raw_files)
+    try:
+        read = [read_yaml_text(f) for f in files]
+    except ConfigError as exc:
+        raise _err(path, 'params_files', str(exc)) from None
     raw = data.get('overrides') or []
     if not isinstance(raw, list) or not all(isinstance(o, str) for o in raw):
         raise _err(path, 'overrides', "must be a list of 'node:name:=value' strings")
     try:
-        return resolve(sc, files, [parse_override(o) for o in raw]).scenario, files
+        named = [(str(f), d) for f, (d, _) in zip(files, read)]
+        base = resolve(sc, named, [parse_override(o) for o in raw]).scenario
+        return base, files, tuple(t for _, t in read)
     except ConfigError as exc:
         raise _err(path, 'scenario', str(exc)) from None
 
@@ -262,7 +268,7 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
     description = data.get('description', '')
     if not isinstance(description, str):
         raise _err(path, 'description', 'must be a string')
-    base, params_files = _base_scenario(path, data)
+    base, params_files, params_text = _base_scenario(path, data)
     if 'duration' in data:
         try:
             base = replace(base, sim=SimParams(dt=base.sim.dt, duration=_number(
@@ -273,13 +279,10 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
     if not isinstance(ctrls, list) or not ctrls:
         raise _err(path, 'controllers', 'must be a list of '
                                         f'{", ".join(available_controllers())}')
-    for c in ctrls:
-        try:
-            controller_class(c)
-        except RegistryError as exc:
-            raise _err(path, 'controllers', str(exc)) from None
-    if len(set(ctrls)) != len(ctrls):
-        raise _err(path, 'controllers', 'a controller is named twice')
+    try:
+        parse_controllers(ctrls)
+    except RegistryError as exc:
+        raise _err(path, 'controllers', str(exc)) from None
     if 'samples' not in data:
         raise _err(path, 'samples', 'missing: the number of samples (per grid cell)')
     samples = _integer(path, 'samples', data['samples'], 1, MAX_SAMPLES)
@@ -311,7 +314,7 @@ def _campaign(data: Mapping[str, Any], text: str, path: pathlib.Path) -> Campaig
                     traces=traces, trace_dt=trace_dt,
                     overrides=tuple(data.get('overrides') or ()),
                     params_files=tuple(str(f) for f in params_files),
-                    params_text=tuple(f.read_text() for f in params_files))
+                    params_text=params_text)
     if camp.size > MAX_SAMPLES:
         raise _err(path, 'samples', f'{camp.size} samples ({samples} per cell x '
                                     f'{camp.cells} cells) is more than {MAX_SAMPLES}')
@@ -436,6 +439,9 @@ def settings_note(camp: Campaign) -> Optional[str]:
                 f'file of its own sets them; add params_files: [{BENCH_SETTINGS}] to run '
                 'the bench as it is tuned')
     if camp.base.rig.hardware or ours != bench_designs:
+        return None
+    if len(given) == len(camp.params_files):
+        # Without the bench's file the plain configuration is the campaign's own: ours.
         return None
     plain = resolve(sc, given, overrides).scenario
     if bench_designs != {c: plain.controller_params(c) for c in camp.controllers}:

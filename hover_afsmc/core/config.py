@@ -11,7 +11,7 @@ import functools
 import os
 import pathlib
 import re
-from typing import Any, Dict
+from typing import Any, Dict, Tuple
 
 import yaml
 
@@ -94,6 +94,18 @@ def _parse(text: str) -> Any:
 
 def read_yaml(path: StrPath) -> Dict[Any, Any]:
     """Parse a YAML mapping from ``path``; raise :class:`ConfigError` naming the file."""
+    return read_yaml_text(path)[0]
+
+
+def read_yaml_text(path: StrPath) -> Tuple[Dict[Any, Any], str]:
+    """Return the YAML mapping of ``path`` and the text it was parsed from, read once.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, as :func:`read_yaml`.
+
+    """
     path = pathlib.Path(path)
     try:
         text = path.read_text()
@@ -111,7 +123,7 @@ def read_yaml(path: StrPath) -> Dict[Any, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected a mapping at the top level, got '
                           f'{type(data).__name__}')
-    return data
+    return data, text
 
 
 def parse_yaml_value(text: str) -> Any:
@@ -126,4 +138,5 @@ def parse_yaml_value(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)   # noqa: S506 - a safe loader
 
 
-__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'parse_yaml_value', 'read_yaml']
+__all__ = ['ConfigError', 'ParameterError', 'config_dir', 'parse_yaml_value', 'read_yaml',
+           'read_yaml_text']

@@ -88,15 +88,17 @@ def parse_override(text: str) -> Override:
     return Override(name, value, node or None)
 
 
-#: A ROS parameter file, or its content as a mapping (``{'/**/NODE': {'ros__parameters':
-#: {...}}}``), with the name it is reported under.
-ParamsSource = Union[StrPath, Mapping[str, Any]]
+#: A ROS parameter file, its content as a mapping (``{'/**/NODE': {'ros__parameters':
+#: {...}}}``, reported as ``parameters[i]``), or (name, content): a file already read.
+ParamsSource = Union[StrPath, Mapping[str, Any], Tuple[str, Mapping[str, Any]]]
 
 
 def _params_data(source: ParamsSource, index: int) -> Tuple[str, Mapping[str, Any]]:
     """Return the name and content of a parameter file, or of a mapping given as one."""
     if isinstance(source, Mapping):
         return f'parameters[{index}]', source
+    if isinstance(source, tuple):
+        return source
     path = pathlib.Path(source)
     return str(path), read_yaml(path)
 
@@ -404,8 +406,9 @@ def resolve(scenario: Optional[ScenarioSource] = None,
     ----------
     scenario : str, path or mapping, optional
         A shipped scenario's name, a YAML file, or a scenario file's content.
-    params_files : sequence of path or mapping
-        The user's ROS parameter files (or their contents), lowest precedence first.
+    params_files : sequence of path, mapping or (name, mapping)
+        The user's ROS parameter files (or their contents, named or not), lowest
+        precedence first.
     overrides : sequence of Override
         ``-p`` overrides, in order (:func:`parse_override`).
     package : bool

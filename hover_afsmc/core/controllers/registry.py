@@ -15,7 +15,7 @@ contract (docs/controllers.md) is refused in one line naming them.
 import dataclasses
 import functools
 from importlib import metadata
-from typing import Any, Dict, Iterable, List, Tuple, Type
+from typing import Any, Dict, Iterable, List, Sequence, Tuple, Type, Union
 
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers.afsmc import AfsmcController
@@ -136,8 +136,10 @@ def design_class(name: str) -> Type[Any]:
     return controller_class(name).params_class
 
 
-def parse_controllers(text: str) -> Tuple[str, ...]:
+def parse_controllers(text: Union[str, Sequence[str]]) -> Tuple[str, ...]:
     """Return the controllers of ``text``: one name, ``a,b,...``, or ``both`` (PAPER_PAIR).
+
+    A sequence (a campaign file's list) is taken name by name, neither split nor expanded.
 
     Raises
     ------
@@ -145,8 +147,11 @@ def parse_controllers(text: str) -> Tuple[str, ...]:
         One line naming an unknown name (and the installed ones) or a repeated one.
 
     """
-    names = PAPER_PAIR if text.strip() == 'both' else tuple(
-        n.strip() for n in text.split(',') if n.strip())
+    if isinstance(text, str):
+        names = PAPER_PAIR if text.strip() == 'both' else tuple(
+            n.strip() for n in text.split(',') if n.strip())
+    else:
+        names = tuple(text)
     if not names:
         raise RegistryError(f'no controller given; installed: '
                             f'{", ".join(available_controllers())}')
