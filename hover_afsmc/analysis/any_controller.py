@@ -20,6 +20,7 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.cache import Cache
 from hover_afsmc.analysis.claims import Claim, CLAIMS, judge, Verdict
+from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import controller_class, make_controller, PAPER_PAIR
 
@@ -152,9 +153,8 @@ def margins_markdown(names: Sequence[str]) -> str:
     model given".
     """
     cases = (rigs.IDEAL, rigs.HARDWARE)
-    lines = ['| controller | ' + ' | '.join(f'{c.key} rig: max abs(z), PM roll / yaw (deg)'
-                                            for c in cases) + ' |',
-             '|---|' + '---|' * len(cases)]
+    lines = header(['controller'] + [f'{c.key} rig: max abs(z), PM roll / yaw (deg)'
+                                     for c in cases])
     for name in names:
         cells = []
         for case in cases:
@@ -163,7 +163,7 @@ def margins_markdown(names: Sequence[str]) -> str:
                                         sc.controller_params(name))
             cells.append(margin_cell(ctrl, linear.LoopParts.of_rig(sc.rig_model(name),
                                                                    sc.sim.dt)))
-        lines.append(f'| {design_of(name).label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([design_of(name).label] + cells))
     return '\n'.join(lines)
 
 

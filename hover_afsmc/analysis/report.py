@@ -28,7 +28,7 @@ from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
-from hover_afsmc.analysis.tables import deg, header, markdown_table, run_cell, write_csv
+from hover_afsmc.analysis.tables import deg, header, markdown_table, row, run_cell, write_csv
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -524,7 +524,7 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
         'hardware rig (`paper` plant, `config/rigs/hardware.yaml`; one encoder count of '
         'resolution).  Each cell: the verdict, then the subject and baseline settled RMS '
         '(deg), and where the verdict on the ideal rig comes from.', '',
-        '| figure | claim | ' + ' | '.join(cols) + ' |', '|---|---|' + '---|' * len(cols)]
+        *header(['figure', 'claim'] + cols)]
     for claim, per in anyc.claims_rows(res, rows):
         cells = []
         for _, ideal, hard in per:
@@ -533,8 +533,7 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
                 tail = (f' {deg(nums.get("subject"))}/{deg(nums.get("baseline"))}'
                         if nums else '')
                 cells.append(f'**{v.verdict}**{tail}{src}')
-        lines.append(f'| {claim.figure} | {claim.text} | '
-                     + ' | '.join(cells) + ' |')
+        lines.append(row([claim.figure, claim.text] + cells))
     lines.append('')
     if res.full:
         mhead = ['pair'] + [f'{c.figure} ({" ".join(v.short() for v in mx.claim_variants(c))})'
@@ -542,11 +541,11 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
         lines += ['The same pairs over every fault size of the interpretation matrix (ideal '
                   'rig, `paper` plant): the verdict at each size, then the settled RMS at '
                   "the scenario file's size, as in section 3.", '',
-                  '| ' + ' | '.join(mhead) + ' |', '|' + '---|' * len(mhead)]
+                  *header(mhead)]
         for p in pairs:
             cells = [_cell(res.ideal, c, (anyc.PLANT,) + p.designs,
                            mx.default_variant(c.scenario))[0] for c in CLAIMS]
-            lines.append(f'| {p.title} ({p.how}) | ' + ' | '.join(cells) + ' |')
+            lines.append(row([f'{p.title} ({p.how})'] + cells))
         lines.append('')
     lines += ["Phase margins of each controller's linear loop at rest, from its small-signal "
               'model (section 4 has the method):', '', anyc.margins_markdown(names), '']
@@ -578,9 +577,9 @@ def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.
                           r.fault_time)
             images.append((f'{scen} / {c}: rotor forces commanded and applied', fname))
     peaks: Dict[str, Dict[str, Tuple[float, float]]] = {}
-    for row in rows:
-        peaks.setdefault(row['scenario'], {})[row['controller']] = (row['force_peak_all'],
-                                                                    row['applied_peak_all'])
+    for m in rows:
+        peaks.setdefault(m['scenario'], {})[m['controller']] = (m['force_peak_all'],
+                                                                m['applied_peak_all'])
     if result is not None:
         for var in (mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                     mx.default_variant('lip_u2'), mx.default_variant('loe_u1')):

@@ -16,7 +16,7 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, SUPPORTED
 from hover_afsmc.analysis.claims import SYMBOL, Verdict
-from hover_afsmc.analysis.tables import deg, header, run_cell, setting, worst
+from hover_afsmc.analysis.tables import deg, header, row, run_cell, setting, worst
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 
 
@@ -152,12 +152,12 @@ def designs_markdown(res: rigs.RigResults) -> str:
         rig = title.split(' (')[0]
         for d in (mx.AFSMC, lqr, mx.LQI):
             cols.append((f'{d.label}, {rig}', case, plant, d))
-    lines = ['| run | ' + ' | '.join(c[0] for c in cols) + ' |', '|---|' + '---|' * len(cols)]
+    lines = header(['run'] + [c[0] for c in cols])
     for name in rigs.CLAIM_SCENARIOS:
         var = rigs.claim_variant(name)
         cells = [run_cell(res.row(case, plant, d, var), var.value is not None)
                  for _, case, plant, d in cols]
-        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([var.label] + cells))
     return '\n'.join(lines)
 
 
@@ -405,7 +405,7 @@ def _flag_row(label: str, outs: List[Tuple[str, str]]) -> str:
 
 def settings_markdown() -> str:
     """Format the settings file's values, one line each."""
-    lines = ['| node | parameter | value |', '|---|---|---|']
+    lines = header(['node', 'parameter', 'value'])
     for node, values in rigs.settings().items():
         for k, v in values.items():
             lines.append(f'| {node} | `{k}` | {setting(rigs._value(v))} |')
