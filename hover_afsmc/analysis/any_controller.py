@@ -18,7 +18,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
-from hover_afsmc.analysis.cache import Cache
+from hover_afsmc.analysis.cache import Cache, Job
 from hover_afsmc.analysis.claims import Claim, CLAIMS, judge, Verdict
 from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.core import linear
@@ -112,20 +112,30 @@ def run_pairs(names: Sequence[str], cache: Cache,
     scenarios at their files' sizes only).  The hardware rig: the claims' scenarios.
     """
     designs = tuple(dict.fromkeys(d for p in pairs_of(names) for d in p.designs))
-    say = progress or (lambda m: None)
     spec = (tuple(d.label for d in designs), duration, PLANT,
             tuple(_code_of(d.controller) for d in designs))
+    what = f'your controllers: {len(designs)} designs on the'
+    # Two independent batches: on as many processes as the cache is given.
+    jobs: List[Job] = [
+        ('your-controllers', ('ideal',) + spec, _ideal_runs, (designs, duration),
+         f'{what} ideal rig, one batch'),
+        ('your-controllers', ('hardware',) + spec, rigs.run_case,
+         (replace(rigs.HARDWARE, duration=duration), designs, (PLANT,)),
+         f'{what} hardware rig, one batch')]
+    ideal, hardware = cache.get_all(jobs, progress)
+    return PairResults(ideal, hardware, tuple(names), duration is None)
 
-    def compute() -> PairResults:
-        say(f'your controllers: {len(designs)} designs on both rigs, two batches')
-        if duration is None:
-            ideal = mx.run_designs([(PLANT, d, mx.variant_scenario(v, PLANT))
-                                    for d in designs for v in mx.VARIANTS])
-        else:
-            ideal = rigs.run_case(replace(rigs.IDEAL, duration=duration), designs, (PLANT,))
-        hardware = rigs.run_case(replace(rigs.HARDWARE, duration=duration), designs, (PLANT,))
-        return PairResults(ideal, hardware, tuple(names), duration is None)
-    return cache.get('your-controllers', spec, compute)
+
+def _ideal_runs(designs: Sequence[mx.Design], duration: Optional[float]) -> mx.MatrixResult:
+    """Run ``designs`` on the ideal rig (the ``paper`` plant), one batch.
+
+    Every variant of the interpretation matrix; with ``duration`` (s), the claims'
+    scenarios at their files' sizes in runs of that length.
+    """
+    if duration is None:
+        return mx.run_designs([(PLANT, d, mx.variant_scenario(v, PLANT))
+                               for d in designs for v in mx.VARIANTS])
+    return rigs.run_case(replace(rigs.IDEAL, duration=duration), designs, (PLANT,))
 
 
 def _pm(m: linear.Margins) -> str:
