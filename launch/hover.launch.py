@@ -25,6 +25,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.node_params import controller_node
 from hover_afsmc.graph.live import live_spec
 from hover_afsmc.graph.plan import COMPOSED, CONTROLLER_HELP, loops_of, plan_run, TIMING_MODES
 
@@ -71,9 +72,10 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
     ``loops``: namespace -> [its plant_sim action, its other actions, its controller's
     action (None when composed)].
     """
+    controllers = tuple(controller_node(c) for c in loops_of(controller))
     extra = {}
     if realtime_priority:
-        for node in _PRIORITIZED + tuple(f'{c}_controller' for c in loops_of(controller)):
+        for node in _PRIORITIZED + controllers:
             extra[node] = {'realtime_priority': int(realtime_priority)}
     stem = pathlib.Path(scenario).stem
     run = pathlib.Path(bag_dir or f'runs/{stem}-{time.strftime("%Y%m%d-%H%M%S")}')
@@ -102,7 +104,7 @@ def nodes_for(controller, scenario, mode, record='true', bag_dir='', duration=''
             loop[0] = node
         else:
             loop[1].append(node)
-            if spec.name.endswith('_controller'):
+            if spec.name in controllers:
                 loop[2] = node
     return nodes, loops
 
