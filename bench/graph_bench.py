@@ -4,7 +4,6 @@ import json
 import os
 import pathlib
 import re
-import struct
 import tempfile
 import time
 
@@ -13,6 +12,7 @@ import numpy as np
 from hover_afsmc.graph.plan import plan_graph
 from hover_afsmc.graph.processes import Graph, ros_env
 from hover_afsmc.recording.bag import bag_topics, mcap_path
+from hover_afsmc.recording.cdr import read_clock
 
 
 def cpu_seconds(pid):
@@ -105,12 +105,10 @@ def run_graph(controller, scenario, mode, duration, domain, env_extra=None, reco
             'stats': stats, 'bags': bags, 'timing': timing, 'compute': compute, 'dir': tmp}
 
 
-def caught_up_steps(bag_dir):
-    """Return the steps that the overruns caught up, as loop_stats in the bag names them."""
-    from hover_afsmc.analysis.bags import messages
-    topics = [t for t in bag_topics(bag_dir) if t.endswith('/loop_stats')]
+def _caught_up(stats):
+    """Return the steps that the overruns caught up, as the decoded loop_stats name them."""
     steps = set()
-    for _, _, msg in messages(mcap_path(bag_dir), topics):
+    for msg in stats:
         for kv in msg.status[0].values:
             if kv.key == 'overrun_at':
                 for item in kv.value.split():
@@ -127,25 +125,34 @@ def state_timing(bag_dir, gap_ms=20.0):
     ``caught_up_drift_max_ms`` (theirs), ``gaps`` (publish-time gaps of ``gap_ms`` or
     more between consecutive states) and ``gap_max_ms``, ``stamp_rate_hz`` (steps per
     second of publish time, first to last state) and ``missing`` (steps without a state).
+    The bag is read once: the states, the plant's status (the time origin), loop_stats.
     """
     from mcap.reader import make_reader
-    from hover_afsmc.analysis.bags import time_origin
+    from hover_afsmc.analysis.bags import decode, origin_of
     stamps, published = [], []
-    status = [t for t in bag_topics(bag_dir) if t.endswith('/fault_status')]
-    origin = time_origin(mcap_path(bag_dir), status[0] if status else None)
+    status, stats = [], []
+    topics = [t for t in bag_topics(bag_dir)
+              if t.endswith(('/state', '/fault_status', '/loop_stats'))]
+    first_status = next((t for t in topics if t.endswith('/fault_status')), None)
     with open(mcap_path(bag_dir), 'rb') as fh:
-        for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+        for schema, channel, message in make_reader(fh).iter_messages(topics=topics,
+                                                                      log_time_order=False):
             if channel.topic.endswith('/state'):
-                sec, nsec = struct.unpack_from('<iI', message.data, 4)   # after the CDR header
-                stamps.append(sec * 1_000_000_000 + nsec)
+                stamps.append(read_clock(message.data))       # its header's stamp
                 published.append(message.publish_time)
+            elif channel.topic == first_status:
+                status.append((message.log_time, message.data, schema.name))
+            elif channel.topic.endswith('/loop_stats'):
+                stats.append((message.data, schema.name))
     if len(stamps) < 2:
         return {}
+    # The origin is the first status in log time that carries one, as analysis.bags reads it.
+    origin = origin_of(decode(raw, name) for _, raw, name in sorted(status))
     order = np.argsort(stamps)
     st, pub = np.array(stamps)[order], np.array(published)[order]
     gaps = np.diff(pub) / 1e6
     ks = np.round((st - origin) / 1e6).astype(np.int64)     # dt 1 ms
-    caught = np.isin(ks, sorted(caught_up_steps(bag_dir)))
+    caught = np.isin(ks, sorted(_caught_up(decode(raw, name) for raw, name in stats)))
     drift = (pub - st) / 1e6
     return {'drift_ms': np.sort(drift[~caught]),
             'caught_up_drift_max_ms': float(drift[caught].max()) if caught.any() else 0.0,

@@ -7,6 +7,7 @@ as the offline CSV lays them out.
 """
 
 from dataclasses import dataclass
+import functools
 import json
 import pathlib
 from typing import Any, Dict, Iterable, Iterator, Optional, Tuple
@@ -42,7 +43,9 @@ class RecordedRun:
         return f'{self.scenario}/{self.controller}'
 
 
+@functools.lru_cache(maxsize=1)
 def _typestore() -> Any:
+    # Built once: decode() is called per message, and the store is only read.
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -68,12 +71,22 @@ def time_origin(path: StrPath, status_topic: Optional[str]) -> int:
     """
     if status_topic is None:
         return 0
-    for _, _, msg in messages(path, [status_topic]):
+    return origin_of(msg for _, _, msg in messages(path, [status_topic]))
+
+
+def origin_of(statuses: Iterable[Any]) -> int:
+    """Return the time origin (ns) of the first decoded fault_status carrying one; 0 if none."""
+    for msg in statuses:
         for status in msg.status:
             for kv in status.values:
                 if kv.key == TIME_ORIGIN_KEY and kv.value:
                     return int(kv.value)
     return 0
+
+
+def decode(raw: bytes, type_name: str) -> Any:
+    """Decode one CDR message of ``type_name`` (``diagnostic_msgs/msg/DiagnosticArray``)."""
+    return _typestore().deserialize_cdr(raw, type_name)
 
 
 def load_run(path: StrPath, dt: Optional[float] = None) -> RecordedRun:
