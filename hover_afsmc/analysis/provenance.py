@@ -3,25 +3,15 @@
 import importlib.metadata
 import os
 import platform
-import subprocess
 import sys
 from typing import Any, Dict, List
 
 import numpy as np
 
-from hover_afsmc.recording.bag import source_revision
+from hover_afsmc.revision import source_revision, uncommitted_changes
 
 #: The distributions whose versions a report records (those installed).
 DISTRIBUTIONS = ('hover_afsmc', 'numpy', 'scipy', 'matplotlib', 'mcap', 'rosbags', 'rclpy')
-
-
-def _git(*args: str) -> str:
-    try:
-        out = subprocess.run(['git', *args], capture_output=True, text=True, timeout=5,
-                             cwd=os.path.dirname(os.path.abspath(__file__)))
-        return out.stdout.strip() if out.returncode == 0 else ''
-    except (OSError, subprocess.SubprocessError):
-        return ''
 
 
 def blas() -> str:
@@ -42,7 +32,7 @@ def blas() -> str:
 def provenance() -> Dict[str, str]:
     """Return what a report was made with: commit, versions, BLAS, platform."""
     rev = source_revision()
-    dirty = _git('status', '--porcelain', '--untracked-files=no') if rev else ''
+    dirty = uncommitted_changes() if rev else False
     info = {'commit': (rev or 'unknown (not a git checkout)')
             + (' with uncommitted changes' if dirty else '')}
     for dist in DISTRIBUTIONS:

@@ -21,7 +21,6 @@ import json
 import os
 import pathlib
 import platform
-import subprocess
 import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set
 
@@ -30,6 +29,7 @@ import numpy as np
 from hover_afsmc.campaign.runner import METRICS
 from hover_afsmc.campaign.spec import Campaign, RIG_NUMERIC
 from hover_afsmc.core._types import StrPath
+from hover_afsmc.revision import source_revision, uncommitted_changes
 
 BATCH_DIR = 'batches'
 MANIFEST = 'manifest.json'
@@ -221,20 +221,10 @@ def prepare(out: StrPath, camp: Campaign, batch_size: Optional[int]) -> Manifest
     return m
 
 
-def _git(*args: str) -> str:
-    here = pathlib.Path(__file__).resolve().parents[2]
-    try:
-        r = subprocess.run(['git', *args], capture_output=True, text=True, timeout=5,
-                           cwd=here)
-        return r.stdout.strip() if r.returncode == 0 else ''
-    except (OSError, subprocess.SubprocessError):
-        return ''
-
-
 @functools.lru_cache(maxsize=1)
 def commit() -> str:
-    """Return the git commit of the package source ('' outside a checkout)."""
-    return _git('rev-parse', 'HEAD')
+    """Return the git commit of the package source ('' outside a checkout), asked once."""
+    return source_revision()
 
 
 def batch_meta(path: StrPath) -> Dict[str, Any]:
@@ -267,9 +257,8 @@ def versions(names: Iterable[str] = PACKAGES) -> Dict[str, str]:
 
 def provenance(camp: Campaign) -> Dict[str, Any]:
     """Return what a result must record to be reproduced: code, packages, machine, input."""
-    status = _git('status', '--porcelain', '--untracked-files=no')
     return {
-        'commit': commit(), 'dirty': bool(status),
+        'commit': commit(), 'dirty': uncommitted_changes(),
         'packages': versions(), 'blas': blas(),
         'platform': {'system': platform.platform(), 'machine': platform.machine(),
                      'python': platform.python_version(), 'cpus': os.cpu_count(),

@@ -16,7 +16,6 @@ import io
 import os
 import pathlib
 import struct
-import subprocess
 from typing import Any, BinaryIO, Dict, Iterable, Iterator, List, Mapping, Optional, Tuple
 
 from mcap.exceptions import McapError
@@ -28,19 +27,11 @@ import yaml
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.recording.mcap_writer import check_cache_size, McapWriter
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
+# The bag's source_revision, importable from here as the recorder and the plan do.
+from hover_afsmc.revision import source_revision  # noqa: F401
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 9
-
-
-def source_revision() -> str:
-    """Return the git revision of the package source, or '' outside a checkout."""
-    try:
-        out = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
-                             timeout=5, cwd=__file__.rsplit('/', 3)[0])
-        return out.stdout.strip() if out.returncode == 0 else ''
-    except (OSError, subprocess.SubprocessError):
-        return ''
 
 
 class BagError(ValueError):
