@@ -51,6 +51,31 @@ def test_offline_the_run_stops_with_one_line(tmp_path, what, needle):
     assert r.returncode == 1 and needle in r.stderr and 'Traceback' not in r.stderr, r.stderr
 
 
+@pytest.mark.slow
+def test_a_fault_sweep_and_a_campaign_stop_with_one_line(tmp_path):
+    needle = "controller 'bad' raised RuntimeError: the gain table is empty"
+    scen = tmp_path / 'bad.yaml'
+    scen.write_text(f'name: bad\nduration: 1.0\nbad: {{what: raise, at_step: {AT}}}\n')
+    out = tmp_path / 'sweep'
+    r = _tool('hover_afsmc.cli.fault_sweep', '--controller', 'afsmc,bad', '--scenario',
+              str(scen), '--actuators', '2', '--modes', 'loe', '--effectiveness', '0.3:0.7:2',
+              '--onset', '0.5', '--duration', '1', '--out', str(out), '--jobs', '2')
+    assert r.returncode == 1 and 'Traceback' not in r.stderr, r.stderr
+    assert r.stderr.count(needle) == 1 and f'fault_sweep: error: bad: {needle}' in r.stderr
+    assert not any(out.iterdir())                      # nothing written
+    pytest.importorskip('distributed', reason='dask distributed is not installed')
+    camp = tmp_path / 'camp.yaml'
+    camp.write_text('name: bad_campaign\nscenario: bad.yaml\ncontrollers: [afsmc, bad]\n'
+                    'samples: 3\nseed: 1\ntraces: 0\n'
+                    'vary:\n  mismatch.J_phi: {dist: uniform, low: -0.2, high: 0.2}\n')
+    r = _tool('hover_afsmc.cli.campaign', 'run', str(camp), '--out', str(tmp_path / 'out'),
+              '--workers', '1', '--batch-size', '1')
+    assert r.returncode == 1 and 'Traceback' not in r.stderr, r.stderr
+    assert r.stderr.count(needle) == 1, r.stderr
+    assert f'campaign: error: bad_campaign: {needle}; stopped' in r.stderr
+    assert 'run the same command again' not in r.stderr
+
+
 def _experiment(tmp_path, mode, what, *extra, duration=1.0):
     out = tmp_path / 'run'
     r = _tool('hover_afsmc.cli.run_experiment', '--scenario', 'normal', '--controller', 'bad',

@@ -189,6 +189,10 @@ def run_sweep(base: Scenario, points: Sequence[GridPoint], duration: float, jobs
             collect(task, _job(args))
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for task, out in zip(tasks, pool.map(_job, payload)):
-                collect(task, out)
+            try:
+                for task, out in zip(tasks, pool.map(_job, payload)):
+                    collect(task, out)
+            except BaseException:
+                pool.shutdown(cancel_futures=True)    # what is left would not be used
+                raise
     return cast(List[Dict[str, Any]], results)     # every point is in one task

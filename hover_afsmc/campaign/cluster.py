@@ -23,6 +23,7 @@ from hover_afsmc.campaign.sampling import batches
 from hover_afsmc.campaign.spec import Campaign
 from hover_afsmc.campaign.store import check, done_batches, prepare, worker_provenance
 from hover_afsmc.campaign.store import write_batch
+from hover_afsmc.core.controllers import ControllerFault
 
 
 class SchedulerError(RuntimeError):
@@ -43,6 +44,9 @@ class Summary:
         Computed and written by this run.
     failed : list of (int, str)
         Batch id and one line on why.
+    fault : str
+        What a controller did that stopped the campaign (the first
+        :class:`~hover_afsmc.core.controllers.ControllerFault`), '' if none did.
     wall : float
         s from the first submission to the last result.
     runs : int
@@ -56,6 +60,7 @@ class Summary:
     skipped: int = 0
     done: int = 0
     failed: List[Tuple[int, str]] = field(default_factory=list)
+    fault: str = ''
     wall: float = 0.0
     runs: int = 0
     workers: int = 0
@@ -68,9 +73,16 @@ class Summary:
 
 
 def _task(camp: Campaign, batch: int, indices: List[int]
-          ) -> Tuple[int, List[Dict[str, Any]], Dict[str, Any]]:
-    """Run one batch on a worker: its id, its rows, and what computed them."""
-    return batch, run_batch(camp, indices), worker_provenance()
+          ) -> Tuple[int, Optional[List[Dict[str, Any]]], Dict[str, Any]]:
+    """Run one batch on a worker: its id, its rows, and what computed them.
+
+    A controller that misbehaves is returned, not raised: no rows and ``{'fault': what it
+    did}``, so that the worker logs no traceback and the campaign stops in one line.
+    """
+    try:
+        return batch, run_batch(camp, indices), worker_provenance()
+    except ControllerFault as exc:
+        return batch, None, {'fault': str(exc)}
 
 
 class Progress:
@@ -232,6 +244,8 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
         t0 = time.monotonic()
 
         def submit() -> None:
+            if summary.fault:        # the same controller would fail every batch left
+                return
             b = next(pending, None)
             if b is not None:
                 f = client.submit(_task, camp, b, list(ranges[b]), pure=False)
@@ -246,9 +260,13 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
             b = batch_of.pop(fut.key)
             if fut.status == 'finished':
                 bid, rows, who = fut.result()
-                write_batch(out, camp, bid, rows, who)
-                summary.done += 1
-                summary.runs += len(rows)
+                if rows is None:
+                    summary.fault = summary.fault or who['fault']
+                    summary.failed.append((b, who['fault']))
+                else:
+                    write_batch(out, camp, bid, rows, who)
+                    summary.done += 1
+                    summary.runs += len(rows)
             else:
                 summary.failed.append((b, _why(fut)))
             fut.release()

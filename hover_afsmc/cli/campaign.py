@@ -53,7 +53,11 @@ def _fail(msg, code=2):
 
 
 def main(argv=None):
-    """Entry point: 0 done, 1 some batches failed, 2 bad input, 130 interrupted."""
+    """Entry point: 0 done, 1 some batches failed, 2 bad input, 130 interrupted.
+
+    1 also if a controller misbehaved (raised, returned non-finite forces or a wrong
+    shape): one line says which and what it did; the batches written are kept.
+    """
     args = build_parser().parse_args(argv)
     try:
         if args.command == 'check':
@@ -94,6 +98,9 @@ def _run(args, camp):
     rate = f', {s.runs / s.wall:.1f} runs/s on {s.threads} threads' if s.wall > 0 else ''
     print(f'campaign {camp.name}: {s.done} batches computed, {s.skipped} already on disk, '
           f'{len(s.failed)} failed, {s.skipped + s.done}/{s.batches} done{rate}')
+    if s.fault:
+        return _fail(f'{camp.name}: {s.fault}; stopped, the {s.skipped + s.done} batches '
+                     'on disk are kept', 1)
     for b, why in s.failed[:5]:
         sys.stderr.write(f'campaign: batch {b} failed: {why}\n')
     if s.failed:

@@ -14,6 +14,7 @@ from hover_afsmc.cli import controllers_arg, OneLineParser
 from hover_afsmc.analysis.sweep import GridError, make_grid, parse_range, run_sweep
 from hover_afsmc.analysis.sweep_report import compute, figures, render, write_csv
 from hover_afsmc.core.config import ConfigError
+from hover_afsmc.core.controllers import ControllerFault
 from hover_afsmc.core.runconfig import load_scenario
 
 
@@ -47,7 +48,11 @@ def _floats(text, name):
 
 
 def main(argv=None):
-    """Entry point."""
+    """Entry point: 0 done, 2 bad arguments.
+
+    1 if a controller misbehaved (raised, returned non-finite forces or a wrong shape):
+    one line says which and what it did, and nothing is written.
+    """
     args = build_parser().parse_args(argv)
     try:
         if args.quick:
@@ -85,7 +90,11 @@ def main(argv=None):
         sys.stderr.write(f'  {done}/{total} runs, {el:.0f} s, {done / max(el, 1e-9):.1f} runs/s\n')
         sys.stderr.flush()
 
-    rows = run_sweep(base, points, args.duration, jobs=args.jobs, progress=progress)
+    try:
+        rows = run_sweep(base, points, args.duration, jobs=args.jobs, progress=progress)
+    except ControllerFault as exc:
+        sys.stderr.write(f'fault_sweep: error: {base.name}: {exc}; nothing written\n')
+        return 1
     write_csv(rows, out / 'sweep.csv')
     images = figures(rows, out)
     opts = (f'controllers {",".join(controllers)}; actuators {args.actuators}; modes '
