@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.rigs import HARDWARE
-from hover_afsmc.analysis.tables import header
+from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.core import linear
 from hover_afsmc.core.controllers import make_controller
 from hover_afsmc.core.controllers.afsmc import AfsmcController, surface_gains
@@ -164,15 +164,13 @@ def linear_rows() -> List[LinearRow]:
 
 def markdown(rows: List[LinearRow]) -> str:
     """Format the rows as a Markdown table."""
-    lines = ['| controller | preset | fault | loop gain roll / pitch / yaw (× design) '
-             '| yaw/pitch coupling | continuous poles (1/s) | max abs(z), 1 ms |',
-             '|---|---|---|---|---|---|---|']
+    lines = header(['controller', 'preset', 'fault', 'loop gain roll / pitch / yaw (× design)',
+                    'yaw/pitch coupling', 'continuous poles (1/s)', 'max abs(z), 1 ms'])
     for r in rows:
         z = '-' if math.isnan(r.max_z) else f'{r.max_z:.4f}'
         if r.max_z >= 1.0:
             z = f'**{z}** (unstable)'
-        lines.append(f'| {r.controller} | {r.presets} | {r.fault} | {r.gains} | {r.coupling} '
-                     f'| {r.poles} | {z} |')
+        lines.append(row([r.controller, r.presets, r.fault, r.gains, r.coupling, r.poles, z]))
     return '\n'.join(lines)
 
 
@@ -208,12 +206,12 @@ def proof_rows(params: Optional[AfsmcParams] = None) -> List[Dict[str, Any]]:
 
 def proof_markdown(rows: List[Dict[str, Any]]) -> str:
     """Format :func:`proof_rows` as a Markdown table."""
-    lines = ['| preset | fault | asymmetry of G | eigenvalues of (G + Gᵀ)/2 | G ≤ βI, '
-             f'β = {rows[0]["beta"]:g} |', '|---|---|---|---|---|']
+    lines = header(['preset', 'fault', 'asymmetry of G', 'eigenvalues of (G + Gᵀ)/2',
+                    f'G ≤ βI, β = {rows[0]["beta"]:g}'])
     for r in rows:
-        lines.append(f'| {r["preset"]} | {r["fault"]} | {r["asymmetry"]:.3f} | '
-                     f'{r["eig_min"]:.3g} … {r["eig_max"]:.3g} | '
-                     f'{"yes" if r["holds"] else "**no**"} |')
+        lines.append(row([r['preset'], r['fault'], f'{r["asymmetry"]:.3f}',
+                          f'{r["eig_min"]:.3g} … {r["eig_max"]:.3g}',
+                          'yes' if r['holds'] else '**no**']))
     return '\n'.join(lines)
 
 
@@ -355,7 +353,7 @@ def lag_margin_markdown(rate_filter: bool, taus: Sequence[float] = MARGIN_TAUS) 
             parts = linear.LoopParts.of_rig(RigParams(rig='hardware', motor_tau=t), DT,
                                             rate_filter)
             cells.append(margin_cell(*loop_margins(name, params, parts)))
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([label] + cells))
     return '\n'.join(lines)
 
 
@@ -377,7 +375,7 @@ def rate_margin_markdown() -> str:
             max_z, ms = loop_margins(name, params, parts, dt)
             z = f'{max_z:.4f}'
             cells.append((f'**{z}**' if max_z >= 1.0 else z) + f', PM {_pm(ms[2])}°')
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([label] + cells))
     return '\n'.join(lines)
 
 

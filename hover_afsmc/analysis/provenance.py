@@ -8,6 +8,7 @@ from typing import Any, Dict, List
 
 import numpy as np
 
+from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.revision import source_revision, uncommitted_changes
 
 #: The distributions whose versions a report records (those installed).
@@ -49,6 +50,6 @@ def provenance() -> Dict[str, str]:
 
 def markdown(info: Dict[str, str]) -> str:
     """Format :func:`provenance` as a two-column Markdown table."""
-    lines: List[str] = ['| what | value |', '|---|---|']
-    lines += [f'| {k} | {v} |' for k, v in info.items()]
+    lines: List[str] = header(['what', 'value'])
+    lines += [row([k, v]) for k, v in info.items()]
     return '\n'.join(lines)

@@ -204,11 +204,10 @@ def flip_conditions(claim: Claim, verdict: Verdict, result: Optional[mx.MatrixRe
 
 def verdict_table(verdicts: Sequence[Verdict]) -> str:
     """Format the verdicts as the first table of the report."""
-    lines = ['| figure | claim | verdict | numbers | flips to | from |',
-             '|---|---|---|---|---|---|']
+    lines = header(['figure', 'claim', 'verdict', 'numbers', 'flips to', 'from'])
     for v in verdicts:
-        lines.append(f'| {v.figure} | {v.claim.text} | **{v.verdict}** | {v.evidence} '
-                     f'| {v.conditions} | {v.source} |')
+        lines.append(row([v.figure, v.claim.text, f'**{v.verdict}**', v.evidence,
+                          v.conditions, v.source]))
     return '\n'.join(lines)
 
 
@@ -257,8 +256,7 @@ def matrix_table(result: mx.MatrixResult) -> str:
             cells.append(text)
             ok.setdefault(c.figure, []).append(good)
         figs = [f.split()[-1] for f, goods in ok.items() if all(goods)]
-        lines.append(f'| {label} | {consistent} | ' + ' | '.join(cells)
-                     + f' | {", ".join(figs) or "none"} |')
+        lines.append(row([label, consistent] + cells + [', '.join(figs) or 'none']))
     return '\n'.join(lines)
 
 
@@ -268,25 +266,21 @@ def baselines_table(result: mx.MatrixResult) -> str:
     variants = [mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                 mx.Variant('lip_u2', mx.HELD), mx.default_variant('lip_u2'),
                 mx.Variant('lip_u2', -0.5), mx.default_variant('loe_u1')]
-    lines = ['| run | ' + ' | '.join(d.label for d in designs) + ' |',
-             '|---|' + '---|' * len(designs)]
+    lines = header(['run'] + [d.label for d in designs])
     for var in variants:
-        cells = []
-        for d in designs:
-            row = result.row('paper', d, var)
-            cells.append(run_cell(row, var.value is not None))
-        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+        cells = [run_cell(result.row('paper', d, var), var.value is not None) for d in designs]
+        lines.append(row([var.label] + cells))
     lim = load_scenario('lip_u2_limited')
     lines += ['', f'**Input limit (13) as one-sided thrust** ({lim.description}): the same '
               'numbers, and the largest commanded force.', '',
-              '| design | settled RMS / peak dev. / peak force (N) | largest commanded force '
-              '(N) | recovery |', '|---|---|---|---|']
+              *header(['design', 'settled RMS / peak dev. / peak force (N)',
+                       'largest commanded force (N)', 'recovery'])]
     for d in mx.LIMITED_DESIGNS:
-        row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
-        assert row is not None      # run_matrix runs every limited design
-        rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
-        lines.append(f'| {d.label} | {run_cell(row, True)} | '
-                     f'{row["force_peak_all"]:.2f} | {rec} |')
+        lim_row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
+        assert lim_row is not None      # run_matrix runs every limited design
+        rec = fmt_recovery(lim_row) if lim_row['exit_reason'] == 'completed' else '-'
+        lines.append(row([d.label, run_cell(lim_row, True), f'{lim_row["force_peak_all"]:.2f}',
+                          rec]))
     return '\n'.join(lines)
 
 

@@ -111,8 +111,7 @@ def claims_markdown(res: rigs.RigResults) -> str:
             what = _changes(verdicts)
             label = ('LQR (44) in N; on the bench in volts' if base_name == 'LQR'
                      else 'LQI (matched bandwidth)')
-            lines.append(f'| {claim.figure}: {claim.text} | {label} | ' + ' | '.join(cells)
-                         + f' | {what} |')
+            lines.append(row([f'{claim.figure}: {claim.text}', label] + cells + [what]))
     return '\n'.join(lines)
 
 
@@ -141,7 +140,7 @@ def matrix_markdown(res: rigs.RigResults) -> str:
                 v = res.verdict(c, case, plant, subj, b)
                 cells.append(f'{SYMBOL.get(v.verdict, "?")} '
                              f'{_nums(v, res, case, plant, subj, b)}')
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([label] + cells))
     return '\n'.join(lines)
 
 
@@ -176,8 +175,8 @@ def ablation_markdown(res: rigs.RigResults) -> str:
                 without = res.row(rigs.HARDWARE, plant, ab.design, var)
                 parts.append(f'{_settled(with_it, var)} → {_settled(without, var)}')
             cells.append(' / '.join(parts))
-        lines.append(f'| {ab.controller}: {ab.name} = {setting(ab.setting)} | '
-                     f'{setting(ab.without)} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([f'{ab.controller}: {ab.name} = {setting(ab.setting)}',
+                          setting(ab.without)] + cells))
     return '\n'.join(lines)
 
 
@@ -237,7 +236,7 @@ def _sweep_table(res: rigs.RigResults, plant: str,
                  for c in CLAIMS]
         cells.append(_short(res, fig7, case, plant, mx.LQI, sweep_flag(flags, mx.LQI)))
         cells += [lt.margin_cell(*point[d]) for d in SWEEP_MARGINS]
-        lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([key] + cells))
     return '\n'.join(lines)
 
 
@@ -305,7 +304,7 @@ def window_markdown(res: rigs.RigResults) -> str:
                        f'{deg(v.numbers.get("baseline"))}'
                 ref = res.verdict(c, case, plant, mx.AFSMC, base).verdict
                 cells.append(f'**{text}**' if v.verdict != ref and not default else text)
-        lines.append(f'| {settle:g} s | {math.degrees(band):g}° | ' + ' | '.join(cells) + ' |')
+        lines.append(row([f'{settle:g} s', f'{math.degrees(band):g}°'] + cells))
     return '\n'.join(lines)
 
 
@@ -400,7 +399,7 @@ def _benefit(a: Optional[Dict[str, Any]], b: Optional[Dict[str, Any]], key: str
 def _flag_row(label: str, outs: List[Tuple[str, str]]) -> str:
     ref = outs[0][0]
     cells = [outs[0][1]] + [f'**{t}** (flips)' if k != ref else t for k, t in outs[1:]]
-    return f'| {label} | ' + ' | '.join(cells) + ' |'
+    return row([label] + cells)
 
 
 def settings_markdown() -> str:
@@ -408,7 +407,7 @@ def settings_markdown() -> str:
     lines = header(['node', 'parameter', 'value'])
     for node, values in rigs.settings().items():
         for k, v in values.items():
-            lines.append(f'| {node} | `{k}` | {setting(rigs._value(v))} |')
+            lines.append(row([node, f'`{k}`', setting(rigs._value(v))]))
     return '\n'.join(lines)
 
 
