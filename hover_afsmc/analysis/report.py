@@ -28,7 +28,7 @@ from hover_afsmc.analysis.linear_table import markdown as linear_markdown, proof
 from hover_afsmc.analysis.linear_table import proof_rows, rate_margin_markdown, seed_margins
 from hover_afsmc.analysis.provenance import markdown as provenance_markdown, provenance
 from hover_afsmc.analysis.plots import attitude_figure, forces_figure, peak_forces_figure
-from hover_afsmc.analysis.tables import deg, header, markdown_table, run_cell, write_csv
+from hover_afsmc.analysis.tables import deg, header, markdown_table, row, run_cell, write_csv
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.controllers import available_controllers, PAPER_PAIR
 from hover_afsmc.core.metrics import BAND, run_metrics, SETTLE_TIME
@@ -204,11 +204,10 @@ def flip_conditions(claim: Claim, verdict: Verdict, result: Optional[mx.MatrixRe
 
 def verdict_table(verdicts: Sequence[Verdict]) -> str:
     """Format the verdicts as the first table of the report."""
-    lines = ['| figure | claim | verdict | numbers | flips to | from |',
-             '|---|---|---|---|---|---|']
+    lines = header(['figure', 'claim', 'verdict', 'numbers', 'flips to', 'from'])
     for v in verdicts:
-        lines.append(f'| {v.figure} | {v.claim.text} | **{v.verdict}** | {v.evidence} '
-                     f'| {v.conditions} | {v.source} |')
+        lines.append(row([v.figure, v.claim.text, f'**{v.verdict}**', v.evidence,
+                          v.conditions, v.source]))
     return '\n'.join(lines)
 
 
@@ -257,8 +256,7 @@ def matrix_table(result: mx.MatrixResult) -> str:
             cells.append(text)
             ok.setdefault(c.figure, []).append(good)
         figs = [f.split()[-1] for f, goods in ok.items() if all(goods)]
-        lines.append(f'| {label} | {consistent} | ' + ' | '.join(cells)
-                     + f' | {", ".join(figs) or "none"} |')
+        lines.append(row([label, consistent] + cells + [', '.join(figs) or 'none']))
     return '\n'.join(lines)
 
 
@@ -268,25 +266,21 @@ def baselines_table(result: mx.MatrixResult) -> str:
     variants = [mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                 mx.Variant('lip_u2', mx.HELD), mx.default_variant('lip_u2'),
                 mx.Variant('lip_u2', -0.5), mx.default_variant('loe_u1')]
-    lines = ['| run | ' + ' | '.join(d.label for d in designs) + ' |',
-             '|---|' + '---|' * len(designs)]
+    lines = header(['run'] + [d.label for d in designs])
     for var in variants:
-        cells = []
-        for d in designs:
-            row = result.row('paper', d, var)
-            cells.append(run_cell(row, var.value is not None))
-        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+        cells = [run_cell(result.row('paper', d, var), var.value is not None) for d in designs]
+        lines.append(row([var.label] + cells))
     lim = load_scenario('lip_u2_limited')
     lines += ['', f'**Input limit (13) as one-sided thrust** ({lim.description}): the same '
               'numbers, and the largest commanded force.', '',
-              '| design | settled RMS / peak dev. / peak force (N) | largest commanded force '
-              '(N) | recovery |', '|---|---|---|---|']
+              *header(['design', 'settled RMS / peak dev. / peak force (N)',
+                       'largest commanded force (N)', 'recovery'])]
     for d in mx.LIMITED_DESIGNS:
-        row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
-        assert row is not None      # run_matrix runs every limited design
-        rec = fmt_recovery(row) if row['exit_reason'] == 'completed' else '-'
-        lines.append(f'| {d.label} | {run_cell(row, True)} | '
-                     f'{row["force_peak_all"]:.2f} | {rec} |')
+        lim_row = result.rows.get(('limited', d.label, 'lip_u2_limited'))
+        assert lim_row is not None      # run_matrix runs every limited design
+        rec = fmt_recovery(lim_row) if lim_row['exit_reason'] == 'completed' else '-'
+        lines.append(row([d.label, run_cell(lim_row, True), f'{lim_row["force_peak_all"]:.2f}',
+                          rec]))
     return '\n'.join(lines)
 
 
@@ -524,7 +518,7 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
         'hardware rig (`paper` plant, `config/rigs/hardware.yaml`; one encoder count of '
         'resolution).  Each cell: the verdict, then the subject and baseline settled RMS '
         '(deg), and where the verdict on the ideal rig comes from.', '',
-        '| figure | claim | ' + ' | '.join(cols) + ' |', '|---|---|' + '---|' * len(cols)]
+        *header(['figure', 'claim'] + cols)]
     for claim, per in anyc.claims_rows(res, rows):
         cells = []
         for _, ideal, hard in per:
@@ -533,8 +527,7 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
                 tail = (f' {deg(nums.get("subject"))}/{deg(nums.get("baseline"))}'
                         if nums else '')
                 cells.append(f'**{v.verdict}**{tail}{src}')
-        lines.append(f'| {claim.figure} | {claim.text} | '
-                     + ' | '.join(cells) + ' |')
+        lines.append(row([claim.figure, claim.text] + cells))
     lines.append('')
     if res.full:
         mhead = ['pair'] + [f'{c.figure} ({" ".join(v.short() for v in mx.claim_variants(c))})'
@@ -542,11 +535,11 @@ def _your_controllers(names: Sequence[str], rows: Sequence[_Row],
         lines += ['The same pairs over every fault size of the interpretation matrix (ideal '
                   'rig, `paper` plant): the verdict at each size, then the settled RMS at '
                   "the scenario file's size, as in section 3.", '',
-                  '| ' + ' | '.join(mhead) + ' |', '|' + '---|' * len(mhead)]
+                  *header(mhead)]
         for p in pairs:
             cells = [_cell(res.ideal, c, (anyc.PLANT,) + p.designs,
                            mx.default_variant(c.scenario))[0] for c in CLAIMS]
-            lines.append(f'| {p.title} ({p.how}) | ' + ' | '.join(cells) + ' |')
+            lines.append(row([f'{p.title} ({p.how})'] + cells))
         lines.append('')
     lines += ["Phase margins of each controller's linear loop at rest, from its small-signal "
               'model (section 4 has the method):', '', anyc.margins_markdown(names), '']
@@ -578,9 +571,9 @@ def _figures(runs: Sequence[RunLike], rows: Sequence[_Row], result: Optional[mx.
                           r.fault_time)
             images.append((f'{scen} / {c}: rotor forces commanded and applied', fname))
     peaks: Dict[str, Dict[str, Tuple[float, float]]] = {}
-    for row in rows:
-        peaks.setdefault(row['scenario'], {})[row['controller']] = (row['force_peak_all'],
-                                                                    row['applied_peak_all'])
+    for m in rows:
+        peaks.setdefault(m['scenario'], {})[m['controller']] = (m['force_peak_all'],
+                                                                m['applied_peak_all'])
     if result is not None:
         for var in (mx.Variant('normal'), mx.Variant('yaw_step'), mx.default_variant('loe_u2'),
                     mx.default_variant('lip_u2'), mx.default_variant('loe_u1')):

@@ -16,7 +16,7 @@ from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, judge, SUPPORTED
 from hover_afsmc.analysis.claims import SYMBOL, Verdict
-from hover_afsmc.analysis.tables import deg, header, run_cell, setting, worst
+from hover_afsmc.analysis.tables import deg, header, row, run_cell, setting, worst
 from hover_afsmc.core.metrics import BAND, SETTLE_TIME
 
 
@@ -111,8 +111,7 @@ def claims_markdown(res: rigs.RigResults) -> str:
             what = _changes(verdicts)
             label = ('LQR (44) in N; on the bench in volts' if base_name == 'LQR'
                      else 'LQI (matched bandwidth)')
-            lines.append(f'| {claim.figure}: {claim.text} | {label} | ' + ' | '.join(cells)
-                         + f' | {what} |')
+            lines.append(row([f'{claim.figure}: {claim.text}', label] + cells + [what]))
     return '\n'.join(lines)
 
 
@@ -141,7 +140,7 @@ def matrix_markdown(res: rigs.RigResults) -> str:
                 v = res.verdict(c, case, plant, subj, b)
                 cells.append(f'{SYMBOL.get(v.verdict, "?")} '
                              f'{_nums(v, res, case, plant, subj, b)}')
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([label] + cells))
     return '\n'.join(lines)
 
 
@@ -152,12 +151,12 @@ def designs_markdown(res: rigs.RigResults) -> str:
         rig = title.split(' (')[0]
         for d in (mx.AFSMC, lqr, mx.LQI):
             cols.append((f'{d.label}, {rig}', case, plant, d))
-    lines = ['| run | ' + ' | '.join(c[0] for c in cols) + ' |', '|---|' + '---|' * len(cols)]
+    lines = header(['run'] + [c[0] for c in cols])
     for name in rigs.CLAIM_SCENARIOS:
         var = rigs.claim_variant(name)
         cells = [run_cell(res.row(case, plant, d, var), var.value is not None)
                  for _, case, plant, d in cols]
-        lines.append(f'| {var.label} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([var.label] + cells))
     return '\n'.join(lines)
 
 
@@ -176,8 +175,8 @@ def ablation_markdown(res: rigs.RigResults) -> str:
                 without = res.row(rigs.HARDWARE, plant, ab.design, var)
                 parts.append(f'{_settled(with_it, var)} → {_settled(without, var)}')
             cells.append(' / '.join(parts))
-        lines.append(f'| {ab.controller}: {ab.name} = {setting(ab.setting)} | '
-                     f'{setting(ab.without)} | ' + ' | '.join(cells) + ' |')
+        lines.append(row([f'{ab.controller}: {ab.name} = {setting(ab.setting)}',
+                          setting(ab.without)] + cells))
     return '\n'.join(lines)
 
 
@@ -230,13 +229,14 @@ def _sweep_table(res: rigs.RigResults, plant: str,
             continue
         # Near instability a settled RMS says little: a verdict resting on a loop that is
         # unstable or under the minimum margin is flagged, not scored.
-        flags = {d: lt.thin_margin(cutoff, tau, label) for d, label in SWEEP_MARGINS.items()}
+        # Each design's loop at the point, once: for the flags and for the margin cells.
+        point = {d: lt.point_margins(cutoff, tau, label) for d, label in SWEEP_MARGINS.items()}
+        flags = {d: lt.margin_flag(*m) for d, m in point.items()}
         cells = [_short(res, c, case, plant, rigs.BENCH_LQR, sweep_flag(flags, rigs.BENCH_LQR))
                  for c in CLAIMS]
         cells.append(_short(res, fig7, case, plant, mx.LQI, sweep_flag(flags, mx.LQI)))
-        pm = lt.cutoff_margins(cutoff, tau)
-        cells += [pm[label] for label in SWEEP_MARGINS.values()]
-        lines.append(f'| {key} | ' + ' | '.join(cells) + ' |')
+        cells += [lt.margin_cell(*point[d]) for d in SWEEP_MARGINS]
+        lines.append(row([key] + cells))
     return '\n'.join(lines)
 
 
@@ -304,7 +304,7 @@ def window_markdown(res: rigs.RigResults) -> str:
                        f'{deg(v.numbers.get("baseline"))}'
                 ref = res.verdict(c, case, plant, mx.AFSMC, base).verdict
                 cells.append(f'**{text}**' if v.verdict != ref and not default else text)
-        lines.append(f'| {settle:g} s | {math.degrees(band):g}° | ' + ' | '.join(cells) + ' |')
+        lines.append(row([f'{settle:g} s', f'{math.degrees(band):g}°'] + cells))
     return '\n'.join(lines)
 
 
@@ -399,15 +399,15 @@ def _benefit(a: Optional[Dict[str, Any]], b: Optional[Dict[str, Any]], key: str
 def _flag_row(label: str, outs: List[Tuple[str, str]]) -> str:
     ref = outs[0][0]
     cells = [outs[0][1]] + [f'**{t}** (flips)' if k != ref else t for k, t in outs[1:]]
-    return f'| {label} | ' + ' | '.join(cells) + ' |'
+    return row([label] + cells)
 
 
 def settings_markdown() -> str:
     """Format the settings file's values, one line each."""
-    lines = ['| node | parameter | value |', '|---|---|---|']
+    lines = header(['node', 'parameter', 'value'])
     for node, values in rigs.settings().items():
         for k, v in values.items():
-            lines.append(f'| {node} | `{k}` | {setting(rigs._value(v))} |')
+            lines.append(row([node, f'`{k}`', setting(rigs._value(v))]))
     return '\n'.join(lines)
 
 
