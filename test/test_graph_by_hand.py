@@ -36,17 +36,18 @@ def _step(probe):
     return -1
 
 
-def _moves(probe, seconds=1.5, timeout=30.0):
-    """Wait until the plant's step has moved on over ``seconds``; return the new step."""
-    start = _step(probe)
+def _moves(probe, steps=1, timeout=30.0):
+    """Wait until the plant's step has moved on by ``steps``; return the new step."""
     end = time.monotonic() + timeout
+    start = _step(probe)
     while time.monotonic() < end:
-        time.sleep(seconds)
+        time.sleep(0.1)
         now = _step(probe)
-        if now > start >= 0:
+        if start < 0:
+            start = now
+        elif now >= start + steps:
             return now
-        start = max(start, now)
-    raise AssertionError(f'the loop did not move on: step {start}')
+    raise AssertionError(f'the loop did not move on by {steps} steps from step {start}')
 
 
 @pytest.mark.parametrize('mode', ['lockstep',
@@ -82,17 +83,16 @@ def test_nodes_by_hand_recorders_join_and_leave_and_a_controller_restarts(tmp_pa
             while 'recording topics' not in graph.log_text(rec.key):
                 assert time.monotonic() < end, graph.log_text(rec.key)
                 time.sleep(0.2)
-            time.sleep(2.0)
-            _moves(probe)                                  # the loop runs on with it
+            _moves(probe, 1500)                            # the loop runs on with it
             assert graph.stop_one(rec.key) == 0, graph.log_text(rec.key)
-            _moves(probe)                                  # and after it left
+            _moves(probe, 200)                             # and after it left
             bags.append(out)
         # The controller is killed and started again: the loop closes once more.
         ctrl = spec('afsmc_controller')
         graph.signal(f'{NS.strip("/")}/afsmc_controller', 9)
         graph.procs.pop(f'{NS.strip("/")}/afsmc_controller').wait()
         graph.start(ctrl)
-        _moves(probe, timeout=60)
+        _moves(probe, 200, timeout=60)
         running = {k: c for k, c in graph.poll().items() if '/rec' not in k}
         assert all(c is None for c in running.values()), running
         config = loop_config(probe.take(f'{NS}/fault_status')[-1][1])

@@ -191,11 +191,13 @@ class TestARunningRealtimeLoop:
 
     def test_param_get_shows_what_the_users_parameter_file_set(self, loop):
         shell, _ = loop
-        for node, name, value in (('plant_sim', 'start_delay', '0.6'),
-                                  ('plant_sim', 'K_faz', '0.0092'),          # a /** section
-                                  ('afsmc_controller', 'K_faz', '0.0092'),   # its model
-                                  ('plant_sim', 'dt', '0.001')):
-            r = shell.run_on_node(f'ros2 param get /afsmc/{node} {name}')
+        wanted = (('plant_sim', 'start_delay', '0.6'),
+                  ('plant_sim', 'K_faz', '0.0092'),          # a /** section
+                  ('afsmc_controller', 'K_faz', '0.0092'),   # its model
+                  ('plant_sim', 'dt', '0.001'))
+        got = _side_by_side(shell.run_on_node, [f'ros2 param get /afsmc/{node} {name}'
+                                                for node, name, _ in wanted])
+        for (node, name, value), r in zip(wanted, got):
             assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
 
     def test_readme_service_calls_succeed_on_a_running_loop(self, loop):
@@ -222,9 +224,12 @@ class TestARunningRealtimeLoop:
 
     def test_param_describe_of_every_parameter_of_every_node(self, loop):
         shell, _ = loop
-        for node, table in _expected_parameters().items():
+        tables = _expected_parameters()
+        got = _side_by_side(shell.run_on_node, [
+            f'ros2 param describe /afsmc/{node} ' + ' '.join(p.name for p in table)
+            for node, table in tables.items()])
+        for (node, table), r in zip(tables.items(), got):
             names = [p.name for p in table]
-            r = shell.run_on_node(f'ros2 param describe /afsmc/{node} ' + ' '.join(names))
             assert r.returncode == 0, (node, r.stderr)
             got = _describe(r.stdout)
             assert list(got) == names, (node, list(got))
@@ -257,10 +262,17 @@ class TestARunningRealtimeLoop:
         else:
             missing = [t for t in topics if f'/afsmc/{t}' not in listed]
             pytest.fail(f'ros2 topic list lacks {missing}')
-        for topic in topics:
-            r = shell.run(f'ros2 topic echo --once /afsmc/{topic}', timeout=60)
+        got = _side_by_side(lambda c: shell.run(c, timeout=60),
+                            [f'ros2 topic echo --once /afsmc/{topic}' for topic in topics])
+        for topic, r in zip(topics, got):
             assert r.returncode == 0, (topic, r.stderr)
             assert r.stdout.strip() and 'Traceback' not in r.stderr, (topic, r.stdout, r.stderr)
+
+
+def _side_by_side(run, commands):
+    """Run the commands side by side, as a user's terminals do; their results in order."""
+    with concurrent.futures.ThreadPoolExecutor(len(commands)) as pool:
+        return list(pool.map(run, commands))
 
 
 def _expected_parameters():
