@@ -195,9 +195,9 @@ class TestARunningRealtimeLoop:
                   ('plant_sim', 'K_faz', '0.0092'),          # a /** section
                   ('afsmc_controller', 'K_faz', '0.0092'),   # its model
                   ('plant_sim', 'dt', '0.001'))
-        got = _side_by_side(shell.run_on_node, [f'ros2 param get /afsmc/{node} {name}'
-                                                for node, name, _ in wanted])
-        for (node, name, value), r in zip(wanted, got):
+        for node, name, value in wanted:
+            # One at a time: side by side, a get of the plant's was once left unanswered.
+            r = shell.run_on_node(f'ros2 param get /afsmc/{node} {name}')
             assert r.returncode == 0 and r.stdout.strip().endswith(value), (node, name, r.stdout)
 
     def test_readme_service_calls_succeed_on_a_running_loop(self, loop):
