@@ -146,6 +146,19 @@ def _unmarked(item):
     return not any(item.get_closest_marker(m) for m in TIER_MARKERS)
 
 
+#: The files that take longest (pytest --durations), run first: on several workers (make
+#: test) the short files then fill in after them.  Only an order; a stale list costs time.
+LONG_FIRST = ('test_real_clients.py', 'test_process_faults.py', 'test_recording.py',
+              'test_graph_lockstep.py', 'test_campaign_dask.py',
+              'test_controller_containment.py', 'test_your_controller.py')
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Start the longest files first; within a file the order is kept."""
+    rank = {name: i for i, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FIRST)))
+
+
 def _under_guard(item):
     """Run a phase of ``item`` (its setup, its call) under the guard if it is unmarked."""
     _Guard.item = item if _unmarked(item) else None

@@ -191,8 +191,11 @@ def test_a_viewer_never_counts_as_a_reader_the_plant_waits_for(tmp_path):
         while 'serving ws://' not in graph.log_text('/live_view') and time.monotonic() < end:
             time.sleep(0.2)
         clients = [_watch(port, 120), _watch(port, 120, stall=True)]
-        time.sleep(5.0)
-        assert _log_has(graph, 'afsmc/plant_sim', 'waiting for a controller')
+        time.sleep(3.0)                      # the clients subscribe; the plant must wait on
+        end = time.monotonic() + 60          # (it says so once a second, once it has started)
+        while not _log_has(graph, 'afsmc/plant_sim', 'waiting for a controller'):
+            assert time.monotonic() < end, graph.log_text('afsmc/plant_sim')
+            time.sleep(0.2)
         assert not _log_has(graph, 'afsmc/plant_sim', 'stepping'), \
             graph.log_text('afsmc/plant_sim')
         probe = Probe(domain, {'/afsmc/state': JointState,
