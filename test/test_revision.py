@@ -33,7 +33,7 @@ def test_without_git_there_is_no_revision_and_nothing_fails(monkeypatch):
 def test_the_revision_is_the_checkouts_and_every_record_names_the_same():
     from hover_afsmc.analysis.provenance import provenance
     from hover_afsmc.campaign import store
-    from hover_afsmc.recording.bag import source_revision
+    from hover_afsmc.revision import source_revision
     head = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
                           cwd=PACKAGE)
     if head.returncode != 0:

@@ -309,9 +309,17 @@ def reference_params() -> Tuple[NodeParam, ...]:
     return REFERENCE_COMMON + tuple(dataclass_params(ReferenceParams))
 
 
+_CONTROLLER_NODE = '_controller'
+
+
 def controller_node(controller: str) -> str:
     """Return the node name of ``controller``'s node (its section in a parameter file)."""
-    return f'{controller}_controller'
+    return controller + _CONTROLLER_NODE
+
+
+def controller_of_node(node: str) -> Optional[str]:
+    """Return the controller whose node is called ``node`` (:func:`controller_node`), or None."""
+    return node[:-len(_CONTROLLER_NODE)] if node.endswith(_CONTROLLER_NODE) else None
 
 
 class _NodeTables(Mapping[str, Tuple[NodeParam, ...]]):

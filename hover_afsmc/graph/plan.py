@@ -25,7 +25,7 @@ from hover_afsmc.core.rig import command_unit
 from hover_afsmc.core.runconfig import Override, resolve, RunConfig
 from hover_afsmc.executables import NODES
 from hover_afsmc.interfaces import RECORDED_TOPICS, TIMING_MODES
-from hover_afsmc.recording.bag import source_revision
+from hover_afsmc.revision import source_revision
 
 #: The closed loops a run can have, as a user writes them.
 CONTROLLER_HELP = ('closed loops to start: a controller of the registry (afsmc, lqr, lqi or '

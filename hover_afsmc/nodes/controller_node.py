@@ -34,7 +34,8 @@ from sensor_msgs.msg import JointState
 from hover_afsmc.core.config import ConfigError
 from hover_afsmc.core.controllers import available_controllers, ControllerFault
 from hover_afsmc.core.controllers import design_class, make_loop_controller, VoltOutput
-from hover_afsmc.core.node_params import controller_node, controller_params, PLANT_FIELDS
+from hover_afsmc.core.node_params import controller_node, controller_of_node, controller_params
+from hover_afsmc.core.node_params import PLANT_FIELDS
 from hover_afsmc.core.params import from_mapping, ParameterError
 from hover_afsmc.core.rig import CONTROLLER_RIG_FIELDS, RigParams
 from hover_afsmc.core.plant import rotor_speeds
@@ -264,7 +265,7 @@ def controller_from_args(argv):
             named = val.strip().strip('\'"')
         elif flag in ('-r', '--remap') and key.rpartition(':')[2] in ('__node', '__name'):
             node = val
-    from_node = node[:-len('_controller')] if node and node.endswith('_controller') else None
+    from_node = controller_of_node(node) if node else None
     if named is not None and from_node is not None and named != from_node:
         raise ValueError(f'-p controller:={named} but the node is {node}: the node of '
                          f'controller {named} is {controller_node(named)}')

@@ -45,7 +45,7 @@ from hover_afsmc.ros.qos import RECORD_QOS, rosbag2_profile, SLOW_QOS
 from hover_afsmc.ros.runtime import NodeExit, run_node, RUNTIME
 from hover_afsmc.ros.scheduling import priority_for
 from hover_afsmc.recording.bag import BagError, BagWriter, COUNTS_RECORD, qos_yaml
-from hover_afsmc.recording.bag import source_revision
+from hover_afsmc.revision import source_revision
 from hover_afsmc.recording.counts import RecorderCounts
 from hover_afsmc.recording.hold import StateHold
 from hover_afsmc.recording.msgdefs import message_class

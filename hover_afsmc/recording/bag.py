@@ -27,8 +27,6 @@ import yaml
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.recording.mcap_writer import check_cache_size, McapWriter
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
-# The bag's source_revision, importable from here as the recorder and the plan do.
-from hover_afsmc.revision import source_revision  # noqa: F401
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 ROSBAG2_VERSION = 9
