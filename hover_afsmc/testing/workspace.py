@@ -78,14 +78,21 @@ class Shell:
         return subprocess.run(['bash', '-c', self._script(command)], cwd=self.cwd,
                               env=self.env, capture_output=True, text=True, timeout=timeout)
 
-    def run_on_node(self, command, attempts=5, timeout=120):
-        """Run a ``ros2`` command that names a node; look again while it says it is not found.
+    def run_on_node(self, command, attempts=5, timeout=45):
+        """Run a ``ros2`` command that names a node; again while it is not found or unanswered.
 
         The CLI's graph can lag a node that ``ros2 node list`` already showed (its daemon
-        restarting, a busy machine), as a user who retries sees.
+        restarting, a busy machine), and a service's answer to a new client can be lost in
+        the middleware, which the CLI waits for without end (docs/realtime.md): a user
+        retries both.
         """
-        for _ in range(attempts):
-            r = self.run(command, timeout)
+        for attempt in range(attempts):
+            try:
+                r = self.run(command, timeout)
+            except subprocess.TimeoutExpired:
+                if attempt == attempts - 1:
+                    raise
+                continue
             if 'Node not found' not in r.stderr:
                 break
             time.sleep(1.0)
