@@ -78,11 +78,13 @@ def test_nodes_by_hand_recorders_join_and_leave_and_a_controller_restarts(tmp_pa
                        sim_time_topic='clock' if mode == 'lockstep' else '')
             rec.name = f'rec{i}'
             graph.specs.append(rec)
+            readers = probe.node.count_subscribers(f'{NS}/state')
             graph.start(rec)
+            # It takes state last, once its other topics' publishers are matched.
             end = time.monotonic() + 60
-            while 'recording topics' not in graph.log_text(rec.key):
+            while probe.node.count_subscribers(f'{NS}/state') <= readers:
                 assert time.monotonic() < end, graph.log_text(rec.key)
-                time.sleep(0.2)
+                time.sleep(0.1)
             _moves(probe, 1500)                            # the loop runs on with it
             assert graph.stop_one(rec.key) == 0, graph.log_text(rec.key)
             _moves(probe, 200)                             # and after it left
