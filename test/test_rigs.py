@@ -99,6 +99,7 @@ def test_jobs_on_two_processes_give_the_results_of_one_and_are_cached(tmp_path, 
     # repr: every float to the last bit, NaN equal to NaN
     assert [repr(r.rows) for r in two] == [repr(tiny.sweeps[c.key].rows) for c in cases]
     assert len(said) == 2 and all('2 processes' in m for m in said)
+    assert [m.split(': done, ')[1][:6] for m in said] == ['1 of 2', '2 of 2']  # as they end
     again = Cache(tmp_path, workers=2)
     assert [repr(r.rows) for r in again.get_all(jobs)] == [repr(r.rows) for r in two]
     assert again.hits == 2 and again.misses == 0

@@ -11,7 +11,7 @@ an uncommitted change counts too.  The verdicts and tables are made from the cac
 each time.
 """
 
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed, ProcessPoolExecutor
 import functools
 import hashlib
 import importlib.metadata
@@ -113,7 +113,8 @@ class Cache:
 
         A job is (name, description, function, arguments, label): its result is
         ``function(*arguments)``, cached as :meth:`get` caches ``name`` and the description;
-        ``progress`` is told the label of each job computed.  The results are those of the
+        ``progress`` is told the label of each job computed: as it starts on one process,
+        as it ends (with the count done) on several.  The results are those of the
         jobs run one after another, in the order given.
         """
         out: List[Any] = [None] * len(jobs)
@@ -135,13 +136,13 @@ class Cache:
         # spawn: a fresh interpreter per worker, safe beside the threads of a ROS context.
         ctx = multiprocessing.get_context('spawn')
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            futures = {}
-            for i in todo:
-                say(f'{jobs[i][4]} (on {workers} processes)')
-                futures[i] = pool.submit(jobs[i][2], *jobs[i][3])
-            for i in todo:
-                out[i] = futures[i].result()
+            futures = {pool.submit(jobs[i][2], *jobs[i][3]): i for i in todo}
+            # Said as each one ends (not as it is queued), and kept at once.
+            for done, future in enumerate(as_completed(futures), 1):
+                i = futures[future]
+                out[i] = future.result()
                 self._store(paths[i], out[i])
+                say(f'{jobs[i][4]}: done, {done} of {len(todo)} (on {workers} processes)')
         return out
 
     def _path(self, name: str, spec: Any) -> Optional[pathlib.Path]:
