@@ -80,3 +80,12 @@ def test_parse_range():
     assert parse_range('0.5', 'x') == [0.5]
     with pytest.raises(GridError):
         parse_range('a:b:c', 'x')
+
+
+def test_an_out_that_cannot_be_made_is_one_line(tmp_path, capsys):
+    from hover_afsmc.cli.fault_sweep import main
+    (tmp_path / 'file').write_text('not a directory')
+    assert main(['--quick', '--out', str(tmp_path / 'file' / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('fault_sweep: error: --out ') and len(err.strip().splitlines()) == 1
+    assert 'Traceback' not in err

@@ -48,7 +48,7 @@ def _floats(text, name):
 
 
 def main(argv=None):
-    """Entry point: 0 done, 2 bad arguments.
+    """Entry point: 0 done, 2 bad arguments (an --out that cannot be made among them).
 
     1 if a controller misbehaved (raised, returned non-finite forces or a wrong shape):
     one line says which and what it did, and nothing is written.
@@ -80,7 +80,11 @@ def main(argv=None):
         sys.stderr.write(f'fault_sweep: error: {exc}\n')
         return 2
     out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sys.stderr.write(f'fault_sweep: error: --out {out}: {exc.strerror or exc}\n')
+        return 2
     t0 = time.monotonic()
     print(f'fault_sweep: {len(points)} runs of {args.duration:g} s, {args.jobs} process(es)',
           flush=True)
