@@ -15,6 +15,7 @@ from typing import Sequence, Tuple
 import numpy as np
 import numpy.typing as npt
 
+from hover_afsmc.core._types import Decision
 from hover_afsmc.core.faults import ActuatorFault, FAULT_FIELDS, FaultSpecError, parse_fault
 from hover_afsmc.core.params import from_mapping, ParameterError, PlantParams
 from hover_afsmc.core.plant import rotor_speeds
@@ -23,13 +24,6 @@ from hover_afsmc.core.runconfig import parse_fault_entries, plant_from_values
 from hover_afsmc.core.stepper import LoopStepper
 from hover_afsmc.interfaces import AXIS_NAMES, ROTOR_NAMES
 from hover_afsmc.recording.cdr import ClockWriter, JointStateWriter, try_read_joint_state
-
-
-class Decision(NamedTuple):
-    """What a poll of the start gate or of the drain answers: act now or not, a line to log."""
-
-    go: bool
-    say: Optional[str] = None
 
 
 def loop_config(params: Mapping[str, Any], rig: RigParams) -> Dict[str, str]:

@@ -8,19 +8,14 @@ controller, say) comes.  No ROS here: the recorder hands in what its subscriptio
 its graph count.
 """
 
-from typing import List, Mapping, NamedTuple, Optional
+from typing import List, Mapping, Optional
+
+from hover_afsmc.core._types import Decision
 
 #: Topics that a loop always has a publisher of, whatever its mode and rig: the
 #: controller's command and the plant's forces and status.  The plant does not step
 #: without either node, so waiting for them never holds a loop that could run.
 ALWAYS_PUBLISHED = ('rotor_command', 'applied_thrust', 'fault_status')
-
-
-class Hold(NamedTuple):
-    """What a look at the subscriptions answers: take ``state`` now or not, a line to log."""
-
-    go: bool
-    say: Optional[str] = None
 
 
 class StateHold:
@@ -58,16 +53,17 @@ class StateHold:
                 out.append(f'{topic} ({matched[topic]} of {need} publishers matched)')
         return out
 
-    def poll(self, now: float, matched: Mapping[str, int], seen: Mapping[str, int]) -> Hold:
+    def poll(self, now: float, matched: Mapping[str, int], seen: Mapping[str, int]
+             ) -> Decision:
         """Go once every topic's publishers are matched; else wait (a line every 5 s)."""
         if self.taken:
-            return Hold(False)
+            return Decision(False)
         missing = self.unmatched(now, matched, seen)
         if not missing:
             self.taken = True
-            return Hold(True)
+            return Decision(True)
         if now - self.start > 1.0 and (self._logged is None or now - self._logged > 5.0):
             self._logged = now
-            return Hold(False, 'state waits until these are matched, so that the bag has '
-                        'every topic from the first step: ' + ', '.join(missing))
-        return Hold(False)
+            return Decision(False, 'state waits until these are matched, so that the bag '
+                            'has every topic from the first step: ' + ', '.join(missing))
+        return Decision(False)
