@@ -99,13 +99,14 @@ def _note_realtime(self, args, *a, **k):
         text = _command(args)
         if _asks_realtime(text):
             _RealtimeGuard.started[item.nodeid] = text[:200]
-    return None
 
 
-def _wrap(owner, name, what):
+def _wrap(owner, name, what, note=None):
     original = getattr(owner, name)
 
     def guarded(*args, **kwargs):
+        if note is not None:
+            note(*args, **kwargs)
         _Guard.refuse(what(*args, **kwargs))
         return original(*args, **kwargs)
 
@@ -120,15 +121,8 @@ def _command(args):
 def pytest_configure(config):
     """Guard every way a test starts a process or an rclpy context."""
     _wrap(subprocess.Popen, '__init__',
-          lambda self, args, *a, **k: f'starts a process ({_command(args)[:120]})')
-    original = subprocess.Popen.__init__
-
-    def noted(self, args, *a, **k):
-        _note_realtime(self, args)
-        return original(self, args, *a, **k)
-
-    noted.__wrapped__ = original
-    subprocess.Popen.__init__ = noted
+          lambda self, args, *a, **k: f'starts a process ({_command(args)[:120]})',
+          note=_note_realtime)
     for name in ('fork', 'forkpty', 'posix_spawn', 'posix_spawnp', 'system'):
         if hasattr(os, name):
             _wrap(os, name, lambda *a, _name=name, **k: f'starts a process (os.{_name})')
