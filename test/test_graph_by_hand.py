@@ -78,11 +78,11 @@ def test_nodes_by_hand_recorders_join_and_leave_and_a_controller_restarts(tmp_pa
                        sim_time_topic='clock' if mode == 'lockstep' else '')
             rec.name = f'rec{i}'
             graph.specs.append(rec)
-            readers = probe.node.count_subscribers(f'{NS}/state')
             graph.start(rec)
-            # It takes state last, once its other topics' publishers are matched.
+            # It takes state last, once its other topics' publishers are matched (its log
+            # says so; the probe's own graph may lag the loop's readers).
             end = time.monotonic() + 60
-            while probe.node.count_subscribers(f'{NS}/state') <= readers:
+            while f'recording {NS}/state ' not in graph.log_text(rec.key):
                 assert time.monotonic() < end, graph.log_text(rec.key)
                 time.sleep(0.1)
             _moves(probe, 1500)                            # the loop runs on with it
