@@ -103,7 +103,10 @@ def test_a_batch_of_two_timings_is_refused():
 
 @pytest.mark.parametrize('rig', ['ideal', 'hardware'])
 def test_stacked_controllers_compute_the_bits_of_their_members(rig, monkeypatch):
-    """Designs and models of one controller run as one object, each row as on its own."""
+    """Designs and models of one controller run as one object, each row as on its own.
+
+    The step-by-step path's stacking (the compiled loop takes each row's constants).
+    """
     import hover_afsmc.core.engine as engine
     base = _base(rig)
     heavier = replace(base.plant, J_phi=base.plant.J_phi * 1.2)
@@ -121,9 +124,9 @@ def test_stacked_controllers_compute_the_bits_of_their_members(rig, monkeypatch)
     calls = []
     stack = engine._stacked
     monkeypatch.setattr(engine, '_stacked', lambda c: calls.append(len(stack(c))) or stack(c))
-    merged = run_batch(runs, stride=1)
+    merged = run_batch(runs, stride=1, fused=False)
     monkeypatch.setattr(engine, '_stacked', list)
-    alone = run_batch(runs, stride=1)
+    alone = run_batch(runs, stride=1, fused=False)
     kernels = __import__('hover_afsmc.core.kernels', fromlist=['ENABLED']).ENABLED
     assert calls == [3 if kernels else 6]     # AFSMC stacks only with its compiled kernel
     for name, data in alone.traces.items():

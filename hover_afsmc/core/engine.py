@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from hover_afsmc.core.controllers import Controller, LoopController, make_loop_controller
 from hover_afsmc.core.controllers import VoltOutput
+from hover_afsmc.core import fused as fusion
 from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.metrics import MetricStream
 from hover_afsmc.core.plant import HoverPlant, StackedPlantParams
@@ -338,6 +339,23 @@ class _Traces:
         if dev_mag is not None and self._has_dev.any():
             d['dev'][j, self._has_dev, 0] = dev_mag[self.dev_col[self._has_dev]]
 
+    def take_block(self, k0: int, x: _Floats, u: _Floats, f: _Floats, ref: _Floats,
+                   y: _Floats, dev_mag: Optional[_Floats]) -> None:
+        """Keep the values of steps k0 .. k0 + C - 1 (arrays (C, B, width)) every stride."""
+        first = -k0 % self.stride
+        pick = slice(first, x.shape[0], self.stride)
+        at = slice((k0 + first) // self.stride, None)
+        rows = self.rows
+        d = self.data
+        n = len(range(first, x.shape[0], self.stride))
+        at = slice(at.start, at.start + n)
+        d['x'][at], d['u'][at], d['f'][at] = x[pick][:, rows], u[pick][:, rows], f[pick][:, rows]
+        d['ref'][at] = ref[pick][:, rows] if ref.ndim == 3 else ref[pick][:, None]
+        if 'y' in d:
+            d['y'][at] = y[pick][:, rows]
+        if dev_mag is not None and self._has_dev.any():
+            d['dev'][at, self._has_dev, 0] = dev_mag[pick][:, self.dev_col[self._has_dev]]
+
     def blank_after(self, diverged_at: npt.NDArray[np.int64]) -> None:
         """Set the points after each traced row's divergence to NaN (it is frozen there)."""
         for col, row in enumerate(self.rows):
@@ -348,7 +366,7 @@ class _Traces:
 
 
 def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
-              single: Optional[bool] = None) -> BatchResult:
+              single: Optional[bool] = None, fused: Optional[bool] = None) -> BatchResult:
     """Run B runs side by side; stream their metrics and keep the traced rows' trajectories.
 
     Parameters
@@ -362,6 +380,10 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
     single : bool, optional
         Run one run on the scalar path of a node (it stops at its divergence): the
         default for a batch of one.
+    fused : bool, optional
+        False: step the batch in Python (the NumPy path of every stage).  By default a
+        batch runs in the compiled loop of :mod:`hover_afsmc.core.fused` where it can (the
+        kernels on, built-in controllers only), and step by step elsewhere.
 
     Returns
     -------
@@ -442,10 +464,23 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
             traces.take(k, x, u, f, ref[k], y, mag)
 
     x0 = start[0] if single else start
-    _, steps, div = run_loop(plant, ControllerStack(ctrls) if not single else
-                             _single(ctrls[0][0]), faults, ref, x0, dt, observe,
-                             single=single, rig=rig,
-                             seeds=[runs[i].scenario.rig.noise_seed for i in order])
+    if not single and fused is not False and fusion.supported(ctrls):
+        def observe_block(k0: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
+            mag = stream.update_block(k0, x, u) if stream is not None else None
+            if traces is not None:
+                traces.take_block(k0, x, u, f, ref[k0:k0 + len(x)], y, mag)
+
+        for ctrl, count in ctrls:
+            ctrl.reset((count,))
+        loop = LoopStepper(plant, faults, dt, x0, (b,), rig=rig,
+                           seeds=[runs[i].scenario.rig.noise_seed for i in order])
+        div = fusion.run_fused(loop, ctrls, ref, observe_block)
+        steps = n
+    else:
+        _, steps, div = run_loop(plant, ControllerStack(ctrls) if not single else
+                                 _single(ctrls[0][0]), faults, ref, x0, dt, observe,
+                                 single=single, rig=rig,
+                                 seeds=[runs[i].scenario.rig.noise_seed for i in order])
     div_rows = np.atleast_1d(div).astype(np.int64)
     result = BatchResult(dt, steps, div_rows[row_of], stride=stride)
     if stream is not None:

@@ -302,39 +302,51 @@ class MetricStream:
     def update(self, k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64]
                ) -> Optional[npt.NDArray[np.float64]]:
         """Take step k: states (B, 6), commands (B, 4); return |deviation| worst axis (F,)."""
+        mag = self.update_block(k, x[None], u[None])
+        return None if mag is None else mag[0]
+
+    def update_block(self, k0: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64]
+                     ) -> Optional[npt.NDArray[np.float64]]:
+        """Take steps k0 .. k0 + C - 1: states (C, B, 6), commands (C, B, 4).
+
+        Returns the worst axis's |deviation| from the twin per step, (C, F), or None
+        without twins.
+        """
         # Windows as 0/1 factors: adding 0 leaves a sum as it is, and costs less than masks.
-        ang = x[:, 0::2]
-        e = self.ref[k] - ang
+        c = x.shape[0]
+        ks = np.arange(k0, k0 + c)[:, None]
+        ang = x[..., 0::2]
+        ref = self.ref[k0:k0 + c]
+        e = (ref[:, None, :] if ref.ndim == 2 else ref) - ang
         ae = np.abs(e)
-        pm = (k >= self.k0).astype(float)
+        pm = (ks >= self.k0).astype(float)
         e2 = e * e
-        self.sq += e2 * pm[:, None]
-        self.cnt += pm
-        np.maximum(self.peak, ae * pm[:, None], out=self.peak)
-        s_k = self._settled[k]
-        w = pm * (s_k[0] if self._one_edge_set else s_k[self._edge_of])
-        self.ssq += e2 * w[:, None]
-        self.scnt += w
-        np.maximum(self.speak, ae * w[:, None], out=self.speak)
-        self.usq += (u * u).sum(axis=1)
-        np.maximum(self.upeak, np.abs(u).max(axis=1), out=self.upeak)
+        self.sq += (e2 * pm[..., None]).sum(axis=0)
+        self.cnt += pm.sum(axis=0)
+        np.maximum(self.peak, (ae * pm[..., None]).max(axis=0), out=self.peak)
+        s_k = self._settled[k0:k0 + c]
+        w = pm * (s_k[:, :1] if self._one_edge_set else s_k[:, self._edge_of])
+        self.ssq += (e2 * w[..., None]).sum(axis=0)
+        self.scnt += w.sum(axis=0)
+        np.maximum(self.speak, (ae * w[..., None]).max(axis=0), out=self.speak)
+        self.usq += (u * u).sum(axis=2).sum(axis=0)
+        np.maximum(self.upeak, np.abs(u).max(axis=2).max(axis=0), out=self.upeak)
         if not len(self.faulty):
             return None
-        dev = ang[self.faulty] - ang[self.twin]
-        pf = (k >= self.k0_f).astype(float)
+        dev = ang[:, self.faulty] - ang[:, self.twin]
+        pf = (ks >= self.k0_f).astype(float)
         ad = np.abs(dev)
-        self.dsq += dev * dev * pf[:, None]
-        self.dcnt += pf
-        np.maximum(self.dpeak, ad * pf[:, None], out=self.dpeak)
-        mag = ad.max(axis=1)
+        self.dsq += (dev * dev * pf[..., None]).sum(axis=0)
+        self.dcnt += pf.sum(axis=0)
+        np.maximum(self.dpeak, (ad * pf[..., None]).max(axis=0), out=self.dpeak)
+        mag = ad.max(axis=2)
         out = (mag > self.band) & (pf > 0.0)
-        win, latest = self._in_win[k], self._latest[k]
-        if self._one_edge_set:
-            if win[0]:
-                out &= ~(latest[0] > self.start_f + 1e-12)
-        else:
-            out &= ~(win[self._edge_f] & (latest[self._edge_f] > self.start_f + 1e-12))
-        self.last_out[out] = k
+        win, latest = self._in_win[k0:k0 + c], self._latest[k0:k0 + c]
+        edge = slice(0, 1) if self._one_edge_set else self._edge_f
+        out &= ~(win[:, edge] & (latest[:, edge] > self.start_f + 1e-12))
+        seen = out.any(axis=0)
+        last = k0 + c - 1 - np.argmax(out[::-1], axis=0)
+        self.last_out[seen] = last[seen]
         return mag
 
     def result(self, diverged_at: npt.NDArray[np.int64], steps: Optional[int] = None

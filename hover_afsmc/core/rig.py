@@ -420,6 +420,17 @@ class NoiseStream:
             self._block = block
         return self._values[:, k % NOISE_BLOCK]
 
+    def steps(self, k0: int, count: int) -> _Floats:
+        """Return the noise of steps k0 .. k0 + count - 1, shape (rows, count, 3) (rad).
+
+        The steps lie in one block (k0 a multiple of :data:`NOISE_BLOCK`, count at most
+        one block), taken in order as :meth:`at` takes them.
+        """
+        if k0 % NOISE_BLOCK or count > NOISE_BLOCK:
+            raise ValueError(f'noise steps {k0} + {count}: not within one block')
+        self.at(k0)
+        return self._values[:, :count]
+
 
 class Sensors:
     """Encoders and the rate estimate: the true state in, what the Hover's sensors give out.

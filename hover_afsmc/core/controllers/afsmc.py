@@ -6,7 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.controllers.base import Controller, SmallSignal
-from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS
+from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS, inline
 from hover_afsmc.core.params import AfsmcParams, PlantParams, SurfaceForm, UpdateOrder
 
 #: State indices of [phi, theta, psi, dphi, dtheta, dpsi]: angles, then rates.
@@ -49,60 +49,77 @@ def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float
     return np.exp(-0.5 * d * d)
 
 
+@inline
+def afsmc_row(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
+              sdot: npt.NDArray[np.float64], theta: npt.NDArray[np.float64],
+              excess: npt.NDArray[np.float64], row: npt.NDArray[np.float64],
+              centers: npt.NDArray[np.float64], has_prev: bool, mu: npt.NDArray[np.float64],
+              nu: npt.NDArray[np.float64]) -> None:
+    """One run's AFSMC law on floats, (23)-(32): the body of every compiled AFSMC kernel.
+
+    err (6,) = [e, de] of (24); s_prev, sdot (3,) and theta (3, M, M) are the controller's
+    state, updated in place; excess (3,); row (26,) the constants in the order of
+    :meth:`AfsmcController._kernel_constants`; centers (M,); mu (2, M) scratch; nu (3,)
+    receives the virtual input.
+    """
+    m = centers.shape[0]
+    k_e, k_de, inv_scale, kg, c = row[0:3], row[3:6], row[6:12], row[12:15], row[15:18]
+    inv_dt, filt, sigma, rate, decay = row[18], row[19], row[20], row[21], row[22]
+    standard, anti_windup, before = row[23] > 0.0, row[24] > 0.0, row[25] > 0.0
+    for a in range(3):
+        e, de = err[a], err[3 + a]
+        s = de + k_e[a] * e if standard else e + k_de[a] * de
+        if has_prev:
+            raw = (s - s_prev[a]) * inv_dt
+            sdot[a] = raw if filt == 1.0 else sdot[a] + filt * (raw - sdot[a])
+        s_prev[a] = s
+        for j in range(2):
+            z = (e * inv_scale[a]) if j == 0 else (de * inv_scale[3 + a])
+            low = np.inf
+            for q in range(m):
+                d = (z - centers[q]) / sigma
+                mu[j, q] = d * d
+                low = min(low, mu[j, q])
+            total = 0.0
+            for q in range(m):
+                mu[j, q] = np.exp(-0.5 * (mu[j, q] - low))
+                total += mu[j, q]
+            for q in range(m):
+                mu[j, q] /= total
+        grad = rate * (sdot[a] + kg[a] * s)
+        if anti_windup and grad * excess[a] > 0.0:
+            grad = 0.0
+        out_before = 0.0
+        out_after = 0.0
+        for q in range(m):
+            for r in range(m):
+                xi = mu[0, q] * mu[1, r]
+                th = theta[a, q, r]
+                out_before += xi * th
+                th = th * decay + grad * xi
+                theta[a, q, r] = th
+                out_after += xi * th
+        nu[a] = c[a] * (out_after if before else out_before)
+
+
 @compiled
 def _afsmc_rows(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
                 sdot: npt.NDArray[np.float64], theta: npt.NDArray[np.float64],
                 excess: npt.NDArray[np.float64], cfg: npt.NDArray[np.float64],
                 centers: npt.NDArray[np.float64], has_prev: bool) -> npt.NDArray[np.float64]:
-    """:meth:`AfsmcController.virtual_input` row by row, compiled: the same law, (23)-(32).
+    """:meth:`AfsmcController.virtual_input` row by row, compiled: :func:`afsmc_row` per row.
 
     err (B, 6) = [e, de] of (24); s_prev, sdot (B, 3) and theta (B, 3, M, M) are the
     controller's state, updated in place; excess (B, 3); cfg (1, 26) or (B, 26) the
-    constants (of all rows, or per row) in the order of
-    :meth:`AfsmcController._kernel_constants`; centers (M,).  Returns nu (B, 3).
+    constants (of all rows, or per row); centers (M,).  Returns nu (B, 3).
     """
     b, m = err.shape[0], centers.shape[0]
     nu = np.empty((b, 3))
     mu = np.empty((2, m))
     for i in range(b):
         row = cfg[i] if cfg.shape[0] == b else cfg[0]
-        k_e, k_de, inv_scale, kg, c = row[0:3], row[3:6], row[6:12], row[12:15], row[15:18]
-        inv_dt, filt, sigma, rate, decay = row[18], row[19], row[20], row[21], row[22]
-        standard, anti_windup, before = row[23] > 0.0, row[24] > 0.0, row[25] > 0.0
-        for a in range(3):
-            e, de = err[i, a], err[i, 3 + a]
-            s = de + k_e[a] * e if standard else e + k_de[a] * de
-            if has_prev:
-                raw = (s - s_prev[i, a]) * inv_dt
-                sdot[i, a] = raw if filt == 1.0 else sdot[i, a] + filt * (raw - sdot[i, a])
-            s_prev[i, a] = s
-            for j in range(2):
-                z = (e * inv_scale[a]) if j == 0 else (de * inv_scale[3 + a])
-                low = np.inf
-                for q in range(m):
-                    d = (z - centers[q]) / sigma
-                    mu[j, q] = d * d
-                    low = min(low, mu[j, q])
-                total = 0.0
-                for q in range(m):
-                    mu[j, q] = np.exp(-0.5 * (mu[j, q] - low))
-                    total += mu[j, q]
-                for q in range(m):
-                    mu[j, q] /= total
-            grad = rate * (sdot[i, a] + kg[a] * s)
-            if anti_windup and grad * excess[i, a] > 0.0:
-                grad = 0.0
-            out_before = 0.0
-            out_after = 0.0
-            for q in range(m):
-                for r in range(m):
-                    xi = mu[0, q] * mu[1, r]
-                    th = theta[i, a, q, r]
-                    out_before += xi * th
-                    th = th * decay + grad * xi
-                    theta[i, a, q, r] = th
-                    out_after += xi * th
-            nu[i, a] = c[a] * (out_after if before else out_before)
+        afsmc_row(err[i], s_prev[i], sdot[i], theta[i], excess[i], row, centers, has_prev,
+                  mu, nu[i])
     return nu
 
 
