@@ -341,20 +341,19 @@ class _Traces:
 
     def take_block(self, k0: int, x: _Floats, u: _Floats, f: _Floats, ref: _Floats,
                    y: _Floats, dev_mag: Optional[_Floats]) -> None:
-        """Keep the values of steps k0 .. k0 + C - 1 (arrays (C, B, width)) every stride."""
+        """Keep steps k0 .. k0 + C - 1 every ``stride``: x, u, f, y (B, C, width) by row,
+        ref (C, 3) or (C, B, 3), dev_mag (F, C)."""
         first = -k0 % self.stride
-        pick = slice(first, x.shape[0], self.stride)
-        at = slice((k0 + first) // self.stride, None)
-        rows = self.rows
-        d = self.data
-        n = len(range(first, x.shape[0], self.stride))
-        at = slice(at.start, at.start + n)
-        d['x'][at], d['u'][at], d['f'][at] = x[pick][:, rows], u[pick][:, rows], f[pick][:, rows]
+        pick = np.arange(first, x.shape[1], self.stride)
+        start = (k0 + first) // self.stride
+        at = slice(start, start + len(pick))
+        rows, d = self.rows, self.data
+        for name, data in (('x', x), ('u', u), ('f', f), ('y', y)):
+            if name in d:
+                d[name][at] = data[rows][:, pick].transpose(1, 0, 2)
         d['ref'][at] = ref[pick][:, rows] if ref.ndim == 3 else ref[pick][:, None]
-        if 'y' in d:
-            d['y'][at] = y[pick][:, rows]
         if dev_mag is not None and self._has_dev.any():
-            d['dev'][at, self._has_dev, 0] = dev_mag[pick][:, self.dev_col[self._has_dev]]
+            d['dev'][at, self._has_dev, 0] = dev_mag[self.dev_col[self._has_dev]][:, pick].T
 
     def blank_after(self, diverged_at: npt.NDArray[np.int64]) -> None:
         """Set the points after each traced row's divergence to NaN (it is frozen there)."""
@@ -468,7 +467,7 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
         def observe_block(k0: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
             mag = stream.update_block(k0, x, u) if stream is not None else None
             if traces is not None:
-                traces.take_block(k0, x, u, f, ref[k0:k0 + len(x)], y, mag)
+                traces.take_block(k0, x, u, f, ref[k0:k0 + x.shape[1]], y, mag)
 
         for ctrl, count in ctrls:
             ctrl.reset((count,))

@@ -36,8 +36,9 @@ from hover_afsmc.core.stepper import ANGLE_BOUND, LoopStepper, RATE_BOUND
 #: Arrays of floats (shapes in the docstrings).
 _Floats = npt.NDArray[np.float64]
 
-#: Steps per kernel call: a noise block, so that each call reads one block of draws.
-BLOCK: int = NOISE_BLOCK
+#: Steps per kernel call: a quarter of a noise block (each call reads within one block of
+#: draws), so that a batch's block of outputs stays in the cache for the metrics.
+BLOCK: int = NOISE_BLOCK // 4
 
 #: The controller laws the kernel has, by class (exactly: a subclass may change the law).
 KINDS: Dict[type, int] = {AfsmcController: 0, LqrController: 1, LqiController: 2}
@@ -72,18 +73,19 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
                out_x: _Floats, out_u: _Floats, out_f: _Floats, out_y: _Floats) -> None:
     """Run steps k0 .. k0 + steps - 1 of every row; the state arrays are updated in place.
 
-    ref (steps, B, 3) y_d per step (rad).  The plant per row: pp (B, 16) = [K_p, the 11
+    ref (B, steps, 3) y_d per step (rad).  The plant per row: pp (B, 16) = [K_p, the 11
     coefficients of (17), the input limit's low and high (N), the yaw bearing's decay and
     stop]; fm (B, 4, 8) the fault state [pending mode, lambda, stuck force, onset, mode,
     lambda, held force, onset] (:class:`FaultModel`'s arrays).  The hardware rig: held (B, 4)
-    the delayed command; noise (B, steps, 3) (rad); sens [angle step, 3 encoder offsets,
+    the delayed command; sens [angle step, 3 encoder offsets,
     has offset]; fb, fa the rate filter; hist_th, hist_rt (B, 3, n) its past; ap, ai the
     actuators' constants (:meth:`FusedLoop.__init__`), volts, speed, current (B, 4) their
-    state.  The controllers per row: kind (:data:`KINDS`), the AFSMC's constants and state,
+    state; noise (B, steps, 3) (rad).  The controllers per row: kind (:data:`KINDS`), the
+    AFSMC's constants and state,
     the LQR's or LQI's gains and integral, cp (B, 6) = [limit active, one-sided, volt
     output, K_f, bias, LQI anti-windup], nu_max (B, 3), excess (B, 3), l_inv (B, 4, 3).
-    Out: out_x, out_y (steps, B, 6) the state and what the sensors gave, out_u, out_f
-    (steps, B, 4) the command and the applied forces.
+    Out: out_x, out_y (B, steps, 6) the state and what the sensors gave, out_u, out_f
+    (B, steps, 4) the command and the applied forces.
     """
     b = x.shape[0]
     m = centers.shape[1]
@@ -142,11 +144,11 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
                 for a in range(6):
                     y[a] = x[i, a]
             for a in range(6):
-                out_x[j, i, a] = x[i, a]
-                out_y[j, i, a] = y[a]
+                out_x[i, j, a] = x[i, a]
+                out_y[i, j, a] = y[a]
             # The controller (Controller.compute): the law, (19), (13), the output stage.
             for a in range(3):
-                err[a] = ref[j, i, a] - y[2 * a]
+                err[a] = ref[i, j, a] - y[2 * a]
                 err[3 + a] = 0.0 - y[2 * a + 1]
                 dx[2 * a] = err[a]
                 dx[2 * a + 1] = err[3 + a]
@@ -198,7 +200,7 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
                     if cp[i, 4] != 0.0:
                         u[r] = u[r] + cp[i, 4]
             for r in range(4):
-                out_u[j, i, r] = u[r]
+                out_u[i, j, r] = u[r]
             # The plant side (LoopStepper._applied): delay, actuators, (13), (18).
             for r in range(4):
                 cmd = u[r]
@@ -263,7 +265,7 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
                     f[r] = fm[i, r, 5] * f[r]
                 elif fm[i, r, 4] == 2.0:
                     f[r] = fm[i, r, 6]
-                out_f[j, i, r] = f[r]
+                out_f[i, j, r] = f[r]
             # RK4 (_step_one), the bearing, the bounds.
             nxt6 = _step_one(x[i], f, kp, coef, signed, dt)   # type: ignore[arg-type]
             r5 = nxt6[5]
@@ -394,25 +396,25 @@ class FusedLoop:
         self.integral, self.excess = np.zeros((b, 3)), np.zeros((b, 3))
 
     def run(self, k0: int, ref: _Floats) -> Tuple[_Floats, _Floats, _Floats, _Floats]:
-        """Run the steps k0 .. k0 + len(ref) - 1 (at most a noise block from a block start).
+        """Run the steps k0 .. k0 + C - 1 (within one noise block).
 
         Parameters
         ----------
         k0 : int
-            A multiple of :data:`BLOCK`.
-        ref : ndarray, shape (C, B, 3)
+            The first step.
+        ref : ndarray, shape (B, C, 3)
             y_d of the steps (rad).
 
         Returns
         -------
-        x, u, f, y : ndarray, shapes (C, B, 6), (C, B, 4), (C, B, 4), (C, B, 6)
+        x, u, f, y : ndarray, shapes (B, C, 6), (B, C, 4), (B, C, 4), (B, C, 6)
             The state at each step, the command, the applied forces, what the sensors gave.
 
         """
-        c, b = ref.shape[0], self.x.shape[0]
+        b, c = self.x.shape[0], ref.shape[1]
         noise = (self.noise.steps(k0, c) if self.noise is not None else np.zeros((b, 0, 3)))
-        out_x, out_y = np.empty((c, b, 6)), np.empty((c, b, 6))
-        out_u, out_f = np.empty((c, b, 4)), np.empty((c, b, 4))
+        out_x, out_y = np.empty((b, c, 6)), np.empty((b, c, 6))
+        out_u, out_f = np.empty((b, c, 4)), np.empty((b, c, 4))
         _run_block(k0, c, self.dt, np.ascontiguousarray(ref), self.pp, self.signed,
                    self.sat_active, self.yaw_on, self.fm, self.x, self.f_prev, self.div,
                    self.hw, self.delay, self.held, np.ascontiguousarray(noise),
@@ -446,7 +448,7 @@ def run_fused(loop: LoopStepper, controllers: Sequence[Tuple[LoopController, int
     ref_table : ndarray, shape (N, 3) or (N, B, 3)
         y_d per step (rad).
     observe : callable, optional
-        ``observe(k0, x, u, f, y)`` after each block, with the arrays of
+        ``observe(k0, x, u, f, y)`` after each block, with the arrays (B, C, width) of
         :meth:`FusedLoop.run`.
 
     Returns
@@ -460,8 +462,8 @@ def run_fused(loop: LoopStepper, controllers: Sequence[Tuple[LoopController, int
     n = len(ref_table)
     for k0 in range(0, n, BLOCK):
         ref = ref_table[k0:k0 + BLOCK]
-        if ref.ndim == 2:
-            ref = np.broadcast_to(ref[:, None, :], (len(ref), b, 3))
+        ref = (np.broadcast_to(ref[None], (b,) + ref.shape) if ref.ndim == 2
+               else ref.transpose(1, 0, 2))
         out = fused.run(k0, ref)
         if observe is not None:
             observe(k0, *out)

@@ -59,16 +59,18 @@ def error_stats(t: _Times, err: npt.ArrayLike, mask: Optional[_Mask] = None,
         NaN for an empty window.
 
     """
-    if mask is None:
-        mask = np.ones(len(t), dtype=bool)
-    e = np.asarray(err)[mask]
+    # Axis by axis, each one's samples side by side in memory: the reductions run along
+    # contiguous rows, several times faster than down the columns of (N, A).
+    e = np.asarray(err, dtype=float).T
+    e = e[:, mask] if mask is not None else np.ascontiguousarray(e)
     if dt is None:
         dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    if len(e) == 0:
+    if e.shape[1] == 0:
         nan = np.full(np.shape(err)[1], np.nan)
         return {'rms': nan, 'iae': nan, 'peak': nan}
-    return {'rms': np.sqrt(np.mean(e * e, axis=0)), 'iae': np.sum(np.abs(e), axis=0) * dt,
-            'peak': np.max(np.abs(e), axis=0)}
+    ae = np.abs(e)
+    return {'rms': np.sqrt(np.mean(e * e, axis=1)), 'iae': np.sum(ae, axis=1) * dt,
+            'peak': np.max(ae, axis=1)}
 
 
 def settled_mask(t: _Times, edges: Sequence[float], settle: float = SETTLE_TIME) -> _Mask:
@@ -302,50 +304,53 @@ class MetricStream:
     def update(self, k: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64]
                ) -> Optional[npt.NDArray[np.float64]]:
         """Take step k: states (B, 6), commands (B, 4); return |deviation| worst axis (F,)."""
-        mag = self.update_block(k, x[None], u[None])
-        return None if mag is None else mag[0]
+        mag = self.update_block(k, x[:, None], u[:, None])
+        return None if mag is None else mag[:, 0]
 
     def update_block(self, k0: int, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64]
                      ) -> Optional[npt.NDArray[np.float64]]:
-        """Take steps k0 .. k0 + C - 1: states (C, B, 6), commands (C, B, 4).
+        """Take steps k0 .. k0 + C - 1: states (B, C, 6), commands (B, C, 4).
 
-        Returns the worst axis's |deviation| from the twin per step, (C, F), or None
+        Returns the worst axis's |deviation| from the twin per step, (F, C), or None
         without twins.
         """
         # Windows as 0/1 factors: adding 0 leaves a sum as it is, and costs less than masks.
-        c = x.shape[0]
-        ks = np.arange(k0, k0 + c)[:, None]
+        c = x.shape[1]
+        ks = np.arange(k0, k0 + c)
         ang = x[..., 0::2]
         ref = self.ref[k0:k0 + c]
-        e = (ref[:, None, :] if ref.ndim == 2 else ref) - ang
+        e = (ref[None] if ref.ndim == 2 else ref.transpose(1, 0, 2)) - ang
         ae = np.abs(e)
-        pm = (ks >= self.k0).astype(float)
+        pm = (ks >= self.k0[:, None]).astype(float)
         e2 = e * e
-        self.sq += (e2 * pm[..., None]).sum(axis=0)
-        self.cnt += pm.sum(axis=0)
-        np.maximum(self.peak, (ae * pm[..., None]).max(axis=0), out=self.peak)
+        self.sq += (e2 * pm[..., None]).sum(axis=1)
+        self.cnt += pm.sum(axis=1)
+        np.maximum(self.peak, (ae * pm[..., None]).max(axis=1), out=self.peak)
         s_k = self._settled[k0:k0 + c]
-        w = pm * (s_k[:, :1] if self._one_edge_set else s_k[:, self._edge_of])
-        self.ssq += (e2 * w[..., None]).sum(axis=0)
-        self.scnt += w.sum(axis=0)
-        np.maximum(self.speak, (ae * w[..., None]).max(axis=0), out=self.speak)
-        self.usq += (u * u).sum(axis=2).sum(axis=0)
-        np.maximum(self.upeak, np.abs(u).max(axis=2).max(axis=0), out=self.upeak)
+        w = pm * (s_k[:, 0] if self._one_edge_set else s_k[:, self._edge_of].T)
+        self.ssq += (e2 * w[..., None]).sum(axis=1)
+        self.scnt += w.sum(axis=1)
+        np.maximum(self.speak, (ae * w[..., None]).max(axis=1), out=self.speak)
+        self.usq += (u * u).sum(axis=2).sum(axis=1)
+        np.maximum(self.upeak, np.abs(u).max(axis=(1, 2)), out=self.upeak)
         if not len(self.faulty):
             return None
-        dev = ang[:, self.faulty] - ang[:, self.twin]
-        pf = (ks >= self.k0_f).astype(float)
+        dev = ang[self.faulty] - ang[self.twin]
+        pf = (ks >= self.k0_f[:, None]).astype(float)
         ad = np.abs(dev)
-        self.dsq += (dev * dev * pf[..., None]).sum(axis=0)
-        self.dcnt += pf.sum(axis=0)
-        np.maximum(self.dpeak, (ad * pf[..., None]).max(axis=0), out=self.dpeak)
+        self.dsq += (dev * dev * pf[..., None]).sum(axis=1)
+        self.dcnt += pf.sum(axis=1)
+        np.maximum(self.dpeak, (ad * pf[..., None]).max(axis=1), out=self.dpeak)
         mag = ad.max(axis=2)
         out = (mag > self.band) & (pf > 0.0)
         win, latest = self._in_win[k0:k0 + c], self._latest[k0:k0 + c]
-        edge = slice(0, 1) if self._one_edge_set else self._edge_f
-        out &= ~(win[:, edge] & (latest[:, edge] > self.start_f + 1e-12))
-        seen = out.any(axis=0)
-        last = k0 + c - 1 - np.argmax(out[::-1], axis=0)
+        if self._one_edge_set:
+            win, latest = win[:, 0], latest[:, 0]
+        else:
+            win, latest = win[:, self._edge_f].T, latest[:, self._edge_f].T
+        out &= ~(win & (latest > self.start_f[:, None] + 1e-12))
+        seen = out.any(axis=1)
+        last = k0 + c - 1 - np.argmax(out[:, ::-1], axis=1)
         self.last_out[seen] = last[seen]
         return mag
 

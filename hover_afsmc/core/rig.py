@@ -423,13 +423,14 @@ class NoiseStream:
     def steps(self, k0: int, count: int) -> _Floats:
         """Return the noise of steps k0 .. k0 + count - 1, shape (rows, count, 3) (rad).
 
-        The steps lie in one block (k0 a multiple of :data:`NOISE_BLOCK`, count at most
-        one block), taken in order as :meth:`at` takes them.
+        The steps lie in one block of :data:`NOISE_BLOCK`, taken in order as :meth:`at`
+        takes them.
         """
-        if k0 % NOISE_BLOCK or count > NOISE_BLOCK:
+        first = k0 % NOISE_BLOCK
+        if first + count > NOISE_BLOCK:
             raise ValueError(f'noise steps {k0} + {count}: not within one block')
         self.at(k0)
-        return self._values[:, :count]
+        return self._values[:, first:first + count]
 
 
 class Sensors:

@@ -50,6 +50,35 @@ def membership(z: npt.ArrayLike, centers: npt.ArrayLike, sigma: float
 
 
 @inline
+def _memberships(z: float, centers: npt.NDArray[np.float64], inv_sigma: float,
+                 mu: npt.NDArray[np.float64]) -> float:
+    """Fill mu (M,) with the normalized memberships of z, (45); return their sum of squares.
+
+    Shifted by the nearest set before exp, as :func:`fuzzy_basis`.
+    """
+    m = centers.shape[0]
+    low = np.inf
+    for q in range(m):
+        d = (z - centers[q]) * inv_sigma
+        d = d * d
+        mu[q] = d
+        if d < low:
+            low = d
+    total = 0.0
+    for q in range(m):
+        v = np.exp(-0.5 * (mu[q] - low))
+        mu[q] = v
+        total += v
+    inv_total = 1.0 / total
+    square = 0.0
+    for q in range(m):
+        v = mu[q] * inv_total
+        mu[q] = v
+        square += v * v
+    return square
+
+
+@inline
 def afsmc_row(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
               sdot: npt.NDArray[np.float64], theta: npt.NDArray[np.float64],
               excess: npt.NDArray[np.float64], row: npt.NDArray[np.float64],
@@ -63,43 +92,35 @@ def afsmc_row(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
     receives the virtual input.
     """
     m = centers.shape[0]
-    k_e, k_de, inv_scale, kg, c = row[0:3], row[3:6], row[6:12], row[12:15], row[15:18]
-    inv_dt, filt, sigma, rate, decay = row[18], row[19], row[20], row[21], row[22]
+    inv_dt, filt, inv_sigma, rate, decay = row[18], row[19], 1.0 / row[20], row[21], row[22]
     standard, anti_windup, before = row[23] > 0.0, row[24] > 0.0, row[25] > 0.0
+    mu_e, mu_de = mu[0], mu[1]
     for a in range(3):
         e, de = err[a], err[3 + a]
-        s = de + k_e[a] * e if standard else e + k_de[a] * de
+        s = de + row[a] * e if standard else e + row[3 + a] * de
         if has_prev:
             raw = (s - s_prev[a]) * inv_dt
             sdot[a] = raw if filt == 1.0 else sdot[a] + filt * (raw - sdot[a])
         s_prev[a] = s
-        for j in range(2):
-            z = (e * inv_scale[a]) if j == 0 else (de * inv_scale[3 + a])
-            low = np.inf
-            for q in range(m):
-                d = (z - centers[q]) / sigma
-                mu[j, q] = d * d
-                low = min(low, mu[j, q])
-            total = 0.0
-            for q in range(m):
-                mu[j, q] = np.exp(-0.5 * (mu[j, q] - low))
-                total += mu[j, q]
-            for q in range(m):
-                mu[j, q] /= total
-        grad = rate * (sdot[a] + kg[a] * s)
+        # |xi|^2 over the rules: the product of the two inputs' sums of squares.
+        energy = (_memberships(e * row[6 + a], centers, inv_sigma, mu_e)
+                  * _memberships(de * row[9 + a], centers, inv_sigma, mu_de))
+        grad = rate * (sdot[a] + row[12 + a] * s)
         if anti_windup and grad * excess[a] > 0.0:
             grad = 0.0
+        # xi . theta by rows of theta (short sums); the update (32) adds grad xi to theta,
+        # and so grad |xi|^2 to xi . theta.
+        th = theta[a]
         out_before = 0.0
-        out_after = 0.0
         for q in range(m):
+            part = 0.0
+            scaled = grad * mu_e[q]
             for r in range(m):
-                xi = mu[0, q] * mu[1, r]
-                th = theta[a, q, r]
-                out_before += xi * th
-                th = th * decay + grad * xi
-                theta[a, q, r] = th
-                out_after += xi * th
-        nu[a] = c[a] * (out_after if before else out_before)
+                part += mu_de[r] * th[q, r]
+                th[q, r] = th[q, r] * decay + scaled * mu_de[r]
+            out_before += mu_e[q] * part
+        out_after = out_before * decay + grad * energy
+        nu[a] = row[15 + a] * (out_after if before else out_before)
 
 
 @compiled
@@ -240,7 +261,7 @@ class AfsmcController(Controller[AfsmcParams]):
         return merged
 
     def _kernel_constants(self) -> npt.NDArray[np.float64]:
-        """Return the constants of :func:`_afsmc_rows` as one array (the kernel's layout)."""
+        """Return the constants of :func:`afsmc_row` as one array (the kernel's layout)."""
         flags = [float(self._standard), float(self._anti_windup), float(self._before)]
         return np.concatenate([self._k_e, self._k_de, self._inv_scale, self._kg, self._c,
                                [self._inv_dt, self._filter, self._sigma, self._rate,
