@@ -50,3 +50,17 @@ def test_csv_round_trips_bit_for_bit(healthy_runs, tmp_path):
     back = Trajectory.from_csv(path)
     for name in ('t', 'x', 'ref', 'u', 'f'):
         np.testing.assert_array_equal(getattr(back, name), getattr(tr, name))
+
+
+def test_the_wave_table_has_the_bits_of_position_at_each_step():
+    from hover_afsmc.core.params import ReferenceParams
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        p = ReferenceParams(amplitude=tuple(rng.uniform(-5, 5, 3)),
+                            period=tuple(rng.uniform(0.5, 20, 3)),
+                            phase=tuple(rng.uniform(-3, 3, 3)),
+                            offset=tuple(rng.uniform(-2, 2, 3)))
+        wave, dt = SquareWave(p), float(rng.choice([1e-3, 5e-4]))
+        table = wave.table(25000, dt)
+        assert np.array_equal(table, [wave.position(k * dt) for k in range(25000)])
+        assert len(np.unique(table[:, 0])) == 2      # the wave steps within the table

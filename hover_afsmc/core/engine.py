@@ -311,9 +311,12 @@ class _Traces:
         self.rows = rows
         self.kept = (n + stride - 1) // stride
         m = len(rows)
+        # Every kept step of every signal is written (NaN after a divergence, by
+        # blank_after), but the deviation of a row without a twin: only it starts as NaN.
         self.data: Dict[str, _Floats] = {
-            name: np.full((self.kept, m, width), np.nan) for name, width in TRACE_SIGNALS
-            if name != 'y' or hardware}
+            name: np.empty((self.kept, m, width))
+            for name, width in TRACE_SIGNALS if name != 'y' or hardware}
+        self.data['dev'][:] = np.nan
         self.dev_col = dev_col            # per traced row: its column in the deviation, -1
         self._has_dev = dev_col >= 0
         self._all = m == 0 or bool(np.array_equal(rows, np.arange(len(rows))))

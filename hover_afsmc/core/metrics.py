@@ -59,18 +59,30 @@ def error_stats(t: _Times, err: npt.ArrayLike, mask: Optional[_Mask] = None,
         NaN for an empty window.
 
     """
-    # Axis by axis, each one's samples side by side in memory: the reductions run along
-    # contiguous rows, several times faster than down the columns of (N, A).
     e = np.asarray(err, dtype=float).T
-    e = e[:, mask] if mask is not None else np.ascontiguousarray(e)
     if dt is None:
         dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return _axis_stats(e[:, mask] if mask is not None else e, dt)
+
+
+def _axis_stats(e: npt.NDArray[np.float64], dt: float) -> Dict[str, npt.NDArray[np.float64]]:
+    """:func:`error_stats` of an error by axis, shape (A, n): NaN for n = 0."""
     if e.shape[1] == 0:
-        nan = np.full(np.shape(err)[1], np.nan)
+        nan = np.full(e.shape[0], np.nan)
         return {'rms': nan, 'iae': nan, 'peak': nan}
+    # Each axis's samples side by side in memory: the reductions run along contiguous
+    # rows, several times faster than down the columns of (n, A).
+    e = np.ascontiguousarray(e)
     ae = np.abs(e)
     return {'rms': np.sqrt(np.mean(e * e, axis=1)), 'iae': np.sum(ae, axis=1) * dt,
             'peak': np.max(ae, axis=1)}
+
+
+def _window(t: _Times, t0: Optional[float] = None, t1: Optional[float] = None) -> slice:
+    """:func:`window_mask` of sorted times as the slice of the samples it keeps."""
+    start = 0 if t0 is None else int(np.searchsorted(t, t0 - 1e-12, side='left'))
+    end = len(t) if t1 is None else int(np.searchsorted(t, t1 - 1e-12, side='left'))
+    return slice(start, max(start, end))
 
 
 def settled_mask(t: _Times, edges: Sequence[float], settle: float = SETTLE_TIME) -> _Mask:
@@ -174,31 +186,36 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
     """
     t = traj.t
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    err = traj.ref - traj.x[:, 0::2]
+    err = (traj.ref - traj.x[:, 0::2]).T          # by axis, (3, N)
     out: Dict[str, Any] = {
         'controller': traj.controller, 'scenario': traj.scenario,
         'exit_reason': traj.exit_reason.value, 'duration': float(len(t) * dt)}
     for axis, v in zip(AXES, np.abs(traj.ref).max(axis=0) if len(t) else [math.nan] * 3):
         out[f'ref_peak_{axis}'] = float(v)
-    windows = {'all': window_mask(t)}
+    # The windows are spans of the (sorted) samples: slices, not masks to gather by.
+    windows = {'all': _window(t)}
     if t_fault is not None:
-        windows['pre'] = window_mask(t, None, t_fault)
-        windows['post'] = window_mask(t, t_fault, None)
+        windows['pre'] = _window(t, None, t_fault)
+        windows['post'] = _window(t, t_fault, None)
     settled = settled_mask(t, edges, settle)
-    for wname, mask in windows.items():
-        for kind, m in (('', mask), ('settled_', mask & settled)):
-            stats = error_stats(t, err, m, dt)
+    u_sq = (traj.u * traj.u).sum(axis=1)
+    u_peak = np.abs(traj.u).max(axis=1) if len(t) else u_sq
+    f_peak = np.abs(traj.f).max(axis=1) if len(t) else u_sq
+    for wname, span in windows.items():
+        part = err[:, span]
+        for kind, e in (('', part), ('settled_', part[:, settled[span]])):
+            stats = _axis_stats(e, dt)
             for stat, values in stats.items():
                 for axis, v in zip(AXES, values):
                     out[f'{kind}{stat}_{wname}_{axis}'] = float(v)
-        u_rms = np.sqrt(np.mean(traj.u[mask] ** 2)) if mask.any() else math.nan
-        out[f'effort_rms_{wname}'] = float(u_rms)
-        out[f'effort_int_{wname}'] = float(np.sum(traj.u[mask] ** 2) * dt)
-    for wname, mask in windows.items():
-        out[f'force_peak_{wname}'] = float(np.abs(traj.u[mask]).max()) if mask.any() \
-            else math.nan
-        out[f'applied_peak_{wname}'] = float(np.abs(traj.f[mask]).max()) if mask.any() \
-            else math.nan
+        count = span.stop - span.start
+        total = float(u_sq[span].sum())
+        out[f'effort_rms_{wname}'] = math.sqrt(total / (4 * count)) if count else math.nan
+        out[f'effort_int_{wname}'] = total * dt
+    for wname, span in windows.items():
+        some = span.stop > span.start
+        out[f'force_peak_{wname}'] = float(u_peak[span].max()) if some else math.nan
+        out[f'applied_peak_{wname}'] = float(f_peak[span].max()) if some else math.nan
     if healthy is not None and t_fault is not None and len(t):
         if np.array_equal(t, healthy.t):
             dev, tc = traj.x[:, 0::2] - healthy.x[:, 0::2], t
@@ -209,13 +226,15 @@ def run_metrics(traj: 'Trajectory', healthy: Optional['Trajectory'] = None,
             common, i_run, i_h = np.intersect1d(k_run, k_h, return_indices=True)
             dev = traj.x[i_run, 0::2] - healthy.x[i_h, 0::2]
             tc = common * dt
-        post = window_mask(tc, t_fault, None)
+        by_axis = dev.T
+        post = _window(tc, t_fault, None)
         later = [te for te in edges if te > t_fault + 1e-12]
-        parts = {'': post,
-                 'fault_': post & window_mask(tc, None, later[0] if later else None),
-                 'step_': post & step_windows(tc, edges, t_fault, settle)}
-        for kind, mask in parts.items():
-            stats = error_stats(tc, dev, mask, dt)
+        fault = _window(tc, t_fault, later[0] if later else None)
+        steps = post.start + np.nonzero(step_windows(tc[post], edges, t_fault, settle))[0]
+        parts = {'': by_axis[:, post], 'fault_': by_axis[:, fault],
+                 'step_': by_axis[:, steps]}
+        for kind, e in parts.items():
+            stats = _axis_stats(e, dt)
             for stat, values in stats.items():
                 if kind and stat != 'peak':
                     continue

@@ -41,8 +41,18 @@ class SquareWave:
         return out
 
     def table(self, n: int, dt: float) -> npt.NDArray[np.float64]:
-        """Tabulate the positions at t = k dt for k < n, shape (n, 3), rad (exact same values)."""
-        return np.array([self.position(k * dt) for k in range(n)])
+        """Tabulate the positions at t = k dt for k < n, shape (n, 3), rad (exact same values).
+
+        The operations of :meth:`position` on arrays: NumPy's ``%`` is Python's.
+        """
+        t = np.arange(n) * dt
+        p = self.params
+        out = np.empty((n, 3))
+        for i in range(3):
+            frac = ((t - p.phase[i]) / p.period[i]) % 1.0
+            out[:, i] = np.where(frac < 0.5, self._off[i] + self._amp[i],
+                                 self._off[i] + -self._amp[i])
+        return out
 
     def edges(self, t_end: float) -> List[float]:
         """List the times in [0, t_end] at which any axis with nonzero amplitude steps (s)."""
