@@ -288,9 +288,10 @@ def run_loop(plant: HoverPlant, controller: Union[LoopController, ControllerStac
     loop = LoopStepper(plant, faults, dt, x0, batch, rig=rig, seeds=seeds)
     zero3 = np.zeros(np.shape(ref_table)[1:])
     n = len(ref_table)
+    ideal = loop.sensors is None
     for k in range(n):
         x = loop.state_array() if single else loop.x
-        y = loop.measure()
+        y = x if ideal else loop.measure()
         y = np.asarray(y, dtype=float) if single else y
         u = controller.compute(y, ref_table[k], zero3)
         f = loop.step(u)
@@ -459,9 +460,12 @@ def run_batch(runs: Sequence[Run], metrics: bool = True, stride: int = 0,
         traces = _Traces(n, rows, stride, rig.hardware, dev_of[rows])
 
     def observe(k: int, x: _Floats, u: _Floats, f: _Floats, y: _Floats) -> None:
-        if single:
-            x, u, f, y = x[None], u[None], f[None], np.asarray(y)[None]
-        mag = stream.update(k, x, u) if stream is not None else None
+        mag = None
+        if stream is not None:
+            if single:
+                x, u, f, y = x[None], u[None], f[None], np.asarray(y)[None]
+            mag = stream.update(k, x, u)
+        # One run's (width,) rows broadcast into its column of the traces.
         if traces is not None:
             traces.take(k, x, u, f, ref[k], y, mag)
 

@@ -242,6 +242,11 @@ class FaultModel:
         self.since = np.full(shape, np.nan)
         self._any_pending = False
         self._any_active = False
+        self._next_at = math.inf       # the earliest pending onset (s)
+        #: What apply multiplies the force by (lambda under loss of effectiveness, else 1)
+        #: and where it holds it (lock-in-place): made when a fault turns active.
+        self._gain = np.ones(shape)
+        self._locked = np.zeros(shape, dtype=bool)
         #: Incremented on every change of the fault state (for change notifications).
         self.version = getattr(self, 'version', -1) + 1
 
@@ -253,6 +258,7 @@ class FaultModel:
         self.pending_stuck[j] = np.nan if fault.stuck_at is None else fault.stuck_at
         self.pending_at[j] = fault.at
         self._any_pending = True
+        self._next_at = float(self.pending_at.min())
         self.version += 1
 
     def schedule_arrays(self, actuator: npt.ArrayLike, mode: npt.ArrayLike, lam: npt.ArrayLike,
@@ -265,6 +271,7 @@ class FaultModel:
         self.pending_stuck[rows, cols] = stuck
         self.pending_at[rows, cols] = at
         self._any_pending = True
+        self._next_at = float(self.pending_at.min())
         self.version += 1
 
     def clear(self) -> None:
@@ -291,7 +298,7 @@ class FaultModel:
         ndarray, shape (..., 4)
 
         """
-        if self._any_pending:
+        if self._any_pending and self._next_at <= t + dt * 1e-6:
             due = self.pending_at <= t + dt * 1e-6
             if due.any():
                 hold = np.where(np.isnan(self.pending_stuck), previous, self.pending_stuck)
@@ -301,12 +308,15 @@ class FaultModel:
                 self.since = np.where(due, self.pending_at, self.since)
                 self.pending_at = np.where(due, np.inf, self.pending_at)
                 self._any_pending = bool(np.isfinite(self.pending_at).any())
+                self._next_at = float(self.pending_at.min())
                 self._any_active = bool((self.mode != 0).any())
+                self._gain = np.where(self.mode == 1, self.lam, 1.0)
+                self._locked = self.mode == 2
                 self.version += 1
         if not self._any_active:
             return u
-        f = np.where(self.mode == 1, self.lam * u, u)
-        return np.where(self.mode == 2, self.held, f)
+        # 1 u is u to the bit: one product and one choice per step.
+        return np.where(self._locked, self.held, self._gain * u)
 
     def status(self, index: Sequence[int] = ()) -> List[Dict[str, Any]]:
         """Per actuator (1..4): dict of mode, effectiveness, stuck force and onset."""

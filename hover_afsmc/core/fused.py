@@ -25,6 +25,7 @@ import numpy.typing as npt
 
 from hover_afsmc.core.controllers import LoopController, VoltOutput
 from hover_afsmc.core.controllers.afsmc import afsmc_row, AfsmcController
+from hover_afsmc.core.controllers.base import allocate_row
 from hover_afsmc.core.controllers.lqi import LqiController
 from hover_afsmc.core.controllers.lqr import LqrController
 from hover_afsmc.core.faults import FaultModel
@@ -181,19 +182,8 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
                             part += integral[i, q] * gain_int[i, a, q]
                         acc = part + acc
                     nu[a] = acc
-            for r in range(4):
-                acc = 0.0
-                for a in range(3):
-                    acc += nu[a] * l_inv[i, r, a]
-                u[r] = acc
-            if cp[i, 0] > 0.0:
-                if cp[i, 1] > 0.0:
-                    least = min(min(u[0], u[1]), min(u[2], u[3]))
-                    least = min(least, 0.0)
-                    for r in range(4):
-                        u[r] = u[r] - least
-                for a in range(3):
-                    excess[i, a] = nu[a] - min(max(nu[a], -nu_max[i, a]), nu_max[i, a])
+            allocate_row(nu, l_inv[i], cp[i, 0] > 0.0, cp[i, 1] > 0.0, nu_max[i], excess[i],
+                         u)
             if cp[i, 2] > 0.0:
                 for r in range(4):
                     u[r] = u[r] / cp[i, 3]

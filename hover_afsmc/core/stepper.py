@@ -55,10 +55,10 @@ def out_of_bounds(x: Union[Tuple[float, ...], npt.ArrayLike]) -> Any:
 
     """
     if isinstance(x, tuple):
-        for i, v in enumerate(x):
-            if not abs(v) <= (RATE_BOUND if i % 2 else ANGLE_BOUND):   # False for NaN
-                return True
-        return False
+        phi, p, theta, q, psi, r = x            # False for NaN, as each comparison below
+        return not (abs(phi) <= ANGLE_BOUND and abs(theta) <= ANGLE_BOUND
+                    and abs(psi) <= ANGLE_BOUND and abs(p) <= RATE_BOUND
+                    and abs(q) <= RATE_BOUND and abs(r) <= RATE_BOUND)
     x = np.asarray(x)
     if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
         return np.zeros(x.shape[:-1], dtype=bool)

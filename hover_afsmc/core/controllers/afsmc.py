@@ -5,7 +5,8 @@ from typing import Any, Optional, Sequence, Tuple
 import numpy as np
 import numpy.typing as npt
 
-from hover_afsmc.core.controllers.base import Controller, SmallSignal
+from hover_afsmc.core.allocation import Allocator
+from hover_afsmc.core.controllers.base import allocate_row, Controller, SmallSignal
 from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS, inline
 from hover_afsmc.core.params import AfsmcParams, PlantParams, SurfaceForm, UpdateOrder
 
@@ -144,6 +145,32 @@ def _afsmc_rows(err: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
     return nu
 
 
+@compiled
+def _afsmc_one(x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
+               dy_d: npt.NDArray[np.float64], s_prev: npt.NDArray[np.float64],
+               sdot: npt.NDArray[np.float64], theta: npt.NDArray[np.float64],
+               excess: npt.NDArray[np.float64], row: npt.NDArray[np.float64],
+               centers: npt.NDArray[np.float64], has_prev: bool,
+               l_inv: npt.NDArray[np.float64], active: bool, one_sided: bool,
+               nu_max: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """One run's :meth:`AfsmcController.compute`, compiled: the errors (24), the law of
+    :func:`afsmc_row`, then :func:`~hover_afsmc.core.controllers.base.allocate_row`.
+
+    x (6,), y_d and dy_d (3,); the state and constants as :func:`afsmc_row` and
+    :func:`allocate_row` take them.  Returns the rotor forces (4,) (N).
+    """
+    err = np.empty(6)
+    for a in range(3):
+        err[a] = y_d[a] - x[2 * a]
+        err[3 + a] = dy_d[a] - x[2 * a + 1]
+    nu = np.empty(3)
+    u = np.empty(4)
+    afsmc_row(err, s_prev, sdot, theta, excess, row, centers, has_prev,
+              np.empty((2, centers.shape[0])), nu)
+    allocate_row(nu, l_inv, active, one_sided, nu_max, excess, u)
+    return u
+
+
 def surface_gains(params: AfsmcParams
                   ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Return (k_e, k_de), shape (3,) each, with s = k_e e + k_de de in the form of (23).
@@ -195,6 +222,7 @@ class AfsmcController(Controller[AfsmcParams]):
         self._standard = SurfaceForm(p.surface) is SurfaceForm.STANDARD
         super().__init__(plant_params, dt, p)
         self._anti_windup = p.anti_windup and self.limit.active
+        self._one_sided = bool(np.all(self.limit.one_sided))
         #: The kernel's constants, one row (1, 26), or one per batch row once stacked.
         self._cfg = self._kernel_constants()[None]
         if KERNELS:     # load (or compile) the kernel now: a node builds this before its loop
@@ -211,6 +239,26 @@ class AfsmcController(Controller[AfsmcParams]):
         self._s_prev: Optional[npt.NDArray[np.float64]] = None
         #: ds/dt of (32) used in the last period, after the optional low-pass, (..., 3).
         self.sdot: npt.NDArray[np.float64] = np.zeros(self.batch_shape + (3,))
+
+    def compute(self, x: npt.ArrayLike, y_d: npt.ArrayLike, dy_d: npt.ArrayLike
+                ) -> npt.NDArray[np.float64]:
+        """:meth:`Controller.compute`; one run in one compiled call where the kernels are on.
+
+        The errors, the law, the allocation and the limit of one run as the batches'
+        compiled loop computes them (:func:`_afsmc_one`).
+        """
+        if not KERNELS or self.batch_shape or type(self.allocator) is not Allocator:
+            return super().compute(x, y_d, dy_d)
+        x, y_d, dy_d = self._checked(x, y_d, dy_d)
+        if x.shape != (6,) or y_d.shape != (3,) or dy_d.shape != (3,):
+            return super().compute(x, y_d, dy_d)
+        has_prev = self._s_prev is not None
+        if self._s_prev is None:
+            self._s_prev = np.zeros(3)
+        return _afsmc_one(x, y_d, dy_d, self._s_prev, self.sdot, self.theta_hat,
+                          self.excess, self._cfg[0], self._centers, has_prev,
+                          self.allocator.L_inv, self.limit.active, self._one_sided,
+                          self._nu_max)
 
     def sliding_surface(self, e: npt.NDArray[np.float64], de: npt.NDArray[np.float64]
                         ) -> npt.NDArray[np.float64]:

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.allocation import Allocator
+from hover_afsmc.core.kernels import inline
 from hover_afsmc.core.params import PlantParams, require_positive
 from hover_afsmc.core.plant import InputLimit
 
@@ -45,6 +46,30 @@ class StackedAllocator:
     def forces(self, nu: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Map to rotor forces u = L^- nu row slice by row slice; (B, 3) -> (B, 4), N."""
         return segment_matmul(np.asarray(nu), self.slices, self.L_inv)
+
+
+@inline
+def allocate_row(nu: npt.NDArray[np.float64], l_inv: npt.NDArray[np.float64], active: bool,
+                 one_sided: bool, nu_max: npt.NDArray[np.float64],
+                 excess: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> None:
+    """:meth:`Controller.compute`'s allocation (19) and limit (13) for one run, on floats.
+
+    u (4,) receives L^- nu (l_inv (4, 3)), shifted to be >= 0 under a one-sided limit;
+    excess (3,) the part of nu beyond nu_max under an active limit.  The compiled loops'
+    allocation: NumPy leaves ``nu @ L_inv.T`` to BLAS, this sums in index order.
+    """
+    for r in range(4):
+        acc = 0.0
+        for a in range(3):
+            acc += nu[a] * l_inv[r, a]
+        u[r] = acc
+    if active:
+        if one_sided:
+            least = min(min(min(u[0], u[1]), min(u[2], u[3])), 0.0)
+            for r in range(4):
+                u[r] = u[r] - least
+        for a in range(3):
+            excess[a] = nu[a] - min(max(nu[a], -nu_max[a]), nu_max[a])
 
 
 class Controller(abc.ABC, Generic[ParamsT]):
@@ -169,6 +194,19 @@ class Controller(abc.ABC, Generic[ParamsT]):
             If an input is NaN or infinite.
 
         """
+        x, y_d, dy_d = self._checked(x, y_d, dy_d)
+        nu = self.virtual_input(x, y_d, dy_d)
+        u = self.allocator.forces(nu)
+        if self.limit.active:
+            if self.limit.one_sided:
+                u = u - np.minimum(u.min(axis=-1, keepdims=True), 0.0)
+            self.excess = nu - np.clip(nu, -self._nu_max, self._nu_max)
+        return u
+
+    def _checked(self, x: npt.ArrayLike, y_d: npt.ArrayLike, dy_d: npt.ArrayLike
+                 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                            npt.NDArray[np.float64]]:
+        """Return the inputs of :meth:`compute` as float arrays; raise on a bad one."""
         x = np.asarray(x, dtype=float)
         if x.shape[-1] != 6:
             raise ValueError(f'state must have 6 entries, got shape {x.shape}')
@@ -180,13 +218,7 @@ class Controller(abc.ABC, Generic[ParamsT]):
                  else x.sum() + y_d.sum() + dy_d.sum())
         if not math.isfinite(total):
             raise ValueError(f'{self.name}: state or reference is not finite')
-        nu = self.virtual_input(x, y_d, dy_d)
-        u = self.allocator.forces(nu)
-        if self.limit.active:
-            if self.limit.one_sided:
-                u = u - np.minimum(u.min(axis=-1, keepdims=True), 0.0)
-            self.excess = nu - np.clip(nu, -self._nu_max, self._nu_max)
-        return u
+        return x, y_d, dy_d
 
     def virtual_input(self, x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                       dy_d: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
