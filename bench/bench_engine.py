@@ -10,6 +10,8 @@ holds a checkout), run with the same interpreter.
   times real time;
 - ``batch``: a campaign batch of 100 samples of 2 s AFSMC runs with parameter mismatch,
   runs per second per core;
+- ``shipped``: the shipped campaign ``parameter_mismatch``'s first 10 samples (30 s runs,
+  both controllers, each faulty run with its healthy twin), runs per second per core;
 - ``rig``: one of the report's rig sweep batches (three designs of three controllers on
   the claims' five scenarios, two plants, the runs shortened to 5 s), runs per second;
 - the kernels' load (or first compile) time in a fresh process.
@@ -79,10 +81,16 @@ else:
         from hover_afsmc.campaign.runner import run_batch
     except ImportError:
         from hover_afsmc.core.campaign import read_campaign, run_batch
-    camp = read_campaign(arg)
-    run_batch(camp, range(5))
-    t = time.process_time()
-    rows = run_batch(camp, range(100))
+    if what == 'shipped':           # the shipped campaign's own runs: arg samples
+        camp = read_campaign('parameter_mismatch')
+        run_batch(camp, range(1))
+        t = time.process_time()
+        rows = run_batch(camp, range(int(arg)))
+    else:
+        camp = read_campaign(arg)
+        run_batch(camp, range(5))
+        t = time.process_time()
+        rows = run_batch(camp, range(100))
     out['runs_per_s'] = len(rows) / (time.process_time() - t)
 if kernels is not None:
     out['load'] = sum(kernels.compile_seconds().values())
@@ -138,7 +146,7 @@ def _run(args, variants):
                 key = (name, ctrl)
                 if key not in best or r['us_per_step'] < best[key]['us_per_step']:
                     best[key] = r
-            for what, arg in (('batch', str(camp)), ('rig', '5.0')):
+            for what, arg in (('batch', str(camp)), ('rig', '5.0'), ('shipped', '10')):
                 r = _child(tree, env, what, arg)
                 key = (name, what)
                 if key not in best or r['runs_per_s'] > best[key]['runs_per_s']:
@@ -146,15 +154,17 @@ def _run(args, variants):
     print(f'# engine, best of {args.rounds} interleaved rounds (process CPU time), '
           f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores')
     print(f'{"variant":22s} {"afsmc us/step":>13s} {"x real":>7s} {"lqr us/step":>12s} '
-          f'{"x real":>7s} {"batch runs/s":>13s} {"rig runs/s":>11s} {"load (s)":>9s}')
+          f'{"x real":>7s} {"batch runs/s":>13s} {"rig runs/s":>11s} {"shipped runs/s":>15s} '
+          f'{"load (s)":>9s}')
     for name, _, _ in variants:
         a, q, b = best[(name, 'afsmc')], best[(name, 'lqr')], best[(name, 'batch')]
         load = a.get('load')
         print(f'{name:22s} {a["us_per_step"]:13.1f} {a["x_real_time"]:7.1f} '
               f'{q["us_per_step"]:12.1f} {q["x_real_time"]:7.1f} {b["runs_per_s"]:13.1f} '
               f'{best[(name, "rig")]["runs_per_s"]:11.1f} '
+              f'{best[(name, "shipped")]["runs_per_s"]:15.2f} '
               f'{"-" if load is None else f"{load:.2f}":>9s}')
-    for what in ('batch', 'rig'):
+    for what in ('batch', 'rig', 'shipped'):
         ref = best[(variants[-1][0], what)]['runs_per_s']
         print(f'{what} speed-up against {variants[-1][0]}: '
               + ', '.join(f'{name} {best[(name, what)]["runs_per_s"] / ref:.2f}x'

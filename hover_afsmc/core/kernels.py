@@ -56,6 +56,10 @@ def compiled(fn: F) -> F:
         out = jitted(*args)
         _COMPILE[name] = _COMPILE.get(name, 0.0) + time.perf_counter() - start
         wrapper.fn = jitted      # type: ignore[attr-defined]
+        # The module's own calls go to the compiled function from now on, without this
+        # wrapper's frame (a microsecond of a one-run step).
+        if fn.__globals__.get(fn.__name__) is wrapper:
+            fn.__globals__[fn.__name__] = jitted
         return out
 
     def wrapper(*args: Any) -> Any:

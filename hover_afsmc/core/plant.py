@@ -120,8 +120,11 @@ def _step_one(x: Sequence[float], u: Sequence[float], kp: float, c: Tuple[float,
                            c, signed, dt)
 
 
-#: :func:`_step_one` compiled (where the kernels are on): a node's and a run's step.
-_step_one_kernel = compiled(_step_one)
+@compiled
+def _step_one_kernel(x: Sequence[float], u: Sequence[float], kp: float,
+                     c: Tuple[float, ...], signed: bool, dt: float) -> Tuple[float, ...]:
+    """:func:`_step_one` compiled (where the kernels are on): a node's and a run's step."""
+    return _step_one(x, u, kp, c, signed, dt)
 
 
 @compiled
