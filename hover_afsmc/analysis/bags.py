@@ -49,9 +49,9 @@ def _typestore() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def messages(path: StrPath, topics: Optional[Iterable[str]]
+def messages(path: StrPath, topics: Optional[Iterable[str]], ordered: bool = True
              ) -> Iterator[Tuple[str, int, Any]]:
-    """Decode the messages of ``topics`` in a bag, in log-time order.
+    """Decode the messages of ``topics`` in a bag, in log-time order (or the file's).
 
     Yields
     ------
@@ -59,7 +59,7 @@ def messages(path: StrPath, topics: Optional[Iterable[str]]
 
     """
     store = _typestore()
-    for topic, type_name, log_ns, raw in read_raw(path, topics):
+    for topic, type_name, log_ns, raw in read_raw(path, topics, ordered):
         yield topic, log_ns, store.deserialize_cdr(raw, type_name)
 
 
@@ -124,16 +124,21 @@ def load_run(path: StrPath, dt: Optional[float] = None) -> RecordedRun:
     kinds = REQUIRED + (('true_state',) if topics.get(by_name.get('true_state', ''),
                                                       (None, 0))[1] else ())
     wanted = {by_name[t]: t for t in kinds}
-    data: Dict[str, Dict[int, Any]] = {t: {} for t in kinds}
-    for topic, _, msg in messages(path, wanted):
+    # A step's first message by log time counts (a repeated one is a replay of it).
+    first: Dict[str, Dict[int, Tuple[int, Any]]] = {t: {} for t in kinds}
+    for topic, log_ns, msg in messages(path, wanted, ordered=False):
         st = msg.header.stamp
         k = clock.step_of(st.sec * 1_000_000_000 + st.nanosec)
         kind = wanted[topic]
+        seen = first[kind].get(k)
+        if seen is not None and seen[0] <= log_ns:
+            continue
         if kind in ('state', 'reference', 'true_state'):
-            data[kind].setdefault(k, (np.asarray(msg.position, float),
-                                      np.asarray(msg.velocity, float)))
+            first[kind][k] = (log_ns, (np.asarray(msg.position, float),
+                                       np.asarray(msg.velocity, float)))
         else:
-            data[kind].setdefault(k, np.asarray(msg.effort, float))
+            first[kind][k] = (log_ns, np.asarray(msg.effort, float))
+    data = {kind: {k: v for k, (_, v) in by_step.items()} for kind, by_step in first.items()}
     steps = sorted(set(data['state']) & set(data['rotor_command'])
                    & set(data['applied_thrust']) & set(data['reference']))
     if not steps:

@@ -40,15 +40,25 @@ def expand(paths):
     return out
 
 
-def load_all(paths):
-    """Return (runs, left out): each left-out file as one line ``path: why``."""
-    runs, bad = [], []
-    for path in expand(paths):
-        try:
-            runs.append(load_run(path))
-        except BagError as exc:
-            bad.append(str(exc))
-    return runs, bad
+def load_all(paths, jobs=1):
+    """Return (runs, left out): each left-out file as one line ``path: why``.
+
+    The bags are read on ``jobs`` processes (the report's offline pool).
+    """
+    found = expand(paths)
+    cache = Cache(None, jobs)
+    read = cache.get_all([(f'bag {p}', str(p), load_or_why, (p,), f'reading {p}')
+                          for p in found])
+    runs = [run for run, _ in read if run is not None]
+    return runs, [why for _, why in read if why is not None]
+
+
+def load_or_why(path):
+    """Return (the run of a bag, None), or (None, one line on why it is left out)."""
+    try:
+        return load_run(path), None
+    except BagError as exc:
+        return None, str(exc)
 
 
 def print_verdicts(verdicts, out=None):
@@ -102,7 +112,7 @@ def main(argv=None):
     if args.preview is not None and not args.preview > 0:
         p.error(f'--preview must be > 0 s, got {args.preview}')
     t0 = time.monotonic()
-    runs, bad = load_all(args.bags)
+    runs, bad = load_all(args.bags, args.jobs)
     for line in bad:
         sys.stderr.write(f'compare_runs: {line}\n')
     if not runs:

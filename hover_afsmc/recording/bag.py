@@ -325,14 +325,18 @@ def bag_topics(path: StrPath) -> Dict[str, Tuple[str, int]]:
             for cid, ch in summary.channels.items()}
 
 
-def read_raw(path: StrPath, topics: Optional[Iterable[str]] = None
+def read_raw(path: StrPath, topics: Optional[Iterable[str]] = None, ordered: bool = True
              ) -> Iterator[Tuple[str, str, int, bytes]]:
-    """Yield (topic, type name, log_time_ns, data bytes) in log-time order."""
+    """Yield (topic, type name, log_time_ns, data bytes) in log-time order.
+
+    ``ordered=False``: in the file's order, without merging the chunks by log time (a
+    third of the reading's cost), for a reader that orders what it needs itself.
+    """
     path = check_mcap(path)
     with open(path, 'rb') as fh:
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics else None, log_time_order=True):
+                topics=list(topics) if topics else None, log_time_order=ordered):
             assert schema is not None   # check_mcap refused a channel without one
             yield channel.topic, schema.name, message.log_time, message.data
 
