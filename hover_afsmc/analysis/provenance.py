@@ -9,6 +9,7 @@ from typing import Any, Dict, List
 import numpy as np
 
 from hover_afsmc.analysis.tables import header, row
+from hover_afsmc.core import kernels
 from hover_afsmc.revision import source_revision, uncommitted_changes
 
 #: The distributions whose versions a report records (those installed).
@@ -30,6 +31,15 @@ def blas() -> str:
         return 'unknown'
 
 
+def kernels_line() -> str:
+    """Return which path computed (compiled kernels or NumPy), and what loading them cost."""
+    if not kernels.ENABLED:
+        return 'numpy (no compiled kernels)'
+    loaded = sum(kernels.compile_seconds().values())
+    return (f'{kernels.path()} (compiled once per machine, cached on disk; {loaded:.2f} s '
+            'to compile or load in this process)')
+
+
 def provenance() -> Dict[str, str]:
     """Return what a report was made with: commit, versions, BLAS, platform."""
     rev = source_revision()
@@ -42,6 +52,7 @@ def provenance() -> Dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             info[dist] = 'not installed'
     info['numpy BLAS'] = blas()
+    info['kernels'] = kernels_line()
     info['python'] = f'{platform.python_implementation()} {sys.version.split()[0]}'
     info['platform'] = platform.platform()
     info['CPUs'] = str(os.cpu_count())
