@@ -20,9 +20,10 @@ ROOT = HERE.parent
 BENCHES = (
     ('offline', 'The offline simulator: times faster than real time for a 30 s scenario.',
      ['bench_offline.py']),
-    ('engine', 'The batched engine: one offline run, a campaign batch and one of the '
-               "report's rig batches with the compiled kernels, on the NumPy path, and on "
-               'the code before the engine (d60778a), side by side.',
+    ('engine', 'The batched engine: one offline run, a campaign batch of 2 s runs, one of '
+               "the report's rig batches and the shipped campaign's own runs, with the "
+               'compiled kernels, on the NumPy path, and on the code before the engine '
+               '(d60778a), side by side.',
      ['bench_engine.py', '--rounds', '3', '--baseline', 'd60778a']),
     ('lockstep', 'The lockstep graph side by side with the offline simulator and the '
                  'ping-pong floor; the CPU per step of each process.',
