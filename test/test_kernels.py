@@ -72,7 +72,7 @@ def test_the_afsmc_kernel_computes_the_numpy_law(p, batch):
 def test_kernel_compile_time_is_reported():
     from hover_afsmc.analysis.provenance import kernels_line
     AfsmcController(PLANT_PRESETS['paper'], DT)
-    assert any(name.endswith('_afsmc_rows') for name in kernels.compile_seconds())
+    assert any(name.endswith('_afsmc_one') for name in kernels.compile_seconds())
     # A report says which path made it, and what compiling or loading it cost.
     said = kernels_line()
     assert said.startswith(kernels.path())

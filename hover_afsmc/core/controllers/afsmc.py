@@ -225,11 +225,12 @@ class AfsmcController(Controller[AfsmcParams]):
         self._one_sided = bool(np.all(self.limit.one_sided))
         #: The kernel's constants, one row (1, 26), or one per batch row once stacked.
         self._cfg = self._kernel_constants()[None]
-        if KERNELS:     # load (or compile) the kernel now: a node builds this before its loop
+        if KERNELS:     # load (or compile) a node's kernel now: it builds this before its loop
             m = len(self._centers)
-            _afsmc_rows(np.zeros((1, 6)), np.zeros((1, 3)), np.zeros((1, 3)),
-                        np.zeros((1, 3, m, m)), np.zeros((1, 3)), self._cfg, self._centers,
-                        False)
+            _afsmc_one(np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                       np.zeros((3, m, m)), np.zeros(3), self._cfg[0], self._centers, False,
+                       self.allocator.L_inv, self.limit.active, self._one_sided,
+                       self._nu_max)
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero theta_hat, forget s and ds/dt."""
