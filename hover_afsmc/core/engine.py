@@ -345,8 +345,10 @@ class _Traces:
 
     def take_block(self, k0: int, x: _Floats, u: _Floats, f: _Floats, ref: _Floats,
                    y: _Floats, dev_mag: Optional[_Floats]) -> None:
-        """Keep steps k0 .. k0 + C - 1 every ``stride``: x, u, f, y (B, C, width) by row,
-        ref (C, 3) or (C, B, 3), dev_mag (F, C)."""
+        """Keep the traced rows of steps k0 .. k0 + C - 1, every ``stride`` steps.
+
+        x, u, f, y (B, C, width) by row; ref (C, 3) or (C, B, 3); dev_mag (F, C).
+        """
         first = -k0 % self.stride
         pick = np.arange(first, x.shape[1], self.stride)
         start = (k0 + first) // self.stride

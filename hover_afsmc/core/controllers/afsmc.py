@@ -153,11 +153,12 @@ def _afsmc_one(x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                centers: npt.NDArray[np.float64], has_prev: bool,
                l_inv: npt.NDArray[np.float64], active: bool, one_sided: bool,
                nu_max: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """One run's :meth:`AfsmcController.compute`, compiled: the errors (24), the law of
-    :func:`afsmc_row`, then :func:`~hover_afsmc.core.controllers.base.allocate_row`.
+    """Compute one run's :meth:`AfsmcController.compute` in one compiled call.
 
-    x (6,), y_d and dy_d (3,); the state and constants as :func:`afsmc_row` and
-    :func:`allocate_row` take them.  Returns the rotor forces (4,) (N).
+    The errors (24), the law of :func:`afsmc_row`, then
+    :func:`~hover_afsmc.core.controllers.base.allocate_row`.  x (6,), y_d and dy_d (3,);
+    the state and constants as :func:`afsmc_row` and :func:`allocate_row` take them.
+    Returns the rotor forces (4,) (N).
     """
     err = np.empty(6)
     for a in range(3):
