@@ -5,6 +5,7 @@ disk; test_campaign_dask.py runs the same on a real cluster.
 """
 
 import math
+import os
 import textwrap
 
 import numpy as np
@@ -420,3 +421,17 @@ def test_the_shipped_bench_campaign_runs_the_bench_as_tuned():
     assert own.base.rig.hardware and settings_note(own) is None
     assert (own.base.plant_set, camp.base.plant_set) == ('quanser', 'paper')
     assert own.quantities == camp.quantities and own.size == camp.size
+
+
+def test_a_resume_removes_the_leftovers_of_a_killed_writer_only(tmp_path):
+    from hover_afsmc.campaign.store import remove_stale
+    folder = batch_path(tmp_path, 0).parent
+    folder.mkdir(parents=True)
+    gone = folder / f'.{batch_path(tmp_path, 2).name}.{2 ** 31 - 1}.tmp'   # no such process
+    alive = folder / f'.{batch_path(tmp_path, 3).name}.{os.getpid()}.tmp'  # this one runs
+    done = batch_path(tmp_path, 1)
+    for p in (gone, alive, done):
+        p.write_bytes(b'x')
+    assert remove_stale(tmp_path) == 1
+    assert not gone.exists() and alive.exists() and done.exists()
+    assert remove_stale(tmp_path / 'nothing here') == 0

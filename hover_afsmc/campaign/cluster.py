@@ -21,7 +21,8 @@ from typing import Any, Dict, List, Optional, TextIO, Tuple
 from hover_afsmc.campaign.runner import run_batch
 from hover_afsmc.campaign.sampling import batches
 from hover_afsmc.campaign.spec import Campaign
-from hover_afsmc.campaign.store import check, done_batches, prepare, worker_provenance
+from hover_afsmc.campaign.store import check, done_batches, prepare, remove_stale
+from hover_afsmc.campaign.store import worker_provenance
 from hover_afsmc.campaign.store import write_batch
 from hover_afsmc.core.controllers import ControllerFault
 
@@ -228,6 +229,7 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
         manifest = prepare(out, camp, batch_size)
         ranges = batches(camp, manifest.batch_size)
         done_before = done_batches(out, camp)
+        remove_stale(out)
         todo = [b for b in range(len(ranges)) if b not in done_before]
         summary = Summary(batches=len(ranges), skipped=len(done_before))
         if not todo:

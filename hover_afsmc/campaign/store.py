@@ -113,6 +113,28 @@ def write_batch(out: StrPath, camp: Campaign, batch: int, rows: Sequence[Mapping
     return final
 
 
+def remove_stale(out: StrPath) -> int:
+    """Remove the temporary batch files of writers that are gone; return how many.
+
+    A run killed while it wrote a batch leaves ``.batch-NNNNNN.parquet.<pid>.tmp``; the
+    batch is computed again on resume, and its leftover would stay beside it.  A file
+    whose writer still runs (another run on the same folder) is left alone.
+    """
+    folder = pathlib.Path(out) / BATCH_DIR
+    removed = 0
+    for p in folder.glob('.batch-*.parquet.*.tmp') if folder.is_dir() else ():
+        try:
+            os.kill(int(p.name.rsplit('.', 2)[-2]), 0)
+            continue                       # its writer runs
+        except ProcessLookupError:
+            pass
+        except (ValueError, PermissionError, OverflowError):
+            continue                       # not ours to judge
+        p.unlink(missing_ok=True)
+        removed += 1
+    return removed
+
+
 def batch_complete(path: pathlib.Path, sha256: str) -> bool:
     """Tell whether a batch file is complete and belongs to the campaign ``sha256``."""
     import pyarrow.parquet as pq  # heavy: the campaign store only
