@@ -139,6 +139,10 @@ def _hms(seconds: float) -> str:
     return f'{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}'
 
 
+#: How often a batch lost with a dying worker (not failed: its task never raised) is
+#: submitted again before the campaign reports it as failed.
+LOST_RETRIES = 3
+
 #: Dask settings of the embedded cluster's workers, for batches that only compute.
 #: distributed's defaults set ``MALLOC_TRIM_THRESHOLD_`` in each worker (which also turns
 #: off glibc's adaptive mmap threshold, so NumPy's arrays are mapped and unmapped again)
@@ -258,6 +262,7 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
             submit()
         running = 0
         last_poll = -math.inf
+        retried: Dict[int, int] = {}
         for fut in ac:
             b = batch_of.pop(fut.key)
             if fut.status == 'finished':
@@ -269,8 +274,18 @@ def run_campaign(camp: Campaign, out: str, scheduler: Optional[str] = None,
                     write_batch(out, camp, bid, rows, who)
                     summary.done += 1
                     summary.runs += len(rows)
+            elif fut.status != 'error' and retried.get(b, 0) < LOST_RETRIES:
+                # Lost with a worker that died holding it (done but not yet fetched, or
+                # cancelled): the batch is computed again, in the same slot of the window.
+                retried[b] = retried.get(b, 0) + 1
+                fut.release()
+                again = client.submit(_task, camp, b, list(ranges[b]), pure=False)
+                batch_of[again.key] = b
+                ac.add(again)
+                continue
             else:
-                summary.failed.append((b, _why(fut)))
+                summary.failed.append((b, _why(fut) if fut.status == 'error'
+                                       else f'lost {LOST_RETRIES + 1} times ({fut.status})'))
             fut.release()
             submit()
             now = time.monotonic()
