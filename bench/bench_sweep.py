@@ -32,6 +32,9 @@ def main():
     onset = args.duration / 2
     for ctrl in ('afsmc', 'lqr'):
         pts1 = make_grid([ctrl], [2], ['loe'], [0.5], [], False, [onset], [2.0], args.duration)
+        # Untimed: the first call of each path loads (or compiles) its kernels.
+        simulate(scenario_for(base, pts1[0], args.duration), ctrl)
+        run_batch(base, pts1, args.duration)
         t0 = time.perf_counter()
         for _ in range(3):
             simulate(scenario_for(base, pts1[0], args.duration), ctrl)
