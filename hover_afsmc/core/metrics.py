@@ -30,16 +30,6 @@ _Times = npt.NDArray[np.floating[Any]]
 _Mask = npt.NDArray[np.bool_]
 
 
-def window_mask(t: _Times, t0: Optional[float] = None, t1: Optional[float] = None) -> _Mask:
-    """Boolean mask of samples with t0 <= t < t1 (None = open)."""
-    m = np.ones(len(t), dtype=bool)
-    if t0 is not None:
-        m &= t >= t0 - 1e-12
-    if t1 is not None:
-        m &= t < t1 - 1e-12
-    return m
-
-
 def error_stats(t: _Times, err: npt.ArrayLike, mask: Optional[_Mask] = None,
                 dt: Optional[float] = None) -> Dict[str, npt.NDArray[np.float64]]:
     """RMS, IAE and peak of an error signal per axis.
@@ -79,7 +69,7 @@ def _axis_stats(e: npt.NDArray[np.float64], dt: float) -> Dict[str, npt.NDArray[
 
 
 def _window(t: _Times, t0: Optional[float] = None, t1: Optional[float] = None) -> slice:
-    """:func:`window_mask` of sorted times as the slice of the samples it keeps."""
+    """Return the samples of sorted times with t0 <= t < t1 (None = open) as a slice."""
     start = 0 if t0 is None else int(np.searchsorted(t, t0 - 1e-12, side='left'))
     end = len(t) if t1 is None else int(np.searchsorted(t, t1 - 1e-12, side='left'))
     return slice(start, max(start, end))
