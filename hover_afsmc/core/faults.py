@@ -240,9 +240,8 @@ class FaultModel:
         self.lam = np.ones(shape)
         self.held = np.zeros(shape)
         self.since = np.full(shape, np.nan)
-        self._any_pending = False
         self._any_active = False
-        self._next_at = math.inf       # the earliest pending onset (s)
+        self._next_at = math.inf       # the earliest pending onset (s); inf: none pending
         #: What apply multiplies the force by (lambda under loss of effectiveness, else 1)
         #: and where it holds it (lock-in-place): made when a fault turns active.
         self._gain = np.ones(shape)
@@ -257,7 +256,6 @@ class FaultModel:
         self.pending_lam[j] = fault.effectiveness
         self.pending_stuck[j] = np.nan if fault.stuck_at is None else fault.stuck_at
         self.pending_at[j] = fault.at
-        self._any_pending = True
         self._next_at = float(self.pending_at.min())
         self.version += 1
 
@@ -270,7 +268,6 @@ class FaultModel:
         self.pending_lam[rows, cols] = lam
         self.pending_stuck[rows, cols] = stuck
         self.pending_at[rows, cols] = at
-        self._any_pending = True
         self._next_at = float(self.pending_at.min())
         self.version += 1
 
@@ -298,7 +295,7 @@ class FaultModel:
         ndarray, shape (..., 4)
 
         """
-        if self._any_pending and self._next_at <= t + dt * 1e-6:
+        if self._next_at <= t + dt * 1e-6:
             due = self.pending_at <= t + dt * 1e-6
             if due.any():
                 hold = np.where(np.isnan(self.pending_stuck), previous, self.pending_stuck)
@@ -307,7 +304,6 @@ class FaultModel:
                 self.held = np.where(due, hold, self.held)
                 self.since = np.where(due, self.pending_at, self.since)
                 self.pending_at = np.where(due, np.inf, self.pending_at)
-                self._any_pending = bool(np.isfinite(self.pending_at).any())
                 self._next_at = float(self.pending_at.min())
                 self._any_active = bool((self.mode != 0).any())
                 self._gain = np.where(self.mode == 1, self.lam, 1.0)
