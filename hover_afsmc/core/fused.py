@@ -293,8 +293,7 @@ class FusedLoop:
         b = loop.x.shape[0]
         self.dt = loop.dt
         plant = loop.plant
-        kp = np.broadcast_to(np.ravel(plant.params.K_p), (b,))
-        coef = np.column_stack([np.broadcast_to(c, (b,)) for c in plant._coef])
+        kp, coef = plant.row_constants(b)
         lim = plant.limit
         yaw = loop._yaw if loop._yaw is not None else (1.0, 0.0)
         self.pp = np.ascontiguousarray(np.column_stack([

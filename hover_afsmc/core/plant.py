@@ -341,11 +341,15 @@ class HoverPlant:
                 dt), axis=-1)
         b = x.shape[0]
         if self._rows is None or len(self._rows[0]) != b:
-            kp = np.broadcast_to(np.ravel(self.params.K_p), (b,)).astype(float)
-            coef = np.column_stack([np.broadcast_to(c, (b,)) for c in self._coef])
-            self._rows = (np.ascontiguousarray(kp), np.ascontiguousarray(coef, dtype=float))
+            self._rows = self.row_constants(b)
         return _step_rows(np.ascontiguousarray(x), np.ascontiguousarray(u), self._rows[0],
                           self._rows[1], self.params.signed_drag, dt)
+
+    def row_constants(self, b: int) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Return b rows' K_p (B,) and coefficients of (17) (B, 11), as kernels take them."""
+        kp = np.broadcast_to(np.ravel(self.params.K_p), (b,)).astype(float)
+        coef = np.column_stack([np.broadcast_to(c, (b,)) for c in self._coef])
+        return np.ascontiguousarray(kp), np.ascontiguousarray(coef, dtype=float)
 
     def step(self, x: npt.ArrayLike, u: npt.ArrayLike, dt: float, check: bool = True
              ) -> npt.NDArray[np.float64]:
