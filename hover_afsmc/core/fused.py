@@ -17,7 +17,6 @@ reference: a batch agrees with it to rounding (``test/test_fused.py``); the matr
 products, which NumPy leaves to BLAS, are summed here in index order.
 """
 
-import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -335,11 +334,9 @@ class FusedLoop:
         if act is None:
             return
         m, rig = act.map, act.rig
-        h = act.dt / act.substeps
         self.ap[:] = [act.limit, act.a, m.k_f, m.k_m, m.dead, m.k_t, m.gain, m.damping,
-                      m.drag, math.exp(-h * m.damping / act.inertia), h / act.inertia,
-                      m.gain * m.dead, rig.motor_constant, rig.motor_resistance,
-                      rig.current_limit, 1.0 - act.a, m.damping ** 2]
+                      m.drag, act.decay, act.ramp, act.static, rig.motor_constant,
+                      rig.motor_resistance, rig.current_limit, 1.0 - act.a, m.damping ** 2]
         self.ai[:] = [int(act.electrical), act.substeps, int(m.linear),
                       int(act.scale is not None)]
         if act.scale is not None:

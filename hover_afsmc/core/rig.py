@@ -352,6 +352,12 @@ class Actuators:
         drag_tau = self.inertia / max(2.0 * rig.prop_drag * float(self.map.speed(self.limit)),
                                       1e-300)
         self.substeps = min(1000, max(4, math.ceil(dt / (0.1 * drag_tau))))
+        h = dt / self.substeps
+        #: Per substep of (14): the back-EMF's exact decay, the ramp's dt / J, and the
+        #: static friction C_s (N m).
+        self.decay = math.exp(-h * self.map.damping / self.inertia)
+        self.ramp = h / self.inertia
+        self.static = self.map.gain * self.map.dead
 
     def forces(self, v_cmd: npt.ArrayLike) -> _Floats:
         """Return the rotor forces over this step for the commanded voltages (N), (..., 4)."""
@@ -374,10 +380,7 @@ class Actuators:
         resting one whose torque does not overcome it.
         """
         rig, m = self.rig, self.map
-        h = self.dt / self.substeps
-        decay = math.exp(-h * m.damping / self.inertia)
-        k = h / self.inertia
-        c_s = m.gain * m.dead               # the static friction C_s (N m)
+        decay, k, c_s = self.decay, self.ramp, self.static
         k_e, res, lim = rig.motor_constant, rig.motor_resistance, rig.current_limit
         w = self.speed
         i = self.current
