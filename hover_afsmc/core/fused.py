@@ -31,7 +31,7 @@ from hover_afsmc.core.faults import FaultModel
 from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS
 from hover_afsmc.core.plant import _step_one
 from hover_afsmc.core.rig import NOISE_BLOCK
-from hover_afsmc.core.stepper import ANGLE_BOUND, LoopStepper, RATE_BOUND
+from hover_afsmc.core.stepper import beyond_bounds, LoopStepper
 
 #: Arrays of floats (shapes in the docstrings).
 _Floats = npt.NDArray[np.float64]
@@ -261,11 +261,7 @@ def _run_block(k0: int, steps: int, dt: float, ref: _Floats,
             if yaw_on:
                 r5 = r5 * yaw_decay
                 r5 = np.sign(r5) * max(abs(r5) - yaw_stop, 0.0)
-            bad = False
-            for a in range(6):
-                val = r5 if a == 5 else nxt6[a]
-                if not abs(val) <= (RATE_BOUND if a % 2 else ANGLE_BOUND):
-                    bad = True
+            bad = beyond_bounds(nxt6[0], nxt6[1], nxt6[2], nxt6[3], nxt6[4], r5)
             if bad and div[i] < 0:
                 div[i] = k
             for a in range(6):

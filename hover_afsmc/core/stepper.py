@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.faults import FaultModel
+from hover_afsmc.core.kernels import inline
 from hover_afsmc.core.plant import HoverPlant
 from hover_afsmc.core.rig import Actuators, RigParams, Sensors
 
@@ -30,6 +31,19 @@ _Floats = npt.NDArray[np.float64]
 #: +-RATE_BOUND (rad/s): far outside the model's small-angle validity (assumption 3).
 ANGLE_BOUND: float = 1.0
 RATE_BOUND: float = 20.0
+
+
+@inline
+def beyond_bounds(phi: float, p: float, theta: float, q: float, psi: float,
+                  r: float) -> bool:
+    """Tell whether one state (rad, rad/s) is non-finite or beyond the divergence bounds.
+
+    Each comparison is False for NaN.  The one test of one run's state: its tuple in
+    :func:`out_of_bounds`, a row of the compiled loop.
+    """
+    return not (abs(phi) <= ANGLE_BOUND and abs(theta) <= ANGLE_BOUND
+                and abs(psi) <= ANGLE_BOUND and abs(p) <= RATE_BOUND
+                and abs(q) <= RATE_BOUND and abs(r) <= RATE_BOUND)
 
 
 @overload
@@ -55,10 +69,7 @@ def out_of_bounds(x: Union[Tuple[float, ...], npt.ArrayLike]) -> Any:
 
     """
     if isinstance(x, tuple):
-        phi, p, theta, q, psi, r = x            # False for NaN, as each comparison below
-        return not (abs(phi) <= ANGLE_BOUND and abs(theta) <= ANGLE_BOUND
-                    and abs(psi) <= ANGLE_BOUND and abs(p) <= RATE_BOUND
-                    and abs(q) <= RATE_BOUND and abs(r) <= RATE_BOUND)
+        return beyond_bounds(*x)
     x = np.asarray(x)
     if np.abs(x).max(initial=0.0) <= min(ANGLE_BOUND, RATE_BOUND):   # False for NaN
         return np.zeros(x.shape[:-1], dtype=bool)
