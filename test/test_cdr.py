@@ -131,3 +131,38 @@ def test_the_layout_fast_path_reads_what_the_general_decoder_reads():
     assert len(a) == len(b)
     cdr.read_joint_state(a)
     assert [list(x) for x in cdr.read_joint_state(b)[1:]] == [[1, 2], [3, 4], [5, 6]]
+
+
+def test_many_joint_states_read_as_each_one_alone():
+    from hover_afsmc.recording import cdr
+    rng = np.random.default_rng(11)
+    w = cdr.JointStateWriter(['roll', 'pitch', 'yaw'], frame_id='hover')
+    datas = [w.serialize(int(rng.integers(0, 2**50)), *rng.normal(size=(3, 3)))
+             for _ in range(40)]
+    # The same length and other names; rclpy's own bytes (uninitialised padding there
+    # is not read); one big-endian message: each is decoded alone.
+    datas.insert(5, cdr.JointStateWriter(['llor', 'hctip', 'way'], 'hovre').serialize(
+        3, [1, 2, 3], [4, 5, 6], [7, 8, 9]))
+    assert len(datas[5]) == len(datas[0])
+    msg = JointState(name=['roll', 'pitch', 'yaw'], position=[1.0, 2.0, 3.0],
+                     velocity=[4.0, 5.0, 6.0], effort=[7.0, 8.0, 9.0])
+    msg.header.stamp.sec = 9
+    datas.append(serialize_message(msg))
+    datas.insert(0, TYPESTORE.serialize_cdr(
+        TYPESTORE.deserialize_cdr(datas[3], 'sensor_msgs/msg/JointState'),
+        'sensor_msgs/msg/JointState', little_endian=False))
+    stamps, pos, vel, eff = cdr.read_joint_states(datas)
+    assert pos.shape == vel.shape == eff.shape == (len(datas), 3)
+    for i, data in enumerate(datas):
+        one = cdr._read_joint_state(data)
+        assert stamps[i] == one[0]
+        for many, alone in zip((pos, vel, eff), one[1:]):
+            np.testing.assert_array_equal(many[i], alone)
+    # Arrays of other lengths in one list: refused, not mixed.
+    four = cdr.JointStateWriter(NAMES[4], with_position=False).serialize(1, None, [1] * 4,
+                                                                         [2] * 4)
+    with pytest.raises(CdrError, match='differ in length'):
+        cdr.read_joint_states(datas + [four])
+    with pytest.raises(CdrError):
+        cdr.read_joint_states(datas + [datas[1][:30]])
+    assert cdr.read_joint_states([])[0].shape == (0,)

@@ -97,3 +97,49 @@ def test_schema_text_is_rosbag2s():
     assert heads == ['MSG: diagnostic_msgs/DiagnosticStatus', 'MSG: diagnostic_msgs/KeyValue',
                      'MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
     assert message_definition('rosgraph_msgs/msg/Clock').count('MSG: ') == 1
+
+
+def _by_topic(path):
+    out = {}
+    for topic, _, log_ns, data in read_raw(path, None, ordered=False):
+        logs, datas = out.setdefault(topic, ([], []))
+        logs.append(log_ns)
+        datas.append(data)
+    return out
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_reading_by_the_message_indexes_gives_what_the_reader_gives(tmp_path, monkeypatch,
+                                                                    compression):
+    from hover_afsmc.recording import bag
+    w = BagWriter(tmp_path / 'b', chunk_size=4096, compression=compression)
+    for topic in ('/a', '/b', '/c'):
+        w.add_topic(topic, 'rosgraph_msgs/msg/Clock')
+    for i in range(3000):
+        w.write(('/a', '/b', '/b', '/c')[i % 4], bytes([i % 256]) * (i % 70), 10 ** 6 + i)
+    w.finish()
+    want = _by_topic(tmp_path / 'b')
+    # The indexed path does not fall back on the reader (which would mask a wrong index).
+    monkeypatch.setattr(bag, 'read_raw', lambda *a, **k: iter(()))
+    assert bag.read_by_topic(tmp_path / 'b', ['/a', '/b']) == {t: want[t] for t in ('/a', '/b')}
+    out = {'/x': ([], [])}
+    with open(bag.mcap_path(tmp_path / 'b'), 'rb') as fh:
+        assert bag._read_indexed(fh, {'/x'}, out) and out == {'/x': ([], [])}
+    assert bag.read_by_topic(tmp_path / 'b', []) == {}
+
+
+def test_a_file_without_message_indexes_is_read_by_the_reader(tmp_path):
+    from mcap.writer import IndexType, Writer
+    from hover_afsmc.recording import bag
+    path = tmp_path / 'plain.mcap'
+    with open(path, 'wb') as fh:
+        w = Writer(fh, chunk_size=2048, index_types=IndexType.CHUNK)
+        w.start(profile='ros2', library='test')
+        sid = w.register_schema('rosgraph_msgs/msg/Clock', 'ros2msg',
+                                b'builtin_interfaces/Time clock')
+        cids = [w.register_channel(t, 'cdr', sid) for t in ('/a', '/b')]
+        for i in range(500):
+            w.add_message(cids[i % 2], 5 + i, bytes([i % 256]) * (i % 30), 5 + i, i)
+        w.finish()
+    got = bag.read_by_topic(path, ['/a', '/b'])
+    assert got == _by_topic(path) and len(got['/a'][0]) == 250

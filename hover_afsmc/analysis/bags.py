@@ -13,13 +13,16 @@ import pathlib
 from typing import Any, Dict, Iterable, Iterator, Optional, Tuple
 
 import numpy as np
+import numpy.typing as npt
 from rosbags.typesys import get_typestore, Stores
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.core.simulator import ExitReason, Trajectory
 from hover_afsmc.core.stepper import StepClock
 from hover_afsmc.interfaces import TIME_ORIGIN_KEY
-from hover_afsmc.recording.bag import BagError, bag_topics, read_metadata, read_raw
+from hover_afsmc.recording.bag import BagError, bag_topics, read_by_topic, read_metadata
+from hover_afsmc.recording.bag import read_raw
+from hover_afsmc.recording.cdr import CdrError, read_joint_states
 
 REQUIRED = ('state', 'reference', 'rotor_command', 'applied_thrust')
 
@@ -124,44 +127,57 @@ def load_run(path: StrPath, dt: Optional[float] = None) -> RecordedRun:
     kinds = REQUIRED + (('true_state',) if topics.get(by_name.get('true_state', ''),
                                                       (None, 0))[1] else ())
     wanted = {by_name[t]: t for t in kinds}
-    # A step's first message by log time counts (a repeated one is a replay of it).
-    first: Dict[str, Dict[int, Tuple[int, Any]]] = {t: {} for t in kinds}
-    for topic, log_ns, msg in messages(path, wanted, ordered=False):
-        st = msg.header.stamp
-        k = clock.step_of(st.sec * 1_000_000_000 + st.nanosec)
+    raw = read_by_topic(path, wanted)
+    rows: Dict[str, Tuple[npt.NDArray[np.int64], Tuple[npt.NDArray[np.float64], ...]]] = {}
+    for topic, (logs, datas) in raw.items():
         kind = wanted[topic]
-        seen = first[kind].get(k)
-        if seen is not None and seen[0] <= log_ns:
-            continue
+        if not datas:
+            raise BagError(f'{path}: no message on {topic} could be read, though the file '
+                           'counts some')
+        try:
+            stamps, position, velocity, effort = read_joint_states(datas)
+        except CdrError as exc:
+            raise BagError(f'{path}: {kind}: {exc}') from None
+        k = clock.steps_of(stamps)
+        # A step's first message by log time counts (a repeated one is a replay of it).
+        order = np.lexsort((np.asarray(logs, dtype=np.int64), k))
+        first = order[np.r_[True, k[order][1:] != k[order][:-1]]] if len(k) else order
+        first = first[k[first] >= 0]
         if kind in ('state', 'reference', 'true_state'):
-            first[kind][k] = (log_ns, (np.asarray(msg.position, float),
-                                       np.asarray(msg.velocity, float)))
+            if position.shape[1] != 3 or velocity.shape[1] != 3:
+                raise BagError(f'{path}: {kind}: {position.shape[1]} positions and '
+                               f'{velocity.shape[1]} velocities a message, not 3')
+            rows[kind] = k[first], (position[first], velocity[first])
         else:
-            first[kind][k] = (log_ns, np.asarray(msg.effort, float))
-    data = {kind: {k: v for k, (_, v) in by_step.items()} for kind, by_step in first.items()}
-    steps = sorted(set(data['state']) & set(data['rotor_command'])
-                   & set(data['applied_thrust']) & set(data['reference']))
-    if not steps:
-        raise BagError(f'{path}: no step has state, reference, command and applied thrust')
-    n = steps[-1] + 1
-    complete = [k for k in range(n) if k in data['state'] and k in data['rotor_command']
-                and k in data['applied_thrust'] and k in data['reference']]
-    truth = 'true_state' in data
-    if truth:
-        complete = [k for k in complete if k in data['true_state']]
-    ks = np.array(complete)
+            rows[kind] = k[first], (effort[first],)
+    steps = functools.reduce(np.intersect1d, (rows[t][0] for t in REQUIRED))
+    if not len(steps):
+        raise BagError(f'{path}: no step at or after the time origin has state, reference, '
+                       'command and applied thrust')
+    n = int(steps[-1]) + 1
+    complete = np.intersect1d(steps, rows['true_state'][0]) if 'true_state' in rows else steps
+
+    def at(kind: str, j: int) -> npt.NDArray[np.float64]:
+        steps, values = rows[kind]
+        return values[j][np.searchsorted(steps, complete)]
+
+    truth = 'true_state' in rows
+    ks = complete
     x = np.empty((len(ks), 6))
-    y = np.empty((len(ks), 6)) if truth else None
-    for i, k in enumerate(complete):
-        x[i, 0::2], x[i, 1::2] = data['true_state' if truth else 'state'][k]
-        if y is not None:
-            y[i, 0::2], y[i, 1::2] = data['state'][k]
-    ref = np.array([data['reference'][k][0] for k in complete])
-    u = np.array([data['rotor_command'][k] for k in complete])
-    f = np.array([data['applied_thrust'][k] for k in complete])
+    x[:, 0::2], x[:, 1::2] = at('true_state' if truth else 'state', 0), \
+        at('true_state' if truth else 'state', 1)
+    y = None
+    if truth:
+        y = np.empty((len(ks), 6))
+        y[:, 0::2], y[:, 1::2] = at('state', 0), at('state', 1)
+    ref = at('reference', 0)
+    u = at('rotor_command', 0)
+    f = at('applied_thrust', 0)
     scenario = context.get('scenario') or path.name.rsplit('_', 1)[0]
     controller = context.get('controller') or path.name.rsplit('_', 1)[-1]
     params = context.get('scenario_parameters') or {}
+    if not isinstance(params, dict):
+        raise BagError(f'{path}: the scenario parameters in its metadata are not readable')
     faults = params.get('faults') or []
     fault_time = min((fl['at'] for fl in faults), default=None)
     traj = Trajectory(ks * dt, x, ref, u, f, ExitReason.COMPLETED, controller,

@@ -106,6 +106,11 @@ class StepClock:
         """Return the step of a stamp (ns), rounded to the nearest step."""
         return (stamp_ns - self.origin_ns + self.dt_ns // 2) // self.dt_ns
 
+    def steps_of(self, stamps_ns: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """Return :meth:`step_of` of many stamps (ns), shape (m,)."""
+        return (np.asarray(stamps_ns, dtype=np.int64) - self.origin_ns
+                + self.dt_ns // 2) // self.dt_ns
+
     def steps_between(self, earlier_ns: int, later_ns: int) -> int:
         """Return the whole steps from one stamp to another (ns), rounded."""
         return (later_ns - earlier_ns + self.dt_ns // 2) // self.dt_ns

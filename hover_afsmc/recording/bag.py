@@ -26,6 +26,7 @@ import yaml
 
 from hover_afsmc.core._types import StrPath
 from hover_afsmc.recording.mcap_writer import check_cache_size, McapWriter
+from hover_afsmc.recording.mcap_writer import OP_CHUNK, OP_MESSAGE, OP_MESSAGE_INDEX
 from hover_afsmc.recording.msgdefs import message_definition, type_hash
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -339,6 +340,96 @@ def read_raw(path: StrPath, topics: Optional[Iterable[str]] = None, ordered: boo
                 topics=list(topics) if topics else None, log_time_order=ordered):
             assert schema is not None   # check_mcap refused a channel without one
             yield channel.topic, schema.name, message.log_time, message.data
+
+
+def read_by_topic(path: StrPath, topics: Iterable[str]
+                  ) -> Dict[str, Tuple[List[int], List[bytes]]]:
+    """Return {topic: (log times in ns, data bytes)} of ``topics``, each in the file's order.
+
+    Where every chunk has its message indexes (as this package's recorder and rosbag2's
+    MCAP writer write them), only the indexed messages of ``topics`` are cut out of each
+    decompressed chunk; elsewhere, or if the counts disagree with the file's statistics,
+    :func:`read_raw` reads the file.
+    """
+    path = check_mcap(path)
+    wanted = set(topics)
+    if not wanted:
+        return {}
+    out: Dict[str, Tuple[List[int], List[bytes]]] = {t: ([], []) for t in wanted}
+    try:
+        with open(path, 'rb') as fh:
+            if _read_indexed(fh, wanted, out):
+                return out
+    except Exception:   # noqa: B902 - any file the fast path cannot follow: the reader's say
+        pass
+    out = {t: ([], []) for t in wanted}
+    for topic, _, log_ns, data in read_raw(path, wanted, ordered=False):
+        out[topic][0].append(log_ns)
+        out[topic][1].append(data)
+    return out
+
+
+def _read_indexed(fh: BinaryIO, wanted: Iterable[str],
+                  out: Dict[str, Tuple[List[int], List[bytes]]]) -> bool:
+    """Fill ``out`` through the chunk and message indexes; False where they do not cover it."""
+    summary = make_reader(fh).get_summary()
+    if summary is None or not summary.chunk_indexes or summary.statistics is None:
+        return False
+    channels = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
+    counts = summary.statistics.channel_message_counts
+    if sum(counts.get(c, 0) for c in channels) and any(
+            not ci.message_index_offsets for ci in summary.chunk_indexes):
+        return False
+    message = struct.Struct('<QHIQ')     # a message record's length, channel, sequence, time
+    for ci in summary.chunk_indexes:
+        mine = [c for c in channels if c in ci.message_index_offsets]
+        if not mine:
+            continue
+        fh.seek(ci.chunk_start_offset)
+        raw = fh.read(ci.chunk_length)
+        if raw[0] != OP_CHUNK:
+            return False
+        at = 1 + 8 + 8 + 8
+        size = struct.unpack_from('<Q', raw, at)[0]
+        at += 8 + 4
+        n = struct.unpack_from('<I', raw, at)[0]
+        compression = raw[at + 4:at + 4 + n].decode()
+        at += 4 + n
+        length = struct.unpack_from('<Q', raw, at)[0]
+        records = _decompress(compression, raw[at + 8:at + 8 + length], size)
+        for cid in mine:
+            fh.seek(ci.message_index_offsets[cid])
+            head = fh.read(1 + 8 + 2 + 4)
+            if head[0] != OP_MESSAGE_INDEX:
+                return False
+            entries = struct.unpack_from('<I', head, 11)[0]
+            pairs = struct.unpack(f'<{entries // 8}Q', fh.read(entries))
+            logs, datas = out[channels[cid]]
+            for k in range(0, len(pairs), 2):
+                off = pairs[k + 1]
+                # The record the entry points at is this channel's message of that time.
+                size, channel, _, log_ns = message.unpack_from(records, off + 1)
+                if records[off] != OP_MESSAGE or channel != cid or log_ns != pairs[k]:
+                    return False
+                end = off + 9 + size
+                if end > len(records):
+                    return False
+                logs.append(pairs[k])
+                datas.append(records[off + 31:end])
+    return all(len(out[channels[c]][0]) == counts.get(c, 0) for c in channels)
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """Return a chunk's records, decompressed by the chunk's own codec."""
+    if compression == '':
+        return data
+    if compression == 'zstd':
+        import zstandard  # cost: only the codec of the file's compression
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == 'lz4':
+        import lz4.frame  # cost: only the codec of the file's compression
+        return lz4.frame.decompress(data)
+    raise ValueError(f'unknown chunk compression {compression!r}')
 
 
 def bag_info(directory: StrPath) -> Dict[str, Any]:

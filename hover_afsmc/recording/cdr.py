@@ -118,7 +118,8 @@ class JointStateWriter:
 #: Layouts seen, by message length: the bytes between the stamp and the first array (the
 #: frame id, the names, the first count) and the (offset, count) of each array.  The loop's
 #: messages keep one layout, so after the first one a message is checked and sliced.
-_LAYOUTS: Dict[int, Tuple[int, bytes, Tuple[Tuple[int, bytes, int, int], ...]]] = {}
+_Layout = Tuple[int, bytes, Tuple[Tuple[int, bytes, int, int], ...]]
+_LAYOUTS: Dict[int, _Layout] = {}
 _STAMP = struct.Struct('<iI')
 
 
@@ -165,28 +166,111 @@ def read_joint_state(data: BytesLike) -> JointStateTuple:
 
 def _remember_layout(data: BytesLike) -> None:
     """Note where the arrays of this (little-endian) message lie, for the next one."""
-    size = len(data)
-    off = 4 + 8
-    off += 4 + struct.unpack_from('<I', data, off)[0]          # frame_id
-    off = _align(off - 4, 4) + 4
-    count = struct.unpack_from('<I', data, off)[0]
-    off += 4
-    for _ in range(count):
+    layout = _layout_of(data)
+    if layout is not None and len(_LAYOUTS) < 64:
+        _LAYOUTS[len(data)] = layout
+
+
+def _layout_of(data: BytesLike) -> Optional[_Layout]:
+    """Return where the arrays of a little-endian message lie; None if it is cut short."""
+    try:
+        off = 4 + 8
+        off += 4 + struct.unpack_from('<I', data, off)[0]          # frame_id
         off = _align(off - 4, 4) + 4
-        off += 4 + struct.unpack_from('<I', data, off)[0]
-    header_end = _align(off - 4, 4) + 4
-    arrays = []
-    for _ in range(3):
-        off = _align(off - 4, 4) + 4
-        count_at = off
-        n = struct.unpack_from('<I', data, off)[0]
+        count = struct.unpack_from('<I', data, off)[0]
         off += 4
-        if n:
-            off = _align(off - 4, 8) + 4
-        arrays.append((count_at, bytes(data[count_at:count_at + 4]), off, n))
-        off += 8 * n
-    if off <= size and len(_LAYOUTS) < 64:
-        _LAYOUTS[size] = (header_end, bytes(data[12:header_end]), tuple(arrays))
+        for _ in range(count):
+            off = _align(off - 4, 4) + 4
+            off += 4 + struct.unpack_from('<I', data, off)[0]
+        header_end = _align(off - 4, 4) + 4
+        arrays = []
+        for _ in range(3):
+            off = _align(off - 4, 4) + 4
+            count_at = off
+            n = struct.unpack_from('<I', data, off)[0]
+            off += 4
+            if n:
+                off = _align(off - 4, 8) + 4
+            arrays.append((count_at, bytes(data[count_at:count_at + 4]), off, n))
+            off += 8 * n
+    except struct.error:
+        return None
+    if off > len(data) or header_end > len(data):
+        return None
+    return header_end, bytes(data[12:header_end]), tuple(arrays)
+
+
+#: Many decoded JointStates: stamps (ns), shape (m,), and position, velocity, effort,
+#: shape (m, n) each.
+JointStateRows = Tuple[npt.NDArray[np.int64], npt.NDArray[np.float64],
+                       npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
+
+def read_joint_states(datas: Sequence[BytesLike]) -> JointStateRows:
+    """Decode many sensor_msgs/JointState messages at once, as :func:`read_joint_state` would.
+
+    The messages of one topic of a bag share one layout (the writer's names and frame), so
+    those of each length are checked against the first one's constant bytes as a block and
+    sliced as arrays; any other message is decoded alone.
+
+    Parameters
+    ----------
+    datas : sequence of bytes
+        Serialized messages (encapsulation headers included).
+
+    Returns
+    -------
+    stamps : ndarray of int64, shape (m,)
+        ``header.stamp`` in ns.
+    position, velocity, effort : ndarray of float64, shape (m, n_p), (m, n_v), (m, n_e)
+
+    Raises
+    ------
+    CdrError
+        If a message is truncated or not plain CDR, or the messages' arrays differ in
+        length.
+    """
+    m = len(datas)
+    stamps = np.empty(m, dtype=np.int64)
+    arrays: list = [None, None, None]
+    groups: Dict[int, list] = {}
+    for i, data in enumerate(datas):
+        groups.setdefault(len(data), []).append(i)
+
+    def put(rows: npt.NDArray[np.intp], values: Sequence[npt.NDArray[np.float64]]) -> None:
+        for j, v in enumerate(values):
+            if arrays[j] is None:
+                arrays[j] = np.empty((m, v.shape[1]))
+            elif arrays[j].shape[1] != v.shape[1]:
+                raise CdrError('JointState messages whose arrays differ in length')
+            arrays[j][rows] = v
+
+    for size, idx in groups.items():
+        first = datas[idx[0]]
+        layout = _layout_of(first) if bytes(first[:4]) == CDR_LE else None
+        rows = np.asarray(idx, dtype=np.intp)
+        alone = rows
+        if layout is not None:
+            block = np.frombuffer(b''.join(datas[i] for i in idx), dtype=np.uint8)
+            block = block.reshape(len(idx), size)
+            header_end, _, fields = layout
+            fixed = np.r_[0:4, 12:header_end,
+                          np.concatenate([np.arange(c, c + 4) for c, _, _, _ in fields])]
+            same = (block[:, fixed] == block[0, fixed]).all(axis=1)
+            alone = rows[~same]
+            kept = block[same]
+            sec = kept[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64)
+            nanosec = kept[:, 8:12].copy().view('<u4')[:, 0].astype(np.int64)
+            stamps[rows[same]] = sec * 1_000_000_000 + nanosec
+            put(rows[same], [kept[:, at:at + 8 * n].copy().view('<f8').astype(np.float64)
+                             for _, _, at, n in fields])
+        for i in alone:
+            stamp, *values = _read_joint_state(datas[i])
+            stamps[i] = stamp
+            put(np.array([i]), [v[None, :] for v in values])
+    if m == 0:
+        return stamps, np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0))
+    return stamps, arrays[0], arrays[1], arrays[2]
 
 
 def _read_joint_state(data: BytesLike) -> JointStateTuple:
