@@ -14,11 +14,11 @@ from dataclasses import dataclass, replace
 import hashlib
 import inspect
 import math
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rigs
-from hover_afsmc.analysis.cache import Cache, Job
+from hover_afsmc.analysis.cache import Job
 from hover_afsmc.analysis.claims import Claim, CLAIMS, judge, Verdict
 from hover_afsmc.analysis.tables import header, row
 from hover_afsmc.core import linear
@@ -102,27 +102,30 @@ class PairResults:
                      (s.label, b.label), resolution=resolution)
 
 
-def run_pairs(names: Sequence[str], cache: Cache,
-              progress: Optional[Callable[[str], None]] = None,
-              duration: Optional[float] = None) -> PairResults:
-    """Run (or take from ``cache``) every design of :func:`pairs_of` on both rigs.
+def pair_jobs(names: Sequence[str], duration: Optional[float] = None) -> List[Job]:
+    """Return the jobs that run every design of :func:`pairs_of` on both rigs.
 
-    The ideal rig: every variant of the interpretation matrix (the claims' scenarios at
-    every fault size), unless ``duration`` (s) shortens the runs (then the claims'
-    scenarios at their files' sizes only).  The hardware rig: the claims' scenarios.
+    Two independent batches, for :meth:`~hover_afsmc.analysis.cache.Cache.get_all` (the
+    report runs them among the rig jobs); :func:`pair_results` takes their results.  The
+    ideal rig: every variant of the interpretation matrix (the claims' scenarios at every
+    fault size), unless ``duration`` (s) shortens the runs (then the claims' scenarios at
+    their files' sizes only).  The hardware rig: the claims' scenarios.
     """
     designs = tuple(dict.fromkeys(d for p in pairs_of(names) for d in p.designs))
     spec = (tuple(d.label for d in designs), duration, PLANT,
             tuple(_code_of(d.controller) for d in designs))
     what = f'your controllers: {len(designs)} designs on the'
-    # Two independent batches: on as many processes as the cache is given.
-    jobs: List[Job] = [
-        ('your-controllers', ('ideal',) + spec, _ideal_runs, (designs, duration),
-         f'{what} ideal rig, one batch'),
-        ('your-controllers', ('hardware',) + spec, rigs.run_case,
-         (replace(rigs.HARDWARE, duration=duration), designs, (PLANT,)),
-         f'{what} hardware rig, one batch')]
-    ideal, hardware = cache.get_all(jobs, progress)
+    return [('your-controllers', ('ideal',) + spec, _ideal_runs, (designs, duration),
+             f'{what} ideal rig, one batch'),
+            ('your-controllers', ('hardware',) + spec, rigs.run_case,
+             (replace(rigs.HARDWARE, duration=duration), designs, (PLANT,)),
+             f'{what} hardware rig, one batch')]
+
+
+def pair_results(names: Sequence[str], duration: Optional[float],
+                 results: Sequence[mx.MatrixResult]) -> PairResults:
+    """Return the :class:`PairResults` of the results of :func:`pair_jobs`, in its order."""
+    ideal, hardware = results
     return PairResults(ideal, hardware, tuple(names), duration is None)
 
 
@@ -205,4 +208,4 @@ def claims_rows(result: PairResults, bag_rows: Sequence[Dict[str, Any]] = ()
 
 
 __all__ = ['claims_rows', 'design_of', 'margin_cell', 'margins_markdown', 'Pair', 'PairResults',
-           'pairs_of', 'run_pairs']
+           'pair_jobs', 'pair_results', 'pairs_of']

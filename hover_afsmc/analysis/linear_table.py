@@ -322,15 +322,6 @@ def point_margins(cutoff: float, tau: float, label: str
     return loop_margins(name, params, parts)
 
 
-def thin_margin(cutoff: float, tau: float, label: str = 'AFSMC, bench settings'
-                ) -> Optional[str]:
-    """Return why design ``label``'s bench loop is near instability at a point, or None.
-
-    :func:`margin_flag` of :func:`point_margins`.
-    """
-    return margin_flag(*point_margins(cutoff, tau, label))
-
-
 def margin_cell(max_z: float, ms: List[linear.Margins]) -> str:
     """Format roll / yaw phase margins (deg), bold when unstable, ⚠ when under the minimum."""
     text = f'{_pm(ms[0])} / {_pm(ms[2])}'

@@ -4,6 +4,7 @@ import math
 from typing import Mapping, Optional, Tuple, TYPE_CHECKING
 
 import matplotlib
+import numpy as np
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 
@@ -34,9 +35,9 @@ def attitude_figure(runs: Mapping[str, 'Trajectory'], path: 'StrPath', title: st
     for name, tr in sorted(runs.items()):
         for i, ax in enumerate(axes):
             if not ref_drawn:
-                ax.plot(tr.t, [math.degrees(v) for v in tr.ref[:, i]], 'k--', lw=1.0,
+                ax.plot(tr.t, np.degrees(tr.ref[:, i]), 'k--', lw=1.0,
                         label='reference')
-            ax.plot(tr.t, [math.degrees(v) for v in tr.x[:, 2 * i]], lw=1.1,
+            ax.plot(tr.t, np.degrees(tr.x[:, 2 * i]), lw=1.1,
                     color=COLOURS.get(name), label=LABELS.get(name, name))
         ref_drawn = True
     for i, ax in enumerate(axes):

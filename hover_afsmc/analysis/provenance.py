@@ -16,19 +16,26 @@ from hover_afsmc.revision import source_revision, uncommitted_changes
 DISTRIBUTIONS = ('hover_afsmc', 'numpy', 'scipy', 'matplotlib', 'mcap', 'rosbags', 'rclpy')
 
 
-def blas() -> str:
-    """Return NumPy's BLAS and LAPACK as its build configuration names them."""
+def blas_build() -> Dict[str, Any]:
+    """Return NumPy's BLAS and LAPACK as its build configuration names them (a record)."""
     try:
         show: Any = getattr(np, 'show_config')
         deps = show(mode='dicts')['Build Dependencies']
-        parts = []
-        for kind in ('blas', 'lapack'):
-            d = deps.get(kind, {})
-            parts.append(f'{kind} {d.get("name", "?")} {d.get("version", "")}'.strip())
-        cfg = deps.get('blas', {}).get('openblas configuration', '')
-        return '; '.join(parts) + (f' ({cfg})' if cfg else '')
-    except Exception:   # noqa: B902 - NumPy before 2 has no mode='dicts'
+        return {k: {f: deps[k].get(f) for f in ('name', 'version', 'openblas configuration')
+                    if deps[k].get(f) is not None} for k in ('blas', 'lapack') if k in deps}
+    except Exception as exc:   # noqa: B902 - only a record (NumPy before 2: no mode='dicts')
+        return {'error': str(exc)}
+
+
+def blas() -> str:
+    """Return :func:`blas_build` in a line: ``blas NAME VERSION; lapack NAME VERSION (CONFIG)``."""
+    info = blas_build()
+    if not info or 'error' in info:
         return 'unknown'
+    parts = [f'{k} {info.get(k, {}).get("name", "?")} {info.get(k, {}).get("version", "")}'
+             .strip() for k in ('blas', 'lapack')]
+    cfg = info.get('blas', {}).get('openblas configuration', '')
+    return '; '.join(parts) + (f' ({cfg})' if cfg else '')
 
 
 def kernels_line() -> str:

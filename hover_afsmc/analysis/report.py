@@ -14,13 +14,12 @@ by the code and configuration (:mod:`hover_afsmc.analysis.cache`).
 from dataclasses import dataclass
 import math
 import pathlib
-import time
 from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, Union
 
 from hover_afsmc.analysis import any_controller as anyc
 from hover_afsmc.analysis import matrix as mx
 from hover_afsmc.analysis import rig_report, rigs
-from hover_afsmc.analysis.cache import Cache
+from hover_afsmc.analysis.cache import Cache, Job
 from hover_afsmc.analysis.claims import Claim, CLAIMS, ENCODER_COUNT, fmt_recovery, judge
 from hover_afsmc.analysis.claims import SUPPORTED, SYMBOL, Verdict
 from hover_afsmc.analysis.linear_table import all_margins, lag_margin_markdown, linear_rows
@@ -309,8 +308,6 @@ class Comparison:
     yours : PairResults, optional
         The controllers beyond the paper's two, each in the AFSMC's place and as its
         baseline (with the offline parts only).
-    seconds : float
-        s the offline parts took.
 
     """
 
@@ -325,7 +322,33 @@ class Comparison:
     bench: Optional[rigs.RigResults] = None
     controllers: Tuple[str, ...] = PAPER_PAIR
     yours: Optional[anyc.PairResults] = None
-    seconds: float = 0.0
+
+
+#: The report's offline parts (:func:`offline_parts`): the rig jobs, and the pairs of any
+#: controller beyond the paper's two (None without one).
+OfflineParts = Tuple[rigs.RigResults, Optional[anyc.PairResults]]
+
+
+def offline_parts(cache: Cache, progress: Optional[Callable[[str], None]] = None,
+                  sweeps: bool = True, perturbations: bool = True,
+                  duration: Optional[float] = None, controllers: Sequence[str] = PAPER_PAIR
+                  ) -> OfflineParts:
+    """Compute (or take from ``cache``) every offline part of the report; no bag needed.
+
+    The rig jobs, with the interpretation matrix, the loop margins and the pairs of any
+    controller beyond the paper's two among them: one set of jobs on the cache's processes.
+    :func:`compute` calls it; ``paper_demo`` runs it beside the ROS graph to fill the cache
+    the report then reads, and ``paper_offline`` beside its simulations.  The parameters
+    are :func:`compare`'s.
+    """
+    margins: Job = ('margins', ('margins',), all_margins, (), 'loop margins')
+    pairs = (anyc.pair_jobs(controllers, duration)
+             if any(c not in PAPER_PAIR for c in controllers) else [])
+    bench = rigs.run_rigs(cache, progress, sweeps, perturbations, None, duration,
+                          [margins] + pairs)
+    seed_margins(bench.alongside[0])
+    yours = anyc.pair_results(controllers, duration, bench.alongside[1:]) if pairs else None
+    return bench, yours
 
 
 def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of runs',
@@ -333,7 +356,8 @@ def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of ru
             progress: Optional[Callable[[str], None]] = None, label: str = 'bags',
             cache: Optional[Cache] = None, sweeps: bool = True, perturbations: bool = True,
             duration: Optional[float] = None,
-            controllers: Sequence[str] = PAPER_PAIR) -> Comparison:
+            controllers: Sequence[str] = PAPER_PAIR,
+            parts: Optional[OfflineParts] = None) -> Comparison:
     """Return the comparison's data: the metrics, the verdicts and the offline parts.
 
     The parameters are :func:`compare`'s.
@@ -343,12 +367,10 @@ def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of ru
     rows = bag_rows(runs, offline)
     result: Optional[mx.MatrixResult] = None
     bench: Optional[rigs.RigResults] = None
-    t0 = time.perf_counter()
+    yours = None
     if offline:
-        cache = cache or Cache(None)
-        seed_margins(cache.get('margins', ('margins',), all_margins))
-        # The matrix is one of the rig jobs (they share the worker processes).
-        bench = rigs.run_rigs(cache, progress, sweeps, perturbations, None, duration)
+        bench, yours = parts or offline_parts(cache or Cache(None), progress, sweeps,
+                                              perturbations, duration, controllers)
         result = bench.ideal if duration is None else None
     verdicts = main_verdicts(rows, result, label)
     for v in verdicts:
@@ -362,11 +384,8 @@ def compute(runs: Sequence[RunLike], title: str = 'hover_afsmc: comparison of ru
         for v in verdicts:
             if v.claim.key == hv.claim.key:
                 v.on_bench.insert(0, (f'hardware rig, {label}', hv))
-    yours = None
-    if offline and cache is not None and any(c not in PAPER_PAIR for c in controllers):
-        yours = anyc.run_pairs(controllers, cache, progress, duration)
     return Comparison(title, source, label, list(runs), rows, verdicts, on_bench, result,
-                      bench, tuple(controllers), yours, time.perf_counter() - t0)
+                      bench, tuple(controllers), yours)
 
 
 def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
@@ -452,7 +471,7 @@ def render(res: Comparison, images: Sequence[Tuple[str, str]]) -> str:
               '## 10. What made this report', '', provenance_markdown(provenance()), '']
     if bench is not None:
         lines += [f'The offline parts: {bench.cache_misses} job(s) computed, {bench.cache_hits} '
-                  f'taken from the cache, {res.seconds:.0f} s.', '']
+                  f'taken from the cache, {bench.seconds:.0f} s.', '']
     return '\n'.join(lines)
 
 
@@ -466,7 +485,8 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
             offline: bool = True, progress: Optional[Callable[[str], None]] = None,
             label: str = 'bags', cache: Optional[Cache] = None, sweeps: bool = True,
             perturbations: bool = True, duration: Optional[float] = None,
-            controllers: Sequence[str] = PAPER_PAIR) -> Tuple[List[_Row], List[Verdict]]:
+            controllers: Sequence[str] = PAPER_PAIR, parts: Optional[OfflineParts] = None
+            ) -> Tuple[List[_Row], List[Verdict]]:
     """Write report.md, metrics.md, metrics.csv and the figures; return (rows, verdicts).
 
     Parameters
@@ -492,12 +512,15 @@ def compare(runs: Sequence[RunLike], out_dir: StrPath,
         The controllers to judge: any beyond the paper's two adds the claims with each in
         the AFSMC's place and as the baseline, on both rigs, with its matrix and margins
         (:mod:`~hover_afsmc.analysis.any_controller`).
+    parts : OfflineParts, optional
+        The offline parts, if already computed (:func:`offline_parts` with the same
+        options); else computed here.
 
     """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     res = compute(runs, title, source, offline, progress, label, cache, sweeps,
-                  perturbations, duration, controllers)
+                  perturbations, duration, controllers, parts)
     (out / 'metrics.md').write_text(markdown_table(res.rows) + '\n')
     write_csv(res.rows, out / 'metrics.csv')
     (out / 'report.md').write_text(render(res, figures(res, out)))

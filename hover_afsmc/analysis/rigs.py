@@ -262,6 +262,8 @@ class RigResults:
     hardware: mx.MatrixResult
     sweeps: Dict[str, mx.MatrixResult] = field(default_factory=dict)
     perturbed: Optional[mx.MatrixResult] = None
+    #: The results of the caller's jobs run alongside (:func:`run_rigs`' ``alongside``).
+    alongside: List[Any] = field(default_factory=list)
     seconds: float = 0.0
     cache_hits: int = 0
     cache_misses: int = 0
@@ -320,7 +322,7 @@ def quick_ideal(duration: float) -> mx.MatrixResult:
 def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
              sweeps: bool = True, perturbations: bool = True,
              ideal: Optional[mx.MatrixResult] = None,
-             duration: Optional[float] = None) -> RigResults:
+             duration: Optional[float] = None, alongside: Sequence[Job] = ()) -> RigResults:
     """Run (or take from ``cache``) every job of the report's sections on the rigs.
 
     Parameters
@@ -340,6 +342,10 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
         Runs of this length (s) instead of the scenarios' (tests, previews; the claims'
         tests are defined on the scenarios' 30 s).  Without ``ideal``, the ideal rig's
         runs are then :func:`quick_ideal`'s.
+    alongside : sequence of Job
+        The caller's own jobs (the report's loop margins, the batches of your controllers),
+        run on the same processes after the two longest batches; their results are
+        :attr:`RigResults.alongside`.
 
     """
     t0 = time.perf_counter()
@@ -363,6 +369,7 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     # The matrix (without ``ideal``) first: the longest job starts at once.
     jobs = [matrix_job()] if ideal is None else []
     jobs.append(job(replace(HARDWARE, duration=duration), hw_designs, True))
+    jobs += alongside
     jobs += [job(replace(c, duration=duration), SWEEP_DESIGNS, False) for c in sweep_cases]
     if perturbations:
         jobs.append(('perturbed', (tuple(PERTURBATIONS), PERTURBED_DESIGNS, duration),
@@ -374,6 +381,7 @@ def run_rigs(cache: Cache, progress: Optional[Callable[[str], None]] = None,
     if ideal is None:
         ideal = done.pop(0)
     out = RigResults(ideal, done.pop(0))
+    out.alongside = [done.pop(0) for _ in alongside]
     for case in sweep_cases:
         out.sweeps[case.key] = done.pop(0)
     if perturbations:

@@ -24,8 +24,7 @@ import platform
 import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set
 
-import numpy as np
-
+from hover_afsmc.analysis.provenance import blas_build
 from hover_afsmc.campaign.runner import METRICS
 from hover_afsmc.campaign.spec import Campaign, RIG_NUMERIC
 from hover_afsmc.core._types import StrPath
@@ -82,7 +81,7 @@ def worker_provenance() -> Dict[str, Any]:
     Computed once per process (a worker's), and stored in each batch file it computed.
     """
     return {'host': platform.node(), 'platform': platform.platform(),
-            'python': platform.python_version(), 'blas': blas(),
+            'python': platform.python_version(), 'blas': blas_build(),
             'packages': versions(('hover_afsmc', 'numpy', 'scipy', 'dask', 'distributed'))}
 
 
@@ -256,16 +255,6 @@ def batch_meta(path: StrPath) -> Dict[str, Any]:
     return dict(json.loads(md[META_KEY])) if META_KEY in md else {}
 
 
-def blas() -> Dict[str, Any]:
-    """Return numpy's BLAS and LAPACK as its build configuration names them."""
-    try:
-        deps = np.show_config(mode='dicts')['Build Dependencies']
-        return {k: {f: deps[k].get(f) for f in ('name', 'version', 'openblas configuration')
-                    if deps[k].get(f) is not None} for k in ('blas', 'lapack') if k in deps}
-    except Exception as exc:    # noqa: B902 - only a record
-        return {'error': str(exc)}
-
-
 def versions(names: Iterable[str] = PACKAGES) -> Dict[str, str]:
     """Return the installed version of each package ('' if absent)."""
     out = {}
@@ -281,7 +270,7 @@ def provenance(camp: Campaign) -> Dict[str, Any]:
     """Return what a result must record to be reproduced: code, packages, machine, input."""
     return {
         'commit': commit(), 'dirty': uncommitted_changes(),
-        'packages': versions(), 'blas': blas(),
+        'packages': versions(), 'blas': blas_build(),
         'platform': {'system': platform.platform(), 'machine': platform.machine(),
                      'python': platform.python_version(), 'cpus': os.cpu_count(),
                      'executable': sys.executable},
