@@ -32,12 +32,17 @@ def _executor(kind, context=None):
 class _Spinner:
     """Drive either executor until a condition holds."""
 
-    def __init__(self, ex, kind):
-        self.ex, self.kind = ex, kind
+    def __init__(self, ex, kind, context):
+        self.ex, self.kind, self.context = ex, kind, context
 
     def until(self, done, deadline):
-        while not done() and time.monotonic() < deadline:
-            self.ex.spin_once(timeout_sec=0.1)
+        from rclpy.executors import ExternalShutdownException
+        # A SIGTERM (the pinger stopping the ponger) shuts the context down: stop there.
+        while not done() and time.monotonic() < deadline and self.context.ok():
+            try:
+                self.ex.spin_once(timeout_sec=0.1)
+            except ExternalShutdownException:
+                return
 
 
 def _nodes(role, qos):
@@ -68,6 +73,7 @@ def run(role, kind, seconds, both=False):
     """Run one side (or both in one process); the pinger prints its figures."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.utilities import get_default_context
     rclpy.init()
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     ex = _executor(kind)
@@ -76,7 +82,7 @@ def run(role, kind, seconds, both=False):
         nodes = [_nodes('pong', qos)()]
     for n in nodes:
         ex.add_node(n)
-    spin = _Spinner(ex, kind)
+    spin = _Spinner(ex, kind, get_default_context())
     try:
         if role == 'pong':
             spin.until(lambda: False, time.monotonic() + seconds + 30)

@@ -63,3 +63,70 @@ def test_variants_and_presets():
     assert q.name == 'loe_u2 lambda=0.25'
     assert mx.default_variant('lip_u2') == mx.Variant('lip_u2', 0.5)
     assert mx.default_variant('lip_u2_hold') == mx.Variant('lip_u2_hold', mx.HELD)
+
+
+@pytest.mark.slow
+def test_the_offline_parts_alone_fill_the_cache_the_report_reads(tmp_path):
+    """What ``paper_demo`` computes beside the graph is every job the report then asks for."""
+    from hover_afsmc.analysis.cache import Cache
+    from hover_afsmc.analysis.report import compute, offline_parts
+    first = Cache(tmp_path, 2)
+    offline_parts(first, duration=0.3, sweeps=False)
+    assert first.misses > 0 and first.hits == 0
+    again = Cache(tmp_path, 2)
+    res = compute([], cache=again, duration=0.3, sweeps=False)
+    assert again.misses == 0 and again.hits == first.misses
+    assert res.bench is not None and res.bench.perturbed is not None
+
+
+@pytest.mark.slow
+def test_the_offline_parts_beside_the_graph_stop_with_their_workers(tmp_path, monkeypatch):
+    import time
+    import psutil
+    from hover_afsmc.cli import paper_demo
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    beside = paper_demo.OfflineBeside(('afsmc', 'lqr'))
+    workers = []
+    deadline = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < deadline:     # its pool at work
+        time.sleep(0.2)
+        workers = [c for c in psutil.Process(beside.process.pid).children()
+                   if 'resource_tracker' not in ' '.join(c.cmdline())]
+    assert len(workers) >= 2
+    t0 = time.monotonic()
+    beside.stop()
+    assert time.monotonic() - t0 < paper_demo.STOP_WAIT
+    assert beside.process.exitcode == 128 + 15   # its own exit, not the kill
+    gone, alive = psutil.wait_procs(workers, timeout=5)
+    assert not alive
+    assert not list(tmp_path.rglob('*.tmp'))
+
+
+@pytest.mark.slow
+def test_paper_offline_stops_its_offline_parts_at_ctrl_c(tmp_path):
+    """Ctrl-C while the runs and the offline parts go on side by side: one line, exit 130."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    import psutil
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / 'cache'))
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'hover_afsmc.cli.paper_offline', '--out', str(tmp_path / 'out'),
+         '--no-cache'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    workers = []
+    deadline = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        workers = [c for c in psutil.Process(proc.pid).children()
+                   if 'resource_tracker' not in ' '.join(c.cmdline())]
+    assert len(workers) >= 2, 'the offline parts never started their processes'
+    os.kill(proc.pid, signal.SIGINT)        # the parent alone: it must stop its workers
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130, out[-2000:]
+    assert out.rstrip().splitlines()[-1] == 'paper_offline: interrupted'
+    assert 'Traceback' not in out
+    _, alive = psutil.wait_procs(workers, timeout=5)
+    assert not alive

@@ -12,6 +12,7 @@ each time.
 """
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
+import contextlib
 import functools
 import hashlib
 import importlib.metadata
@@ -70,6 +71,12 @@ def code_key() -> str:
         except importlib.metadata.PackageNotFoundError:
             pass
     return h.hexdigest()
+
+
+def kill_workers() -> None:
+    """Kill this process's worker processes: a pool stopped without waiting for its queue."""
+    for child in multiprocessing.active_children():
+        child.kill()
 
 
 class Cache:
@@ -170,8 +177,14 @@ class Cache:
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=self.directory, suffix='.tmp')
+        except OSError:
+            return                   # a read-only cache: the result is still returned
+        try:
             with os.fdopen(fd, 'wb') as fh:
                 pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
             os.replace(tmp, path)
         except OSError:
-            pass                     # a read-only cache: the result is still returned
+            pass                     # a full disk: the result is still returned
+        finally:                     # written and renamed, or failed or stopped halfway
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)

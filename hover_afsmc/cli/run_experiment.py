@@ -163,7 +163,7 @@ def run(args):
     plants = [f'{c}/plant_sim' for c in loops]
     interrupted = []
     previous = signal.signal(signal.SIGINT, lambda *a: interrupted.append(True))
-    signal.signal(signal.SIGTERM, lambda *a: interrupted.append(True))
+    previous_term = signal.signal(signal.SIGTERM, lambda *a: interrupted.append(True))
     code = 0
     t0 = time.monotonic()
     print(f'run_experiment: {scenario.name}, {args.controller}, {mode}, {duration:g} s '
@@ -198,6 +198,7 @@ def run(args):
         progress.close()
         codes = graph.stop()
         signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
     if interrupted:
         sys.stderr.write('run_experiment: interrupted; every process stopped, bags '
                          'finished\n')
