@@ -5,6 +5,10 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
+UV := $(VENV)/bin/uv
+# Two stages: the package on its pinned tree (what make demo runs on), then what only the
+# tests use (the example controller, the ros2 clients, the Foxglove decoders).
+BASE := $(VENV)/.hover-base
 STAMP := $(VENV)/.hover-setup
 OUT ?= runs/demo
 # The real ros2 command line and launch (not on PyPI): installed from these tarballs where
@@ -20,19 +24,26 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 export MPLBACKEND := Agg
+PIP := $(PY) -m pip install --quiet --disable-pip-version-check
 
 .PHONY: setup demo demo-offline test test-fast lint bench clean
 
 setup: $(STAMP)
 
-$(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/package-lock.json \
-          hover_afsmc/executables.py $(EXAMPLE_FILES)
+# uv installs the lock (the same pins pip would take) with parallel downloads, and compiles
+# the bytecode once, since the targets here run with PYTHONDONTWRITEBYTECODE; pip is the
+# fallback where uv cannot reach the index (a mirror set in pip.conf, say).
+$(BASE): requirements/lock.txt setup.py setup.cfg package.xml hover_afsmc/executables.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip==26.3
-	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/lock.txt
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
-	  --force-reinstall $(EXAMPLE)
+	$(PIP) --upgrade pip==26.3 uv==0.13.15
+	$(UV) pip install --quiet --python $(PY) --compile-bytecode -r requirements/lock.txt || \
+	  { echo 'setup: uv failed (it reads no pip.conf); installing the lock with pip'; \
+	    $(PIP) -r requirements/lock.txt; }
+	$(PIP) --no-deps --no-build-isolation -e .
+	@touch $(BASE)
+
+$(STAMP): $(BASE) $(FOXGLOVE)/package-lock.json $(EXAMPLE_FILES)
+	$(PIP) --no-deps --no-build-isolation --force-reinstall $(EXAMPLE)
 	@if [ -f "$(ROS2_CLIENTS)" ]; then bash "$(ROS2_CLIENTS)" $(VENV); \
 	  else echo "setup: no $(ROS2_CLIENTS): the ros2 client tests will skip"; fi
 	@if command -v npm >/dev/null; then npm ci --silent --no-audit --no-fund --prefix $(FOXGLOVE); \
@@ -40,10 +51,10 @@ $(STAMP): requirements/lock.txt setup.py setup.cfg package.xml $(FOXGLOVE)/packa
 	@touch $(STAMP)
 	@echo "setup: $(VENV) ready"
 
-demo: setup
+demo: $(BASE)
 	$(PY) -m hover_afsmc.cli.paper_demo --out $(OUT)
 
-demo-offline: setup
+demo-offline: $(BASE)
 	$(PY) -m hover_afsmc.cli.paper_offline --out $(OUT)-offline
 
 # Every test but the realtime loops' on every core (a file's tests on one worker, its

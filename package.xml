@@ -43,6 +43,7 @@
        clients (the ros2 command line, launch, and Node.js for Foxglove's decoders). -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-psutil</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-quotes</test_depend>
   <test_depend>pydocstyle</test_depend>

@@ -25,7 +25,8 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'zstandard': 'mcap-ros2-support', 'lz4': 'mcap-ros2-support',
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                'flake8': 'python3-flake8', 'flake8_quotes': 'python3-flake8-quotes',
-               'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy', 'numba': 'python3-numba'}
+               'pydocstyle': 'pydocstyle', 'mypy': 'python3-mypy', 'numba': 'python3-numba',
+               'psutil': 'python3-psutil'}
 #: Python modules that have no rosdep key (none in rosdistro's rosdep files, not even a pip
 #: one, as python3-rosbags-pip is), and their PyPI names: they cannot be declared in
 #: package.xml; requirements/top.in pins them, package.xml says how to install them, and
