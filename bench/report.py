@@ -25,6 +25,9 @@ BENCHES = (
                'compiled kernels, on the NumPy path, and on the code before the engine '
                '(d60778a), side by side.',
      ['bench_engine.py', '--rounds', '3', '--baseline', 'd60778a']),
+    ('demo', 'make demo on a fresh clone, set-up included and every cache empty, beside the '
+             'code before the engine (d60778a), interleaved.',
+     ['bench_demo.py', '--baseline', 'd60778a']),
     ('lockstep', 'The lockstep graph side by side with the offline simulator and the '
                  'ping-pong floor; the CPU per step of each process.',
      ['bench_lockstep.py']),
