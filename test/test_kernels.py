@@ -99,3 +99,50 @@ def test_the_numpy_path_runs_when_asked_and_agrees_to_rounding(tmp_path):
         assert r.stdout.split()[0] == path
         out[path] = np.load(tmp_path / f'{path}.npy')
     assert np.abs(out['numba'] - out['numpy']).max() <= 1e-12
+
+
+@pytest.mark.parametrize('limit, mode', [(0.0, 'symmetric'), (1.5, 'one_sided'),
+                                         (2.0, 'symmetric')])
+def test_one_runs_compiled_plant_side_is_the_numpy_steps_to_the_bit(limit, mode):
+    """The limit (13), faults (18) of every kind, RK4 and the bounds, as LoopStepper's."""
+    from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultModel
+    from hover_afsmc.core.stepper import LoopStepper
+    plant = HoverPlant(replace(PLANT_PRESETS['paper'], input_limit=limit,
+                               input_limit_mode=mode))
+    loops = []
+    for _ in range(2):
+        faults = FaultModel()
+        faults.schedule(ActuatorFault(2, FaultMode.LOSS_OF_EFFECTIVENESS, 0.4, at=0.01))
+        faults.schedule(ActuatorFault(3, FaultMode.LOCK_IN_PLACE, at=0.02))
+        faults.schedule(ActuatorFault(4, FaultMode.LOCK_IN_PLACE, stuck_at=0.7, at=0.03))
+        # Rolling out at 19.5 rad/s: the faults turn active, then the roll leaves the bounds.
+        loops.append(LoopStepper(plant, faults, DT, [0.3, 19.5, -0.02, 0.1, 0.0, 0.0]))
+    fast, numpy_steps = loops
+    assert fast._one is not None
+    numpy_steps._one = None
+    rng = np.random.default_rng(8)
+    for k in range(100):
+        u = rng.normal(scale=1.0, size=4)
+        f_fast, f_numpy = fast.step(u), numpy_steps.step(u)
+        assert f_fast.tolist() == f_numpy.tolist(), k
+        assert fast.x == numpy_steps.x and fast.k == numpy_steps.k, k
+        assert fast.diverged == numpy_steps.diverged and fast.x_bad == numpy_steps.x_bad
+        if fast.diverged:
+            break
+    assert fast.diverged and fast.k > 30, 'the roll should leave the bounds after the faults'
+
+
+def test_one_afsmc_run_refuses_a_non_finite_input_and_keeps_its_state():
+    ctrl = AfsmcController(PLANT_PRESETS['paper'], DT, AfsmcParams())
+    ctrl.reset()
+    x, ref, zero = np.full(6, 0.01), np.array([0.1, 0.0, 0.0]), np.zeros(3)
+    twin = AfsmcController(PLANT_PRESETS['paper'], DT, AfsmcParams())
+    twin.reset()
+    for bad in (np.array([np.nan, 0, 0, 0, 0, 0.0]), np.array([0, 0, 0, 0, np.inf, 0.0])):
+        with pytest.raises(ValueError, match='not finite'):
+            ctrl.compute(bad, ref, zero)
+    with pytest.raises(ValueError, match='not finite'):
+        ctrl.compute(x, np.array([0.0, np.nan, 0.0]), zero)
+    for _ in range(3):      # as if the refused calls never happened, first step included
+        assert ctrl.compute(x, ref, zero).tolist() == twin.compute(x, ref, zero).tolist()
+    assert np.array_equal(ctrl.theta_hat, twin.theta_hat)

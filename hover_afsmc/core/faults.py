@@ -295,24 +295,40 @@ class FaultModel:
         ndarray, shape (..., 4)
 
         """
-        if self._next_at <= t + dt * 1e-6:
-            due = self.pending_at <= t + dt * 1e-6
-            if due.any():
-                hold = np.where(np.isnan(self.pending_stuck), previous, self.pending_stuck)
-                self.mode = np.where(due, self.pending_mode, self.mode)
-                self.lam = np.where(due, self.pending_lam, self.lam)
-                self.held = np.where(due, hold, self.held)
-                self.since = np.where(due, self.pending_at, self.since)
-                self.pending_at = np.where(due, np.inf, self.pending_at)
-                self._next_at = float(self.pending_at.min())
-                self._any_active = bool((self.mode != 0).any())
-                self._gain = np.where(self.mode == 1, self.lam, 1.0)
-                self._locked = self.mode == 2
-                self.version += 1
-        if not self._any_active:
+        active, gain, locked, held = self.effect(t, previous, dt)
+        if not active:
             return u
         # 1 u is u to the bit: one product and one choice per step.
-        return np.where(self._locked, self.held, self._gain * u)
+        return np.where(locked, held, gain * u)
+
+    def effect(self, t: float, previous: npt.ArrayLike, dt: float = 1e-3
+               ) -> Tuple[bool, npt.NDArray[np.float64], npt.NDArray[np.bool_],
+                          npt.NDArray[np.float64]]:
+        """Return what (18) does over the step at t: (any active, gain, locked, held).
+
+        The faults due at t turn active first.  :meth:`apply` is
+        ``where(locked, held, gain * u)`` where any is active, else ``u``; one run's
+        compiled plant step applies it on floats.  The parameters are :meth:`apply`'s.
+        """
+        if self._next_at <= t + dt * 1e-6:
+            self._turn_due(t, previous, dt)
+        return self._any_active, self._gain, self._locked, self.held
+
+    def _turn_due(self, t: float, previous: npt.ArrayLike, dt: float) -> None:
+        """Make active the faults whose onset is due at t."""
+        due = self.pending_at <= t + dt * 1e-6
+        if due.any():
+            hold = np.where(np.isnan(self.pending_stuck), previous, self.pending_stuck)
+            self.mode = np.where(due, self.pending_mode, self.mode)
+            self.lam = np.where(due, self.pending_lam, self.lam)
+            self.held = np.where(due, hold, self.held)
+            self.since = np.where(due, self.pending_at, self.since)
+            self.pending_at = np.where(due, np.inf, self.pending_at)
+            self._next_at = float(self.pending_at.min())
+            self._any_active = bool((self.mode != 0).any())
+            self._gain = np.where(self.mode == 1, self.lam, 1.0)
+            self._locked = self.mode == 2
+            self.version += 1
 
     def status(self, index: Sequence[int] = ()) -> List[Dict[str, Any]]:
         """Per actuator (1..4): dict of mode, effectiveness, stuck force and onset."""

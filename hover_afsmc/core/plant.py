@@ -20,6 +20,8 @@ from hover_afsmc.core.params import PlantParams
 #: A component of the arithmetic below: a float (one run) or an array (B,) (a batch).  Any:
 #: the two paths share every line, and mypy cannot type arithmetic on such a union.
 _Num = Any
+#: The 11 coefficients of (17): a tuple (one run) or an array (a kernel's row).
+_Coef = Union[Tuple[_Num, ...], npt.NDArray[np.float64]]
 
 #: The coefficients of (17) in the order the arithmetic below takes them (a tuple).
 COEFFICIENTS: Tuple[str, ...] = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8',
@@ -62,7 +64,7 @@ def omega_bar(u: npt.ArrayLike, params: Union[PlantParams, 'StackedPlantParams']
 
 @inline
 def _accel(p: _Num, q: _Num, r: _Num, ob: _Num, u1: _Num, u2: _Num, u3: _Num, u4: _Num,
-           c: Tuple[_Num, ...], signed: bool) -> Tuple[_Num, _Num, _Num]:
+           c: _Coef, signed: bool) -> Tuple[_Num, _Num, _Num]:
     """Angular accelerations of (11)/(16) from rates p, q, r (rad/s) and inputs (N).
 
     ``c`` holds the coefficients of (17) in the order of :data:`COEFFICIENTS`.
@@ -82,7 +84,7 @@ def _accel(p: _Num, q: _Num, r: _Num, ob: _Num, u1: _Num, u2: _Num, u3: _Num, u4
 
 @inline
 def _rk4_components(phi: _Num, p: _Num, th: _Num, q: _Num, psi: _Num, r: _Num, ob: _Num,
-                    u1: _Num, u2: _Num, u3: _Num, u4: _Num, c: Tuple[_Num, ...],
+                    u1: _Num, u2: _Num, u3: _Num, u4: _Num, c: _Coef,
                     signed: bool, dt: float) -> Tuple[_Num, ...]:
     """One classical RK4 step of the 6-state model with the input held (ZOH)."""
     h2 = 0.5 * dt
@@ -111,8 +113,8 @@ def _rotor_speed(f: float, kp: float) -> float:
 
 
 @inline
-def _step_one(x: Sequence[float], u: Sequence[float], kp: float, c: Tuple[float, ...],
-              signed: bool, dt: float) -> Tuple[float, ...]:
+def _step_one(x: Sequence[float], u: Sequence[float], kp: float, c: _Coef, signed: bool,
+              dt: float) -> Tuple[float, ...]:
     """One run's RK4 step on floats: x (6), u (4) -> the 6 components of the new state."""
     ob = (_rotor_speed(u[2], kp) + _rotor_speed(u[0], kp) - _rotor_speed(u[3], kp)
           - _rotor_speed(u[1], kp))
@@ -327,9 +329,13 @@ class HoverPlant:
         The same operations as the array path, on floats: compiled where the kernels are
         on (:mod:`hover_afsmc.core.kernels`), Python floats elsewhere.  No finiteness check.
         """
+        kp, coef, signed = self.one_run_constants()
+        return _step_one_kernel(tuple(x), tuple(u), kp, coef, signed, dt)
+
+    def one_run_constants(self) -> Tuple[float, Tuple[float, ...], bool]:
+        """Return one run's K_p, coefficients of (17) (11) and signed drag, for the kernels."""
         params = cast(PlantParams, self.params)
-        return _step_one_kernel(tuple(x), tuple(u), params.K_p, self._coef,
-                                params.signed_drag, dt)
+        return params.K_p, cast(Tuple[float, ...], self._coef), params.signed_drag
 
     def _step_batch(self, x: npt.NDArray[np.float64], u: npt.NDArray[np.float64], dt: float
                     ) -> npt.NDArray[np.float64]:

@@ -20,8 +20,8 @@ import numpy as np
 import numpy.typing as npt
 
 from hover_afsmc.core.faults import FaultModel
-from hover_afsmc.core.kernels import inline
-from hover_afsmc.core.plant import HoverPlant
+from hover_afsmc.core.kernels import compiled, ENABLED as KERNELS, inline
+from hover_afsmc.core.plant import _step_one, HoverPlant, PlantParams
 from hover_afsmc.core.rig import Actuators, RigParams, Sensors
 
 #: Arrays of floats (shapes in the docstrings).
@@ -44,6 +44,29 @@ def beyond_bounds(phi: float, p: float, theta: float, q: float, psi: float,
     return not (abs(phi) <= ANGLE_BOUND and abs(theta) <= ANGLE_BOUND
                 and abs(psi) <= ANGLE_BOUND and abs(p) <= RATE_BOUND
                 and abs(q) <= RATE_BOUND and abs(r) <= RATE_BOUND)
+
+
+@compiled
+def _plant_step_one(x: Tuple[float, ...], u: _Floats, low: float, high: float, clip: bool,
+                    active: bool, gain: _Floats, locked: npt.NDArray[np.bool_], held: _Floats,
+                    kp: float, coef: _Floats, signed: bool, dt: float, f: _Floats
+                    ) -> Tuple[Tuple[float, ...], bool]:
+    """One run's plant side on floats: the limit (13), the faults (18), RK4, the bounds.
+
+    What :meth:`LoopStepper.step` does with NumPy on the ideal rig without a delay, in one
+    compiled call: ``u`` (4,) N, the fault model's :meth:`~FaultModel.effect`, the
+    plant's K_p and coefficients (11,).  Writes the applied forces into ``f`` (4,) and
+    returns the new state (6 floats) and whether it is beyond the bounds.
+    """
+    for r in range(4):
+        v = u[r]
+        if clip:
+            v = min(max(v, low), high)
+        if active:
+            v = held[r] if locked[r] else gain[r] * v
+        f[r] = v
+    nxt = _step_one(x, (f[0], f[1], f[2], f[3]), kp, coef, signed, dt)
+    return nxt, beyond_bounds(nxt[0], nxt[1], nxt[2], nxt[3], nxt[4], nxt[5])
 
 
 @overload
@@ -196,6 +219,16 @@ class LoopStepper:
             self._yaw = (np.exp(-self.rig.yaw_viscous * self.dt / j_psi),
                          self.rig.yaw_coulomb * self.dt / j_psi)
         self._measured: Tuple[int, Any] = (-1, None)
+        #: One run on the ideal rig without a delay: its plant side in one compiled call.
+        self._one: Optional[Tuple[Any, ...]] = None
+        params = plant.params
+        if (KERNELS and not self.batch_shape and not hw and self._held is None
+                and isinstance(params, PlantParams)):
+            lim = plant.limit
+            kp, coef, signed = plant.one_run_constants()
+            # The coefficients as an array: a tuple costs the kernel's call more to type.
+            self._one = (float(lim.low), float(lim.high), bool(lim.active), kp,
+                         np.array(coef, dtype=float), signed)
 
     def measure(self) -> Any:
         """Return what the sensors give of x_k: the state itself on the ideal rig.
@@ -234,6 +267,21 @@ class LoopStepper:
             step k with :attr:`diverged` set.
 
         """
+        if self._one is not None:       # one run, ideal rig, no delay: one compiled call
+            low, high, clip, kp, coef, signed = self._one
+            active, gain, locked, held = self.faults.effect(self.clock.time(self.k),
+                                                            self.f_prev, self.dt)
+            f = np.empty(4)
+            nxt, bad = _plant_step_one(self.x, np.asarray(u, dtype=float), low, high, clip,
+                                       active, gain, locked, held, kp, coef, signed, self.dt,
+                                       f)
+            self.f_prev = f
+            if bad:
+                self.diverged, self.x_bad = True, nxt
+                return f
+            self.x = nxt
+            self.k += 1
+            return f
         f = self._applied(u)
         if self.batch_shape:
             with np.errstate(all='ignore'):

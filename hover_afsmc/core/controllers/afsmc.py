@@ -152,24 +152,34 @@ def _afsmc_one(x: npt.NDArray[np.float64], y_d: npt.NDArray[np.float64],
                excess: npt.NDArray[np.float64], row: npt.NDArray[np.float64],
                centers: npt.NDArray[np.float64], has_prev: bool,
                l_inv: npt.NDArray[np.float64], active: bool, one_sided: bool,
-               nu_max: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+               nu_max: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> bool:
     """Compute one run's :meth:`AfsmcController.compute` in one compiled call.
 
     The errors (24), the law of :func:`afsmc_row`, then
     :func:`~hover_afsmc.core.controllers.base.allocate_row`.  x (6,), y_d and dy_d (3,);
     the state and constants as :func:`afsmc_row` and :func:`allocate_row` take them.
-    Returns the rotor forces (4,) (N).
+    Writes the rotor forces (N) into ``u`` (4,) and returns True; returns False, with the
+    state untouched, where the inputs' sum is not finite (``Controller._checked``'s test).
+    (A returned array would cost its boxing, a third of a microsecond a step.)
     """
+    total = 0.0
+    for a in range(6):
+        total += x[a]
+    for a in range(3):
+        total += y_d[a]
+    for a in range(3):
+        total += dy_d[a]
+    if not np.isfinite(total):
+        return False
     err = np.empty(6)
     for a in range(3):
         err[a] = y_d[a] - x[2 * a]
         err[3 + a] = dy_d[a] - x[2 * a + 1]
     nu = np.empty(3)
-    u = np.empty(4)
     afsmc_row(err, s_prev, sdot, theta, excess, row, centers, has_prev,
               np.empty((2, centers.shape[0])), nu)
     allocate_row(nu, l_inv, active, one_sided, nu_max, excess, u)
-    return u
+    return True
 
 
 def surface_gains(params: AfsmcParams
@@ -231,7 +241,7 @@ class AfsmcController(Controller[AfsmcParams]):
             _afsmc_one(np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
                        np.zeros((3, m, m)), np.zeros(3), self._cfg[0], self._centers, False,
                        self.allocator.L_inv, self.limit.active, self._one_sided,
-                       self._nu_max)
+                       self._nu_max, np.empty(4))
 
     def reset(self, batch_shape: Sequence[int] = ()) -> None:
         """Zero theta_hat, forget s and ds/dt."""
@@ -251,16 +261,23 @@ class AfsmcController(Controller[AfsmcParams]):
         """
         if not KERNELS or self.batch_shape or type(self.allocator) is not Allocator:
             return super().compute(x, y_d, dy_d)
-        x, y_d, dy_d = self._checked(x, y_d, dy_d)
+        x = np.asarray(x, dtype=float)
+        y_d = np.asarray(y_d, dtype=float)
+        dy_d = np.asarray(dy_d, dtype=float)
         if x.shape != (6,) or y_d.shape != (3,) or dy_d.shape != (3,):
             return super().compute(x, y_d, dy_d)
-        has_prev = self._s_prev is not None
-        if self._s_prev is None:
-            self._s_prev = np.zeros(3)
-        return _afsmc_one(x, y_d, dy_d, self._s_prev, self.sdot, self.theta_hat,
-                          self.excess, self._cfg[0], self._centers, has_prev,
-                          self.allocator.L_inv, self.limit.active, self._one_sided,
-                          self._nu_max)
+        s_prev = self._s_prev
+        has_prev = s_prev is not None
+        if s_prev is None:
+            s_prev = np.zeros(3)
+        u = np.empty(4)
+        if not _afsmc_one(x, y_d, dy_d, s_prev, self.sdot, self.theta_hat, self.excess,
+                          self._cfg[0], self._centers, has_prev, self.allocator.L_inv,
+                          self.limit.active, self._one_sided, self._nu_max, u):
+            # The kernel checked what _checked checks, and kept the state.
+            raise ValueError(f'{self.name}: state or reference is not finite')
+        self._s_prev = s_prev
+        return u
 
     def sliding_surface(self, e: npt.NDArray[np.float64], de: npt.NDArray[np.float64]
                         ) -> npt.NDArray[np.float64]:
