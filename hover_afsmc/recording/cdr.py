@@ -15,7 +15,7 @@ NumPy.
 """
 
 import struct
-from typing import Dict, Optional, Sequence, Tuple, Union
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -119,7 +119,12 @@ class JointStateWriter:
 #: frame id, the names, the first count) and the (offset, count) of each array.  The loop's
 #: messages keep one layout, so after the first one a message is checked and sliced.
 _Layout = Tuple[int, bytes, Tuple[Tuple[int, bytes, int, int], ...]]
-_LAYOUTS: Dict[int, _Layout] = {}
+#: A remembered layout and how to read its arrays in one unpack: the Struct of every
+#: double from the first array's start (the counts between them skipped), that start, and
+#: where each array's values end in what it unpacks.
+_Known = Tuple[int, bytes, Tuple[Tuple[int, bytes, int, int], ...], struct.Struct, int,
+               Tuple[int, int, int]]
+_LAYOUTS: Dict[int, _Known] = {}
 _STAMP = struct.Struct('<iI')
 
 
@@ -139,7 +144,7 @@ def read_joint_state(data: BytesLike) -> JointStateTuple:
     stamp_ns : int
         ``header.stamp`` in ns.
     position, velocity, effort : ndarray, shape (len,)
-        Copies, float64.
+        Float64 copies of the bytes (three parts of one new array).
 
     Raises
     ------
@@ -155,9 +160,10 @@ def read_joint_state(data: BytesLike) -> JointStateTuple:
                 break
         if counts_ok:
             sec, nanosec = _STAMP.unpack_from(data, 4)
-            return (sec * 1_000_000_000 + nanosec,) + tuple(
-                np.frombuffer(data, dtype='<f8', count=n, offset=at).copy()
-                for _, _, at, n in layout[2])
+            # One unpack and one array, cut in three: a third of three frombuffer copies.
+            _, _, _, doubles, start, (a, b, c) = layout
+            values = np.array(doubles.unpack_from(data, start), dtype=np.float64)
+            return sec * 1_000_000_000 + nanosec, values[:a], values[a:b], values[b:c]
     out = _read_joint_state(data)
     if data[:4] == CDR_LE:
         _remember_layout(data)
@@ -167,8 +173,20 @@ def read_joint_state(data: BytesLike) -> JointStateTuple:
 def _remember_layout(data: BytesLike) -> None:
     """Note where the arrays of this (little-endian) message lie, for the next one."""
     layout = _layout_of(data)
-    if layout is not None and len(_LAYOUTS) < 64:
-        _LAYOUTS[len(data)] = layout
+    if layout is None or len(_LAYOUTS) >= 64:
+        return
+    fmt, start, pos = '<', 0, -1
+    ends: List[int] = []
+    for _, _, at, n in layout[2]:
+        if n:
+            if pos < 0:
+                start = at
+            elif at > pos:
+                fmt += f'{at - pos}x'
+            fmt += f'{n}d'
+            pos = at + 8 * n
+        ends.append((ends[-1] if ends else 0) + n)
+    _LAYOUTS[len(data)] = layout + (struct.Struct(fmt), start, (ends[0], ends[1], ends[2]))
 
 
 def _layout_of(data: BytesLike) -> Optional[_Layout]:
