@@ -267,23 +267,8 @@ class LoopStepper:
             step k with :attr:`diverged` set.
 
         """
-        if self._one is not None:       # one run, ideal rig, no delay: one compiled call
-            low, high, clip, kp, coef, signed = self._one
-            active, gain, locked, held = self.faults.effect(self.clock.time(self.k),
-                                                            self.f_prev, self.dt)
-            f = np.empty(4)
-            nxt, bad = _plant_step_one(self.x, np.asarray(u, dtype=float), low, high, clip,
-                                       active, gain, locked, held, kp, coef, signed, self.dt,
-                                       f)
-            self.f_prev = f
-            if bad:
-                self.diverged, self.x_bad = True, nxt
-                return f
-            self.x = nxt
-            self.k += 1
-            return f
-        f = self._applied(u)
         if self.batch_shape:
+            f = self._applied(u)
             with np.errstate(all='ignore'):
                 x = self.plant.step(self.x, f, self.dt, check=False)
             if self._yaw is not None:
@@ -292,17 +277,28 @@ class LoopStepper:
             if bad.any():
                 self.diverged_at[bad & (self.diverged_at < 0)] = self.k
                 x[bad] = 0.0
-            self.x = x
+            self.x, self.f_prev = x, f
+            self.k += 1
+            return f
+        if self._one is not None:       # ideal rig, no delay: one compiled call
+            low, high, clip, kp, coef, signed = self._one
+            active, gain, locked, held = self.faults.effect(self.clock.time(self.k),
+                                                            self.f_prev, self.dt)
+            f = np.empty(4)
+            nxt, beyond = _plant_step_one(self.x, np.asarray(u, dtype=float), low, high,
+                                          clip, active, gain, locked, held, kp, coef,
+                                          signed, self.dt, f)
         else:
+            f = self._applied(u)
             nxt = self.plant.step_list(self.x, f.tolist(), self.dt)
             if self._yaw is not None:
                 nxt = nxt[:5] + (float(self._bearing(nxt[5])),)
-            if out_of_bounds(nxt):
-                self.f_prev = f
-                self.diverged, self.x_bad = True, nxt
-                return f
-            self.x = nxt
+            beyond = out_of_bounds(nxt)
         self.f_prev = f
+        if beyond:
+            self.diverged, self.x_bad = True, nxt
+            return f
+        self.x = nxt
         self.k += 1
         return f
 
