@@ -155,17 +155,17 @@ def load_run(path: StrPath, dt: Optional[float] = None) -> RecordedRun:
         raise BagError(f'{path}: no step at or after the time origin has state, reference, '
                        'command and applied thrust')
     n = int(steps[-1]) + 1
-    complete = np.intersect1d(steps, rows['true_state'][0]) if 'true_state' in rows else steps
+    truth = 'true_state' in rows
+    ks = np.intersect1d(steps, rows['true_state'][0]) if truth else steps
 
     def at(kind: str, j: int) -> npt.NDArray[np.float64]:
-        steps, values = rows[kind]
-        return values[j][np.searchsorted(steps, complete)]
+        """Return signal j of ``kind`` at the complete steps ``ks``."""
+        kept, values = rows[kind]
+        return values[j][np.searchsorted(kept, ks)]
 
-    truth = 'true_state' in rows
-    ks = complete
     x = np.empty((len(ks), 6))
-    x[:, 0::2], x[:, 1::2] = at('true_state' if truth else 'state', 0), \
-        at('true_state' if truth else 'state', 1)
+    source = 'true_state' if truth else 'state'
+    x[:, 0::2], x[:, 1::2] = at(source, 0), at(source, 1)
     y = None
     if truth:
         y = np.empty((len(ks), 6))
