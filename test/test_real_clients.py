@@ -169,7 +169,13 @@ def test_ctrl_c_stops_a_realtime_launch_cleanly(workspace, tmp_path):
 
 @pytest.fixture(scope='class')
 def loop(workspace, tmp_path_factory):
-    """A realtime loop without end (normal scheduling, so the CLI stays responsive)."""
+    """A realtime loop without end, at its shipped SCHED_FIFO priorities.
+
+    At normal scheduling the CLI's processes starve the plant on two cores: it then
+    runs on for up to a second with the command it holds, as a stalled rig would,
+    and can diverge.  Where the priority is not allowed, the nodes say so and run
+    at normal scheduling.
+    """
     tmp = tmp_path_factory.mktemp('loop')
     shell = Shell(workspace, tmp, fresh_domain())
     log = tmp / 'launch.log'
@@ -177,7 +183,7 @@ def loop(workspace, tmp_path_factory):
     (tmp / 'mine.yaml').write_text('/**/plant_sim:\n  ros__parameters:\n    start_delay: 0.6\n'
                                    '/**:\n  ros__parameters:\n    K_faz: 0.0092\n')
     proc = _started(shell, 'ros2 launch hover_afsmc hover.launch.py mode:=realtime '
-                           'duration:=-1 realtime_priority:=0 bag_dir:=bags '
+                           'duration:=-1 bag_dir:=bags '
                            'params_file:=mine.yaml', log)
     shell.wait_for_nodes(f'/afsmc/{n}' for n in _expected_parameters())
     yield shell, log
