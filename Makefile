@@ -6,8 +6,10 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
-# Two stages: the package on its pinned tree (what make demo runs on), then what only the
-# tests use (the example controller, the ros2 clients, the Foxglove decoders).
+# Two stages: the package on the part of the pinned tree it runs on (make demo's), then the
+# rest of the lock (the campaign tool's Dask and Parquet, the test and lint tools, colcon)
+# and what only the tests use (the example controller, the ros2 clients, the Foxglove
+# decoders).
 BASE := $(VENV)/.hover-base
 STAMP := $(VENV)/.hover-setup
 OUT ?= runs/demo
@@ -30,19 +32,25 @@ PIP := $(PY) -m pip install --quiet --disable-pip-version-check
 
 setup: $(STAMP)
 
-# uv installs the lock (the same pins pip would take) with parallel downloads, and compiles
-# the bytecode once, since the targets here run with PYTHONDONTWRITEBYTECODE; pip is the
-# fallback where uv cannot reach the index (a mirror set in pip.conf, say).
-$(BASE): requirements/lock.txt setup.py setup.cfg package.xml hover_afsmc/executables.py
+# uv installs a pinned tree (the same pins pip would take) with parallel downloads, and
+# compiles the bytecode once, since the targets here run with PYTHONDONTWRITEBYTECODE; pip is
+# the fallback where uv cannot reach the index (a mirror set in pip.conf, say).
+INSTALL = $(UV) pip install --quiet --python $(PY) --compile-bytecode -r $(1) || \
+	  { echo 'setup: uv failed (it reads no pip.conf); installing $(1) with pip'; \
+	    $(PIP) --upgrade pip==26.3 && $(PIP) -r $(1); }
+
+# make demo's stage: requirements/run.txt, the part of the lock the package runs on.
+$(BASE): requirements/run.txt setup.py setup.cfg package.xml hover_afsmc/executables.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PIP) --upgrade pip==26.3 uv==0.13.15
-	$(UV) pip install --quiet --python $(PY) --compile-bytecode -r requirements/lock.txt || \
-	  { echo 'setup: uv failed (it reads no pip.conf); installing the lock with pip'; \
-	    $(PIP) -r requirements/lock.txt; }
-	$(PIP) --no-deps --no-build-isolation -e .
+	$(PIP) uv==0.13.15
+	$(call INSTALL,requirements/run.txt)
+	$(UV) pip install --quiet --python $(PY) --no-deps --no-build-isolation -e . || \
+	  $(PIP) --no-deps --no-build-isolation -e .
 	@touch $(BASE)
 
-$(STAMP): $(BASE) $(FOXGLOVE)/package-lock.json $(EXAMPLE_FILES)
+$(STAMP): $(BASE) requirements/lock.txt $(FOXGLOVE)/package-lock.json $(EXAMPLE_FILES)
+	$(call INSTALL,requirements/lock.txt)
+	$(UV) pip install --quiet --python $(PY) pip==26.3 || $(PIP) --upgrade pip==26.3
 	$(PIP) --no-deps --no-build-isolation --force-reinstall $(EXAMPLE)
 	@if [ -f "$(ROS2_CLIENTS)" ]; then bash "$(ROS2_CLIENTS)" $(VENV); \
 	  else echo "setup: no $(ROS2_CLIENTS): the ros2 client tests will skip"; fi

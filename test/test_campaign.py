@@ -353,6 +353,24 @@ def test_campaign_check_describes_the_file(capsys):
     assert capsys.readouterr().err.startswith("campaign: error: unknown campaign 'nope'")
 
 
+def test_without_dask_run_and_report_say_what_is_missing(tmp_path, capsys, monkeypatch):
+    import importlib.util
+    from hover_afsmc.cli import campaign
+    found = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, 'find_spec',      # as after make demo alone
+                        lambda name, *a: None if name in ('distributed', 'pyarrow')
+                        else found(name, *a))
+    assert campaign.main(['run', 'parameter_mismatch', '--out', str(tmp_path / 'c')]) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines() == ['campaign: error: run needs distributed, pyarrow, not '
+                                'installed here (make setup installs them, as '
+                                'requirements/lock.txt pins them)'], err
+    assert not (tmp_path / 'c').exists()
+    assert campaign.main(['report', str(tmp_path)]) == 2
+    assert 'report needs pyarrow' in capsys.readouterr().err
+    assert campaign.main(['check', 'parameter_mismatch']) == 0
+
+
 def test_a_campaign_names_parameter_files_and_says_when_a_rig_runs_the_others_settings(
         tmp_path):
     from hover_afsmc.campaign.reader import describe, settings_note

@@ -7,6 +7,8 @@ that need them skip.
 
 import ast
 import functools
+import importlib.metadata
+import importlib.util
 import pathlib
 import re
 import sys
@@ -29,7 +31,7 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'psutil': 'python3-psutil'}
 #: Python modules that have no rosdep key (none in rosdistro's rosdep files, not even a pip
 #: one, as python3-rosbags-pip is), and their PyPI names: they cannot be declared in
-#: package.xml; requirements/top.in pins them, package.xml says how to install them, and
+#: package.xml; requirements/run.in or top.in pins them, package.xml says how to install them, and
 #: only the modules in PIP_ONLY_USERS import them, so that the loop's nodes never need them.
 PIP_ONLY = {'foxglove': 'foxglove-sdk',
             'dask': 'dask', 'distributed': 'distributed', 'pyarrow': 'pyarrow'}
@@ -149,7 +151,7 @@ def test_what_the_tests_import_is_declared():
 
 def test_pip_only_modules_are_pinned_and_named():
     packages, keys = _jazzy()
-    pinned = (ROOT / 'requirements' / 'top.in').read_text()
+    pinned = ''.join((ROOT / 'requirements' / f).read_text() for f in ('run.in', 'top.in'))
     xml = (ROOT / 'package.xml').read_text()
     installs = ' '.join(re.findall(r'pip install ([^.(]+)', xml)).split()
     for module, name in PIP_ONLY.items():
@@ -182,3 +184,40 @@ def test_the_modules_without_a_rosdep_key_are_pinned_and_kept_to_their_users():
     users = {str(p.relative_to(pkg)) for p in pkg.rglob('*.py')
              if _imports([p]) & set(PIP_ONLY)}
     assert users <= set(PIP_ONLY_USERS), users - set(PIP_ONLY_USERS)
+
+
+#: What only the campaign tool imports: make setup installs it, make demo does not.
+CAMPAIGN_ONLY = {'dask', 'distributed', 'pyarrow'}
+
+
+def _canonical(name):
+    """PEP 503's name of a distribution."""
+    return re.sub(r'[-_.]+', '-', name).lower()
+
+
+def _closure():
+    spec = importlib.util.spec_from_file_location('closure', ROOT / 'requirements' / 'closure.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_make_demo_installs_the_tree_the_package_imports_at_the_locks_pins():
+    closure, req = _closure(), ROOT / 'requirements'
+    assert (req / 'run.txt').read_text() == closure.run_txt(), \
+        'requirements/run.txt is stale: python requirements/closure.py > requirements/run.txt'
+    lock, run = closure.pins(req / 'lock.txt'), closure.pins(req / 'run.txt')
+    assert '-r run.in' in (req / 'top.in').read_text().splitlines()
+    for r in closure.direct(req / 'run.in'):
+        name = _canonical(r.name)
+        assert r.specifier.contains(lock[name].split('==')[1]), (str(r), lock[name])
+    assert set(run) <= set(lock) and all(run[n] == lock[n] for n in run)
+    # Every module the package imports (but the campaign tool's) comes with run.txt, where
+    # the lock installs it at all (launch and launch_ros come with the ros2 clients).
+    providers = importlib.metadata.packages_distributions()
+    mods = {m for m in _imports([ROOT / 'hover_afsmc'], without=[TESTING])
+            if m not in sys.stdlib_module_names and m != 'hover_afsmc'}
+    mods = (mods | {'numba'}) - CAMPAIGN_ONLY       # numba: imported by name (kernels.py)
+    pinned = {m: {_canonical(d) for d in providers.get(m, ())} & set(lock) for m in mods}
+    assert not [m for m, d in pinned.items() if d and not d & set(run)], pinned
+    assert pinned['numba'] and pinned['foxglove'], pinned

@@ -7,6 +7,7 @@ DIR`` writes DIR/report/report.md and its figures.  ``campaign check FILE`` chec
 and says what it would run.
 """
 
+import importlib.util
 import os
 import sys
 
@@ -47,6 +48,15 @@ def build_parser():
     return p
 
 
+#: What a command needs beyond the package's own tree: make setup installs it, make demo not.
+NEEDS = {'run': ('dask', 'distributed', 'pyarrow'), 'report': ('pyarrow',)}
+
+
+def missing_modules(command):
+    """Return the modules ``command`` needs that are not installed here."""
+    return [m for m in NEEDS.get(command, ()) if importlib.util.find_spec(m) is None]
+
+
 def _fail(msg, code=2):
     sys.stderr.write(f'campaign: error: {msg}\n')
     return code
@@ -59,6 +69,10 @@ def main(argv=None):
     shape): one line says which and what it did; the batches written are kept.
     """
     args = build_parser().parse_args(argv)
+    missing = missing_modules(args.command)
+    if missing:
+        return _fail(f'{args.command} needs {", ".join(missing)}, not installed here '
+                     '(make setup installs them, as requirements/lock.txt pins them)')
     try:
         if args.command == 'check':
             camp = read_campaign(args.file)
