@@ -1,6 +1,7 @@
 """The claims on both rigs: the encoder-count rule, the cache, the tables on tiny runs."""
 
 import math
+import os
 import pickle
 
 import numpy as np
@@ -103,6 +104,16 @@ def test_jobs_on_two_processes_give_the_results_of_one_and_are_cached(tmp_path, 
     again = Cache(tmp_path, workers=2)
     assert [repr(r.rows) for r in again.get_all(jobs)] == [repr(r.rows) for r in two]
     assert again.hits == 2 and again.misses == 0
+
+
+@pytest.mark.slow
+def test_the_workers_blas_runs_on_one_thread_unless_the_environment_says(monkeypatch):
+    monkeypatch.delenv('OPENBLAS_NUM_THREADS', raising=False)
+    monkeypatch.setenv('OMP_NUM_THREADS', '3')                 # the user's: it stays
+    jobs = [(f'env {k}', k, os.getenv, (k,), k) for k in ('OPENBLAS_NUM_THREADS',
+                                                              'OMP_NUM_THREADS')]
+    assert Cache(None, workers=2).get_all(jobs) == ['1', '3']
+    assert 'OPENBLAS_NUM_THREADS' not in os.environ and os.environ['OMP_NUM_THREADS'] == '3'
 
 
 def test_the_hardware_settings_follow_their_rules():

@@ -73,6 +73,24 @@ def code_key() -> str:
     return h.hexdigest()
 
 
+#: The BLAS of each worker process on one thread, unless the environment says otherwise:
+#: the processes are the parallelism, and two BLAS threads in each only contend for the
+#: same cores (the loop margins took 7.6 CPU-s for 4.1 s with two, 4.0 for 4.0 with one).
+WORKER_THREADS = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    """Set :data:`WORKER_THREADS` to 1 where unset, while the workers start (they inherit it)."""
+    unset = [k for k in WORKER_THREADS if k not in os.environ]
+    os.environ.update({k: '1' for k in unset})
+    try:
+        yield
+    finally:
+        for k in unset:
+            os.environ.pop(k, None)
+
+
 def kill_workers() -> None:
     """Kill this process's worker processes: a pool stopped without waiting for its queue."""
     for child in multiprocessing.active_children():
@@ -143,7 +161,8 @@ class Cache:
         # spawn: a fresh interpreter per worker, safe beside the threads of a ROS context.
         ctx = multiprocessing.get_context('spawn')
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            futures = {pool.submit(jobs[i][2], *jobs[i][3]): i for i in todo}
+            with _worker_environment():      # a submit starts a worker while one is due
+                futures = {pool.submit(jobs[i][2], *jobs[i][3]): i for i in todo}
             # Said as each one ends (not as it is queued), and kept at once.
             for done, future in enumerate(as_completed(futures), 1):
                 i = futures[future]
