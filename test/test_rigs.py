@@ -110,8 +110,8 @@ def test_jobs_on_two_processes_give_the_results_of_one_and_are_cached(tmp_path, 
 def test_the_workers_blas_runs_on_one_thread_unless_the_environment_says(monkeypatch):
     monkeypatch.delenv('OPENBLAS_NUM_THREADS', raising=False)
     monkeypatch.setenv('OMP_NUM_THREADS', '3')                 # the user's: it stays
-    jobs = [(f'env {k}', k, os.getenv, (k,), k) for k in ('OPENBLAS_NUM_THREADS',
-                                                              'OMP_NUM_THREADS')]
+    names = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS')
+    jobs = [(f'env {k}', k, os.getenv, (k,), k) for k in names]
     assert Cache(None, workers=2).get_all(jobs) == ['1', '3']
     assert 'OPENBLAS_NUM_THREADS' not in os.environ and os.environ['OMP_NUM_THREADS'] == '3'
 
