@@ -21,7 +21,7 @@ import os
 import pathlib
 import pickle
 import tempfile
-from typing import Any, Callable, List, Optional, Sequence, Tuple, TypeVar
+from typing import Any, Callable, Iterator, List, Optional, Sequence, Tuple, TypeVar
 
 import hover_afsmc
 from hover_afsmc.core.config import config_dir
@@ -80,7 +80,7 @@ WORKER_THREADS = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
 @contextlib.contextmanager
-def _worker_environment():
+def _worker_environment() -> Iterator[None]:
     """Set :data:`WORKER_THREADS` to 1 where unset, while the workers start (they inherit it)."""
     unset = [k for k in WORKER_THREADS if k not in os.environ]
     os.environ.update({k: '1' for k in unset})
