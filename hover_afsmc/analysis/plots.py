@@ -18,6 +18,17 @@ LABELS = {'afsmc': 'AFSMC', 'lqr': 'LQR', 'lqi': 'LQI'}
 AXES = ('roll', 'pitch', 'yaw')
 
 
+def _stack_layout(fig: 'matplotlib.figure.Figure') -> None:
+    """Place a column of axes that share x, with a title above: fixed margins (in inches).
+
+    tight_layout gave the same place, and drew each figure once more to find it: a third of
+    a report's figure time.
+    """
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.5 / height,
+                        hspace=0.12)
+
+
 def attitude_figure(runs: Mapping[str, 'Trajectory'], path: 'StrPath', title: str,
                     fault_time: Optional[float] = None) -> None:
     """Roll, pitch, yaw against time: reference, then each controller; fault marked.
@@ -51,7 +62,7 @@ def attitude_figure(runs: Mapping[str, 'Trajectory'], path: 'StrPath', title: st
     axes[0].legend(loc='upper right', fontsize=8, ncol=3)
     axes[-1].set_xlabel('time (s)')
     fig.suptitle(title)
-    fig.tight_layout()
+    _stack_layout(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -71,7 +82,7 @@ def forces_figure(tr: 'Trajectory', path: 'StrPath', title: str,
     axes[0].legend(loc='upper right', fontsize=8)
     axes[-1].set_xlabel('time (s)')
     fig.suptitle(title)
-    fig.tight_layout()
+    _stack_layout(fig)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
