@@ -132,6 +132,23 @@ def test_one_runs_compiled_plant_side_is_the_numpy_steps_to_the_bit(limit, mode)
     assert fast.diverged and fast.k > 30, 'the roll should leave the bounds after the faults'
 
 
+def test_a_one_run_stepper_loads_its_kernel_when_built_and_stays_at_rest(monkeypatch):
+    """A node builds it before its loop's clock starts: the first step must not load it."""
+    from hover_afsmc.core import stepper
+    from hover_afsmc.core.faults import ActuatorFault, FaultMode, FaultModel
+    calls = []
+    real = stepper._plant_step_one
+    monkeypatch.setattr(stepper, '_plant_step_one', lambda *a: calls.append(a) or real(*a))
+    faults = FaultModel()
+    faults.schedule(ActuatorFault(2, FaultMode.LOCK_IN_PLACE, at=0.0))     # due at step 0
+    loop = stepper.LoopStepper(HoverPlant(PLANT_PRESETS['paper']), faults, DT)
+    assert len(calls) == 1
+    assert loop.k == 0 and loop.x == (0.0,) * 6 and not loop.f_prev.any()
+    assert faults.status()[1]['mode'] is FaultMode.NONE        # nothing turned on
+    loop.step(np.ones(4))
+    assert len(calls) == 2 and faults.status()[1]['mode'] is FaultMode.LOCK_IN_PLACE
+
+
 def test_one_afsmc_run_refuses_a_non_finite_input_and_keeps_its_state():
     ctrl = AfsmcController(PLANT_PRESETS['paper'], DT, AfsmcParams())
     ctrl.reset()

@@ -229,6 +229,13 @@ class LoopStepper:
             # The coefficients as an array: a tuple costs the kernel's call more to type.
             self._one = (float(lim.low), float(lim.high), bool(lim.active), kp,
                          np.array(coef, dtype=float), signed)
+            # Load (or compile) the kernel now, on the fault model's types at rest: a node
+            # builds this before its loop's clock starts, and a first step that loaded it
+            # held a realtime plant for about a second.
+            limits, constants = self._one[:3], self._one[3:]
+            _plant_step_one(self.x, np.zeros(4), *limits, False, np.ones(4),
+                            np.zeros(4, dtype=bool), np.zeros(4), *constants, self.dt,
+                            np.empty(4))
 
     def measure(self) -> Any:
         """Return what the sensors give of x_k: the state itself on the ideal rig.
