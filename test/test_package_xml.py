@@ -17,6 +17,8 @@ import xml.etree.ElementTree as ET
 import pytest
 import yaml
 
+from hover_afsmc.cli.campaign import NEEDS
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ROSDISTRO = ROOT.parent / 'shared' / 'data' / 'rosdistro'
 
@@ -186,10 +188,6 @@ def test_the_modules_without_a_rosdep_key_are_pinned_and_kept_to_their_users():
     assert users <= set(PIP_ONLY_USERS), users - set(PIP_ONLY_USERS)
 
 
-#: What only the campaign tool imports: make setup installs it, make demo does not.
-CAMPAIGN_ONLY = {'dask', 'distributed', 'pyarrow'}
-
-
 def _canonical(name):
     """PEP 503's name of a distribution."""
     return re.sub(r'[-_.]+', '-', name).lower()
@@ -217,7 +215,8 @@ def test_make_demo_installs_the_tree_the_package_imports_at_the_locks_pins():
     providers = importlib.metadata.packages_distributions()
     mods = {m for m in _imports([ROOT / 'hover_afsmc'], without=[TESTING])
             if m not in sys.stdlib_module_names and m != 'hover_afsmc'}
-    mods = (mods | {'numba'}) - CAMPAIGN_ONLY       # numba: imported by name (kernels.py)
+    # numba: imported by name (kernels.py); the campaign tool's own needs: make setup's.
+    mods = (mods | {'numba'}) - set(NEEDS['run']) - set(NEEDS['report'])
     pinned = {m: {_canonical(d) for d in providers.get(m, ())} & set(lock) for m in mods}
     assert not [m for m, d in pinned.items() if d and not d & set(run)], pinned
     assert pinned['numba'] and pinned['foxglove'], pinned

@@ -74,8 +74,7 @@ def code_key() -> str:
 
 
 #: The BLAS of each worker process on one thread, unless the environment says otherwise:
-#: the processes are the parallelism, and two BLAS threads in each only contend for the
-#: same cores (the loop margins took 7.6 CPU-s for 4.1 s with two, 4.0 for 4.0 with one).
+#: the processes are the parallelism, and BLAS threads in each only contend for the cores.
 WORKER_THREADS = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 

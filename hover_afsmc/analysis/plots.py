@@ -21,8 +21,7 @@ AXES = ('roll', 'pitch', 'yaw')
 def _stack_layout(fig: 'matplotlib.figure.Figure') -> None:
     """Place a column of axes that share x, with a title above: fixed margins (in inches).
 
-    tight_layout gave the same place, and drew each figure once more to find it: a third of
-    a report's figure time.
+    Not tight_layout: it draws each figure once more to find the same place.
     """
     height = fig.get_figheight()
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.5 / height,

@@ -230,8 +230,7 @@ class LoopStepper:
             self._one = (float(lim.low), float(lim.high), bool(lim.active), kp,
                          np.array(coef, dtype=float), signed)
             # Load (or compile) the kernel now, on the fault model's types at rest: a node
-            # builds this before its loop's clock starts, and a first step that loaded it
-            # held a realtime plant for about a second.
+            # builds this before its loop's clock starts, so its first step does not stall.
             limits, constants = self._one[:3], self._one[3:]
             _plant_step_one(self.x, np.zeros(4), *limits, False, np.ones(4),
                             np.zeros(4, dtype=bool), np.zeros(4), *constants, self.dt,
